@@ -1,0 +1,35 @@
+"""The one rich console every command prints through, plus JSON Lines output."""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+
+console = Console(highlight=False)
+err_console = Console(stderr=True, highlight=False)
+
+
+def _default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return str(obj)
+
+
+def emit_json(record: dict) -> None:
+    """Print one JSON Lines record to stdout (flushed, so pipes see it at once)."""
+    sys.stdout.write(json.dumps(record, default=_default, allow_nan=False) + "\n")
+    sys.stdout.flush()
+
+
+def warn(message: str) -> None:
+    err_console.print(f"[yellow]kinrec: warning:[/yellow] {message}")
+
+
+def note(message: str) -> None:
+    err_console.print(f"[dim]kinrec:[/dim] {message}")

@@ -1,0 +1,12 @@
+"""Learn objects from views into an HDF5 model database.
+
+Not built yet: planned in the global 3D issue.
+"""
+
+from __future__ import annotations
+
+from kinrec.cli._planned import not_built
+
+
+def command() -> None:
+    not_built("train", "the global 3D issue")

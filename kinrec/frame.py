@@ -1,0 +1,135 @@
+"""The one sensor-frame type every stage downstream of ``kinrec.io`` consumes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+# Kinect v1 at VGA: the defaults every RGB-D paper here used (and the mOSD data's projection).
+KINECT_FX = 525.0
+KINECT_FY = 525.0
+KINECT_CX = 319.5
+KINECT_CY = 239.5
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics of the depth camera (pixels), with image size when known."""
+
+    fx: float = KINECT_FX
+    fy: float = KINECT_FY
+    cx: float = KINECT_CX
+    cy: float = KINECT_CY
+    width: int = 640
+    height: int = 480
+
+    @classmethod
+    def kinect_v1(cls) -> Intrinsics:
+        return cls()
+
+    @property
+    def K(self) -> np.ndarray:  # noqa: N802 - the conventional name
+        """(3, 3) float64 camera matrix."""
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1]], dtype=np.float64)
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Pixel coordinates of camera-frame points.
+
+        points: (N, 3) float, z > 0. Returns (N, 2) float64 (u, v).
+        """
+        p = np.asarray(points, dtype=np.float64)
+        z = p[:, 2]
+        return np.stack([self.fx * p[:, 0] / z + self.cx, self.fy * p[:, 1] / z + self.cy], axis=1)
+
+    def scaled(self, width: int, height: int) -> Intrinsics:
+        """The same camera at another resolution (e.g. the 320x240 OpenNI Dummy device)."""
+        sx, sy = width / self.width, height / self.height
+        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
+                          (self.cy + 0.5) * sy - 0.5, width, height)
+
+
+@dataclass
+class Frame:
+    """One RGB-D frame or point cloud, in the camera frame (metres, +z forward, +y down).
+
+    Attributes:
+        points: (N, 3) float32. For an organised frame N = H*W, row-major (point v*W + u is
+            pixel (u, v)), with NaN rows where the sensor had no reading.
+        colors: (N, 3) uint8 RGB, or None.
+        shape: (H, W) when the points come from a depth image (organised), else None.
+        intrinsics: the depth camera, when known.
+        labels: (N,) int32 per-point label (e.g. the mOSD ``label`` field), or None.
+        normals: (N, 3) float32 normals stored with the data, or None.
+        pixels: (N, 2) int32 (u, v) the point came from, for unorganised views that carry it.
+        source: the file (or device URI) the frame came from.
+        timestamp: seconds, for streams; frame_index: position in a stream.
+    """
+
+    points: np.ndarray
+    colors: np.ndarray | None = None
+    shape: tuple[int, int] | None = None
+    intrinsics: Intrinsics | None = None
+    labels: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    pixels: np.ndarray | None = None
+    source: Path | str | None = None
+    timestamp: float | None = None
+    frame_index: int | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.points = np.ascontiguousarray(self.points, dtype=np.float32).reshape(-1, 3)
+        n = len(self.points)
+        if self.colors is not None:
+            self.colors = np.ascontiguousarray(self.colors, dtype=np.uint8).reshape(-1, 3)
+            if len(self.colors) != n:
+                raise ValueError(f"colors has {len(self.colors)} rows for {n} points")
+        if self.shape is not None:
+            self.shape = (int(self.shape[0]), int(self.shape[1]))
+            if self.shape[0] * self.shape[1] != n:
+                raise ValueError(f"organised shape {self.shape} does not hold {n} points")
+        for name in ("labels", "normals", "pixels"):
+            arr = getattr(self, name)
+            if arr is not None and len(arr) != n:
+                raise ValueError(f"{name} has {len(arr)} rows for {n} points")
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def is_organized(self) -> bool:
+        return self.shape is not None
+
+    @property
+    def finite_mask(self) -> np.ndarray:
+        """(N,) bool: points whose x, y and z are all finite (PCL's ``isFinite``)."""
+        return np.isfinite(self.points).all(axis=1)
+
+    def select(self, mask_or_index: np.ndarray) -> Frame:
+        """An unorganised frame of the selected points (bool mask or index array), order kept."""
+        idx = np.asarray(mask_or_index)
+        take = (lambda a: None if a is None else a[idx])
+        return replace(self, points=self.points[idx], colors=take(self.colors), shape=None,
+                       labels=take(self.labels), normals=take(self.normals),
+                       pixels=take(self.pixels) if self.pixels is not None else self._pixels_of(idx),
+                       meta=dict(self.meta))
+
+    def _pixels_of(self, idx: np.ndarray) -> np.ndarray | None:
+        if self.shape is None:
+            return None
+        flat = np.flatnonzero(idx) if idx.dtype == bool else idx
+        h, w = self.shape
+        return np.stack([flat % w, flat // w], axis=1).astype(np.int32)
+
+    def dropna(self) -> Frame:
+        """The finite points only, as an unorganised frame (input order kept, as PCL does)."""
+        return self.select(self.finite_mask)
+
+    def image(self, values: np.ndarray) -> np.ndarray:
+        """Reshape per-point values (N, ...) onto the (H, W, ...) pixel grid of an organised frame."""
+        if self.shape is None:
+            raise ValueError("frame is not organised")
+        values = np.asarray(values)
+        return values.reshape(*self.shape, *values.shape[1:])
