@@ -71,9 +71,6 @@ def main(argv: list[str] | None = None) -> int:
     except click.exceptions.UsageError as exc:
         exc.show()
         rc = 2
-    except click.exceptions.Abort:
-        typer.echo("kinrec: interrupted", err=True)
-        rc = 130
     except KeyboardInterrupt:
         typer.echo("kinrec: interrupted", err=True)
         rc = 130
