@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import sys
 
-from typer import _click as click
 import typer
+from typer import _click as click
 
 from kinrec import __version__
 from kinrec.errors import KinrecError
