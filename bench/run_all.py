@@ -9,7 +9,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, ROOT, machine, now  # noqa: E402
 
-ORDER = ["segment", "features", "train", "recognize_views", "recognize_scenes", "evaluate",
+ORDER = ["io", "segment", "features", "db", "train", "recognize_views", "recognize_scenes", "evaluate",
          "capture"]
 
 

@@ -1,12 +1,104 @@
-"""Print descriptors (VFH, CRH, FPFH+hue, H-S histogram) of whole views.
+"""Print a descriptor of whole object views (PCD files).
 
-Not built yet: planned in the global 3D issue.
+Descriptors: vfh (308 bins, the VFH paper's binning), vfh-pcl (308, PCL 1.13's
+binning), crh (90, camera roll histogram), fpfh-hue (255: VFH bins 0-134 and a
+120-bin saturation-weighted hue histogram; needs colour), hs-hist (30 x 32
+hue-saturation histogram, flattened; needs colour).
+
+Each VIEW is read and its NaN points dropped; normals come from the file
+(normal_x/y/z) or are estimated at --radius (PCL's NormalEstimation; 0.015 m as
+PCL's pcl_vfh_estimation). Points whose normal is not finite are dropped
+before the descriptor, as PCL does. With --json: one line per view with file,
+descriptor, n_points (the points used), normals and values.
 """
 
 from __future__ import annotations
 
-from kinrec.cli._planned import not_built
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from kinrec.cli.console import console, emit_json
+from kinrec.errors import InputError
+
+DESCRIPTORS = ("vfh", "vfh-pcl", "crh", "fpfh-hue", "hs-hist")
+NORMAL_SOURCES = ("auto", "file", "estimate")
 
 
-def command() -> None:
-    not_built("describe", "the global 3D issue")
+def _describe(path: Path, descriptor: str, normals_from: str, radius: float) -> dict:
+    from kinrec.features import crh, estimate_normals, fpfh_hue, hs_histogram, vfh
+    from kinrec.io.pcd import read_pcd
+
+    frame = read_pcd(path, drop_nan=True)
+    points = frame.points
+    if normals_from == "file" and frame.normals is None:
+        raise InputError("has no normal_x normal_y normal_z fields (use --normals estimate)", path)
+    use_file = frame.normals is not None and normals_from in ("auto", "file")
+    colors = frame.colors
+    if descriptor in ("fpfh-hue", "hs-hist") and colors is None:
+        raise InputError(f"has no colour (rgb/rgba field), needed for {descriptor}", path)
+    if descriptor == "hs-hist":
+        values = hs_histogram(colors).ravel()
+        return {"file": str(path), "descriptor": descriptor, "n_points": len(points), "normals": None,
+                "values": values}
+    if len(points) < 3:
+        raise InputError(f"has {len(points)} finite points; a descriptor needs at least 3", path)
+    normals = (np.asarray(frame.normals, dtype=np.float32) if use_file
+               else estimate_normals(points, radius=radius))
+    ok = np.isfinite(normals).all(axis=1)
+    points, normals = points[ok], normals[ok]
+    if len(points) < 3:
+        raise InputError(f"only {len(points)} points have a finite normal (try a larger --radius)", path)
+    if descriptor == "crh":
+        values = crh(points, normals)
+    else:
+        h = vfh(points, normals, binning="pcl" if descriptor == "vfh-pcl" else "paper")
+        values = fpfh_hue(h, colors[ok]) if descriptor == "fpfh-hue" else h
+    return {"file": str(path), "descriptor": descriptor, "n_points": int(len(points)),
+            "normals": "file" if use_file else f"r={radius:g}", "values": values}
+
+
+def command(
+    views: list[Path] = typer.Argument(..., metavar="VIEW...", help="Object views (PCD files)."),
+    descriptor: str = typer.Option("vfh", "--descriptor", "-d", help=f"One of {', '.join(DESCRIPTORS)}."),
+    normals: str = typer.Option("auto", "--normals",
+                                help="file, estimate, or auto (the file's when it has them)."),
+    radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
+    json_lines: bool = typer.Option(False, "--json", help="One JSON line per view instead of a table."),
+) -> None:
+    if descriptor not in DESCRIPTORS:
+        raise typer.BadParameter(f"{descriptor!r} is not one of {', '.join(DESCRIPTORS)}",
+                                 param_hint="--descriptor")
+    if normals not in NORMAL_SOURCES:
+        raise typer.BadParameter(f"{normals!r} is not one of {', '.join(NORMAL_SOURCES)}",
+                                 param_hint="--normals")
+    if not radius > 0:
+        raise typer.BadParameter("must be > 0", param_hint="--radius")
+    records = []
+    for path in views:
+        record = _describe(path, descriptor, normals, radius)
+        record["values"] = [float(x) for x in np.asarray(record["values"], dtype=np.float64)]
+        if json_lines:
+            emit_json({k: v for k, v in record.items() if k != "normals"} | {"normals": record["normals"]})
+        else:
+            records.append(record)
+    if records:
+        _print_table(records)
+
+
+def _print_table(records: list[dict]) -> None:
+    from rich.table import Table
+
+    table = Table(box=None, pad_edge=False)
+    table.add_column("file", no_wrap=True, overflow="ellipsis", max_width=30)
+    for name in ("descriptor", "points", "normals"):
+        table.add_column(name, no_wrap=True)
+    table.add_column("bins", no_wrap=True)
+    for r in records:
+        v = np.asarray(r["values"])
+        top = int(np.argmax(v)) if v.size else 0
+        summary = f"{v.size}, max {v[top]:.3g} @{top}" if v.size else "none"
+        table.add_row(Path(r["file"]).name, r["descriptor"], str(r["n_points"]), r["normals"] or "-",
+                      summary)
+    console.print(table)

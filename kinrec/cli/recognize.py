@@ -1,12 +1,111 @@
 """Find and name objects in scenes against a model database.
 
-Not built yet: planned in the global 3D issue.
+Each scene is segmented (table-top), each object described and named by the chosen pipeline:
+vfh (VFH kNN, CRH, ICP, verification, colour within the category; 6-DoF pose) or fpfh-hue
+(255-bin FPFH+hue kNN with an unknown threshold). Exit 1 when nothing was recognised.
 """
 
 from __future__ import annotations
 
-from kinrec.cli._planned import not_built
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from kinrec.cli.console import console, emit_json
+from kinrec.errors import InputError
 
 
-def command() -> None:
-    not_built("recognize", "the global 3D issue")
+def command(
+    scenes: list[Path] = typer.Argument(None, help="Scene files or folders (PCD, RGB-D pairs)."),
+    db: Path = typer.Option(..., "--db", help="Model database (HDF5) made by `kinrec train`."),
+    method: str = typer.Option("vfh", "--method", "-m", help="vfh or fpfh-hue."),
+    no_segment: bool = typer.Option(False, "--no-segment", help="Each input is already one object."),
+    segment_method: str = typer.Option("auto", "--segment", help="Segmentation: auto, plane or tables."),
+    k: int | None = typer.Option(None, "--k", help="kNN neighbours (vfh: 5) / hypotheses (fpfh-hue: 1)."),
+    unknown_distance: float | None = typer.Option(
+        None, "--unknown-distance", help="fpfh-hue: chi-square above which an object is unknown "
+        "(default: calibrated from the database)."),
+    config: Path | None = typer.Option(None, "--config", help="TOML with [vfh] / [fpfh_hue] / [segment]."),
+    out: Path | None = typer.Option(None, "--out", help="Write <stem>_overlay.png and <stem>_labels.png."),
+    json_out: bool = typer.Option(False, "--json", help="JSON Lines: one line per object."),
+    device: str | None = typer.Option(None, "--device", help="OpenNI2 device URI (live)."),
+    oni: Path | None = typer.Option(None, "--oni", help="OpenNI2 recording (.oni) to play back."),
+    frames: int | None = typer.Option(None, "--frames", help="Stop a stream after this many frames."),
+    vote: int = typer.Option(1, "--vote", help="Multi-frame voting window for streams."),
+) -> None:
+    from kinrec.config import load_config
+    from kinrec.db import ModelDB
+    from kinrec.recognize import make_recognizer
+    from kinrec.recognize.config import DescribeConfig, FpfhHueConfig, Global3DConfig
+
+    if method not in ("vfh", "fpfh-hue"):
+        raise InputError(f"--method must be vfh or fpfh-hue, not {method!r}")
+    store = ModelDB(db)
+    models = store.load()
+    stats = models.stats
+    dcfg = load_config(DescribeConfig, config, "describe",
+                       {"binning": stats.get("describe_binning")} if stats.get("describe_binning") else None)
+    if method == "vfh":
+        pcfg = load_config(Global3DConfig, config, "vfh", {"k": k})
+    else:
+        pcfg = load_config(FpfhHueConfig, config, "fpfh_hue", {"k": k, "unknown_distance": unknown_distance})
+    seg_cfg = None
+    if config is not None:
+        from kinrec.segment.config import SegmentConfig
+
+        seg_cfg = load_config(SegmentConfig, config, "segment")
+    recognizer = make_recognizer(method, models, pcfg, describe=dcfg, segment_method=segment_method,
+                                 segment_config=seg_cfg)
+    if device is not None or oni is not None:
+        from kinrec.cli.stream import recognize_stream
+
+        raise typer.Exit(recognize_stream(recognizer, device=device, oni=oni, frames=frames, vote=vote,
+                                          json_out=json_out))
+    if not scenes:
+        raise InputError("give scene files, or --device / --oni for a stream")
+    from kinrec.io import find_scenes, load_frame
+
+    any_known = False
+    for path in find_scenes(scenes):
+        frame = load_frame(path)
+        result = recognizer.recognize(frame, segment=not no_segment)
+        stem = Path(path).stem
+        any_known |= any(d.known for d in result.detections)
+        if out is not None:
+            _write_images(out, stem, frame, result)
+        if json_out:
+            if not result.detections:
+                emit_json({"scene": stem, "index": None, "ms": result.ms})
+            for det in result.detections:
+                rec = det.to_json(stem)
+                rec["ms"] = {**rec["ms"], **{f"frame_{k}": round(v, 3) for k, v in result.ms.items()}}
+                emit_json(rec)
+        else:
+            _print_scene(stem, result)
+    raise typer.Exit(0 if any_known else 1)
+
+
+def _print_scene(stem: str, result) -> None:  # noqa: ANN001
+    table = Table(title=f"{stem}: {len(result.detections)} objects, {result.ms.get('total', 0):.0f} ms",
+                  title_justify="left")
+    for col in ("#", "name", "category", "colour", "distance", "confidence", "centroid (m)", "size (m)"):
+        table.add_column(col)
+    for d in result.detections:
+        style = "green" if d.known else "red"
+        table.add_row(str(d.index), f"[{style}]{d.name}[/]", d.category, d.color,
+                      f"{d.distance:.1f}", f"{d.confidence:.2f}",
+                      " ".join(f"{v:+.3f}" for v in d.centroid) if d.centroid is not None else "",
+                      " ".join(f"{v:.3f}" for v in d.size) if d.size is not None else "")
+    console.print(table)
+
+
+def _write_images(out: Path, stem: str, frame, result) -> None:  # noqa: ANN001
+    from kinrec.draw import write_label_image, write_overlay
+
+    out.mkdir(parents=True, exist_ok=True)
+    if frame.shape is None:
+        return
+    labels = [(d.indices, d.index, f"{d.index}: {d.name}") for d in result.detections if d.indices is not None]
+    write_label_image(out / f"{stem}_labels.png", frame.shape, [(i, idx) for i, idx, _ in labels])
+    write_overlay(out / f"{stem}_overlay.png", frame, [(i, idx, text) for i, idx, text in labels])

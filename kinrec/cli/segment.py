@@ -1,12 +1,109 @@
-"""Segment scenes into tables and objects.
+"""Segment scenes into tables and the objects standing on them.
 
-Not built yet: planned in the foundation issue.
+SCENE is a PCD file, an RGB-D PNG pair or a folder of them. Methods: auto (kinrec's region growing on
+organised frames; the dominant plane otherwise), plane (PCL's dominant-plane pipeline) and tables (the
+RoboCup thesis' multi-table detector). Parameters come from SegmentConfig, overridable with --config
+FILE.toml (a [segment] table, or top-level keys) and the options below.
+
+With --out DIR: <stem>_object<i>.pcd per object, <stem>_labels.png (16-bit, 0 background, i + 1 =
+object i) and <stem>_overlay.png (objects outlined and numbered). With --json: one line per scene.
 """
 
 from __future__ import annotations
 
-from kinrec.cli._planned import not_built
+import tomllib
+from pathlib import Path
+
+import typer
+
+from kinrec.cli.console import console, emit_json
+from kinrec.config import load_config
+from kinrec.errors import InputError
+from kinrec.segment import METHODS, SegmentConfig, segment
+from kinrec.segment.export import segmentation_record, write_outputs
 
 
-def command() -> None:
-    not_built("segment", "the foundation issue")
+def _config(path: Path | None, overrides: dict) -> SegmentConfig:
+    section = None
+    if path is not None and path.is_file():
+        try:
+            section = "segment" if "segment" in tomllib.loads(path.read_text()) else None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+            section = None  # load_config reports it
+    return load_config(SegmentConfig, path, section=section, overrides=overrides)
+
+
+def _load(path: Path):
+    try:
+        from kinrec.io import load_frame
+    except ImportError:  # pragma: no cover - older io package
+        from kinrec.io.pcd import read_pcd as load_frame
+    return load_frame(path)
+
+
+def _scenes(paths: list[Path]) -> list[Path]:
+    try:
+        from kinrec.io import find_scenes
+    except ImportError:  # pragma: no cover - older io package
+        return paths
+    return find_scenes(paths)
+
+
+def command(
+    scenes: list[Path] = typer.Argument(..., metavar="SCENE...", help="PCD files, RGB-D pairs or folders."),
+    method: str = typer.Option("auto", "--method", "-m", help=f"Segmenter: {', '.join(METHODS)}."),
+    out: Path | None = typer.Option(None, "--out", "-o",
+                                    help="Write object PCDs, label and overlay PNGs here."),
+    json_lines: bool = typer.Option(False, "--json", help="One JSON line per scene instead of tables."),
+    config: Path | None = typer.Option(None, "--config", help="TOML file overriding SegmentConfig fields."),
+    z_max: float | None = typer.Option(None, "--z-max", help="Far depth limit (m) [1.5]."),
+    plane_distance: float | None = typer.Option(None, "--plane-distance",
+                                                help="Table inlier distance (m) [0.01]."),
+    height_min: float | None = typer.Option(None, "--height-min", help="Objects start this high (m) [0.01]."),
+    height_max: float | None = typer.Option(None, "--height-max", help="Objects end this high (m) [0.5]."),
+) -> None:
+    if method not in METHODS:
+        raise typer.BadParameter(f"{method!r} is not one of {', '.join(METHODS)}", param_hint="--method")
+    cfg = _config(config, {"z_max": z_max, "plane_distance": plane_distance, "height_min": height_min,
+                           "height_max": height_max})
+    files = _scenes(scenes)
+    if not files:
+        raise InputError("no scenes found", ", ".join(str(s) for s in scenes))
+    for path in files:
+        frame = _load(path)
+        seg = segment(frame, method, cfg)
+        written = write_outputs(frame, seg, out, path.stem) if out is not None else []
+        if json_lines:
+            record = segmentation_record(seg, str(path))
+            if written:
+                record["written"] = [str(p) for p in written]
+            emit_json(record)
+        else:
+            _print_scene(path, frame, seg, written)
+
+
+def _print_scene(path: Path, frame, seg, written: list[Path]) -> None:
+    from rich.table import Table
+
+    size = f"{frame.shape[1]}x{frame.shape[0]}" if frame.shape else f"{len(frame)} points"
+    console.print(f"[bold]{path}[/bold] ({size}): {len(seg.tables)} table(s), {len(seg.objects)} object(s), "
+                  f"method {seg.method}, {seg.ms.get('total', 0.0):.1f} ms")
+    if seg.tables:
+        t = Table("table", "normal a b c", "d (m)", "inliers", "hull points", box=None, pad_edge=False)
+        for i, tab in enumerate(seg.tables):
+            a, b, c, d = tab.coefficients
+            t.add_row(str(i), f"{a:+.3f} {b:+.3f} {c:+.3f}", f"{d:.3f}", str(tab.n_inliers),
+                      str(len(tab.hull)))
+        console.print(t)
+    if seg.objects:
+        t = Table("object", "points", "centroid x y z (m)", "w x d x h (cm)", "bbox u0 v0 u1 v1", "table",
+                  box=None, pad_edge=False)
+        for o in seg.objects:
+            cx, cy, cz = o.centroid
+            w, d, h = o.size * 100
+            t.add_row(str(o.index), str(o.n_points), f"{cx:+.2f} {cy:+.2f} {cz:.2f}",
+                      f"{w:.0f} x {d:.0f} x {h:.0f}", "" if o.bbox is None else " ".join(map(str, o.bbox)),
+                      "" if o.table is None else str(o.table))
+        console.print(t)
+    if written:
+        console.print(f"[dim]wrote {len(written)} file(s) to {written[0].parent}[/dim]")

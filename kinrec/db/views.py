@@ -9,6 +9,7 @@ in memory, e.g. for leave-one-scene-out evaluation without writing 45 files).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -65,7 +66,9 @@ class ModelViews:
             ``cloud_points[cloud_offsets[i]:cloud_offsets[i + 1]]`` (ragged, as stored in HDF5);
             cloud_normals: same shape as cloud_points, or None.
         poses: (V, 4, 4) float64, NaN where unknown.
-        stats: per-database calibration figures (e.g. leave-one-view-out chi-square thresholds).
+        stats: per-database calibration figures (e.g. leave-one-view-out chi-square thresholds;
+            JSON-able values, possibly nested, as stored by ``ModelDB.set_stats``).
+        view_ids: (V,) int64 stable ids of the views in the database, or None when built in memory.
     """
 
     names: np.ndarray
@@ -80,7 +83,8 @@ class ModelViews:
     cloud_offsets: np.ndarray
     cloud_normals: np.ndarray | None
     poses: np.ndarray
-    stats: dict[str, float] = field(default_factory=dict)
+    stats: dict[str, Any] = field(default_factory=dict)
+    view_ids: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.names)
@@ -129,7 +133,13 @@ class ModelViews:
 
     def subset(self, keep: np.ndarray) -> ModelViews:
         """The views where ``keep`` (bool (V,) or index array) holds, in order."""
-        idx = np.flatnonzero(keep) if np.asarray(keep).dtype == bool else np.asarray(keep)
+        keep = np.asarray(keep)
+        if keep.dtype == bool:
+            if keep.shape != (len(self),):
+                raise ValueError(f"boolean mask of shape {keep.shape} for {len(self)} views")
+            idx = np.flatnonzero(keep)
+        else:
+            idx = keep.astype(np.int64).reshape(-1)  # an empty list arrives as float64
         chunks = [self.cloud(i) for i in idx]
         offsets = np.concatenate([[0], np.cumsum([len(c) for c in chunks])]).astype(np.int64)
         normals = None
@@ -144,4 +154,5 @@ class ModelViews:
             cloud_points=(np.concatenate(chunks) if chunks else np.zeros((0, 3), np.float32)),
             cloud_offsets=offsets, cloud_normals=normals, poses=self.poses[idx],
             stats={},  # calibration belongs to the full set; recompute for a subset
+            view_ids=None if self.view_ids is None else self.view_ids[idx],
         )

@@ -1,0 +1,705 @@
+"""The model database: one HDF5 file (h5py) holding every training view of every object.
+
+File layout (schema 1)::
+
+    /                       attrs: format="kinrec-model-db", schema_version=1, created, modified,
+                                   kinrec_version, next_view_id
+    /views/view_id          (V,)      int64    stable id, never reused (returned by ``append``)
+    /views/name             (V,)      utf-8    instance name, e.g. coke_can_1
+    /views/category         (V,)      utf-8    geometric class, e.g. soda_can
+    /views/color            (V,)      utf-8    colour class, e.g. cola ("" if not given)
+    /views/source           (V,)      utf-8    file the view came from
+    /views/time             (V,)      utf-8    ISO-8601 UTC, when trained
+    /views/meta             (V,)      utf-8    JSON object of free key/values
+    /views/centroid         (V, 3)    float64
+    /views/size             (V, 3)    float64  oriented size [width, depth, height] (m)
+    /views/n_points         (V,)      int64    points of the full-resolution view
+    /views/pose             (V, 4, 4) float64  NaN where unknown
+    /views/has_normals      (V,)      bool
+    /descriptors/<key>      (V, D)    float32  one dataset per descriptor; NaN rows where a view
+                                               lacks that descriptor (key added after it was trained)
+    /clouds/points          (N, 3)    float32  every view's cloud voxelised to 5 mm, concatenated
+    /clouds/normals         (N, 3)    float32  (only once some view has normals; NaN where none)
+    /clouds/offsets         (V + 1,)  int64    view i = points[offsets[i]:offsets[i + 1]]
+    /stats                  attrs: json = the calibration dict (``set_stats`` / ``stats``)
+
+Every dataset is chunked and resizable along its first axis, so ``append`` only extends them: the
+existing rows are neither rewritten nor recomputed (adding an object must not retrain the others).
+A new descriptor key is a new dataset under ``/descriptors``; readers take whatever keys are there,
+so it needs no schema bump.
+
+Writes are atomic: the file is copied to ``<path>.tmp-<pid>`` in the same directory, the copy is
+modified, flushed, fsync'ed and renamed over the original with ``os.replace``. A writer killed
+midway leaves the old file intact; its temp file is removed by the next write. One writer at a
+time: two concurrent writers do not corrupt the file, but the last rename wins.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import glob
+import json
+import os
+import re
+import shutil
+from collections.abc import Iterator
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import IO, Any
+
+import h5py
+import numpy as np
+
+from kinrec.db.views import DESCRIPTOR_SIZES, ModelViews, ViewRecord
+from kinrec.errors import DatabaseError
+
+FORMAT = "kinrec-model-db"
+SCHEMA_VERSION = 1
+
+_STR = h5py.string_dtype("utf-8")
+# What h5py/numpy raise on a file whose structure is damaged (datasets of the wrong kind or shape).
+_CORRUPT = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError, AttributeError)
+_TEXT_COLUMNS = ("name", "category", "color", "source", "time", "meta")
+_ROW_CHUNK = 256          # views per chunk of the per-view datasets
+_POINT_CHUNK = 4096       # points per chunk of /clouds/* (48 KiB)
+
+
+def _descriptor_chunk(width: int) -> int:
+    """Rows per chunk of a (V, width) float32 dataset: about 64 KiB, so small databases stay small."""
+    return max(1, min(_ROW_CHUNK, 2**14 // width))
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _kinrec_version() -> str:
+    from kinrec import __version__
+
+    return __version__
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
+
+
+def _fsync_dir(directory: Path) -> None:
+    with contextlib.suppress(OSError):  # not every filesystem lets a directory be fsync'ed
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _resizable(group: h5py.Group, name: str, tail: tuple[int, ...], dtype: Any, chunk: int,
+               fill: Any = None) -> h5py.Dataset:
+    return group.create_dataset(name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype,
+                                chunks=(chunk, *tail), fillvalue=fill)
+
+
+def _extend(ds: h5py.Dataset, values: np.ndarray) -> None:
+    """Append rows to a resizable dataset (the rows already there are not touched)."""
+    n = ds.shape[0]
+    if len(values) == 0:
+        return
+    ds.resize(n + len(values), axis=0)
+    ds[n:] = values
+
+
+def _init_layout(f: h5py.File, created: str | None = None) -> None:
+    f.attrs["format"] = FORMAT
+    f.attrs["schema_version"] = np.int64(SCHEMA_VERSION)
+    f.attrs["created"] = created or _now()
+    f.attrs["modified"] = f.attrs["created"]
+    f.attrs["kinrec_version"] = _kinrec_version()
+    f.attrs["next_view_id"] = np.int64(0)
+    views = f.create_group("views")
+    _resizable(views, "view_id", (), np.int64, _ROW_CHUNK)
+    for col in _TEXT_COLUMNS:
+        _resizable(views, col, (), _STR, _ROW_CHUNK)
+    _resizable(views, "centroid", (3,), np.float64, _ROW_CHUNK)
+    _resizable(views, "size", (3,), np.float64, _ROW_CHUNK)
+    _resizable(views, "n_points", (), np.int64, _ROW_CHUNK)
+    _resizable(views, "pose", (4, 4), np.float64, _ROW_CHUNK, fill=np.nan)
+    _resizable(views, "has_normals", (), np.bool_, _ROW_CHUNK)
+    f.create_group("descriptors")
+    clouds = f.create_group("clouds")
+    _resizable(clouds, "points", (3,), np.float32, _POINT_CHUNK)
+    offsets = _resizable(clouds, "offsets", (), np.int64, _ROW_CHUNK)
+    _extend(offsets, np.zeros(1, np.int64))
+    stats = f.create_group("stats")
+    stats.attrs["json"] = "{}"
+
+
+def _check_record(r: ViewRecord, i: int) -> None:
+    """Shapes and types of one record; a ValueError here is a bug in the caller, not user input."""
+    where = f"record {i} ({r.source or r.name!r})"
+    if not isinstance(r.name, str) or not r.name:
+        raise ValueError(f"{where}: name must be a non-empty string")
+    for attr in ("category", "color", "source", "time"):
+        if not isinstance(getattr(r, attr), str):
+            raise ValueError(f"{where}: {attr} must be a string")
+    cloud = np.asarray(r.cloud)
+    if cloud.ndim != 2 or cloud.shape[1] != 3:
+        raise ValueError(f"{where}: cloud must be (M, 3), got {cloud.shape}")
+    if r.cloud_normals is not None and np.shape(r.cloud_normals) != cloud.shape:
+        raise ValueError(f"{where}: cloud_normals must match cloud {cloud.shape}, "
+                         f"got {np.shape(r.cloud_normals)}")
+    if np.shape(r.centroid) != (3,) or np.shape(r.size) != (3,):
+        raise ValueError(f"{where}: centroid and size must be (3,)")
+    if r.pose is not None and np.shape(r.pose) != (4, 4):
+        raise ValueError(f"{where}: pose must be (4, 4), got {np.shape(r.pose)}")
+    if not all(isinstance(k, str) for k in r.meta):
+        raise ValueError(f"{where}: meta keys must be strings")
+    for key, value in r.descriptors.items():
+        if not re.fullmatch(r"[A-Za-z0-9_.-]+", key):
+            raise ValueError(f"{where}: descriptor key {key!r} is not a plain name")
+        shape = np.shape(value)
+        if len(shape) != 1:
+            raise ValueError(f"{where}: descriptor {key} must be 1-D, got {shape}")
+        if key in DESCRIPTOR_SIZES and shape[0] != DESCRIPTOR_SIZES[key]:
+            raise ValueError(f"{where}: descriptor {key} has {shape[0]} values, "
+                             f"expected {DESCRIPTOR_SIZES[key]}")
+
+
+class ModelDB:
+    """A model database file. Opening checks that it is a kinrec database this version can read.
+
+    Nothing is held open between calls: every read opens the file, every write goes through an
+    atomic copy-modify-rename (see the module docstring), so readers never see a half-written file.
+
+    Raises:
+        DatabaseError: missing, not HDF5, truncated/corrupt, foreign HDF5, or a newer schema.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        with self._open_read():
+            pass
+
+    # -- opening -----------------------------------------------------------------------------
+
+    @classmethod
+    def create(cls, path: str | os.PathLike[str], overwrite: bool = False) -> ModelDB:
+        """Create an empty database (atomically; parent directories are made).
+
+        Raises:
+            DatabaseError: the file exists and ``overwrite`` is False, or it exists and is not a kinrec
+            database (any schema; an empty file counts as none), or it cannot be written.
+        """
+        path = Path(path)
+        if path.is_dir():
+            raise DatabaseError("is a directory", path)
+        if path.exists() and not overwrite:
+            raise DatabaseError("already exists (remove it, or create with overwrite)", path)
+        if path.exists() and not _is_kinrec_file(path):
+            # Guard against `--db scene.pcd` and the like: overwrite only replaces a model database.
+            raise DatabaseError("exists and is not a kinrec model database; not overwriting it "
+                                "(delete it first if it should go)", path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise DatabaseError(f"cannot create its directory: {exc.strerror or exc}", path) from None
+        db = cls.__new__(cls)
+        db.path = path
+        with db._writing(copy=False) as f:
+            _init_layout(f)
+        return db
+
+    @classmethod
+    def open_or_create(cls, path: str | os.PathLike[str]) -> ModelDB:
+        """The database at ``path``, created empty if there is no file there yet (for ``train``)."""
+        return cls(path) if Path(path).exists() else cls.create(path)
+
+    @contextlib.contextmanager
+    def _open_read(self) -> Iterator[h5py.File]:
+        path = self.path
+        if not path.exists():
+            raise DatabaseError("no such model database (create one with `kinrec train`)", path)
+        if path.is_dir():
+            raise DatabaseError("is a directory, not a model database", path)
+        try:
+            is_hdf5 = h5py.is_hdf5(str(path))
+        except OSError as exc:
+            raise DatabaseError(f"cannot read: {exc}", path) from None
+        if not is_hdf5:
+            raise DatabaseError("not an HDF5 file, so not a kinrec model database", path)
+        try:
+            f = h5py.File(path, "r")
+        except OSError as exc:
+            raise DatabaseError(f"cannot open as HDF5, truncated or corrupt ({_short(exc)})", path) from None
+        try:
+            self._check_header(f)
+            yield f
+        except _CORRUPT as exc:
+            raise DatabaseError(f"corrupt model database ({_short(exc)})", path) from None
+        finally:
+            f.close()
+
+    def _check_header(self, f: h5py.File) -> None:
+        fmt = f.attrs.get("format")
+        if isinstance(fmt, bytes):
+            fmt = fmt.decode("utf-8", "replace")
+        if fmt != FORMAT:
+            raise DatabaseError("an HDF5 file but not a kinrec model database (no format="
+                                f"{FORMAT!r} attribute)", self.path)
+        try:
+            version = int(f.attrs["schema_version"])
+        except (KeyError, TypeError, ValueError):
+            raise DatabaseError("kinrec model database without a valid schema_version", self.path) from None
+        if version > SCHEMA_VERSION:
+            raise DatabaseError(f"schema version {version} is newer than this kinrec reads "
+                                f"({SCHEMA_VERSION}); upgrade kinrec", self.path)
+        if version < 1:
+            raise DatabaseError(f"invalid schema version {version}", self.path)
+        missing = [g for g in ("views", "descriptors", "clouds", "stats") if g not in f]
+        if missing:
+            raise DatabaseError(f"corrupt model database (missing groups {missing})", self.path)
+        n = f["views/view_id"].shape[0]
+        lengths = {f"views/{k}": f[f"views/{k}"].shape[0] for k in f["views"]}
+        lengths.update({f"descriptors/{k}": f[f"descriptors/{k}"].shape[0] for k in f["descriptors"]})
+        bad = sorted(k for k, v in lengths.items() if v != n)
+        if bad or f["clouds/offsets"].shape[0] != n + 1:
+            raise DatabaseError(f"corrupt model database (row counts differ: {bad or 'clouds/offsets'})",
+                                self.path)
+        offsets = f["clouds/offsets"][()]
+        n_points = f["clouds/points"].shape[0]
+        normals_ok = "normals" not in f["clouds"] or f["clouds/normals"].shape == (n_points, 3)
+        if (offsets[0] != 0 or offsets[-1] != n_points or np.any(np.diff(offsets) < 0) or not normals_ok
+                or f["clouds/points"].shape[1:] != (3,)):
+            raise DatabaseError("corrupt model database (cloud offsets do not match the points)", self.path)
+        flat = [k for k, ds in f["descriptors"].items() if ds.ndim != 2]
+        if flat:
+            raise DatabaseError(f"corrupt model database (descriptors {flat} are not 2-D)", self.path)
+
+    # -- atomic writing ----------------------------------------------------------------------
+
+    def _target(self) -> Path:
+        """The file a write replaces: through a symlink, the real file (the link stays a link)."""
+        return self.path.resolve() if self.path.is_symlink() else self.path
+
+    def _clean_stale_temps(self, target: Path) -> None:
+        """Remove temp files left by writers that died (their pid is gone) or by this process."""
+        prefix = target.name + ".tmp-"
+        for p in target.parent.glob(glob.escape(prefix) + "*"):
+            m = re.match(r"(\d+)$", p.name[len(prefix):])
+            if m is None:
+                continue
+            pid = int(m.group(1))
+            if pid == os.getpid() or not _pid_alive(pid):
+                with contextlib.suppress(OSError):
+                    p.unlink()
+
+    @contextlib.contextmanager
+    def _writing(self, copy: bool = True) -> Iterator[h5py.File]:
+        """Yield the database copied aside (or a new empty file), then fsync and rename it over."""
+        if copy:
+            with self._open_read():  # the file may have changed since it was opened
+                pass
+        target = self._target()
+        self._clean_stale_temps(target)
+        tmp = target.with_name(f"{target.name}.tmp-{os.getpid()}")
+        try:
+            if copy:
+                shutil.copyfile(target, tmp)
+                shutil.copymode(target, tmp)
+            f = h5py.File(tmp, "r+" if copy else "w")
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            raise DatabaseError(f"cannot write beside it: {_short(exc)}", self.path) from None
+        try:
+            try:
+                yield f
+                f.attrs["modified"] = _now()
+            finally:
+                f.close()
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            os.replace(tmp, target)
+            _fsync_dir(target.parent)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
+        except BaseException:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            raise
+
+    # -- writing -----------------------------------------------------------------------------
+
+    def append(self, records: list[ViewRecord], stats: dict[str, Any] | None = None) -> list[int]:
+        """Add training views; returns their view ids (stable, never reused).
+
+        ``stats``: also replace the calibration figures, in the same atomic write (so an interrupted
+        ``train`` never leaves views without the thresholds calibrated on them).
+
+        Existing rows are not touched: every dataset is extended. A descriptor key the file does not
+        have yet gets a new dataset, NaN for the views already stored; a stored key a record lacks
+        is NaN in that record's row.
+
+        Raises:
+            ValueError: a malformed record (wrong shapes; a caller bug).
+            DatabaseError: an object already stored with another category or colour, or a write error.
+        """
+        records = list(records)
+        for i, r in enumerate(records):
+            _check_record(r, i)
+        if not records and stats is None:
+            return []
+        text = None if stats is None else _stats_json(stats)
+        with self._writing() as f:
+            ids = self._append_into(f, records) if records else []
+            if text is not None:
+                f["stats"].attrs["json"] = text
+            return ids
+
+    def _append_into(self, f: h5py.File, records: list[ViewRecord]) -> list[int]:
+        views, descs, clouds = f["views"], f["descriptors"], f["clouds"]
+        n_old = views["view_id"].shape[0]
+        self._check_labels(f, records)
+        # Widths of the descriptors: the stored dataset's, else the first record carrying the key.
+        widths = {k: descs[k].shape[1] for k in descs}
+        for i, r in enumerate(records):
+            for k, v in r.descriptors.items():
+                width = widths.setdefault(k, len(v))
+                if len(v) != width:
+                    raise ValueError(f"record {i} ({r.source or r.name!r}): descriptor {k} has "
+                                     f"{len(v)} values, the database stores {width}")
+        first_id = int(f.attrs["next_view_id"])
+        ids = list(range(first_id, first_id + len(records)))
+        now = _now()
+        _extend(views["view_id"], np.array(ids, np.int64))
+        columns = {
+            "name": [r.name for r in records],
+            "category": [r.category for r in records],
+            "color": [r.color for r in records],
+            "source": [r.source for r in records],
+            "time": [r.time or now for r in records],
+            "meta": [json.dumps({str(k): v for k, v in r.meta.items()}, sort_keys=True,
+                                ensure_ascii=False, default=str) for r in records],
+        }
+        for col, values in columns.items():
+            _extend(views[col], np.array(values, dtype=object))
+        _extend(views["centroid"], np.array([r.centroid for r in records], np.float64))
+        _extend(views["size"], np.array([r.size for r in records], np.float64))
+        _extend(views["n_points"], np.array([r.n_points for r in records], np.int64))
+        poses = np.full((len(records), 4, 4), np.nan)
+        for i, r in enumerate(records):
+            if r.pose is not None:
+                poses[i] = r.pose
+        _extend(views["pose"], poses)
+        has_normals = np.array([r.cloud_normals is not None for r in records])
+        _extend(views["has_normals"], has_normals)
+        for k, width in widths.items():
+            if k not in descs:
+                ds = _resizable(descs, k, (width,), np.float32, _descriptor_chunk(width),
+                                fill=np.nan)
+                ds.resize(n_old, axis=0)  # NaN rows (the fill value) for views stored before the key
+            block = np.full((len(records), width), np.nan, np.float32)
+            for i, r in enumerate(records):
+                if k in r.descriptors:
+                    block[i] = np.asarray(r.descriptors[k], np.float32)
+            _extend(descs[k], block)
+        # Clouds: ragged, appended after the last stored point.
+        points = clouds["points"]
+        n_pts_old = points.shape[0]
+        counts = np.array([len(r.cloud) for r in records], np.int64)
+        _extend(clouds["offsets"], n_pts_old + np.cumsum(counts))
+        new_points = (np.concatenate([np.asarray(r.cloud, np.float32) for r in records])
+                      if counts.sum() else np.zeros((0, 3), np.float32))
+        _extend(points, new_points)
+        if has_normals.any() or "normals" in clouds:
+            if "normals" not in clouds:
+                normals_ds = _resizable(clouds, "normals", (3,), np.float32, _POINT_CHUNK, fill=np.nan)
+                normals_ds.resize(n_pts_old, axis=0)
+            block = np.full((int(counts.sum()), 3), np.nan, np.float32)
+            start = 0
+            for r, c in zip(records, counts):
+                if r.cloud_normals is not None:
+                    block[start:start + c] = np.asarray(r.cloud_normals, np.float32)
+                start += c
+            _extend(clouds["normals"], block)
+        f.attrs["next_view_id"] = np.int64(first_id + len(records))
+        return ids
+
+    def _check_labels(self, f: h5py.File, records: list[ViewRecord]) -> None:
+        """One object, one category and colour: refuse a record that contradicts the stored ones."""
+        names = f["views/name"].asstr()[()]
+        known: dict[str, tuple[str, str]] = {}
+        if len(names):
+            cats, cols = f["views/category"].asstr()[()], f["views/color"].asstr()[()]
+            for n, c, k in zip(names, cats, cols):
+                known.setdefault(n, (c, k))
+        for r in records:
+            label = known.setdefault(r.name, (r.category, r.color))
+            if label != (r.category, r.color):
+                raise DatabaseError(
+                    f"object {r.name!r} is stored as category {label[0]!r} colour {label[1]!r}; "
+                    f"a view ({r.source or 'no source'}) says {r.category!r} {r.color!r} — remove the "
+                    "object first to relabel it", self.path)
+
+    def remove(self, name: str) -> int:
+        """Remove every view of object ``name``; returns how many were removed (0: nothing written).
+
+        The file is rebuilt from the remaining rows (HDF5 does not give back space of shrunk
+        datasets), keeping their view ids, times and the database's stats and created date. A
+        descriptor no remaining view has is dropped.
+        """
+        with self._open_read() as f:
+            names = f["views/name"].asstr()[()]
+            keep = names != name
+            n_removed = int((~keep).sum())
+            if n_removed == 0:
+                return 0
+            raw = _read_raw(f)
+            created = str(f.attrs.get("created", _now()))
+            next_id = int(f.attrs["next_view_id"])
+            stats_json = str(f["stats"].attrs.get("json", "{}"))
+        idx = np.flatnonzero(keep)
+        with self._writing(copy=False) as g:
+            _init_layout(g, created=created)
+            g.attrs["next_view_id"] = np.int64(next_id)
+            g["stats"].attrs["json"] = stats_json
+            views = g["views"]
+            for col, values in raw["views"].items():
+                _extend(views[col], values[idx])
+            for k, values in raw["descriptors"].items():
+                values = values[idx]
+                if np.isnan(values).all():
+                    continue  # no remaining view has this descriptor: drop the key
+                width = values.shape[1]
+                ds = _resizable(g["descriptors"], k, (width,), np.float32,
+                                _descriptor_chunk(width), fill=np.nan)
+                _extend(ds, values)
+            offsets = raw["offsets"]
+            counts = (offsets[1:] - offsets[:-1])[idx]
+            spans = [np.arange(offsets[i], offsets[i + 1]) for i in idx]
+            take = np.concatenate(spans) if spans else np.zeros(0, np.int64)
+            _extend(g["clouds/offsets"], np.cumsum(counts).astype(np.int64))
+            _extend(g["clouds/points"], raw["points"][take])
+            if raw["normals"] is not None and raw["views"]["has_normals"][idx].any():
+                ds = _resizable(g["clouds"], "normals", (3,), np.float32, _POINT_CHUNK, fill=np.nan)
+                _extend(ds, raw["normals"][take])
+        return n_removed
+
+    def set_stats(self, stats: dict[str, Any]) -> None:
+        """Store the calibration figures (JSON-able: numbers, strings, nested dicts and lists).
+
+        E.g. ``{"accept": 40.0, "reject": 200.0, "unknown": 63.9, "lovo_mean": {"coke_can_1": 21.3}}``.
+        Replaces what was stored. Floats round-trip exactly.
+        """
+        text = _stats_json(stats)
+        with self._writing() as f:
+            f["stats"].attrs["json"] = text
+
+    # -- reading -----------------------------------------------------------------------------
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        """The calibration dict stored by ``set_stats`` ({} if none)."""
+        with self._open_read() as f:
+            return json.loads(str(f["stats"].attrs.get("json", "{}")))
+
+    def load(self) -> ModelViews:
+        """Every view into memory as arrays (what the recognisers search)."""
+        with self._open_read() as f:
+            raw = _read_raw(f)
+            stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
+        v = raw["views"]
+        normals = raw["normals"]
+        if normals is not None and not bool(np.all(v["has_normals"])):
+            normals = None  # ModelViews holds normals for all views or none
+        return ModelViews(
+            names=v["name"], categories=v["category"], colors=v["color"], sources=v["source"],
+            descriptors=raw["descriptors"], centroids=v["centroid"], sizes=v["size"],
+            n_points=v["n_points"], cloud_points=raw["points"], cloud_offsets=raw["offsets"],
+            cloud_normals=normals, poses=v["pose"], stats=stats, view_ids=v["view_id"],
+        )
+
+    def views_of(self, name: str) -> list[ViewRecord]:
+        """The stored views of object ``name`` as records ([] if there is none)."""
+        with self._open_read() as f:
+            names = f["views/name"].asstr()[()]
+            idx = np.flatnonzero(names == name)
+            if len(idx) == 0:
+                return []
+            sel = idx.tolist()
+            cols = {c: f[f"views/{c}"].asstr()[sel] for c in _TEXT_COLUMNS}
+            num = {c: f[f"views/{c}"][sel] for c in ("centroid", "size", "n_points", "pose", "has_normals")}
+            descs = {k: ds[sel] for k, ds in f["descriptors"].items()}
+            offsets = f["clouds/offsets"][()]
+            has_normals_ds = "normals" in f["clouds"]
+            records = []
+            for j, i in enumerate(idx):
+                lo, hi = int(offsets[i]), int(offsets[i + 1])
+                pose = num["pose"][j]
+                records.append(ViewRecord(
+                    name=str(cols["name"][j]), category=str(cols["category"][j]),
+                    color=str(cols["color"][j]),
+                    descriptors={k: d[j] for k, d in descs.items() if not np.isnan(d[j]).all()},
+                    cloud=f["clouds/points"][lo:hi],
+                    centroid=num["centroid"][j], size=num["size"][j], n_points=int(num["n_points"][j]),
+                    cloud_normals=(f["clouds/normals"][lo:hi]
+                                   if has_normals_ds and num["has_normals"][j] else None),
+                    pose=None if np.isnan(pose).all() else pose,
+                    source=str(cols["source"][j]), time=str(cols["time"][j]),
+                    meta=json.loads(cols["meta"][j]),
+                ))
+            return records
+
+    def list_objects(self) -> list[tuple[str, str, str, int]]:
+        """(name, category, color, n_views) per object, in the order objects were first added."""
+        with self._open_read() as f:
+            names = f["views/name"].asstr()[()]
+            cats = f["views/category"].asstr()[()]
+            cols = f["views/color"].asstr()[()]
+        objects: dict[str, list] = {}
+        for n, c, k in zip(names, cats, cols):
+            entry = objects.setdefault(str(n), [str(n), str(c), str(k), 0])
+            entry[3] += 1
+        return [tuple(e) for e in objects.values()]  # type: ignore[misc]
+
+    def info(self) -> dict[str, Any]:
+        """Summary: path, format, schema, counts, descriptors (key -> length), dates, size on disk."""
+        with self._open_read() as f:
+            names = f["views/name"].asstr()[()]
+            out = {
+                "path": str(self.path),
+                "format": FORMAT,
+                "schema_version": int(f.attrs["schema_version"]),
+                "kinrec_version": str(f.attrs.get("kinrec_version", "")),
+                "n_views": int(len(names)),
+                "n_objects": int(len(set(names.tolist()))),
+                "n_cloud_points": int(f["clouds/points"].shape[0]),
+                "normals": bool(np.any(f["views/has_normals"][()])),
+                "descriptors": {k: int(ds.shape[1]) for k, ds in f["descriptors"].items()},
+                "created": str(f.attrs.get("created", "")),
+                "modified": str(f.attrs.get("modified", "")),
+                "stats": sorted(json.loads(str(f["stats"].attrs.get("json", "{}")))),
+            }
+        out["size_bytes"] = self.path.stat().st_size
+        return out
+
+    def export_text(self, out: str | os.PathLike[str] | IO[str]) -> None:
+        """Write a human-readable dump (a path, or an open text stream such as sys.stdout).
+
+        Like the ``.mdl`` model files of the RoboCup thesis: a header, then one block per view with
+        its name, labels, metainfo, geometry and every descriptor value (shortest exact text).
+        """
+        info = self.info()
+        stats = self.stats
+        with self._open_read() as f:
+            raw = _read_raw(f)
+        if hasattr(out, "write"):
+            _write_text(out, info, stats, raw)  # type: ignore[arg-type]
+            return
+        try:
+            with open(out, "w", encoding="utf-8") as stream:  # type: ignore[arg-type]
+                _write_text(stream, info, stats, raw)
+        except OSError as exc:
+            raise DatabaseError(f"cannot write export: {exc.strerror or exc}", out) from None  # type: ignore[arg-type]
+
+    def __repr__(self) -> str:
+        return f"ModelDB({str(self.path)!r})"
+
+
+def _is_kinrec_file(path: Path) -> bool:
+    """Whether ``path`` is empty or an HDF5 file with kinrec's format attribute (of any schema)."""
+    try:
+        if path.stat().st_size == 0:
+            return True
+        with h5py.File(path, "r") as f:
+            fmt = f.attrs.get("format")
+    except OSError:
+        return False
+    return (fmt.decode("utf-8", "replace") if isinstance(fmt, bytes) else fmt) == FORMAT
+
+
+def _stats_json(stats: dict[str, Any]) -> str:
+    try:
+        return json.dumps(stats, sort_keys=True, allow_nan=True, default=_json_default)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"stats must be JSON-able: {exc}") from None
+
+
+def _short(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:200] or type(exc).__name__
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"{type(obj).__name__} is not JSON-able")
+
+
+def _read_raw(f: h5py.File) -> dict[str, Any]:
+    """Every dataset into memory (one read per dataset: what makes ``load`` fast)."""
+    views: dict[str, np.ndarray] = {}
+    for col in f["views"]:
+        ds = f[f"views/{col}"]
+        if h5py.check_string_dtype(ds.dtype) is not None:
+            views[col] = np.array(ds.asstr()[()].tolist(), dtype=str).reshape(-1)
+        else:
+            views[col] = ds[()]
+    return {
+        "views": views,
+        "descriptors": {k: ds[()] for k, ds in f["descriptors"].items()},
+        "points": f["clouds/points"][()],
+        "normals": f["clouds/normals"][()] if "normals" in f["clouds"] else None,
+        "offsets": f["clouds/offsets"][()],
+    }
+
+
+def _line(text: object) -> str:
+    """A free-text field on one line of the dump."""
+    return str(text).replace("\\", "\\\\").replace("\n", "\\n").replace("\r", "\\r")
+
+
+def _fmt(values: np.ndarray) -> str:
+    """Shortest text that reads back to the same float32 / float64 value (numpy scalar ``str``)."""
+    return " ".join(str(x) for x in np.ravel(values))
+
+
+def _write_text(out: IO[str], info: dict[str, Any], stats: dict[str, Any], raw: dict[str, Any]) -> None:
+    v = raw["views"]
+    w = out.write
+    w(f"# kinrec model database {info['path']}\n")
+    w(f"# format {info['format']} schema {info['schema_version']}; {info['n_views']} views of "
+      f"{info['n_objects']} objects; created {info['created']}, modified {info['modified']}\n")
+    w("# descriptors: " + (", ".join(f"{k} ({d})" for k, d in info["descriptors"].items()) or "none") + "\n")
+    w(f"stats: {json.dumps(stats, sort_keys=True)}\n")
+    offsets = raw["offsets"]
+    for i in range(len(v["view_id"])):
+        w("\n")
+        w(f"[view {int(v['view_id'][i])}]\n")
+        w(f"name: {_line(v['name'][i])}\n")
+        w(f"category: {_line(v['category'][i])}\n")
+        w(f"color: {_line(v['color'][i])}\n")
+        w(f"source: {_line(v['source'][i])}\n")
+        w(f"time: {_line(v['time'][i])}\n")
+        for key, value in json.loads(v["meta"][i]).items():
+            w(f"meta.{_line(key)}: {_line(value)}\n")
+        w(f"n_points: {int(v['n_points'][i])}\n")
+        w(f"centroid: {_fmt(v['centroid'][i])}\n")
+        w(f"size: {_fmt(v['size'][i])}\n")
+        pose = v["pose"][i]
+        w(f"pose: {'unknown' if np.isnan(pose).all() else _fmt(pose)}\n")
+        w(f"cloud_points: {int(offsets[i + 1] - offsets[i])}"
+          f"{' (with normals)' if v['has_normals'][i] else ''}\n")
+        for key, values in raw["descriptors"].items():
+            row = values[i]
+            w(f"{key} ({len(row)}): {'absent' if np.isnan(row).all() else _fmt(row)}\n")

@@ -1,0 +1,71 @@
+"""Hue-saturation colour histograms of views, via OpenCV (``cv2.calcHist`` / ``cv2.compareHist``).
+
+The 2-D H-S histogram is OpenCV's classic colour model for object histograms (hue and saturation,
+brightness ignored): 30 hue bins over OpenCV's 8-bit hue range 0..179 (6 degrees each) by 32
+saturation bins over 0..255. ``kinrec.db`` stores it flattened (30 * 32 floats, key ``hs_hist``).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+H_BINS = 30
+S_BINS = 32
+
+CompareMethod = Literal["correlation", "bhattacharyya", "chisqr", "intersection"]
+
+
+def hs_histogram(colors: np.ndarray, *, h_bins: int = H_BINS, s_bins: int = S_BINS,
+                 value_threshold: int = 0) -> np.ndarray:
+    """Normalised 2-D hue-saturation histogram of a view's points.
+
+    Args:
+        colors: (N, 3) uint8 RGB.
+        h_bins, s_bins: bins over hue 0..179 (OpenCV's 8-bit HSV) and saturation 0..255.
+        value_threshold: points with V (0..255) below it are left out (dark pixels have no colour).
+
+    Returns:
+        (h_bins, s_bins) float32 summing to 1 (all zero when no point is counted).
+    """
+    import cv2
+
+    rgb = np.ascontiguousarray(np.asarray(colors, dtype=np.uint8).reshape(-1, 1, 3))
+    if len(rgb) == 0:
+        return np.zeros((h_bins, s_bins), dtype=np.float32)
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    mask = None
+    if value_threshold > 0:
+        mask = (hsv[..., 2] >= value_threshold).astype(np.uint8)
+    hist = cv2.calcHist([hsv], [0, 1], mask, [h_bins, s_bins], [0, 180, 0, 256])
+    total = float(hist.sum())
+    if total > 0:
+        hist /= total
+    return hist.astype(np.float32)
+
+
+_METHODS = {
+    "correlation": 0,     # cv2.HISTCMP_CORREL: 1 = identical
+    "chisqr": 1,          # cv2.HISTCMP_CHISQR: sum (a-b)^2 / a (OpenCV's asymmetric form), 0 = identical
+    "intersection": 2,    # cv2.HISTCMP_INTERSECT: sum min(a, b), 1 = identical for normalised histograms
+    "bhattacharyya": 3,   # cv2.HISTCMP_BHATTACHARYYA: 0 = identical, 1 = disjoint
+}
+
+
+def compare_hs(a: np.ndarray, b: np.ndarray, method: CompareMethod = "correlation") -> float:
+    """Compare two H-S histograms with ``cv2.compareHist``.
+
+    a, b: (h_bins, s_bins) or flattened histograms of the same size (``hs_histogram``). Returns the
+    OpenCV score: similarity for "correlation" and "intersection", distance for "bhattacharyya" and
+    "chisqr".
+    """
+    import cv2
+
+    if method not in _METHODS:
+        raise ValueError(f"method must be one of {sorted(_METHODS)}, not {method!r}")
+    ha = np.ascontiguousarray(a, dtype=np.float32).ravel()
+    hb = np.ascontiguousarray(b, dtype=np.float32).ravel()
+    if ha.size != hb.size:
+        raise ValueError(f"histograms of different sizes: {ha.size} and {hb.size}")
+    return float(cv2.compareHist(ha, hb, _METHODS[method]))

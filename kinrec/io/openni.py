@@ -1,0 +1,891 @@
+"""Live RGB-D frames from an OpenNI2 device or ``.oni`` recording, as ``kinrec.frame.Frame``.
+
+Uses the real OpenNI2 runtime (Debian ``libopenni2-0``: the PrimeSense, ONI-file and ``Dummy``
+drivers; a Kinect v1 needs libfreenect's OpenNI2 driver, see docs/kinect.md) through the ``openni``
+Python bindings::
+
+    with OpenNISource(uri="Dummy") as src:          # or OpenNISource(oni="take.oni"), or no argument
+        for frame in src.frames(100):
+            ...                                     # organised (H*W, 3) float32 metres, NaN = no reading
+
+Runtime notes (each found on Debian's OpenNI2 2.2.0.33, and each handled here):
+
+* The bindings look for ``libOpenNI2.so`` but Debian ships only ``libOpenNI2.so.0``, and the runtime
+  loads drivers from ``<directory of the library as loaded>/OpenNI2/Drivers/lib*.so.0`` (the ini file
+  is read from ``/etc/openni2/OpenNI.ini`` whatever the directory). ``runtime_dir()`` therefore builds
+  a private directory of symlinks (the library, the system drivers, and any libfreenect driver found,
+  renamed to the ``.so.0`` pattern) in the user cache and initialises the bindings from it.
+* ``Dummy`` is never enumerated; it opens only by its URI. It streams 320x240 depth (mm) and RGB at
+  30 fps, frame indices from 1, timestamps in steps of 33 000 us, no field of view, no registration.
+* Its streams stop their thread asynchronously: destroying a stream less than one frame period after
+  stopping it, or stopping it before its thread has started, crashes the process (SIGSEGV) at
+  shutdown. ``close()`` waits accordingly, and closes recorder -> streams -> device -> runtime in that
+  order on every path; an ``atexit`` hook closes sources left open, before the bindings' own
+  ``atexit`` unload (which would crash on them).
+* The ONI-file driver drops every frame of a stream whose recording has no cropping property, which
+  the recorder writes only for devices that support cropping (Dummy does not). ``record`` /
+  ``record_oni`` add a "cropping off" property to such files (``make_oni_playable``) so they play.
+* The ONI-file driver's seek command never returns on such recordings, so ``start=N`` skips N frames
+  by reading them at full speed instead.
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes.util
+import hashlib
+import math
+import os
+import re
+import struct
+import tempfile
+import threading
+import time
+import weakref
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kinrec.errors import InputError
+from kinrec.frame import Frame, Intrinsics
+
+DUMMY_URI = "Dummy"
+DEFAULT_MODE_SIZE = (640, 480, 30)
+DEPTH_SCALE = 0.001  # metres per unit of OpenNI's DEPTH_1_MM format
+
+# Where Debian (and a typical source install) put the runtime and drivers.
+_LIB_DIRS = ("/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib", "/usr/local/lib")
+_EXTRA_DRIVER_DIRS = ("/usr/local/lib/OpenNI2-FreenectDriver", "/usr/local/lib64/OpenNI2-FreenectDriver",
+                      "/usr/lib/OpenNI2-FreenectDriver", "/usr/local/lib/OpenNI2/Drivers")
+_DUMMY_STOP_WAIT = 0.07  # s after stop before destroy: > one 30 fps frame (the Dummy thread's sleep)
+_DUMMY_START_WAIT = 0.05  # s after start before stop may be called (the thread sets its run flag)
+_RECORDER_DRAIN = 0.1  # s between stopping and destroying a recorder (see stop_recording)
+_POLL = 0.1  # s per wait slice, so Ctrl-C is seen promptly
+
+
+class OpenNIUnavailable(InputError):
+    """The OpenNI2 runtime or the ``openni`` Python bindings are not installed."""
+
+
+class DeviceNotFound(InputError):
+    """No device at the URI (or none at all); the message lists what was found."""
+
+
+class StreamStopped(InputError):
+    """A stream stopped delivering frames (device unplugged, or the stream stalled)."""
+
+
+# ----------------------------------------------------------------------------- runtime
+
+_atexit_ordered = False
+
+
+def _bindings():
+    global _atexit_ordered
+    try:
+        from openni import openni2
+    except ImportError as exc:
+        raise OpenNIUnavailable(f"the 'openni' Python bindings are not installed ({exc}); "
+                                "pip install openni") from None
+    if not _atexit_ordered:
+        # atexit runs last-in first-out: closing our sources must come before the bindings' unload.
+        atexit.unregister(_close_open_sources)
+        atexit.register(_close_open_sources)
+        _atexit_ordered = True
+    return openni2
+
+
+def _find_library() -> Path | None:
+    for env in ("OPENNI2_REDIST64", "OPENNI2_REDIST"):
+        folder = os.environ.get(env)
+        if folder and (Path(folder) / "libOpenNI2.so").is_file():
+            return Path(folder) / "libOpenNI2.so"
+    for folder in _LIB_DIRS:
+        for name in ("libOpenNI2.so.0", "libOpenNI2.so"):
+            if (Path(folder) / name).is_file():
+                return Path(folder) / name
+    found = ctypes.util.find_library("OpenNI2")
+    if found:
+        for folder in _LIB_DIRS:
+            if (Path(folder) / found).exists():
+                return Path(folder) / found
+    return None
+
+
+def _driver_files(lib: Path) -> list[tuple[str, Path]]:
+    """(name in the private Drivers dir, real file) for every driver to load."""
+    drivers: dict[str, Path] = {}
+    system = lib.parent / "OpenNI2" / "Drivers"
+    if system.is_dir():
+        for f in sorted(system.iterdir()):
+            if f.name.startswith("lib") and ".so" in f.name:
+                drivers[f.name.split(".so")[0] + ".so.0"] = f.resolve()
+    extra = [d for d in os.environ.get("KINREC_OPENNI2_DRIVERS", "").split(os.pathsep) if d]
+    for folder in (*_EXTRA_DRIVER_DIRS, *extra):
+        p = Path(folder)
+        if p.is_dir():
+            for f in sorted(p.iterdir()):
+                if f.name.startswith("lib") and ".so" in f.name:
+                    drivers.setdefault(f.name.split(".so")[0] + ".so.0", f.resolve())
+    return sorted(drivers.items())
+
+
+def _cache_root() -> Path:
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "kinrec" / "openni2"
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+        if os.access(base, os.W_OK):
+            return base
+    except OSError:
+        pass
+    base = Path(tempfile.gettempdir()) / f"kinrec-openni2-{os.getuid()}"
+    base.mkdir(parents=True, exist_ok=True)
+    return base
+
+
+def runtime_dir() -> Path:
+    """The directory to initialise the bindings from (holds ``libOpenNI2.so`` and ``OpenNI2/Drivers``).
+
+    A vendor redistributable named by ``$OPENNI2_REDIST64`` / ``$OPENNI2_REDIST`` is used as it is;
+    otherwise a private directory of symlinks to the system runtime is built (once per set of
+    drivers) in the user cache. Raises ``OpenNIUnavailable`` when no runtime is installed.
+    """
+    lib = _find_library()
+    if lib is None:
+        raise OpenNIUnavailable("the OpenNI2 runtime (libOpenNI2) is not installed; "
+                                "apt-get install libopenni2-0")
+    if lib.name == "libOpenNI2.so" and (lib.parent / "OpenNI2" / "Drivers").is_dir() and \
+            lib.parent not in {Path(d) for d in _LIB_DIRS}:
+        return lib.parent
+    drivers = _driver_files(lib)
+    if not drivers:
+        raise OpenNIUnavailable(f"no OpenNI2 drivers found beside {lib} (expected "
+                                f"{lib.parent / 'OpenNI2' / 'Drivers'})")
+    key = hashlib.sha1(repr((str(lib.resolve()), drivers)).encode()).hexdigest()[:12]
+    target = _cache_root() / f"rt-{key}"
+    if (target / "libOpenNI2.so").exists():
+        return target
+    staging = Path(tempfile.mkdtemp(prefix=".rt-", dir=target.parent))
+    (staging / "libOpenNI2.so").symlink_to(lib.resolve())
+    (staging / "OpenNI2" / "Drivers").mkdir(parents=True)
+    for name, real in drivers:
+        (staging / "OpenNI2" / "Drivers" / name).symlink_to(real)
+    try:
+        staging.rename(target)
+    except OSError:  # another process built it first
+        for p in sorted(staging.rglob("*"), reverse=True):
+            p.unlink() if p.is_symlink() or p.is_file() else p.rmdir()
+        staging.rmdir()
+    return target
+
+
+_runtime_lock = threading.RLock()
+_runtime_users = 0
+
+
+def _acquire_runtime():
+    """Initialise OpenNI2 (reference counted); returns the bindings module."""
+    global _runtime_users
+    openni2 = _bindings()
+    with _runtime_lock:
+        if _runtime_users == 0:
+            directory = runtime_dir()
+            try:
+                openni2.initialize([str(directory)])
+            except Exception as exc:  # InitializationError, OSError from ctypes
+                raise OpenNIUnavailable(f"OpenNI2 could not be initialised from {directory}: "
+                                        f"{' '.join(str(exc).split())}") from None
+        _runtime_users += 1
+    return openni2
+
+
+def _release_runtime() -> None:
+    global _runtime_users
+    openni2 = _bindings()
+    with _runtime_lock:
+        _runtime_users -= 1
+        if _runtime_users == 0 and openni2.is_initialized():
+            openni2.unload()
+
+
+def _text(value: Any) -> str:
+    return value.decode(errors="replace") if isinstance(value, bytes) else str(value)
+
+
+# ----------------------------------------------------------------------------- modes and devices
+
+@dataclass(frozen=True)
+class StreamMode:
+    """One video mode a sensor offers: size, frame rate and OpenNI pixel format name."""
+
+    width: int
+    height: int
+    fps: int
+    pixel_format: str = ""
+
+    def __str__(self) -> str:
+        fmt = f" {self.pixel_format}" if self.pixel_format else ""
+        return f"{self.width}x{self.height}@{self.fps}{fmt}"
+
+    @classmethod
+    def parse(cls, text: str) -> StreamMode:
+        """``"640x480@30"`` or ``"640x480"`` (30 fps)."""
+        m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*(?:@\s*(\d+))?\s*", text)
+        if not m:
+            raise ValueError(f"not a mode {text!r}: use WIDTHxHEIGHT[@FPS], e.g. 640x480@30")
+        return cls(int(m.group(1)), int(m.group(2)), int(m.group(3) or 30))
+
+    def matches(self, other: StreamMode) -> bool:
+        return (self.width, self.height, self.fps) == (other.width, other.height, other.fps)
+
+
+def _format_name(pixel_format: Any) -> str:
+    name = repr(pixel_format).rsplit(".", 1)[-1]
+    return name.replace("ONI_PIXEL_FORMAT_", "")
+
+
+def _mode_of(video_mode: Any) -> StreamMode:
+    return StreamMode(int(video_mode.resolutionX), int(video_mode.resolutionY), int(video_mode.fps),
+                      _format_name(video_mode.pixelFormat))
+
+
+@dataclass(frozen=True)
+class DeviceInfo:
+    uri: str
+    vendor: str
+    name: str
+    usb_vendor_id: int = 0
+    usb_product_id: int = 0
+
+    def __str__(self) -> str:
+        label = " ".join(p for p in (self.vendor, self.name) if p)
+        return f"{self.uri} ({label})" if label else self.uri
+
+
+def _device_info(info: Any) -> DeviceInfo:
+    return DeviceInfo(_text(info.uri), _text(info.vendor), _text(info.name),
+                      int(info.usbVendorId), int(info.usbProductId))
+
+
+def list_devices() -> list[DeviceInfo]:
+    """The devices OpenNI2 enumerates (USB sensors; ``Dummy`` is not listed: open it by URI)."""
+    openni2 = _acquire_runtime()
+    try:
+        from openni import _openni2 as c_api
+
+        pdevs = ctypes.POINTER(c_api.OniDeviceInfo)()
+        count = ctypes.c_int()
+        c_api.oniGetDeviceList(ctypes.byref(pdevs), ctypes.byref(count))
+        try:
+            return [_device_info(pdevs[i]) for i in range(count.value)]
+        finally:
+            c_api.oniReleaseDeviceList(pdevs)
+    finally:
+        del openni2
+        _release_runtime()
+
+
+def list_modes(uri: str | None = None, *, oni: str | Path | None = None) -> dict[str, list[StreamMode]]:
+    """``{"depth": [...], "color": [...], "ir": [...]}``: the modes each sensor of the device offers."""
+    with OpenNISource(uri=uri, oni=oni, start_streams=False) as src:
+        return src.available_modes()
+
+
+# ----------------------------------------------------------------------------- ONI files
+
+_ONI_HEADER = 24  # "NI10", version, max timestamp, max node id
+_RECORD_HEADER = 28  # "NIR\0", type, node id, fields size, payload size, undo position
+_RECORD_INT_PROPERTY, _RECORD_GENERAL_PROPERTY, _RECORD_END = 3, 6, 11
+
+
+def make_oni_playable(path: str | Path) -> bool:
+    """Add a "cropping off" property to each stream of an ``.oni`` file that lacks one.
+
+    Debian's ONI-file driver (OpenNI2 2.2.0.33) delivers no frame of a stream without the property;
+    the recorder writes it only for devices that support cropping. The property overwrites, in
+    place and at the same size, the stream's ``xnSupportedPixelFormats`` record (an OpenNI 1 field
+    the OpenNI2 player ignores), so no offset in the file moves. Returns whether the file changed.
+    """
+    path = Path(path)
+    with open(path, "r+b") as fh:
+        data = fh.read()
+        if data[:4] != b"NI10":
+            raise InputError("not an ONI recording (no NI10 header)", path)
+        pos = _ONI_HEADER
+        props: dict[int, dict[bytes, tuple[int, int]]] = {}
+        while pos + _RECORD_HEADER <= len(data):
+            magic, rtype, node, fields, payload = struct.unpack_from("<4sIIII", data, pos)
+            if magic != b"NIR\0" or rtype == _RECORD_END:
+                break
+            if rtype in (_RECORD_INT_PROPERTY, _RECORD_GENERAL_PROPERTY):
+                (name_len,) = struct.unpack_from("<I", data, pos + _RECORD_HEADER)
+                name = data[pos + _RECORD_HEADER + 4:pos + _RECORD_HEADER + 4 + name_len].split(b"\0")[0]
+                props.setdefault(node, {}).setdefault(name, (pos, fields + payload))
+            pos += fields + payload
+        changed = False
+        # XnCropping: XnBool enabled, uint16 x offset, y offset, x size, y size (12 bytes).
+        value = struct.pack("<iHHHH", 0, 0, 0, 0, 0)
+        for node_props in props.values():
+            if b"xnCropping" in node_props or b"xnSupportedPixelFormats" not in node_props:
+                continue
+            where, size = node_props[b"xnSupportedPixelFormats"]
+            name_len = size - _RECORD_HEADER - 4 - 4 - len(value)
+            if name_len < len(b"xnCropping") + 1:
+                continue
+            body = struct.pack("<I", name_len) + b"xnCropping".ljust(name_len, b"\0")
+            body += struct.pack("<I", len(value)) + value
+            fh.seek(where + _RECORD_HEADER)
+            fh.write(body)
+            changed = True
+    return changed
+
+
+# ----------------------------------------------------------------------------- frames
+
+@dataclass
+class RawFrame:
+    """One depth image (and the colour image paired with it), copied out of OpenNI's buffers."""
+
+    depth: np.ndarray  # (H, W) uint16, units of depth_scale
+    color: np.ndarray | None  # (h, w, 3) uint8 RGB
+    timestamp_us: int
+    frame_index: int
+    color_index: int | None = None
+    color_offset_us: int | None = None
+
+
+@dataclass
+class CaptureStats:
+    """Counts for the frames delivered so far (drops seen as gaps in the depth frame indices)."""
+
+    frames: int = 0
+    dropped: int = 0
+    first_index: int | None = None
+    last_index: int | None = None
+    started: float = field(default_factory=time.perf_counter)
+
+    def add(self, index: int) -> None:
+        if self.last_index is not None and index > self.last_index + 1:
+            self.dropped += index - self.last_index - 1
+        if self.first_index is None:
+            self.first_index = index
+            self.started = time.perf_counter()
+        self.last_index = index
+        self.frames += 1
+
+    @property
+    def fps(self) -> float:
+        elapsed = time.perf_counter() - self.started
+        return (self.frames - 1) / elapsed if self.frames > 1 and elapsed > 0 else 0.0
+
+
+def intrinsics_from_fov(width: int, height: int, hfov: float, vfov: float) -> Intrinsics:
+    """Pinhole intrinsics of a stream from its fields of view (radians): f = (size / 2) / tan(fov / 2).
+
+    The principal point is the image centre in PCL's pixel convention ((W - 1) / 2, (H - 1) / 2),
+    as the Kinect defaults (319.5, 239.5) are.
+    """
+    fx = (width / 2.0) / math.tan(hfov / 2.0)
+    fy = (height / 2.0) / math.tan(vfov / 2.0)
+    return Intrinsics(fx, fy, (width - 1) / 2.0, (height - 1) / 2.0, width, height)
+
+
+_open_sources: weakref.WeakSet[OpenNISource] = weakref.WeakSet()
+
+
+class OpenNISource:
+    """Depth + colour frames from one OpenNI2 device or ``.oni`` file; a context manager.
+
+    Args:
+        uri: device URI (``Dummy`` for the test device); None with ``oni`` None = the first device found.
+        oni: a recording to play back through OpenNI2's ONI-file driver instead of a device.
+        depth_mode, color_mode: ``StreamMode`` or ``"640x480@30"``. None = 640x480@30 when offered,
+            else the sensor's current mode (e.g. 320x240 on Dummy); a mode asked for and not offered
+            raises ``InputError`` listing the modes there are.
+        color: open the colour stream too (when the device has one).
+        registration: depth-to-colour registration when the device supports it.
+        sync: depth/colour frame sync when the device supports it.
+        mirror: mirroring (off by default: kinrec works in the camera frame).
+        speed: playback speed for ``oni`` (1.0 = real time, may drop frames a slow reader misses);
+            None or <= 0 = as fast as the reader takes frames (no frame lost).
+        start: skip this many frames of the recording first.
+        read_timeout: seconds without a frame before ``StreamStopped`` is raised.
+        start_streams: False opens the device only (``available_modes``, ``list_modes``).
+    """
+
+    def __init__(self, uri: str | None = None, *, oni: str | Path | None = None,
+                 depth_mode: StreamMode | str | None = None, color_mode: StreamMode | str | None = None,
+                 color: bool = True, registration: bool = True, sync: bool = True, mirror: bool = False,
+                 speed: float | None = None, start: int = 0, read_timeout: float = 2.0,
+                 start_streams: bool = True) -> None:
+        if uri is not None and oni is not None:
+            raise ValueError("give a device uri or an oni file, not both")
+        self.oni = Path(oni) if oni is not None else None
+        self.requested_uri = uri
+        self.depth_mode_request = StreamMode.parse(depth_mode) if isinstance(depth_mode, str) else depth_mode
+        self.color_mode_request = StreamMode.parse(color_mode) if isinstance(color_mode, str) else color_mode
+        self.want_color = color
+        self.want_registration = registration
+        self.want_sync = sync
+        self.mirror = mirror
+        self.speed = speed
+        self.start = max(0, int(start))
+        self.read_timeout = read_timeout
+        self.start_streams = start_streams
+        self.uri: str = ""
+        self.device_info: DeviceInfo | None = None
+        self.depth_mode: StreamMode | None = None
+        self.color_mode: StreamMode | None = None
+        self.registration = False
+        self.sync = False
+        self.intrinsics: Intrinsics | None = None
+        self.intrinsics_source = ""
+        self.notes: list[str] = []
+        self.stats = CaptureStats()
+        self.recording: Path | None = None
+        self.oni_frames: int | None = None
+        self._openni2: Any = None
+        self._device: Any = None
+        self._depth: Any = None
+        self._color: Any = None
+        self._recorder: Any = None
+        self._started_at: float | None = None
+        self._skipped = False
+        self._grids: tuple[np.ndarray, np.ndarray] | None = None
+        self._closed = True
+
+    # -- opening -------------------------------------------------------------------------------
+
+    @property
+    def name(self) -> str:
+        return str(self.oni) if self.oni is not None else (self.uri or self.requested_uri or "OpenNI2")
+
+    def __enter__(self) -> OpenNISource:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def open(self) -> OpenNISource:
+        if not self._closed:
+            return self
+        self._openni2 = _acquire_runtime()
+        self._closed = False
+        _open_sources.add(self)
+        try:
+            self._open_device()
+            self._open_streams()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _open_device(self) -> None:
+        openni2 = self._openni2
+        if self.oni is not None:
+            if not self.oni.is_file():
+                raise InputError("recording not found", self.oni)
+            make_oni_playable(self.oni)
+            target: bytes | None = str(self.oni).encode()
+        else:
+            target = self.requested_uri.encode() if self.requested_uri else None
+            if target is None and not list_devices():
+                raise DeviceNotFound("no OpenNI2 device found (is the sensor plugged in and its driver "
+                                     "installed? `kinrec capture --list` shows what OpenNI2 sees; the "
+                                     f"test device opens with --device {DUMMY_URI})")
+        try:
+            self._device = openni2.Device(target)
+        except Exception as exc:
+            if self.oni is not None:
+                raise InputError(f"OpenNI2 cannot open the recording ({_oni_error(exc)})", self.oni) from None
+            found = ", ".join(str(d) for d in list_devices()) or "none"
+            raise DeviceNotFound(f"cannot open device {self.requested_uri!r} ({_oni_error(exc)}); "
+                                 f"devices found: {found} (plus {DUMMY_URI!r}, the test device)") from None
+        self.device_info = _device_info(self._device.get_device_info())
+        self.uri = self.device_info.uri
+        if self.oni is not None:
+            self._device.playback.set_repeat_enabled(False)
+            speed = -1.0 if self.speed is None or self.speed <= 0 else float(self.speed)
+            self._device.playback.set_speed(speed)
+
+    def available_modes(self) -> dict[str, list[StreamMode]]:
+        openni2 = self._openni2
+        out: dict[str, list[StreamMode]] = {}
+        for key, sensor in (("depth", openni2.SENSOR_DEPTH), ("color", openni2.SENSOR_COLOR),
+                            ("ir", openni2.SENSOR_IR)):
+            info = self._device.get_sensor_info(sensor)
+            if info is not None:
+                out[key] = [_mode_of(m) for m in info.videoModes]
+        return out
+
+    def _choose_mode(self, stream: Any, kind: str, request: StreamMode | None,
+                     formats: tuple[str, ...]) -> Any:
+        offered = [m for m in stream.get_sensor_info().videoModes if _format_name(m.pixelFormat) in formats]
+        if not offered:
+            have = ", ".join(str(_mode_of(m)) for m in stream.get_sensor_info().videoModes)
+            raise InputError(f"the {kind} sensor offers no {'/'.join(formats)} mode (offers: {have})",
+                             self.name)
+
+        def rank(m: Any) -> int:
+            return formats.index(_format_name(m.pixelFormat))
+
+        want = request or StreamMode(*DEFAULT_MODE_SIZE)
+        hits = sorted((m for m in offered if _mode_of(m).matches(want)), key=rank)
+        if hits:
+            chosen = hits[0]
+        elif request is not None:
+            have = ", ".join(str(_mode_of(m)) for m in offered)
+            raise InputError(f"the {kind} sensor has no mode {want.width}x{want.height}@{want.fps} "
+                             f"(offers: {have})", self.name)
+        else:
+            current = stream.get_video_mode()
+            chosen = current if _format_name(current.pixelFormat) in formats else sorted(offered, key=rank)[0]
+            self.notes.append(f"{kind}: {DEFAULT_MODE_SIZE[0]}x{DEFAULT_MODE_SIZE[1]}@{DEFAULT_MODE_SIZE[2]} "
+                              f"not offered, using {_mode_of(chosen)}")
+        if self.oni is None and not _mode_of(stream.get_video_mode()).matches(_mode_of(chosen)):
+            try:
+                stream.set_video_mode(chosen)
+            except Exception as exc:
+                raise InputError(f"cannot set the {kind} mode {_mode_of(chosen)} ({_oni_error(exc)})",
+                                 self.name) from None
+        return chosen
+
+    def _open_streams(self) -> None:
+        openni2 = self._openni2
+        device = self._device
+        if not device.has_sensor(openni2.SENSOR_DEPTH):
+            raise InputError("the device has no depth sensor", self.name)
+        if not self.start_streams:
+            return
+        self._depth = device.create_depth_stream()
+        self.depth_mode = _mode_of(self._choose_mode(self._depth, "depth", self.depth_mode_request,
+                                                      ("DEPTH_1_MM", "DEPTH_100_UM")))
+        if self.want_color and device.has_sensor(openni2.SENSOR_COLOR):
+            self._color = device.create_color_stream()
+            self.color_mode = _mode_of(self._choose_mode(self._color, "color", self.color_mode_request,
+                                                          ("RGB888",)))
+        for stream in (self._depth, self._color):
+            if stream is not None and self.oni is None:
+                try:
+                    stream.set_mirroring_enabled(self.mirror)
+                except Exception:
+                    pass  # a sensor that cannot mirror is unmirrored
+        if self._color is not None and self.want_registration and self.oni is None:
+            mode = openni2.IMAGE_REGISTRATION_DEPTH_TO_COLOR
+            try:
+                if device.is_image_registration_mode_supported(mode):
+                    device.set_image_registration_mode(mode)
+                    self.registration = True
+            except Exception as exc:
+                self.notes.append(f"registration not set ({_oni_error(exc)})")
+        if self._color is not None and self.want_sync:
+            try:
+                device.set_depth_color_sync_enabled(True)
+                self.sync = bool(device.get_depth_color_sync_enabled())
+            except Exception as exc:
+                self.notes.append(f"frame sync not set ({_oni_error(exc)})")
+        self._set_intrinsics()
+        if self.oni is not None:
+            try:
+                self.oni_frames = int(self._depth.get_number_of_frames())
+            except Exception:
+                self.oni_frames = None
+        self._depth.start()
+        if self._color is not None:
+            self._color.start()
+        self._started_at = time.monotonic()
+
+    def _set_intrinsics(self) -> None:
+        assert self.depth_mode is not None
+        w, h = self.depth_mode.width, self.depth_mode.height
+        # Registered depth lies on the colour camera's grid: its intrinsics are the colour camera's.
+        stream = self._color if self.registration and self._color is not None else self._depth
+        try:
+            hfov, vfov = float(stream.get_horizontal_fov()), float(stream.get_vertical_fov())
+            if not (0.1 < hfov < 3.0 and 0.1 < vfov < 3.0):
+                raise ValueError("implausible field of view")
+            self.intrinsics = intrinsics_from_fov(w, h, hfov, vfov)
+            self.intrinsics_source = "color field of view" if stream is self._color else "depth field of view"
+        except Exception:
+            self.intrinsics = Intrinsics.kinect_v1().scaled(w, h)
+            self.intrinsics_source = "Kinect v1 defaults (the stream reports no field of view)"
+        k = self.intrinsics
+        self._grids = ((np.arange(w, dtype=np.float32) - np.float32(k.cx)) / np.float32(k.fx),
+                       (np.arange(h, dtype=np.float32) - np.float32(k.cy)) / np.float32(k.fy))
+
+    # -- reading -------------------------------------------------------------------------------
+
+    def _wait(self, streams: list[Any], since: float | None = None) -> Any:
+        """The next stream with a frame; ``StreamStopped`` once ``read_timeout`` s have passed since
+        ``since`` (default now: the last depth frame, so a colour stream alone does not keep it alive)."""
+        deadline = (time.monotonic() if since is None else since) + self.read_timeout
+        while True:
+            ready = self._openni2.wait_for_any_stream(streams, _POLL)
+            if time.monotonic() >= deadline:
+                what = "recording" if self.oni is not None else "device"
+                raise StreamStopped(f"no depth frame from the {what} for {self.read_timeout:g} s "
+                                    "(unplugged, or the stream stopped)", self.name)
+            if ready is not None:
+                return ready
+
+    def _read(self, stream: Any, dtype: type, channels: int) -> tuple[np.ndarray, int, int]:
+        frame = stream.read_frame()
+        try:
+            h, w = int(frame.height), int(frame.width)
+            count = h * w * channels
+            buf = (ctypes.c_uint8 * (count * np.dtype(dtype).itemsize)).from_address(frame.data)
+            stride = int(frame.stride)
+            if stride and stride != w * channels * np.dtype(dtype).itemsize:
+                row_bytes = w * channels * np.dtype(dtype).itemsize
+                full = (ctypes.c_uint8 * (stride * h)).from_address(frame.data)
+                rows = np.frombuffer(full, dtype=np.uint8).reshape(h, stride)[:, :row_bytes]
+                array = np.ascontiguousarray(rows).view(dtype)
+            else:
+                array = np.frombuffer(buf, dtype=dtype).copy()
+            shape = (h, w) if channels == 1 else (h, w, channels)
+            return array.reshape(shape), int(frame.timestamp), int(frame.frameIndex)
+        finally:
+            frame.close()
+
+    def _at_end(self, index: int) -> bool:
+        return self.oni is not None and self.oni_frames is not None and 0 < self.oni_frames <= index
+
+    def raw_frames(self, n: int | None = None, *, seconds: float | None = None) -> Iterator[RawFrame]:
+        """Depth images with their paired colour images, as they arrive.
+
+        Stops after ``n`` frames, ``seconds`` s, or at the end of a recording (whichever is first;
+        none = until the caller stops). Pairs each depth image with the colour image nearest in time
+        (within one frame period; frame sync makes them equal). Raises ``StreamStopped`` when no
+        frame arrives for ``read_timeout`` s.
+        """
+        if self._closed or self._depth is None:
+            raise RuntimeError("the source is not open with streams")
+        depth_dtype = np.uint16
+        streams = [self._depth] + ([self._color] if self._color is not None else [])
+        fps = (self.depth_mode.fps if self.depth_mode else 30) or 30
+        tolerance = int(1e6 / fps)
+        pending: deque[tuple[np.ndarray, int, int]] = deque()
+        colors: deque[tuple[np.ndarray, int, int]] = deque(maxlen=3)
+        emitted = 0
+        t_end = None if seconds is None else time.monotonic() + seconds
+        if self.start and not self._skipped:
+            self._skip(self.start)
+
+        def pair(depth: tuple[np.ndarray, int, int],
+                 color: tuple[np.ndarray, int, int] | None) -> RawFrame:
+            if color is None:
+                return RawFrame(depth[0], None, depth[1], depth[2])
+            return RawFrame(depth[0], color[0], depth[1], depth[2], color[2], color[1] - depth[1])
+
+        finished = False
+        last_depth = time.monotonic()
+        while not finished:
+            if (n is not None and emitted >= n) or (t_end is not None and time.monotonic() >= t_end):
+                return
+            ready = self._wait(streams, last_depth)
+            if ready is self._depth:
+                pending.append(self._read(self._depth, depth_dtype, 1))
+                last_depth = time.monotonic()
+            else:
+                colors.append(self._read(self._color, np.uint8, 3))
+            at_end = bool(pending) and self._at_end(pending[-1][2])
+            while pending:
+                depth = pending[0]
+                if self._color is None:
+                    out = pair(depth, None)
+                else:
+                    near = min(colors, key=lambda c: abs(c[1] - depth[1]), default=None)
+                    if near is not None and abs(near[1] - depth[1]) <= tolerance // 2:
+                        out = pair(depth, near)
+                    elif colors and colors[-1][1] > depth[1] + tolerance // 2 or len(pending) > 2 or at_end:
+                        # No closer colour image will come: pair with the nearest there is.
+                        out = pair(depth, near)
+                    else:
+                        break
+                pending.popleft()
+                self.stats.add(out.frame_index)
+                emitted += 1
+                yield out
+                if (n is not None and emitted >= n) or self._at_end(out.frame_index):
+                    finished = True
+                    break
+
+    def _skip(self, count: int) -> None:
+        self._skipped = True
+        seen = 0
+        streams = [self._depth] + ([self._color] if self._color is not None else [])
+        while seen < count:
+            ready = self._wait(streams)
+            frame = ready.read_frame()
+            if ready is self._depth:
+                seen += 1
+                index = int(frame.frameIndex)
+                frame.close()
+                if self._at_end(index):
+                    raise InputError(f"--start {count}: the recording has only {self.oni_frames} frames",
+                                     self.name)
+            else:
+                frame.close()
+
+    def to_frame(self, raw: RawFrame) -> Frame:
+        """An organised ``Frame``: points (H*W, 3) float32 metres (NaN where depth is 0), colours."""
+        assert self._grids is not None and self.depth_mode is not None
+        scale = DEPTH_SCALE if self.depth_mode.pixel_format != "DEPTH_100_UM" else DEPTH_SCALE / 10
+        h, w = raw.depth.shape
+        if (w, h) != (len(self._grids[0]), len(self._grids[1])):
+            raise InputError(f"frame of {w}x{h} from a {self.depth_mode} stream", self.name)
+        z = raw.depth.astype(np.float32) * np.float32(scale)
+        z[raw.depth == 0] = np.nan
+        points = np.empty((h, w, 3), dtype=np.float32)
+        np.multiply(self._grids[0][None, :], z, out=points[..., 0])
+        np.multiply(self._grids[1][:, None], z, out=points[..., 1])
+        points[..., 2] = z
+        colors = None
+        if raw.color is not None:
+            color = raw.color
+            if color.shape[:2] != (h, w):
+                import cv2
+
+                color = cv2.resize(color, (w, h), interpolation=cv2.INTER_AREA)
+            colors = color.reshape(-1, 3)
+        meta: dict[str, Any] = {"depth_scale": scale, "registered": self.registration,
+                                "intrinsics_source": self.intrinsics_source}
+        if raw.color_offset_us is not None:
+            meta["color_offset_us"] = raw.color_offset_us
+            meta["color_index"] = raw.color_index
+        return Frame(points=points.reshape(-1, 3), colors=colors, shape=(h, w), intrinsics=self.intrinsics,
+                     source=self.name, timestamp=raw.timestamp_us / 1e6, frame_index=raw.frame_index,
+                     meta=meta)
+
+    def frames(self, n: int | None = None, *, seconds: float | None = None) -> Iterator[Frame]:
+        """``Frame`` objects (see ``raw_frames`` for when it stops)."""
+        for raw in self.raw_frames(n, seconds=seconds):
+            yield self.to_frame(raw)
+
+    # -- recording -----------------------------------------------------------------------------
+
+    def start_recording(self, path: str | Path) -> Path:
+        """Record the open streams to an ``.oni`` file (OpenNI2's Recorder) until ``stop_recording``."""
+        if self._depth is None:
+            raise RuntimeError("the source has no open streams")
+        path = Path(path)
+        if not path.parent.is_dir():
+            raise InputError("folder does not exist", path.parent)
+        try:
+            recorder = self._openni2.Recorder(str(path).encode())
+            recorder.attach(self._depth)
+            if self._color is not None:
+                recorder.attach(self._color)
+            recorder.start()
+        except Exception as exc:
+            raise InputError(f"cannot record ({_oni_error(exc)})", path) from None
+        self._recorder = recorder
+        self.recording = path
+        return path
+
+    def stop_recording(self) -> Path | None:
+        """Finish the ``.oni`` file (and make it playable by the ONI-file driver); returns its path."""
+        recorder, path = self._recorder, self.recording
+        if recorder is None:
+            return None
+        self._recorder = None
+        try:
+            recorder.stop()
+            # A stream thread already inside the recorder's record() when it stopped must leave it
+            # before the recorder is destroyed: destroy detaches the streams under the lock that
+            # record() waits for, and the two deadlock.
+            time.sleep(_RECORDER_DRAIN)
+        finally:
+            recorder.close()  # destroying the recorder flushes and finalises the file
+        if path is not None and path.exists():
+            make_oni_playable(path)
+        return path
+
+    # -- closing -------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Recorder, streams, device, runtime: stopped and released in that order (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        _open_sources.discard(self)
+        try:
+            try:
+                self.stop_recording()
+            except Exception:
+                pass
+            streams = [s for s in (self._depth, self._color) if s is not None]
+            if streams and self._started_at is not None:
+                # Dummy streams crash if stopped before their thread runs or destroyed while it sleeps.
+                since = time.monotonic() - self._started_at
+                if since < _DUMMY_START_WAIT:
+                    time.sleep(_DUMMY_START_WAIT - since)
+                for s in streams:
+                    try:
+                        s.stop()
+                    except Exception:
+                        pass
+                fps = min((m.fps for m in (self.depth_mode, self.color_mode) if m and m.fps), default=30)
+                time.sleep(max(_DUMMY_STOP_WAIT, 2.0 / fps))
+            for s in streams:
+                try:
+                    s.close()
+                except Exception:
+                    pass
+            if self._device is not None:
+                try:
+                    self._device.close()
+                except Exception:
+                    pass
+        finally:
+            self._depth = self._color = self._device = None
+            self._started_at = None
+            _release_runtime()
+
+
+def _oni_error(exc: BaseException) -> str:
+    """OpenNI's own message for an ``OpenNIError`` (else the status name), on one line."""
+    args = getattr(exc, "args", ())
+    for arg in args:
+        if isinstance(arg, bytes) and arg.strip():
+            return " ".join(arg.decode(errors="replace").split())
+    if args and "OniStatus" in repr(args[0]):
+        return repr(args[0]).rsplit(".", 1)[-1]
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _close_open_sources() -> None:
+    """Close the sources a program left open, properly, before the bindings unload the runtime."""
+    for src in list(_open_sources):
+        try:
+            src.close()
+        except Exception:
+            pass
+
+
+# ----------------------------------------------------------------------------- helpers
+
+def record_oni(path: str | Path, n_frames: int, uri: str = DUMMY_URI, **source_args: Any) -> int:
+    """Record about ``n_frames`` frames of a device to ``path``; returns the number the file holds.
+
+    The recorder takes frames as the device delivers them, so the file can hold one frame fewer or
+    more than asked; the count returned is read back from the file through the ONI-file driver.
+    """
+    path = Path(path)
+    with OpenNISource(uri=uri, **source_args) as src:
+        src.start_recording(path)
+        for _ in src.raw_frames(n_frames):
+            pass
+        src.stop_recording()
+    return oni_frame_count(path)
+
+
+def oni_frame_count(path: str | Path) -> int:
+    """Depth frames in an ``.oni`` recording (as the ONI-file driver reports it)."""
+    with OpenNISource(oni=path, color=False) as src:
+        return int(src.oni_frames or 0)

@@ -1,0 +1,75 @@
+"""Thresholds calibrated from the database itself (no test data): leave-one-view-out distances.
+
+For each training view, its nearest other view of the same object gives a *known* distance and its
+nearest view of any other object an *unknown-like* distance (what an object absent from the
+database would see). The threshold that best separates the two (maximum balanced accuracy) is the
+unknown threshold; accept/reject bands follow the grasping paper's 40/200 spirit: accept below the
+known distances' median, reject above the unknown-like distances' 90th percentile.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kinrec.db.views import ModelViews
+from kinrec.features import chi_square_many
+
+
+def loo_distances(matrix: np.ndarray, names: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(V,) nearest same-object distance (inf if the object has one view) and (V,) nearest
+    other-object distance, for each row of ``matrix`` (V, D)."""
+    v = len(matrix)
+    same = np.full(v, np.inf)
+    other = np.full(v, np.inf)
+    for i in range(v):
+        d = chi_square_many(matrix[i], matrix)
+        d[i] = np.inf
+        is_same = names == names[i]
+        if is_same.any():
+            same[i] = d[is_same].min()
+        if (~is_same).any():
+            other[i] = d[~is_same].min()
+    return same, other
+
+
+def separating_threshold(known: np.ndarray, unknown: np.ndarray) -> float:
+    """The distance t maximising balanced accuracy of "known iff d <= t"."""
+    known = known[np.isfinite(known)]
+    unknown = unknown[np.isfinite(unknown)]
+    if len(known) == 0 or len(unknown) == 0:
+        return float("inf")
+    cands = np.unique(np.concatenate([known, unknown]))
+    tpr = np.searchsorted(np.sort(known), cands, side="right") / len(known)
+    tnr = 1 - np.searchsorted(np.sort(unknown), cands, side="right") / len(unknown)
+    j = int(np.argmax(tpr + tnr))
+    nxt = cands[j + 1] if j + 1 < len(cands) else cands[j]
+    return float((cands[j] + nxt) / 2)
+
+
+def calibrate(models: ModelViews) -> dict[str, float]:
+    """Calibration figures stored in the database's stats."""
+    return calibrate_arrays(models.descriptors, models.names)
+
+
+def calibrate_arrays(descriptors: dict[str, np.ndarray], names: np.ndarray) -> dict[str, float]:
+    """``calibrate`` from descriptor matrices (V, D) and (V,) object names."""
+    stats: dict[str, float] = {}
+    if len(names) < 2:
+        return stats
+    for key, prefix in (("vfh", "vfh"), ("fpfh_hue", "fpfh_hue")):
+        if key not in descriptors:
+            continue
+        same, other = loo_distances(descriptors[key], names)
+        s = same[np.isfinite(same)]
+        o = other[np.isfinite(other)]
+        # With a single object, "other" is empty: only the known side can be described.
+        stats[f"{prefix}_unknown"] = separating_threshold(same, other) if len(o) else (
+            float(np.percentile(s, 95)) * 1.5 if len(s) else float("inf"))
+        if len(s):
+            stats[f"{prefix}_known_median"] = float(np.median(s))
+        if len(o):
+            stats[f"{prefix}_other_median"] = float(np.median(o))
+        if prefix == "vfh":
+            stats["vfh_accept"] = float(min(40.0, np.percentile(s, 25))) if len(s) else 40.0
+            stats["vfh_reject"] = float(max(200.0, np.percentile(o, 99) * 1.5)) if len(o) else 200.0
+    return stats

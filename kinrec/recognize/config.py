@@ -1,0 +1,83 @@
+"""One typed configuration per recognition pipeline, with the papers' defaults and why.
+
+Override from a TOML file (``[vfh]`` / ``[fpfh_hue]`` tables) or the command line; see
+``kinrec.config.load_config``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class DescribeConfig:
+    """How a view (training or scene object) is described. Shared by both pipelines so that
+    the database and the queries always agree."""
+
+    describe_voxel: float = 0.004
+    """Voxel (m) the object is reduced to before normals and VFH/CRH (0: full resolution). Evens out
+    density (near objects are dense) and keeps normals fast; colours always use every point."""
+    normal_radius: float = 0.015
+    """Normal estimation radius (m): PCL's VFH tutorial and the reference data use 1.5 cm."""
+    binning: str = "paper"
+    """VFH binning: ``paper`` (Rusu et al. 2010) or ``pcl`` (PCL >= 1.10.1)."""
+    voxel: float = 0.005
+    """Voxel (m) of the stored view cloud used for ICP and verification (grasping paper: 5 mm)."""
+    value_threshold: float = 0.15
+    """Hue histograms skip points darker than this V in [0, 1] (RoboCup thesis: black is noise)."""
+
+
+@dataclass(frozen=True)
+class Global3DConfig:
+    """The global 3D pipeline (Aldoma/Rusu grasping paper): VFH kNN, CRH roll, ICP, size
+    constraints, hypothesis verification, then H-S colour matching within the category."""
+
+    k: int = 5
+    """kNN neighbours (grasping paper: 5)."""
+    category_rule: bool = True
+    """When the first k-1 neighbours share one category, the k-th is the nearest of another."""
+    candidates_per_object: int = 1
+    """Views of each object (nearest by chi-square) that the geometric stages refine. kinrec adds
+    these to the k neighbours because a test view ~20 deg from every training view is often
+    not among the k nearest of its own object (PCL's recogniser fails there)."""
+    max_objects: int = 3
+    """The nearest views of this many distinct objects join the candidates."""
+    icp_views: int = 4
+    """Candidate views (best by their CRH-rolled coarse fit) refined by ICP."""
+    icp_points: int = 300
+    """Model points used by the coarse fit and ICP (evenly subsampled 5 mm voxels): speed."""
+    accept_distance: float | None = None
+    """Chi-square below which kNN alone is accepted (grasping paper: 40). None: calibrated."""
+    reject_distance: float | None = None
+    """Chi-square above which the object is unknown outright (grasping paper: 200). None: calibrated."""
+    roll_candidates: int = 5
+    """CRH roll hypotheses per candidate (PCL CRHAlignment: at most 5, peaks >= 0.8 of max)."""
+    icp_iterations: int = 30
+    """ICP iterations (the references: 30)."""
+    icp_max_correspondence: float = 0.015
+    """ICP correspondence distance (m) (the references: 1.5 cm)."""
+    inlier_distance: float = 0.01
+    """A point is explained when a point of the other cloud lies within this (m): ~3x the Kinect
+    depth step at 1 m."""
+    size_tolerance: float = 0.35
+    """Size constraint: the object's width and height may exceed the model view's by at most this
+    fraction (smaller is allowed: occlusion)."""
+    min_fit: float = 0.35
+    """Hypotheses whose symmetric inlier score is below this are dropped before verification."""
+    verify: bool = True
+    """Run global hypothesis verification over the scene (Aldoma et al. 2012)."""
+    color_weight: float = 0.5
+    """Weight of the H-S colour similarity when ranking instances of the recognised category."""
+    unknown_confidence: float | None = None
+    """Objects whose confidence is below this are ``unknown``. None: calibrated from the database."""
+
+
+@dataclass(frozen=True)
+class FpfhHueConfig:
+    """The FPFH+hue pipeline (RoboCup@Home thesis): 255-bin feature, chi-square kNN, threshold."""
+
+    k: int = 1
+    """Hypotheses (neighbours) reported; the name is the nearest view's."""
+    unknown_distance: float | None = None
+    """Chi-square above which an object is unknown (thesis: correct ~20-30, wrong ~50, unknown ~98).
+    None: calibrated from the database (leave-one-view-out)."""

@@ -1,0 +1,137 @@
+"""Describe one object's points: every descriptor the pipelines use, computed once.
+
+The same function describes training views (stored as ``ViewRecord``) and scene objects (queries),
+so database and queries can never disagree on normals, binning or voxel size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import UTC, datetime
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from kinrec.db.views import ViewRecord
+from kinrec.errors import InputError
+from kinrec.features import crh, estimate_normals, fpfh_hue, hs_histogram, vfh
+from kinrec.frame import Frame
+from kinrec.recognize.config import DescribeConfig
+from kinrec.segment.geometry import oriented_size
+
+
+@dataclass
+class ObjectDescription:
+    """All descriptors of one object view.
+
+    points (N, 3) float32 and normals (N, 3) float32 with NaN normals removed; colors (N, 3) uint8
+    or None; cloud/cloud_normals: (M, 3) the 5 mm voxelised view; tree: kd-tree of ``cloud``.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    colors: np.ndarray | None
+    centroid: np.ndarray
+    size: np.ndarray
+    descriptors: dict[str, np.ndarray]
+    cloud: np.ndarray
+    cloud_normals: np.ndarray
+    tree: cKDTree
+
+
+def _voxel_index(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) voxel number of each point and (M,) points per voxel, voxels in key order."""
+    keys = np.floor(points / voxel).astype(np.int64)
+    keys -= keys.min(axis=0)
+    span = keys.max(axis=0) + 1
+    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]  # one int64 per voxel: fast unique
+    _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    return inverse.ravel(), counts
+
+
+def _voxel_mean(values: np.ndarray, inverse: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    m = len(counts)
+    return np.stack([np.bincount(inverse, values[:, i], m) for i in range(values.shape[1])], axis=1) / counts[:, None]
+
+
+def voxel_grid(points: np.ndarray, voxel: float, *extra: np.ndarray) -> list[np.ndarray]:
+    """Voxel-grid centroids (PCL ``VoxelGrid``) of (N, 3) points, and the per-voxel mean of each
+    (N, C) array in ``extra`` (e.g. colours). Returns [(M, 3) float32 points, (M, C) means...]."""
+    inverse, counts = _voxel_index(points, voxel)
+    out = [_voxel_mean(points.astype(np.float64), inverse, counts).astype(np.float32)]
+    out += [_voxel_mean(e.astype(np.float64), inverse, counts) for e in extra]
+    return out
+
+
+def voxel_downsample(points: np.ndarray, normals: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Voxel-grid centroids of (N, 3) points with their mean normals renormalised (unit).
+
+    Returns (M, 3) float32 points and (M, 3) float32 normals, in voxel-key order.
+    """
+    pts, nrm = voxel_grid(points, voxel, normals)
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+    return pts, nrm.astype(np.float32)
+
+
+def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: np.ndarray | None = None,
+                    table: np.ndarray | None = None, config: DescribeConfig | None = None,
+                    source: str = "") -> ObjectDescription:
+    """Describe an object given as (N, 3) float32 points (NaN-free) and optional (N, 3) uint8 colours.
+
+    ``normals``: use these (N, 3) instead of estimating them (e.g. a PCD's own normals).
+    ``table``: the supporting plane [a, b, c, d] (4,), for the oriented size; None: a level table
+    under the lowest point (camera -y up), as for turntable training views.
+    """
+    cfg = config or DescribeConfig()
+    points = np.ascontiguousarray(points, dtype=np.float32)
+    if len(points) < 10:
+        raise InputError(f"object has only {len(points)} points; at least 10 are needed to describe it",
+                         source or None)
+    full_colors = colors
+    if normals is None:
+        if cfg.describe_voxel > 0:
+            # Even density whatever the distance, and normals in ms instead of a second (dense near
+            # objects have thousands of neighbours within the normal radius).
+            points = voxel_grid(points, cfg.describe_voxel)[0]
+            colors = None
+        normals = estimate_normals(points, radius=cfg.normal_radius)
+    ok = np.isfinite(normals).all(axis=1)
+    points, normals = points[ok], np.ascontiguousarray(normals[ok], dtype=np.float32)
+    colors = None if colors is None else colors[ok]
+    if full_colors is not None and colors is None:
+        colors = full_colors  # colour histograms use every pixel's colour
+    if len(points) < 10:
+        raise InputError("object has fewer than 10 points with a valid normal", source or None)
+    centroid = points.astype(np.float64).mean(axis=0)
+    h = vfh(points, normals, binning=cfg.binning)
+    desc = {"vfh": h, "crh": crh(points, normals)}
+    desc["vfh_pcl"] = h if cfg.binning == "pcl" else vfh(points, normals, binning="pcl")
+    if colors is not None:
+        desc["fpfh_hue"] = fpfh_hue(h, colors, value_threshold=cfg.value_threshold)
+        desc["hs_hist"] = hs_histogram(colors).ravel()
+    else:
+        desc["fpfh_hue"] = np.concatenate([h[:135], np.zeros(120, np.float32)])
+        desc["hs_hist"] = np.zeros(30 * 32, np.float32)
+    cloud, cloud_normals = voxel_downsample(points, normals, cfg.voxel)
+    colors = None if colors is None or len(colors) != len(points) else colors
+    if table is None:
+        table = np.array([0.0, -1.0, 0.0, float(points[:, 1].max())])
+    size = oriented_size(points, np.asarray(table, dtype=np.float64))
+    return ObjectDescription(points=points, normals=normals, colors=colors, centroid=centroid, size=size,
+                             descriptors=desc, cloud=cloud, cloud_normals=cloud_normals,
+                             tree=cKDTree(cloud))
+
+
+def describe_view(frame: Frame, *, name: str, category: str = "", color: str = "", source: str = "",
+                  config: DescribeConfig | None = None, use_file_normals: bool = False,
+                  table: np.ndarray | None = None, meta: dict[str, str] | None = None) -> ViewRecord:
+    """A database row for one training view: ``frame`` holds one object's points (NaNs are dropped)."""
+    frame = frame.dropna()
+    src = source or str(frame.source or "")
+    normals = frame.normals if use_file_normals else None
+    d = describe_points(frame.points, frame.colors, normals=normals, table=table, config=config, source=src)
+    return ViewRecord(
+        name=name, category=category or name, color=color, descriptors=d.descriptors, cloud=d.cloud,
+        cloud_normals=d.cloud_normals, centroid=d.centroid, size=d.size, n_points=len(d.points),
+        source=src, time=datetime.now(UTC).isoformat(timespec="seconds"), meta=dict(meta or {}),
+    )

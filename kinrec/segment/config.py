@@ -1,0 +1,121 @@
+"""``SegmentConfig``: every parameter of the three table-top segmenters, with the papers' defaults.
+
+Overridable from a TOML file (``[segment]`` table) and the CLI through ``kinrec.config.load_config``.
+Lengths are metres, angles degrees.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """Parameters of ``kinrec.segment.segment`` (methods ``plane``, ``tables`` and ``auto``)."""
+
+    # --- shared: what part of the view is the work space -------------------------------------------
+    z_min: float = 0.3
+    """Near passthrough limit: the Kinect v1 gives no depth closer than ~0.4-0.5 m."""
+    z_max: float = 1.5
+    """Far passthrough limit (PCL tutorial's 1.5 m): past it the depth step (~6.5 mm) blurs small objects."""
+    height_min: float = 0.01
+    """Objects start 1 cm above the table plane: below that is the table's own depth noise (PCL prism)."""
+    height_max: float = 0.5
+    """Objects end 50 cm above the table (PCL prism): higher points are not on the table (arms, shelves)."""
+    seed: int = 12345
+    """RANSAC seed (PCL's fixed 12345), so that a frame always gives the same segmentation."""
+
+    # --- "plane": the dominant-plane detector (PCL tutorial pipeline, reference section 2) ----------
+    voxel_leaf: float = 0.005
+    """Voxel grid leaf for plane fitting and clustering only (PCL's 5 mm); objects keep every point."""
+    plane_distance: float = 0.01
+    """RANSAC inlier distance to the plane (PCL's 1 cm, about 3x the Kinect depth step at 1 m)."""
+    plane_iterations: int = 1000
+    """RANSAC iterations (PCL ``SACSegmentation`` default 1000): ample for a plane holding > 30% of points."""
+    cluster_tolerance: float = 0.02
+    """Euclidean clustering distance (PCL's 2 cm): 4 voxels, bridges depth holes but not 3 cm gaps."""
+    cluster_min_size: int = 100
+    """Smallest object in voxels (PCL's 100 voxels of 5 mm, i.e. ~2.5 dm^2 of surface): drops noise."""
+    cluster_max_size: int = 25000
+    """Largest object in voxels (PCL's 25000): anything bigger is furniture, not an object."""
+    fullres_distance: float = 0.02
+    """A full-resolution point joins the nearest clustered voxel within this distance (= the tolerance)."""
+
+    # --- "tables": the RoboCup thesis table detector ---------------------------------------------------
+    table_voxel_leaf: float = 0.01
+    """The thesis' 1 cm voxels for table detection: enough for a table, 25x fewer points than pixels."""
+    table_normal_neighbours: int = 10
+    """Neighbours per normal (thesis: 10 nearest) on the 1 cm voxels."""
+    table_normal_angle: float = 10.0
+    """A table point's normal is within 10 degrees of the table normal (thesis)."""
+    table_normal: tuple[float, float, float] | None = None
+    """Expected table normal in the camera frame (towards the camera); None = from the dominant plane."""
+    table_cluster_tolerance: float = 0.05
+    """Horizontal points closer than 5 cm form one table candidate (thesis)."""
+    table_min_width: float = 0.2
+    """A table candidate must be at least 20 cm across both ways (thesis): smaller flats are box tops."""
+    table_min_points: int = 10
+    """A table candidate holds at least 10 voxels (thesis)."""
+    table_ransac_iterations: int = 100
+    """RANSAC iterations per table candidate (thesis: 100)."""
+    table_ransac_stop: float = 0.99
+    """Stop RANSAC early once 99% of the candidate's points are inliers (thesis)."""
+    object_min_height: float = 0.06
+    """An object is at least 6 cm high (thesis): shorter clusters are clutter or table noise."""
+    object_cluster_tolerance: float = 0.05
+    """2-D (on the table plane) clustering tolerance for objects over a table (thesis: 5 cm)."""
+    object_max_distance: float = 1.0
+    """Object points lie at most 1 m above their table (thesis: farther ones, e.g. hands during training,
+    are dropped); this replaces ``height_max`` in the "tables" method."""
+
+    # --- "auto": kinrec's organised region growing (kinrec/segment/region.py) ------------------------
+    plane_subsample: int = 6
+    """Every 6th pixel both ways feeds the table RANSAC (~5k points, 9 mm apart at 0.8 m: the table still
+    dominates, 36x less work); the plane is then refitted to those inliers."""
+    depth_jump: float = 0.012
+    """Neighbouring pixels whose depths differ by more than 1.2% of the depth lie on different surfaces:
+    a continuous surface steps z*tan(a)/f per pixel, which reaches 1.2% of z only beyond a = 81 degrees."""
+    depth_smoothing_px: int = 5
+    """Box filter (pixels) on inverse depth before the crease test: averages the Kinect's 1/8-pixel
+    disparity steps (constant in inverse depth) over 25 pixels."""
+    crease_offset_px: int = 7
+    """Half-length (pixels) of the three-point crease probe, ~1 cm at 0.8 m: longer than the depth
+    smoothing (so the crease survives it), shorter than the smallest object face."""
+    crease_angle: float = 40.0
+    """A pixel where the surface bends concavely by more than 40 degrees (seen from the camera) is a crease:
+    stacked and touching objects meet at ~90 degrees, the insides of bowls bend a few degrees per cm."""
+    base_height: float = 0.004
+    """Pixels between 4 mm and ``height_min`` above the table join the object next to them (its base):
+    the table's own points lie within ~3 mm of the refitted plane at these distances."""
+    base_reach_px: int = 3
+    """... if within 3 pixels of the object (the base is a band under its lowest found pixels)."""
+    piece_min_area: float = 0.0005
+    """Pieces smaller than 5 cm^2 before re-joining are crease debris; they join a neighbour or vanish."""
+    object_min_area: float = 0.0025
+    """An object covers at least 25 cm^2 of visible surface (PCL's 100 voxels of 5 mm) after re-joining."""
+    join_distance: float = 0.02
+    """Pieces within 2 cm (the Euclidean clustering tolerance) whose tops are level are one object
+    (a mug and its handle); a stacked or leaning object has a different top."""
+    float_height: float = 0.03
+    """A piece whose lowest point is 3 cm above the table stands on nothing: it hangs on another piece."""
+    attach_distance: float = 0.04
+    """A floating piece joins a piece within 4 cm whose height range holds it (the loop handle of a
+    bottle leaves up to ~3 cm of hidden or missing depth between it and the body)."""
+    join_top_tolerance: float = 0.01
+    """Tops within 1 cm (the RANSAC tolerance) count as level when re-joining pieces; also the margin
+    by which the inside of a container may reach past its outer wall's circle."""
+    join_gap_px: int = 10
+    """Pieces closer than 10 pixels in the image count as adjacent (a rim or crease between them)."""
+    occluder_margin: float = 0.02
+    """Pixels between two pieces occlude them when at least 2 cm nearer to the camera."""
+    occluded_fraction: float = 0.8
+    """Two level-topped pieces are one occluded object when 80% of the image gap between them is an
+    occluder (or no depth): the object continues behind it."""
+    nested_fraction: float = 0.9
+    """A piece with 90% of its footprint inside another object's footprint hull, and not higher, is part
+    of it (a bowl's bottom)."""
+    container_max_radius: float = 0.2
+    """An outer wall whose footprint is a circle arc (curving away from the camera) up to 20 cm in radius
+    holds the piece seen behind it within the circle (the inside of its bowl, pot or mug)."""
+    container_fit_tolerance: float = 0.1
+    """... when the footprint fits the circle to within 10% of its radius (median residual)."""

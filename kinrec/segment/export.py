@@ -1,0 +1,108 @@
+"""Writing a ``Segmentation`` out: JSON records, per-object PCDs, 16-bit label images, overlays."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from kinrec.errors import InputError
+from kinrec.frame import Frame
+from kinrec.segment.types import Segmentation
+
+
+def segmentation_record(seg: Segmentation, scene: str) -> dict:
+    """One JSON-ready dict per scene: ``scene``, ``method``, ``tables`` (``plane``, ``inliers``,
+    ``hull``), ``objects`` (``index``, ``n_points``, ``centroid``, ``size``, ``bbox``, ``table``) and
+    ``ms`` per stage."""
+    return {
+        "scene": scene,
+        "method": seg.method,
+        "tables": [{"plane": [round(float(v), 6) for v in t.coefficients], "inliers": int(t.n_inliers),
+                    "hull": [[round(float(v), 4) for v in p] for p in t.hull]} for t in seg.tables],
+        "objects": [{"index": o.index, "n_points": o.n_points,
+                     "centroid": [round(float(v), 4) for v in o.centroid],
+                     "size": [round(float(v), 4) for v in o.size],
+                     "bbox": None if o.bbox is None else list(o.bbox), "table": o.table}
+                    for o in seg.objects],
+        "ms": {k: round(float(v), 2) for k, v in seg.ms.items()},
+    }
+
+
+def label_image(seg: Segmentation, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W) uint16: 0 background, i + 1 for object i (``Segmentation.label_image``)."""
+    return seg.label_image(shape)
+
+
+def overlay_image(frame: Frame, seg: Segmentation) -> np.ndarray:
+    """(H, W, 3) uint8 RGB picture of an organised frame: objects tinted, outlined and numbered (their
+    ``index``), the table(s) tinted lightly. Pixels without colour are drawn from depth (grey)."""
+    if frame.shape is None:
+        raise ValueError("an overlay needs an organised frame")
+    h, w = frame.shape
+    if frame.colors is not None:
+        rgb = frame.image(frame.colors).copy()
+    else:
+        z = frame.image(frame.points[:, 2])
+        finite = np.isfinite(z)
+        grey = np.zeros((h, w), dtype=np.uint8)
+        if finite.any():
+            lo, hi = np.nanmin(z), np.nanmax(z)
+            grey[finite] = (255 * (1 - (z[finite] - lo) / max(hi - lo, 1e-6))).astype(np.uint8)
+        rgb = np.repeat(grey[:, :, None], 3, axis=2)
+    out = rgb.astype(np.float32) * 0.6
+    palette = _palette(len(seg.objects))
+    labels = seg.label_image((h, w))
+    for obj in seg.objects:
+        m = labels == obj.index + 1
+        out[m] = 0.45 * rgb[m] + 0.55 * palette[obj.index]
+    out = out.astype(np.uint8)
+    scale = max(1, round(min(h, w) / 480))
+    for obj in seg.objects:
+        m = (labels == obj.index + 1).astype(np.uint8)
+        contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        colour = tuple(int(c) for c in palette[obj.index])
+        cv2.drawContours(out, contours, -1, colour, 2 * scale)
+        # The number sits at the mask's most interior pixel (farthest from its outline), on a disc.
+        inner = cv2.distanceTransform(m, cv2.DIST_L2, 3)
+        v, u = np.unravel_index(int(np.argmax(inner)), inner.shape)
+        text = str(obj.index)
+        (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale, 2 * scale)
+        cv2.circle(out, (int(u), int(v)), int(max(tw, th) * 0.8) + 2, (0, 0, 0), -1, cv2.LINE_AA)
+        cv2.circle(out, (int(u), int(v)), int(max(tw, th) * 0.8) + 2, colour, scale, cv2.LINE_AA)
+        cv2.putText(out, text, (int(u - tw / 2), int(v + th / 2)), cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale,
+                    (255, 255, 255), 2 * scale, cv2.LINE_AA)
+    return out
+
+
+def _palette(n: int) -> np.ndarray:
+    """(n, 3) uint8 distinct saturated colours (evenly spaced hues)."""
+    hues = (np.arange(max(n, 1)) * 180 / max(n, 1) * 0.97 + 10).astype(np.uint8) % 180
+    hsv = np.stack([hues, np.full_like(hues, 220), np.full_like(hues, 255)], axis=1).reshape(-1, 1, 3)
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB).reshape(-1, 3)
+
+
+def write_outputs(frame: Frame, seg: Segmentation, out_dir: Path, stem: str) -> list[Path]:
+    """Write ``<stem>_object<i>.pcd`` per object and, for organised frames, ``<stem>_labels.png``
+    (16-bit) and ``<stem>_overlay.png``. Returns the paths written."""
+    from kinrec.io.pcd import write_pcd
+
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output folder ({exc.strerror})", out_dir) from None
+    written = []
+    for obj in seg.objects:
+        path = out_dir / f"{stem}_object{obj.index}.pcd"
+        write_pcd(path, frame.select(obj.indices))
+        written.append(path)
+    if frame.shape is not None:
+        overlay_bgr = cv2.cvtColor(overlay_image(frame, seg), cv2.COLOR_RGB2BGR)
+        for name, image in ((f"{stem}_labels.png", seg.label_image(frame.shape)),
+                            (f"{stem}_overlay.png", overlay_bgr)):
+            path = out_dir / name
+            if not cv2.imwrite(str(path), image):
+                raise InputError("cannot write image", path)
+            written.append(path)
+    return written

@@ -1,0 +1,227 @@
+"""Geometry shared by the table-top segmenters: planes, hulls, prisms, Euclidean clusters, object records.
+
+Pure functions over arrays. Points are (N, 3) float32/float64 camera-frame metres; a plane is (4,)
+float64 [a, b, c, d] with a unit normal, oriented so the camera (origin) is on its positive side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import open3d as o3d
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from kinrec.frame import Frame
+from kinrec.segment.types import SceneObject, TablePlane
+
+
+def orient_plane(coefficients: np.ndarray) -> np.ndarray:
+    """(4,) plane scaled to a unit normal and flipped so d > 0 (camera above it), as PCL's prism does."""
+    c = np.asarray(coefficients, dtype=np.float64).ravel()[:4]
+    c = c / np.linalg.norm(c[:3])
+    # d = 0 (plane through the camera) cannot happen for a table; fall back to "normal faces the camera".
+    if c[3] < 0 or (c[3] == 0 and c[2] > 0):
+        c = -c
+    return c
+
+
+def fit_plane(points: np.ndarray) -> np.ndarray:
+    """Least-squares plane through (N >= 3, 3) points (PCL ``optimizeModelCoefficients``), oriented.
+
+    The normal is the eigenvector of the smallest eigenvalue of the points' covariance.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    centroid = p.mean(axis=0)
+    q = p - centroid
+    _, vecs = np.linalg.eigh(q.T @ q)
+    normal = vecs[:, 0]
+    return orient_plane(np.append(normal, -normal @ centroid))
+
+
+def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
+                 refit: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Dominant plane of (N, 3) points by RANSAC (Open3D ``segment_plane``, 3-point samples, seeded).
+
+    With ``refit`` the plane is refitted by least squares to the inliers and the inliers selected again
+    (PCL ``setOptimizeCoefficients(true)``). Returns the oriented (4,) plane and the (N,) bool inlier mask.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 3:
+        raise ValueError("a plane needs at least 3 points")
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
+    o3d.utility.random.seed(int(seed))
+    model, _ = cloud.segment_plane(distance_threshold=distance, ransac_n=3, num_iterations=int(iterations))
+    plane = orient_plane(np.asarray(model))
+    inliers = np.abs(dot3(p, plane[:3]) + plane[3]) <= distance
+    if refit and inliers.sum() >= 3:
+        plane = fit_plane(p[inliers])
+        inliers = np.abs(dot3(p, plane[:3]) + plane[3]) <= distance
+    return plane, inliers
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (np.cross costs ~50x more for single vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def plane_basis(normal: np.ndarray) -> np.ndarray:
+    """(2, 3) float64 orthonormal in-plane axes (u, v) for a unit normal; u has no y component when the
+    normal is not along y, so u runs left-right in the camera image for a table seen from above."""
+    n = np.asarray(normal, dtype=np.float64)
+    helper = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = _cross(helper, n)
+    u /= math.sqrt(u @ u)
+    return np.stack([u, _cross(n, u)])
+
+
+def project_to_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """(N, 3) points moved along the normal onto the plane (PCL ``ProjectInliers``)."""
+    p = np.asarray(points, dtype=np.float64)
+    return p - np.outer(dot3(p, plane[:3]) + plane[3], plane[:3])
+
+
+def dot3(points: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """(N,) points @ vector for (N, 3) points, column by column (several times faster than NumPy's
+    matmul for a 3-vector), in the points' dtype."""
+    v = np.asarray(vector, dtype=np.float64)
+    dt = points.dtype.type
+    return points[:, 0] * dt(v[0]) + points[:, 1] * dt(v[1]) + points[:, 2] * dt(v[2])
+
+
+def plane_coordinates(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """(N, 2) float64 coordinates of the points' projections in the plane's (u, v) basis."""
+    p = np.asarray(points, dtype=np.float64)
+    basis = plane_basis(plane[:3])
+    return np.stack([dot3(p, basis[0]), dot3(p, basis[1])], axis=1)
+
+
+def convex_hull_on_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """(M, 3) float32 vertices, in order, of the 2-D convex hull of the points projected onto the plane
+    (PCL ``ConvexHull`` with ``setDimension(2)``; SciPy's Qhull in plane coordinates)."""
+    p = np.asarray(points, dtype=np.float64)
+    basis = plane_basis(plane[:3])
+    uv = plane_coordinates(p, plane)
+    try:
+        hull = ConvexHull(uv)
+    except (QhullError, ValueError):
+        return np.zeros((0, 3), dtype=np.float32)
+    verts = uv[hull.vertices]  # counter-clockwise for 2-D input
+    origin = -plane[3] * plane[:3]  # the plane's point closest to the camera
+    return (origin + verts @ basis).astype(np.float32)
+
+
+def in_prism(points: np.ndarray, table: TablePlane, height_min: float, height_max: float) -> np.ndarray:
+    """(N,) bool: points whose height above the table is in [min, max] and whose projection falls inside
+    the table's convex hull (PCL ``ExtractPolygonalPrismData``)."""
+    p = np.asarray(points, dtype=np.float64)
+    h = dot3(p, table.coefficients[:3]) + table.coefficients[3]
+    keep = (h >= height_min) & (h <= height_max)
+    if len(table.hull) < 3:
+        return np.zeros(len(p), dtype=bool)
+    inside = points_in_hull_2d(plane_coordinates(p[keep], table.coefficients),
+                               plane_coordinates(table.hull, table.coefficients))
+    keep[np.flatnonzero(keep)[~inside]] = False
+    return keep
+
+
+def points_in_hull_2d(uv: np.ndarray, hull_uv: np.ndarray) -> np.ndarray:
+    """(N,) bool: 2-D points inside the convex polygon with vertices ``hull_uv`` (M, 2), any winding."""
+    try:
+        eq = ConvexHull(hull_uv).equations  # (F, 3): n·x + c <= 0 inside
+    except (QhullError, ValueError):
+        return np.zeros(len(uv), dtype=bool)
+    u, v = np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1])
+    inside = np.ones(len(uv), dtype=bool)
+    for a, b, c in eq:  # one facet at a time: far faster than an (N, F) array and a reduction
+        inside &= u * a + v * b <= 1e-9 - c
+    return inside
+
+
+def euclidean_clusters(points: np.ndarray, tolerance: float, min_size: int = 1,
+                       max_size: int | None = None) -> list[np.ndarray]:
+    """Connected components of the "closer than ``tolerance``" graph (PCL ``EuclideanClusterExtraction``).
+
+    points: (N, 3) or (N, 2). Returns index arrays (int64, ascending) of the clusters with
+    min_size <= size <= max_size, largest first (ties by smallest index).
+    """
+    p = np.asarray(points, dtype=np.float64)
+    n = len(p)
+    if n == 0:
+        return []
+    pairs = cKDTree(p).query_pairs(tolerance, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return groups_by_label(labels, min_size, max_size)
+
+
+def groups_by_label(labels: np.ndarray, min_size: int = 1, max_size: int | None = None) -> list[np.ndarray]:
+    """Index arrays of equal non-negative labels, filtered by size, largest first (ties: lowest index)."""
+    labels = np.asarray(labels).ravel()
+    idx = np.flatnonzero(labels >= 0)
+    if len(idx) == 0:
+        return []
+    lab = labels[idx]
+    order = np.argsort(lab, kind="stable")
+    lab_sorted = lab[order]
+    starts = np.flatnonzero(np.r_[True, lab_sorted[1:] != lab_sorted[:-1]])
+    groups = np.split(idx[order], starts[1:])
+    groups = [g for g in groups if len(g) >= min_size and (max_size is None or len(g) <= max_size)]
+    groups.sort(key=lambda g: (-len(g), g[0]))
+    return groups
+
+
+def oriented_size(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """(3,) float64 [width, depth, height] of an object on a plane: the minimum-area rectangle of the
+    points projected on the plane (OpenCV ``minAreaRect``; width >= depth) and the highest point."""
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) == 0:
+        return np.zeros(3)
+    uv = plane_coordinates(p, plane).astype(np.float32)
+    (_, _), (a, b), _ = cv2.minAreaRect(uv.reshape(-1, 1, 2))
+    h = float(max(0.0, (dot3(p, plane[:3]) + plane[3]).max()))
+    return np.array([max(a, b), min(a, b), h], dtype=np.float64)
+
+
+def make_objects(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane],
+                 table_of: list[int | None] | None = None) -> list[SceneObject]:
+    """``SceneObject`` records for index groups into ``frame`` (full resolution), largest first.
+
+    ``table_of[i]`` is the table index of group i (default: 0 when there is a table). Objects get
+    ``index`` = rank, a pixel mask and inclusive bbox when the frame is organised.
+    """
+    if table_of is None:
+        table_of = [0 if tables else None] * len(groups)
+    order = sorted(range(len(groups)), key=lambda i: (-len(groups[i]), int(groups[i].min(initial=0))))
+    objects = []
+    for rank, i in enumerate(order):
+        idx = np.sort(np.asarray(groups[i], dtype=np.int64))
+        pts = frame.points[idx]
+        t = table_of[i]
+        plane = tables[t].coefficients if t is not None else None
+        if plane is not None:
+            size = oriented_size(pts, plane)
+        else:
+            size = (pts.max(axis=0) - pts.min(axis=0)).astype(np.float64)
+        mask = bbox = None
+        if frame.shape is not None:
+            h, w = frame.shape
+            mask = np.zeros(h * w, dtype=bool)
+            mask[idx] = True
+            mask = mask.reshape(h, w)
+            rows, cols = idx // w, idx % w
+            bbox = (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
+        objects.append(SceneObject(
+            index=rank, indices=idx, points=pts,
+            colors=None if frame.colors is None else frame.colors[idx],
+            centroid=pts.astype(np.float64).mean(axis=0), size=size, table=t, mask=mask, bbox=bbox))
+    return objects
+
+
+def voxel_centroids(points: np.ndarray, leaf: float) -> np.ndarray:
+    """(M, 3) float64 centroids of the occupied ``leaf``-sized voxels (PCL ``VoxelGrid``; Open3D)."""
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
+    return np.asarray(cloud.voxel_down_sample(leaf).points)

@@ -1,0 +1,427 @@
+"""Method "auto": table removal, then region growing on the organised pixel grid, then re-joining pieces.
+
+kinrec's own segmenter for organised frames (mOSD, Kinect), built from the ideas of PCL's organised
+connected-component segmentation (depth-continuity edges between 4-neighbours) and LCCP (cut only at
+concave boundaries; convex ones hold an object together):
+
+1. Table: RANSAC on a sub-grid of pixels, refitted to its inliers; their convex hull.
+2. Foreground: pixels 1-50 cm above the table, inside its hull (the polygonal prism).
+3. Creases: a pixel is a concave crease when its inverse depth lies behind the chord of its neighbours
+   ``crease_offset_px`` away (in any of 4 directions) by more than a ``crease_angle`` bend would put it.
+   In inverse depth w = 1/z a plane is linear in (u, v), so the three-point second difference is exactly
+   zero on planes and its sign tells concave (> 0) from convex.
+4. Pieces: connected components of the non-crease foreground pixels, 4-neighbours joined unless their
+   depths jump by more than ``depth_jump`` x z (scipy.sparse.csgraph).
+5. Re-joining (union-find over pieces), each rule a physical reason for one object in two pieces:
+   - handle: pieces within ``join_distance`` in 3-D with level tops (a mug's handle), or a floating piece
+     within ``attach_distance`` of a piece whose height range holds it (a bottle's handle);
+   - occluder: level-topped pieces with a nearer surface (or no depth) over the image gap between them;
+   - container: a piece next to a nearer outer wall whose footprint is a circle arc curving away from
+     the camera, and lying within that circle (the inside of a bowl, pot or mug seen over its rim);
+   - nested: a piece whose footprint lies inside another's and whose top is not above it (the bottom of
+     a bowl); a stacked object is inside the footprint too, but above the top.
+6. Crease pixels and debris join the nearest object within a few pixels; objects smaller than
+   ``object_min_area`` (m^2 of visible surface) are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from kinrec.frame import KINECT_FX, Frame
+from kinrec.segment.config import SegmentConfig
+from kinrec.segment.geometry import (
+    convex_hull_on_plane,
+    dot3,
+    make_objects,
+    plane_coordinates,
+    points_in_hull_2d,
+    project_to_plane,
+    ransac_plane,
+)
+from kinrec.segment.plane import _Clock
+from kinrec.segment.types import Segmentation, TablePlane
+
+
+def in_work_space(points: np.ndarray, config: SegmentConfig) -> np.ndarray:
+    """(N,) bool: z_min <= z <= z_max (a NaN z fails both tests; mOSD and OpenNI mark no-depth in z)."""
+    z = points[:, 2]
+    with np.errstate(invalid="ignore"):
+        return (z >= config.z_min) & (z <= config.z_max)
+
+
+def table_from_grid(frame: Frame, config: SegmentConfig,
+                    work: np.ndarray | None = None) -> tuple[TablePlane, np.ndarray]:
+    """Dominant plane of an organised frame by RANSAC on every ``plane_subsample``-th pixel both ways.
+
+    The plane is refitted (least squares) to the sub-grid inliers, which are also the hull's points.
+    work: (N,) bool ``in_work_space`` of the frame's points, if already known. Returns the table
+    (``n_inliers`` counted at full resolution) and the (N,) float32 height of every frame point above it
+    (NaN for non-finite points).
+    """
+    h, w = frame.shape
+    step = max(1, int(config.plane_subsample))
+    pts = frame.points
+    grid = pts.reshape(h, w, 3)[::step, ::step].reshape(-1, 3)
+    sub = grid[in_work_space(grid, config) & np.isfinite(grid[:, 0]) & np.isfinite(grid[:, 1])]
+    if work is None:
+        work = in_work_space(pts, config)
+    if len(sub) < 100:  # tiny frames: use every point
+        sub = pts[work & np.isfinite(pts).all(axis=1)]
+    if len(sub) < 3:
+        raise ValueError("no plane in an empty work space")
+    plane, inliers = ransac_plane(sub, config.plane_distance, config.plane_iterations, config.seed)
+    height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
+    with np.errstate(invalid="ignore"):
+        on_plane = (np.abs(height) <= config.plane_distance) & work
+    n_inliers = int(np.count_nonzero(on_plane))
+    hull = convex_hull_on_plane(project_to_plane(sub[inliers], plane), plane)
+    return TablePlane(coefficients=plane, hull=hull, n_inliers=n_inliers), height
+
+
+def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config: SegmentConfig,
+                    work: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) bool: work-space pixels inside the table's prism (height_min..height_max over the hull).
+
+    height: (N,) float32 heights above the table; work: (N,) bool work-space mask, if already known."""
+    if work is None:
+        work = in_work_space(frame.points, config)
+    with np.errstate(invalid="ignore"):
+        cand = np.flatnonzero((height >= config.height_min) & (height <= config.height_max) & work)
+    if len(table.hull) >= 3 and len(cand):
+        inside = points_in_hull_2d(plane_coordinates(frame.points[cand], table.coefficients),
+                                   plane_coordinates(table.hull, table.coefficients))
+        cand = cand[inside]
+    mask = np.zeros(len(frame.points), dtype=bool)
+    mask[cand] = True
+    return mask.reshape(frame.shape)
+
+
+def smoothed_inverse_depth(z: np.ndarray, valid: np.ndarray, size: int) -> np.ndarray:
+    """(H, W) float32 inverse depth averaged over the valid pixels of a size x size box (0 where invalid).
+
+    z: (H, W) float32 depth; valid: (H, W) bool. The box average ignores invalid pixels (normalised by the
+    count of valid ones), so object borders are not pulled towards the background.
+    """
+    inv = np.zeros(z.shape, dtype=np.float32)
+    np.divide(1.0, z, out=inv, where=valid)
+    if size <= 1:
+        return inv
+    num = cv2.boxFilter(inv, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    den = cv2.boxFilter(valid.astype(np.float32), -1, (size, size), normalize=False,
+                        borderType=cv2.BORDER_CONSTANT)
+    out = np.zeros_like(inv)
+    np.divide(num, den, out=out, where=valid & (den > 0))
+    return out
+
+
+def concave_creases(inv_depth: np.ndarray, valid: np.ndarray, offset: int, angle_deg: float,
+                    fx: float) -> np.ndarray:
+    """(H, W) bool: pixels where the surface bends concavely (seen from the camera) beyond ``angle_deg``.
+
+    inv_depth: (H, W) float32 (smoothed) 1/z; valid: (H, W) bool. For each of the directions (1,0), (0,1),
+    (1,1), (1,-1) the probe compares w(c) with the mean of w(c - s d) and w(c + s d), s = ``offset``: the
+    chord of a surface bent by an angle phi passes tan(phi/2) * L in front of the crease (L = s z / f the
+    probe's arm), i.e. tan(phi/2) * s / (f z) in inverse depth.
+    """
+    s = int(offset)
+    h, w = inv_depth.shape
+    # Pad by s so that every pixel has both probe ends (outside the image they are invalid).
+    inv = np.pad(inv_depth, s)
+    ok = np.pad(valid, s)
+    thresh = np.float32(math.tan(math.radians(angle_deg) / 2) * s / fx) * inv_depth  # = tan*s/(f z)
+    crease = np.zeros((h, w), dtype=bool)
+    for du, dv in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        a = (slice(s - dv * s, s - dv * s + h), slice(s - du * s, s - du * s + w))
+        b = (slice(s + dv * s, s + dv * s + h), slice(s + du * s, s + du * s + w))
+        d2 = 0.5 * (inv[a] + inv[b]) - inv_depth
+        crease |= ok[a] & ok[b] & (d2 > thresh)
+    return crease & valid
+
+
+def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int, np.ndarray]:
+    """Connected components of the 4-neighbour pixel graph with depth-continuity edges.
+
+    nodes: (H, W) bool pixels to label; z: (H, W) float32 depth. Two neighbours are joined when
+    |z1 - z2| <= jump * z1. Returns (count, (H, W) int64 labels, -1 off the nodes).
+    """
+    h, w = nodes.shape
+    idx = np.full((h, w), -1, dtype=np.int64)
+    n = int(nodes.sum())
+    idx[nodes] = np.arange(n)
+    heads, tails = [], []
+    for dv, du in ((0, 1), (1, 0)):
+        a, b = idx[:h - dv, :w - du], idx[dv:, du:]
+        za, zb = z[:h - dv, :w - du], z[dv:, du:]
+        with np.errstate(invalid="ignore"):
+            ok = (a >= 0) & (b >= 0) & (np.abs(za - zb) <= jump * za)
+        heads.append(a[ok])
+        tails.append(b[ok])
+    i, j = np.concatenate(heads), np.concatenate(tails)
+    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n))
+    count, lab = connected_components(graph, directed=False)
+    labels = np.full((h, w), -1, dtype=np.int64)
+    labels[nodes] = lab
+    return count, labels
+
+
+class _Piece:
+    """Statistics of one piece (crop pixels) needed by the re-joining rules."""
+
+    def __init__(self, pix: np.ndarray, crop_w: int, to_frame: np.ndarray, frame: Frame,
+                 table: TablePlane, height: np.ndarray, boundary: np.ndarray) -> None:
+        self.pix = pix  # flat crop indices
+        self.frame_ix = to_frame[pix]
+        hgt = height[self.frame_ix]
+        self.bottom, self.top = (float(v) for v in np.percentile(hgt, [2, 98]))
+        sub = self.frame_ix[:: max(1, len(pix) // 400)]
+        self.uv = plane_coordinates(frame.points[sub], table.coefficients)
+        bpix = pix[boundary.ravel()[pix]]
+        self.bpx = np.stack([bpix % crop_w, bpix // crop_w], axis=1).astype(np.float64)
+        self.bxyz = frame.points[to_frame[bpix]].astype(np.float64)
+        self.z = float(np.median(frame.points[sub, 2]))
+        self.centre_px = np.array([np.mean(pix % crop_w), np.mean(pix // crop_w)])
+
+
+def circle_fit(uv: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Algebraic (Kasa) least-squares circle through (N, 2) points: centre, radius, median |residual|."""
+    a = np.column_stack([2 * uv, np.ones(len(uv))])
+    sol, *_ = np.linalg.lstsq(a, (uv ** 2).sum(axis=1), rcond=None)
+    centre = sol[:2]
+    r2 = sol[2] + centre @ centre
+    if r2 <= 0:
+        return centre, 0.0, math.inf
+    r = math.sqrt(r2)
+    return centre, r, float(np.median(np.abs(np.linalg.norm(uv - centre, axis=1) - r)))
+
+
+def _inside_container(inner: _Piece, outer: _Piece, config: SegmentConfig) -> bool:
+    """Is ``inner`` (the farther piece) inside the container whose outer wall is ``outer``?
+
+    The outer wall of a bowl, pot or mug has a footprint (on the table) on a circle that curves away from
+    the camera (whose footprint is the plane origin); the inside seen over the rim lies within that circle.
+    """
+    if len(outer.uv) < 10:
+        return False
+    centre, r, resid = circle_fit(outer.uv)
+    if not (0 < r <= config.container_max_radius and resid <= config.container_fit_tolerance * r):
+        return False
+    if np.linalg.norm(centre) <= np.median(np.linalg.norm(outer.uv, axis=1)):
+        return False  # concave towards the camera: not an outer wall
+    return bool(np.median(np.linalg.norm(inner.uv - centre, axis=1)) <= r + config.join_top_tolerance)
+
+
+def _hangs_on(small: _Piece, big: _Piece, config: SegmentConfig) -> bool:
+    """Is ``small`` an attached part of ``big`` (a handle, a spout)? It floats (its lowest point is well
+    above the table, so it stands on nothing), its height range lies within ``big``'s, and it is within
+    ``attach_distance`` of it in 3-D."""
+    tol = config.join_top_tolerance
+    if small.bottom < config.float_height or small.bottom < big.bottom or small.top > big.top + tol:
+        return False
+    return bool(cKDTree(big.bxyz).query(small.bxyz, k=1, distance_upper_bound=config.attach_distance)[0].min()
+                <= config.attach_distance)
+
+
+def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, owner: np.ndarray,
+                  pair: tuple[int, int], z_near: float, config: SegmentConfig) -> float:
+    """Fraction of the image line a -> b ((u, v) points) between the two pieces of ``pair`` that is
+    hidden: foreground nearer than ``z_near`` by ``occluder_margin``, or without depth.
+
+    owner: (H, W) int piece index per pixel (-1 none). Pixels of the pair and foreground pixels of no
+    piece that are not nearer (the pieces' own crease bands) are left out of the fraction.
+    """
+    n = int(max(abs(a[0] - b[0]), abs(a[1] - b[1])))
+    if n < 2:
+        return 0.0
+    t = np.linspace(0, 1, n + 1)
+    us = np.rint(a[0] + t * (b[0] - a[0])).astype(int)
+    vs = np.rint(a[1] + t * (b[1] - a[1])).astype(int)
+    own, zz, f = owner[vs, us], z[vs, us], fg[vs, us]
+    with np.errstate(invalid="ignore"):
+        nearer = f & (zz < z_near - config.occluder_margin)
+    hidden = ~np.isfinite(zz) | nearer
+    counted = (own != pair[0]) & (own != pair[1]) & ~(f & (own < 0) & ~nearer)
+    if counted.sum() < 2:
+        return 0.0
+    return float(hidden[counted].mean())
+
+
+def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarray,
+           config: SegmentConfig) -> np.ndarray:
+    """(P,) int root piece of each piece after the re-joining rules (see the module docstring)."""
+    n = len(pieces)
+    parent = np.arange(n)
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    trees = [cKDTree(p.bpx) if len(p.bpx) else None for p in pieces]
+    for i in range(n):
+        for j in range(i + 1, n):
+            a, b = pieces[i], pieces[j]
+            if trees[i] is None or trees[j] is None:
+                continue
+            if abs(a.top - b.top) > config.join_top_tolerance:
+                small, big = (a, b) if len(a.pix) < len(b.pix) else (b, a)
+                if _hangs_on(small, big, config):
+                    parent[find(i)] = find(j)
+                continue
+            dist, near = trees[i].query(b.bpx, k=1)
+            k = int(np.argmin(dist))
+            gap_px = float(dist[k])
+            same = False
+            if gap_px <= config.join_gap_px:
+                d3 = cKDTree(a.bxyz).query(b.bxyz, k=1)[0].min()
+                same = d3 <= config.join_distance
+                if not same:
+                    near_p, far_p = (a, b) if a.z < b.z else (b, a)
+                    same = _inside_container(far_p, near_p, config)
+            else:
+                # The gap along the closest pixels and along the line between the centroids.
+                z_near = min(a.z, b.z)
+                occluded = max(_occluded_gap(a.bpx[near[k]], b.bpx[k], z, fg, owner, (i, j), z_near, config),
+                               _occluded_gap(a.centre_px, b.centre_px, z, fg, owner, (i, j), z_near, config))
+                same = occluded >= config.occluded_fraction
+            if same:
+                parent[find(i)] = find(j)
+    # Nested: a group whose footprint lies inside another's, not above its top, is inside it (the bottom
+    # of a bowl or pot seen over the rim). A stacked object is inside the footprint too, but above the top.
+    changed = True
+    while changed:
+        changed = False
+        roots = sorted({find(i) for i in range(n)})
+        groups = {r: [i for i in range(n) if find(i) == r] for r in roots}
+        uv = {r: np.concatenate([pieces[i].uv for i in g]) for r, g in groups.items()}
+        top = {r: max(pieces[i].top for i in g) for r, g in groups.items()}
+        for r_in in roots:
+            for r_out in roots:
+                if r_in == r_out or top[r_in] > top[r_out] + config.join_top_tolerance:
+                    continue
+                if len(uv[r_out]) < 3 or len(uv[r_in]) > len(uv[r_out]):
+                    continue
+                inside = points_in_hull_2d(uv[r_in], uv[r_out]).mean()
+                if inside >= config.nested_fraction:
+                    parent[r_in] = r_out
+                    changed = True
+                    break
+            if changed:
+                break
+    return np.array([find(i) for i in range(n)])
+
+
+def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float, z: np.ndarray | None = None,
+                      jump: float = 0.0) -> np.ndarray:
+    """(H, W) int32 copy of ``labels`` where the 0 pixels of ``where`` (bool) take the label of the nearest
+    labelled pixel if it is within ``max_distance`` pixels (OpenCV's exact Euclidean distance transform
+    with nearest-pixel labels) and, given the (H, W) depth ``z``, if the depth is continuous: within
+    ``jump`` x z per pixel of distance, as between grid neighbours."""
+    empty = labels == 0
+    if not empty.any() or empty.all():
+        return labels
+    dist, nearest = cv2.distanceTransformWithLabels(empty.astype(np.uint8), cv2.DIST_L2,
+                                                    cv2.DIST_MASK_PRECISE, labelType=cv2.DIST_LABEL_PIXEL)
+    # ``nearest`` numbers the zero pixels of the input (the labelled ones) 1.. in raster order.
+    source = np.concatenate([[-1], np.flatnonzero(~empty)])
+    fill = np.flatnonzero(where & empty & (dist <= max_distance))
+    src = source[nearest.ravel()[fill]]
+    if z is not None:
+        zf, zs = z.ravel()[fill], z.ravel()[src]
+        with np.errstate(invalid="ignore"):
+            ok = np.abs(zf - zs) <= jump * zs * np.maximum(dist.ravel()[fill], 1.0)
+        fill, src = fill[ok], src[ok]
+    out = labels.copy()
+    out.ravel()[fill] = labels.ravel()[src]
+    return out
+
+
+def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
+    """Segment one organised frame with kinrec's region growing ("auto")."""
+    if frame.shape is None:
+        raise ValueError("the region-growing segmenter needs an organised frame")
+    clock = _Clock()
+    h, w = frame.shape
+    work = in_work_space(frame.points, config)
+    try:
+        table, height = table_from_grid(frame, config, work)
+    except ValueError:
+        return Segmentation([], [], clock.done(), "auto")
+    clock.lap("plane")
+    fg_full = foreground_mask(frame, height, table, config, work)
+    rows, cols = np.flatnonzero(fg_full.any(axis=1)), np.flatnonzero(fg_full.any(axis=0))
+    clock.lap("prism")
+    if len(rows) == 0:
+        return Segmentation([table], [], clock.done(), "auto")
+    m = int(config.crease_offset_px) + int(config.depth_smoothing_px)
+    r0, r1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, h)
+    c0, c1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, w)
+    fg = fg_full[r0:r1, c0:c1]
+    z_full = frame.points[:, 2].reshape(h, w)
+    z = z_full[r0:r1, c0:c1]
+    # Without intrinsics, assume a Kinect's field of view at this resolution.
+    fx = frame.intrinsics.fx if frame.intrinsics is not None else KINECT_FX * w / 640
+    inv = smoothed_inverse_depth(z, fg, int(config.depth_smoothing_px))
+    crease = concave_creases(inv, fg, config.crease_offset_px, config.crease_angle, fx)
+    clock.lap("creases")
+    count, labels = grid_components(fg & ~crease, z, config.depth_jump)
+    clock.lap("grow")
+
+    cw = c1 - c0
+    vv, uu = np.mgrid[r0:r1, c0:c1]
+    to_frame = (vv * w + uu).ravel()
+    pixel_area = (z.ravel().astype(np.float64) / fx) ** 2  # m^2 a pixel covers, facing the camera
+    flat = labels.ravel()
+    order = np.argsort(flat, kind="stable")
+    sizes = np.bincount(flat + 1, minlength=count + 1)  # label -1 -> bin 0
+    areas = np.bincount(flat + 1, weights=np.where(flat >= 0, pixel_area, 0), minlength=count + 1)
+    bounds = np.cumsum(sizes)
+    eroded = cv2.erode((labels + 1).astype(np.float32), np.ones((3, 3), np.uint8))
+    dilated = cv2.dilate((labels + 1).astype(np.float32), np.ones((3, 3), np.uint8))
+    boundary = (eroded != labels + 1) | (dilated != labels + 1)
+    pieces: list[_Piece] = []
+    for lab in range(count):
+        if areas[lab + 1] < config.piece_min_area:
+            continue
+        pix = order[bounds[lab]:bounds[lab + 1]]
+        pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary))
+    owner = np.full(fg.size, -1, dtype=np.int64)
+    for k, p in enumerate(pieces):
+        owner[p.pix] = k
+    owner = owner.reshape(fg.shape)
+    roots = rejoin(pieces, z, fg, owner, config) if len(pieces) > 1 else np.zeros(len(pieces), dtype=np.int64)
+    clock.lap("rejoin")
+
+    joined = np.zeros(fg.size, dtype=np.int32)
+    for k, p in enumerate(pieces):
+        joined[p.pix] = roots[k] + 1
+    joined = joined.reshape(fg.shape)
+    # Crease pixels and debris: nearest object within the probe length, if still foreground.
+    joined = fill_from_nearest(joined, fg, config.crease_offset_px, z, config.depth_jump)
+    n_lab = int(joined.max()) + 1
+    obj_area = np.bincount(joined.ravel(), weights=pixel_area, minlength=n_lab)  # without the base band
+    if config.base_height < config.height_min:
+        # The object's lowest centimetre (below height_min, above the table's noise), next to it.
+        hc = height.reshape(h, w)[r0:r1, c0:c1]
+        with np.errstate(invalid="ignore"):
+            base = (hc >= config.base_height) & (hc < config.height_min)
+        joined = fill_from_nearest(joined, base, config.base_reach_px, z, config.depth_jump)
+    jf = joined.ravel()
+    groups = []
+    order = np.argsort(jf, kind="stable")
+    bounds = np.cumsum(np.bincount(jf, minlength=n_lab))
+    for lab in range(1, n_lab):
+        if obj_area[lab] >= config.object_min_area:
+            groups.append(to_frame[order[bounds[lab - 1]:bounds[lab]]])
+    clock.lap("fill")
+    objects = make_objects(frame, groups, [table])
+    clock.lap("objects")
+    return Segmentation([table], objects, clock.done(), "auto")
+

@@ -1,0 +1,48 @@
+"""H-S histograms via OpenCV."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinrec.features import compare_hs, hs_histogram
+
+
+@pytest.fixture(scope="module")
+def milk_colors(data_dir):
+    from kinrec.io.pcd import read_pcd
+
+    return read_pcd(data_dir / "pcl_samples" / "milk_color.pcd", drop_nan=True).colors
+
+
+def test_hs_histogram_shape_and_normalisation(milk_colors):
+    h = hs_histogram(milk_colors)
+    assert h.shape == (30, 32) and h.dtype == np.float32
+    assert h.sum() == pytest.approx(1.0, abs=1e-5)
+    assert h.ravel().size == 960  # kinrec.db key "hs_hist"
+    assert not hs_histogram(np.zeros((0, 3), np.uint8)).any()
+
+
+def test_hs_histogram_bins():
+    # pure red: OpenCV hue 0, saturation 255 -> bin (0, 31); pure green: hue 60 -> bin (10, 31)
+    h = hs_histogram(np.array([[255, 0, 0], [0, 255, 0], [0, 255, 0]], np.uint8))
+    assert h[0, 31] == pytest.approx(1 / 3) and h[10, 31] == pytest.approx(2 / 3)
+    dark = hs_histogram(np.array([[255, 0, 0], [5, 0, 0]], np.uint8), value_threshold=20)
+    assert dark[0, 31] == pytest.approx(1.0)
+
+
+def test_compare_hs(milk_colors):
+    h = hs_histogram(milk_colors)
+    assert compare_hs(h, h) == pytest.approx(1.0)
+    assert compare_hs(h, h, "bhattacharyya") == pytest.approx(0.0, abs=1e-6)
+    assert compare_hs(h, h, "chisqr") == pytest.approx(0.0)
+    assert compare_hs(h.ravel(), h, "intersection") == pytest.approx(1.0, abs=1e-5)
+    red = hs_histogram(np.tile(np.array([[250, 10, 10]], np.uint8), (50, 1)))
+    assert compare_hs(h, red, "bhattacharyya") > compare_hs(h, h, "bhattacharyya")
+    assert compare_hs(h, red) < 1.0
+    perm = np.random.default_rng(0).permutation(len(milk_colors))
+    assert compare_hs(h, hs_histogram(milk_colors[perm])) == pytest.approx(1.0)
+    with pytest.raises(ValueError):
+        compare_hs(h, h, "emd")
+    with pytest.raises(ValueError):
+        compare_hs(h, h.ravel()[:100])

@@ -1,0 +1,49 @@
+"""Chi-square distance (PCL's VFH tutorial / FLANN form)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from kinrec.features import chi_square, chi_square_many
+
+hist = arrays(np.float32, 40, elements=st.floats(0, 100, width=32))
+
+
+def test_chi_square_formula():
+    a = np.array([1.0, 0.0, 3.0, 0.0])
+    b = np.array([3.0, 2.0, 3.0, 0.0])
+    # (1-3)^2/4 + (0-2)^2/2 + 0 + (skipped 0/0) = 1 + 2
+    assert chi_square(a, b) == pytest.approx(3.0)
+    assert chi_square(a, a) == 0.0
+    with pytest.raises(ValueError):
+        chi_square(a, b[:3])
+
+
+@settings(max_examples=50, deadline=None, derandomize=True)
+@given(a=hist, b=hist)
+def test_chi_square_symmetric_nonnegative(a, b):
+    d = chi_square(a, b)
+    assert d >= 0 and d == pytest.approx(chi_square(b, a))
+    assert chi_square(a, b) <= float(np.sum(a) + np.sum(b)) + 1e-3  # (a-b)^2/(a+b) <= a+b
+
+
+def test_chi_square_many_matches_pairwise(ref_views):
+    from kinrec.features import vfh
+
+    descs = np.stack([vfh(*v.normal_set("file_normals")) for v in ref_views[:40]])
+    d = chi_square_many(descs[3], descs)
+    assert d.shape == (40,) and d.dtype == np.float64 and d[3] == 0.0
+    expect = np.array([chi_square(descs[3], row) for row in descs])
+    np.testing.assert_allclose(d, expect, rtol=1e-5, atol=1e-4)
+    with pytest.raises(ValueError):
+        chi_square_many(descs[3][:-1], descs)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(q=hist, m=arrays(np.float32, (7, 40), elements=st.floats(0, 100, width=32)))
+def test_chi_square_many_property(q, m):
+    np.testing.assert_allclose(chi_square_many(q, m), [chi_square(q, r) for r in m], rtol=1e-4, atol=1e-3)

@@ -1,0 +1,72 @@
+"""Synthetic organised frames for exact tests: a table plane and axis-aligned boxes, ray-cast from a
+pinhole camera looking down at the table (no noise, so every expected count is exact)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kinrec.frame import Frame, Intrinsics
+
+# World frame: table z = 0, +z up. The camera is 0.7 m above, 0.7 m in front (-y), looking at the origin.
+CAM_POS = np.array([0.0, -0.7, 0.7])
+
+
+def _camera_axes() -> np.ndarray:
+    """(3, 3) rows = camera x (right), y (down), z (forward) expressed in the world frame."""
+    fwd = -CAM_POS / np.linalg.norm(CAM_POS)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(fwd, right)
+    return np.stack([right, down, fwd])
+
+
+def render(boxes: list[tuple[tuple[float, float, float], tuple[float, float, float]]],
+           table_half: float = 0.5, width: int = 320, height: int = 240,
+           colors: list[tuple[int, int, int]] | None = None) -> tuple[Frame, np.ndarray]:
+    """Ray-cast boxes (each (min xyz, max xyz), world metres) on a square table of half-size
+    ``table_half``. Returns the organised frame (camera frame, NaN where nothing is hit) and the
+    (H*W,) int label of the first hit: 0 none, 1 table, 2 + k box k."""
+    intr = Intrinsics().scaled(width, height)
+    axes = _camera_axes()
+    u, v = np.meshgrid(np.arange(width), np.arange(height))
+    rays_cam = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u, dtype=float)],
+                        axis=-1).reshape(-1, 3)
+    rays = rays_cam @ axes  # world directions
+    best = np.full(len(rays), np.inf)
+    label = np.zeros(len(rays), dtype=np.int64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_table = -CAM_POS[2] / rays[:, 2]
+        hit = CAM_POS + t_table[:, None] * rays
+        on = (t_table > 0) & (np.abs(hit[:, 0]) <= table_half) & (np.abs(hit[:, 1]) <= table_half)
+        best[on] = t_table[on]
+        label[on] = 1
+        for k, (lo, hi) in enumerate(boxes):
+            lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+            t1 = (lo - CAM_POS) / rays
+            t2 = (hi - CAM_POS) / rays
+            t_near = np.nanmax(np.minimum(t1, t2), axis=1)
+            t_far = np.nanmin(np.maximum(t1, t2), axis=1)
+            box_hit = (t_near <= t_far) & (t_near > 0) & (t_near < best)
+            best[box_hit] = t_near[box_hit]
+            label[box_hit] = 2 + k
+    best[label == 0] = 1.0  # placeholder distance, NaN below
+    pts_world = CAM_POS + best[:, None] * rays
+    pts_cam = (pts_world - CAM_POS) @ axes.T
+    pts_cam[label == 0] = np.nan
+    rgb = np.zeros((len(rays), 3), dtype=np.uint8)
+    palette = colors or [(200, 40, 40), (40, 200, 40), (40, 40, 200), (200, 200, 40), (40, 200, 200)]
+    rgb[label == 1] = (150, 120, 90)
+    for k in range(len(boxes)):
+        rgb[label == 2 + k] = palette[k % len(palette)]
+    frame = Frame(points=pts_cam.astype(np.float32), colors=rgb, shape=(height, width), intrinsics=intr)
+    return frame, label
+
+
+def table_plane_camera() -> np.ndarray:
+    """(4,) the table plane z_world = 0 in camera coordinates, oriented towards the camera (d > 0)."""
+    axes = _camera_axes()
+    n_cam = axes @ np.array([0.0, 0.0, 1.0])
+    # A world point p_w maps to p_c = axes (p_w - C); the table point below the camera: p_w = (0, -0.7, 0).
+    p_c = axes @ (np.array([0.0, -0.7, 0.0]) - CAM_POS)
+    d = -n_cam @ p_c
+    return np.append(n_cam, d) if d > 0 else -np.append(n_cam, d)

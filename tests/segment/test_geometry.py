@@ -1,0 +1,98 @@
+"""Shared segmentation geometry: plane orientation and fits, hulls, prisms, clusters, oriented sizes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from kinrec.segment.geometry import (
+    convex_hull_on_plane,
+    dot3,
+    euclidean_clusters,
+    fit_plane,
+    groups_by_label,
+    in_prism,
+    orient_plane,
+    oriented_size,
+    points_in_hull_2d,
+    ransac_plane,
+)
+from kinrec.segment.types import TablePlane
+
+TABLE = np.array([0.0, -0.8, -0.6, 0.6])  # unit normal, the camera 0.6 m above it
+
+
+def _table_points(n=2000, seed=0):
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform(-0.4, 0.4, n), rng.uniform(-0.4, 0.4, n)
+    e1, e2 = np.array([1.0, 0, 0]), np.cross(TABLE[:3], [1.0, 0, 0])
+    return -TABLE[3] * TABLE[:3] + np.outer(a, e1) + np.outer(b, e2)
+
+
+def test_orient_plane_puts_the_camera_above():
+    np.testing.assert_allclose(orient_plane(-2 * TABLE), TABLE)
+    np.testing.assert_allclose(orient_plane(TABLE), TABLE)
+
+
+def test_fit_and_ransac_recover_a_plane_with_clutter():
+    pts = _table_points()
+    clutter = np.random.default_rng(1).uniform([-0.3, -0.3, 0.5], [0.3, 0.1, 1.0], (500, 3))
+    np.testing.assert_allclose(fit_plane(pts), TABLE, atol=1e-9)
+    plane, inliers = ransac_plane(np.vstack([pts, clutter]), 0.01, 200, seed=5)
+    np.testing.assert_allclose(plane, TABLE, atol=2e-4)  # clutter within 1 cm joins the refit
+    assert inliers[:2000].all() and inliers[2000:].mean() < 0.1
+
+
+def test_hull_and_prism():
+    pts = _table_points()
+    hull = convex_hull_on_plane(pts, TABLE)
+    assert len(hull) >= 4
+    np.testing.assert_allclose(dot3(hull.astype(np.float64), TABLE[:3]) + TABLE[3], 0, atol=1e-6)
+    table = TablePlane(TABLE, hull, len(pts))
+    centre = -TABLE[3] * TABLE[:3]
+    above = centre + np.outer([0.005, 0.05, 0.4, 0.6], TABLE[:3])
+    assert in_prism(above, table, 0.01, 0.5).tolist() == [False, True, True, False]
+    beside = centre + np.array([2.0, 0, 0]) + 0.05 * TABLE[:3]
+    assert not in_prism(beside[None], table, 0.01, 0.5)[0]
+
+
+def test_points_in_hull_2d_square():
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]])
+    q = np.array([[0.5, 0.5], [1.5, 0.5], [0.0, 0.5], [-0.1, -0.1]])
+    assert points_in_hull_2d(q, square).tolist() == [True, False, True, False]
+
+
+@settings(max_examples=25, deadline=None)
+@given(shift=st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-5, 5)), seed=st.integers(0, 1000))
+def test_clusters_invariant_to_translation_and_order(shift, seed):
+    rng = np.random.default_rng(seed)
+    blobs = [rng.normal(c, 0.003, (30, 3)) for c in ([0, 0, 0], [0.1, 0, 0], [0, 0.1, 0.05])]
+    pts = np.vstack(blobs)
+    base = euclidean_clusters(pts, 0.02)
+    assert sorted(len(c) for c in base) == [30, 30, 30]
+    moved = euclidean_clusters(pts + np.asarray(shift), 0.02)
+    assert [c.tolist() for c in moved] == [c.tolist() for c in base]
+    perm = rng.permutation(len(pts))
+    shuffled = euclidean_clusters(pts[perm], 0.02)
+    assert sorted(sorted(perm[c].tolist()) for c in shuffled) == sorted(sorted(c.tolist()) for c in base)
+
+
+def test_cluster_size_limits_and_groups():
+    assert groups_by_label(np.array([1, 1, 0, -1, 2, 2, 2]), min_size=2)[0].tolist() == [4, 5, 6]
+    assert [g.tolist() for g in groups_by_label(np.array([1, 1, 0, -1, 2, 2, 2]), 1, 2)] == [[0, 1], [2]]
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.4, 1.2])
+def test_oriented_size_of_a_rotated_box(angle):
+    rng = np.random.default_rng(2)
+    w, d, h = 0.2, 0.08, 0.15
+    local = rng.uniform([-w / 2, -d / 2, 0], [w / 2, d / 2, h], (3000, 3))
+    local[:8] = [[sx * w / 2, sy * d / 2, sz * h] for sx in (-1, 1) for sy in (-1, 1) for sz in (0, 1)]
+    c, s = np.cos(angle), np.sin(angle)
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    e1, e2 = np.array([1.0, 0, 0]), np.cross(TABLE[:3], [1.0, 0, 0])
+    basis = np.stack([e1, e2, TABLE[:3]])  # table coordinates -> camera
+    pts = -TABLE[3] * TABLE[:3] + (local @ rot.T) @ basis + np.array([0.05, 0, 0])
+    np.testing.assert_allclose(oriented_size(pts, TABLE), [w, d, h], atol=1e-5)

@@ -1,0 +1,183 @@
+"""Method "auto" (organised region growing + re-joining): object F1 on real mOSD scenes, exact synthetic
+cases (stacked, occluded, side by side) and the building blocks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import gt_ids, match_objects
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from segment_synthetic import render
+
+from kinrec.segment import SegmentConfig, segment
+from kinrec.segment.region import (
+    circle_fit,
+    concave_creases,
+    fill_from_nearest,
+    grid_components,
+)
+
+# Two or three scenes of each group: boxes 0-16, stacked 17-24, occluded 25-32, cylindric 33-44.
+SCENES = [2, 13, 18, 21, 24, 27, 28, 31, 33, 36, 38, 41]
+
+
+def test_auto_f1_on_mosd_scenes(load_scene, mosd_gt):
+    tp = n_pred = n_gt = 0
+    for i in SCENES:
+        frame, labels = load_scene(i)
+        seg = segment(frame, "auto")
+        assert seg.method == "auto"
+        objects = mosd_gt[f"learn{i}"]["objects"]
+        t, p = match_objects(seg.label_image(frame.shape).ravel(), gt_ids(labels, objects), len(objects),
+                             labels != 0)
+        tp, n_pred, n_gt = tp + t, n_pred + p, n_gt + len(objects)
+    f1 = 2 * tp / (n_pred + n_gt)
+    # PCL's best (supervoxels + LCCP) scores 0.895 over all 45 scenes, the dominant plane 0.83.
+    assert f1 >= 0.93, f"auto F1 {f1:.3f} ({tp} of {n_gt} objects, {n_pred} predicted)"
+
+
+def test_auto_table_matches_pcl(load_scene, reference_dir):
+    import json
+
+    ref = json.loads((reference_dir / "mosd_segment" / "learn33.json").read_text())
+    frame, _ = load_scene(33)
+    plane = segment(frame, "auto").tables[0].coefficients
+    assert math.degrees(math.acos(min(1.0, plane[:3] @ np.asarray(ref["plane"][:3])))) < 1.0
+    assert abs(plane[3] - ref["plane"][3]) < 0.005
+
+
+def _iou_matches(seg, truth: np.ndarray, n_truth: int) -> int:
+    pred = seg.label_image(seg.objects[0].mask.shape).ravel() if seg.objects else np.zeros_like(truth)
+    return match_objects(pred, truth, n_truth, np.ones(len(truth), dtype=bool))[0]
+
+
+STACKED = [((-0.1, -0.1, 0), (0.1, 0.1, 0.08)), ((-0.05, -0.05, 0.08), (0.05, 0.05, 0.18))]
+OCCLUDED = [((-0.2, 0.05, 0), (0.2, 0.12, 0.12)), ((-0.04, -0.1, 0), (0.04, -0.04, 0.3))]
+APART = [((-0.15, -0.05, 0), (-0.05, 0.05, 0.1)), ((0.05, -0.05, 0), (0.15, 0.06, 0.15))]
+
+
+@pytest.mark.parametrize("size", [(320, 240), (640, 480)])
+def test_stacked_boxes_are_cut_at_the_concave_crease(size):
+    frame, label = render(STACKED, width=size[0], height=size[1])
+    seg = segment(frame, "auto")
+    assert len(seg.objects) == 2
+    assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+    assert len(segment(frame, "plane").objects) == 1  # Euclidean clustering merges them
+
+
+@pytest.mark.parametrize("size", [(320, 240), (640, 480)])
+def test_occluded_box_is_rejoined(size):
+    frame, label = render(OCCLUDED, width=size[0], height=size[1])
+    seg = segment(frame, "auto")
+    assert len(seg.objects) == 2
+    assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+    assert len(segment(frame, "plane").objects) == 3  # the box behind falls apart
+
+
+def test_apart_boxes_and_sizes():
+    frame, label = render(APART, width=320, height=240)
+    seg = segment(frame, "auto")
+    assert [o.index for o in seg.objects] == [0, 1]
+    assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+    assert seg.objects[0].size[2] == pytest.approx(0.15, abs=0.005)
+    assert seg.objects[1].size[2] == pytest.approx(0.10, abs=0.005)
+    assert set(seg.ms) >= {"plane", "grow", "rejoin", "total"}
+
+
+def test_segment_is_deterministic():
+    frame, _ = render(OCCLUDED, width=320, height=240)
+    a, b = segment(frame), segment(frame)
+    np.testing.assert_array_equal(a.label_image(frame.shape), b.label_image(frame.shape))
+    np.testing.assert_array_equal(a.tables[0].coefficients, b.tables[0].coefficients)
+
+
+def test_unorganised_frame_falls_back_to_plane():
+    frame, _ = render(APART, width=320, height=240)
+    seg = segment(frame.dropna(), "auto")
+    assert seg.method == "auto" and len(seg.objects) == 2
+    assert seg.objects[0].mask is None and seg.objects[0].bbox is None
+
+
+def test_frame_labels_are_not_used():
+    frame, label = render(APART, width=320, height=240)
+    a = segment(frame).label_image(frame.shape)
+    frame.labels = np.arange(len(frame), dtype=np.int32)  # garbage ground truth
+    np.testing.assert_array_equal(segment(frame).label_image(frame.shape), a)
+
+
+def _v_profile(k: float, z0: float = 0.8, fx: float = 525.0, width: int = 81) -> np.ndarray:
+    """(9, width) float32 inverse depth of a V-shaped surface seen along its axis: arms at slope k to the
+    image plane (bend angle 2 atan k), centre at z0; k > 0 a concave valley (centre farthest), k < 0 a
+    convex ridge. A ray u/f meets z = z0 - k |x| (x = z u / f) at z = z0 / (1 + k |u| / f)."""
+    u = np.abs(np.arange(width, dtype=np.float64) - width // 2)
+    z = z0 / (1 + k * u / fx)
+    return np.tile(1 / z, (9, 1)).astype(np.float32)
+
+
+@pytest.mark.parametrize(("k", "expect"), [(1.0, True), (0.5, True), (0.18, False), (0.0, False),
+                                           (-1.0, False), (-0.18, False)])
+def test_creases_only_at_sharp_concave_bends(k, expect):
+    cfg = SegmentConfig()  # 40 degrees: a bend of 2 atan(0.5) = 53 is a crease, 2 atan(0.18) = 20 is not
+    inv = _v_profile(k)
+    ok = np.ones(inv.shape, dtype=bool)
+    crease = concave_creases(inv, ok, cfg.crease_offset_px, cfg.crease_angle, 525.0)
+    assert crease[4, 40] == expect
+    assert not crease[4, :25].any()  # flat arms are never creases
+
+
+def test_creases_ignore_planes_at_any_slant():
+    u, v = np.meshgrid(np.arange(60) - 30.0, np.arange(40) - 20.0)
+    for normal in ([0, 0, -1], [0.5, -0.3, -0.8], [0, -0.8, -0.6]):
+        n = np.asarray(normal) / np.linalg.norm(normal)
+        # plane n·p + 0.7 = 0 along the ray (u/f, v/f, 1) z: z = -0.7 / (n·ray)
+        inv = -(n[0] * u / 525 + n[1] * v / 525 + n[2]) / 0.7
+        assert not concave_creases(inv.astype(np.float32), np.ones(u.shape, dtype=bool), 7, 40.0, 525.0).any()
+
+
+def test_grid_components_cut_at_depth_jumps():
+    z = np.full((20, 30), 0.8, dtype=np.float32)
+    z[:, 15:] = 0.85  # a 5 cm step: more than 1.2% of the depth
+    z[:, 5] = 0.805  # a 5 mm step: a continuous surface
+    count, labels = grid_components(np.ones(z.shape, dtype=bool), z, 0.012)
+    assert count == 2
+    assert (labels[:, :15] == labels[0, 0]).all() and (labels[:, 15:] == labels[0, 20]).all()
+
+
+def test_fill_from_nearest():
+    lab = np.zeros((5, 9), dtype=np.int32)
+    lab[:, :3] = 1
+    lab[:, 6:] = 2
+    where = np.ones_like(lab, dtype=bool)
+    where[0, 4] = False
+    out = fill_from_nearest(lab, where, 2.0)
+    assert (out[:, 3] == 1).all() and (out[:, 5] == 2).all()
+    assert out[0, 4] == 0 and out[1, 4] in (1, 2)
+    assert (fill_from_nearest(lab, where, 0.5) == lab).all()
+
+
+@settings(max_examples=30, deadline=None)
+@given(cx=st.floats(-1, 1), cy=st.floats(-1, 1), r=st.floats(0.02, 0.5), start=st.floats(0, 6),
+       span=st.floats(0.5, 3))
+def test_circle_fit_recovers_arcs(cx, cy, r, start, span):
+    t = np.linspace(start, start + span, 50)
+    uv = np.stack([cx + r * np.cos(t), cy + r * np.sin(t)], axis=1)
+    centre, radius, resid = circle_fit(uv)
+    np.testing.assert_allclose(centre, [cx, cy], atol=1e-6 + 1e-6 / span**2)
+    assert radius == pytest.approx(r, rel=1e-5) and resid < 1e-6
+
+
+def test_floating_handle_joins_its_body():
+    body = ((-0.05, -0.05, 0), (0.05, 0.05, 0.2))
+    handle = ((0.08, -0.05, 0.08), (0.095, -0.03, 0.16))  # 3 cm beside the body, standing on nothing
+    frame, label = render([body, handle], width=640, height=480)
+    seg = segment(frame, "auto")
+    assert len(seg.objects) == 1
+    assert _iou_matches(seg, np.where(label >= 2, 1, 0), 1) == 1
+    on_handle = seg.label_image(frame.shape).ravel()[label == 3]
+    assert np.count_nonzero(on_handle == 1) > 0.8 * len(on_handle)
+    # Above the body's top it is not a handle (something held over it): two objects.
+    frame, _ = render([body, ((0.08, -0.05, 0.18), (0.13, -0.03, 0.28))], width=640, height=480)
+    assert len(segment(frame, "auto").objects) == 2
