@@ -8,7 +8,7 @@ Kept here, not in kinrec, because kinrec.evaluate owns the library's matching co
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,12 +21,18 @@ class Counts:
     tp: int = 0
     n_pred: int = 0
     n_gt: int = 0
+    best_iou: list[float] = field(default_factory=list)  # per ground-truth object, its best prediction
 
     def __iadd__(self, other: Counts) -> Counts:
         self.tp += other.tp
         self.n_pred += other.n_pred
         self.n_gt += other.n_gt
+        self.best_iou += other.best_iou
         return self
+
+    @property
+    def mean_iou(self) -> float:
+        return float(np.mean(self.best_iou)) if self.best_iou else 0.0
 
     @property
     def precision(self) -> float:
@@ -55,7 +61,7 @@ def score_scene(pred: np.ndarray, gt_labels: np.ndarray, gt_objects: list[list[i
     pred_ids = np.unique(pred[pred > 0])
     n_gt, n_pred = len(gt_objects), len(pred_ids)
     if n_pred == 0 or n_gt == 0:
-        return Counts(0, n_pred, n_gt)
+        return Counts(0, n_pred, n_gt, [0.0] * n_gt)
     remap = np.zeros(pred.max() + 1, dtype=np.int64)
     remap[pred_ids] = np.arange(1, n_pred + 1)
     p = remap[pred]
@@ -76,7 +82,7 @@ def score_scene(pred: np.ndarray, gt_labels: np.ndarray, gt_objects: list[list[i
         used_p.add(i)
         used_g.add(j)
         tp += 1
-    return Counts(tp, n_pred, n_gt)
+    return Counts(tp, n_pred, n_gt, iou.max(axis=0).tolist())
 
 
 def group_of(scene_index: int) -> str:

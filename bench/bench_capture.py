@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import sys
 import tempfile
 import time
@@ -20,9 +21,60 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_section  # noqa: E402
 
 from kinrec.cli.main import main as kinrec  # noqa: E402
-from kinrec.io.openni import DUMMY_URI, OpenNISource, OpenNIUnavailable, record_oni  # noqa: E402
+from kinrec.frame import Intrinsics  # noqa: E402
+from kinrec.io.capture import _Writer  # noqa: E402
+from kinrec.io.openni import (  # noqa: E402
+    DUMMY_URI,
+    OpenNISource,
+    OpenNIUnavailable,
+    RawFrame,
+    raw_to_frame,
+    record_oni,
+)
+from kinrec.io.pcd import write_pcd  # noqa: E402
+from kinrec.io.rgbd import write_rgbd  # noqa: E402
 
 FRAMES = 100
+VGA_REPEATS = 20
+VGA_FRAMES = 60
+
+
+def _vga_writer_ms(tmpdir: Path) -> dict[str, float]:
+    """Per-frame cost of the writer thread's work for a 640x480 Kinect frame (synthetic table scene)."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    v, u = np.mgrid[0:480, 0:640]
+    depth = (900 + 0.6 * v + rng.normal(0, 2, (480, 640))).astype(np.uint16)
+    depth[rng.random((480, 640)) < 0.1] = 0  # holes
+    # A smooth image with sensor noise (PNG time depends on how well the image compresses).
+    shade = np.stack([u * 0.3, v * 0.4, (u + v) * 0.15], axis=2) + rng.normal(0, 3, (480, 640, 3))
+    color = np.clip(shade, 0, 255).astype(np.uint8)
+    raw = RawFrame(depth, color, 0, 1)
+    k = Intrinsics()
+    out = {}
+    for name, work in (("to_frame", lambda i: raw_to_frame(raw, k)),
+                       ("pcd", lambda i: write_pcd(tmpdir / f"v{i}.pcd", raw_to_frame(raw, k))),
+                       ("png", lambda i: write_rgbd(tmpdir / f"v{i}", raw_to_frame(raw, k)))):
+        times = []
+        for i in range(VGA_REPEATS):
+            t0 = time.perf_counter()
+            work(i)
+            times.append(time.perf_counter() - t0)
+        out[name] = 1e3 * sorted(times)[len(times) // 2]
+
+    class _Source:  # what the writer needs of an OpenNISource
+        def to_frame(self, raw: RawFrame):
+            return raw_to_frame(raw, k)
+
+    for fmt in ("pcd", "both"):
+        writer = _Writer(_Source(), tmpdir, fmt)  # type: ignore[arg-type]
+        t0 = time.perf_counter()
+        for i in range(VGA_FRAMES):
+            writer.put(i, raw)
+        writer.close()
+        out[f"fps_{fmt}"] = VGA_FRAMES / (time.perf_counter() - t0)
+    return out
 
 
 def _cli(args: list[str]) -> dict:
@@ -39,6 +91,7 @@ def _cli(args: list[str]) -> dict:
 
 
 def main() -> None:
+    load = os.getloadavg()[0]
     try:
         with OpenNISource(uri=DUMMY_URI) as src:
             t0 = time.perf_counter()
@@ -62,13 +115,15 @@ def main() -> None:
         n = record_oni(oni, FRAMES)
         s = _cli(["capture", "--oni", str(oni), "--format", "both", "--out", str(tmpdir / "conv")])
         rows.append((f"`kinrec capture --oni take.oni --format both` ({n}-frame recording)", s))
+        vga = _vga_writer_ms(tmpdir)
 
     lines = [
         "## capture (OpenNI2)",
         "",
         f"OpenNI2 Dummy device, {mode}; {FRAMES} frames per run. Drops are gaps in the device's "
         "frame indices. The device itself runs slightly under its nominal 30 fps (its thread sleeps "
-        "33 ms per frame, then makes it).",
+        f"33 ms per frame, then makes it). Load average when the run began: {load:.1f} on "
+        f"{os.cpu_count()} cores (the Dummy device and the writers share them with whatever else runs).",
         "",
         "| run | frames | saved | dropped | capture fps | wall s |",
         "| --- | ---: | ---: | ---: | ---: | ---: |",
@@ -78,6 +133,15 @@ def main() -> None:
     for label, s in rows:
         lines.append(f"| {label} | {s['delivered']} | {s['saved']} | {s['dropped']} | {s['fps']:.1f} "
                      f"| {s['wall']:.2f} |")
+    lines += [
+        "",
+        "Writer-thread cost per 640x480 frame (a Kinect's default mode; synthetic depth with 10 % holes, "
+        f"median of {VGA_REPEATS}): back-projection {vga['to_frame']:.1f} ms, + PCD (binary) "
+        f"{vga['pcd']:.1f} ms, + RGB/16-bit depth PNG pair {vga['png']:.1f} ms. The capture's two writer "
+        f"threads save {VGA_FRAMES} such frames at {vga['fps_pcd']:.1f} fps as PCD and "
+        f"{vga['fps_both']:.1f} fps as PCD + PNG (a sensor gives 30; the reader only copies frames, "
+        "and the writer queue holds 120 frames, 4 s, before the reader would wait and drop).",
+    ]
     md = "\n".join(lines)
     print(md)
     write_section("capture", md)

@@ -56,6 +56,26 @@ def _views() -> list[dict]:
     return views
 
 
+def _samples() -> dict:
+    """VFH and CRH exactness on PCL's sample clouds (``pcl_samples.jsonl``)."""
+    off, crh_err, n_sets = 0, 0.0, 0
+    for line in (REFERENCE / "pcl_samples.jsonl").read_text().splitlines():
+        rec = json.loads(line)
+        frame = read_pcd(DATA / "pcl_samples" / rec["file"], drop_nan=True)
+        est = read_pcd(REFERENCE / rec["estimated_normals"]["normals_file"]).normals.astype(np.float32)
+        for key, normals in (("file_normals", frame.normals), ("estimated_normals", est)):
+            if rec[key] is None or normals is None:
+                continue
+            ok = np.isfinite(normals).all(axis=1)
+            p, n = frame.points[ok], np.asarray(normals, np.float32)[ok]
+            for binning, field in (("pcl", "vfh"), ("paper", "vfh_paper")):
+                diff = np.abs(vfh(p, n, binning=binning) - np.asarray(rec[key][field], np.float32))
+                off += int(np.count_nonzero(diff > 1e-3))
+            crh_err = max(crh_err, float(np.abs(crh(p, n) - np.asarray(rec[key]["crh"])).max()))
+            n_sets += 1
+    return {"off": off, "crh": crh_err, "n": n_sets}
+
+
 def _angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a, b = a.astype(np.float64), b.astype(np.float64)
     return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b)))
@@ -114,6 +134,7 @@ def main() -> None:
                 fpfh_max[key] = max(fpfh_max[key], float(np.abs(mean - np.asarray(res["fpfh_mean"])).max()))
                 n_fpfh += key == "file_normals"
     frac2 = float(np.mean(np.concatenate(within2)))
+    samples = _samples()
     total_bins = len(views) * 308
 
     # chi-square scan of a 1000-view database
@@ -164,7 +185,9 @@ def main() -> None:
               f"- FPFH mean (`fpfh_mean`): max abs error {fpfh_max['file_normals']:.2g} (file normals), "
               f"{fpfh_max['estimated_normals']:.2g} (estimated normals)"
               + (f", over {n_fpfh} views." if quick else "."),
-              f"- Normals vs PCL's `NormalEstimation`: {100 * frac2:.3f}% of points within 2 degrees "
+              f"- PCL's samples (`milk.pcd`, `bun0.pcd`, {samples['n']} normal sets): {samples['off']} VFH "
+              f"bins off by > 1e-3 (both binnings), CRH max abs error {samples['crh']:.2g}.",
+              f"- Normals vs PCL's `NormalEstimation`: {100 * frac2:.4f}% of points within 2 degrees "
               f"(worst view {100 * worst_view:.2f}%); the same points get NaN normals in "
               f"{nan_agree}/{len(views)} views."]
     print(f"crh max {crh_max}, fpfh max {fpfh_max}, normals within 2 deg {frac2:.5f} "

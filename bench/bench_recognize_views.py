@@ -14,10 +14,24 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, REFERENCE, median_p90, need_shared, write_section  # noqa: E402
 
-from kinrec.evaluate.metrics_simple import roc_auc  # noqa: E402
+from kinrec.evaluate.metrics import roc_auc  # noqa: E402
 from kinrec.io import load_frame  # noqa: E402
 from kinrec.recognize import make_recognizer  # noqa: E402
 from kinrec.recognize.training import ViewJob, build_models, describe_jobs  # noqa: E402
+
+
+def object_views(jobs: list[ViewJob]) -> dict[str, bool]:
+    """Whether each view shows its folder's object: each folder also holds other clusters of the
+    same scenes (other objects on the table, cluster_1, ...). The folder's object sits on the
+    turntable, so its views' centroids agree; a view more than 5 cm from the folder's median
+    centroid is another object's cluster (the same distractors recur under several folders)."""
+    cents = {str(j.path): load_frame(j.path, drop_nan=True).points.mean(axis=0) for j in jobs}
+    out = {}
+    for name in {j.name for j in jobs}:
+        mine = [str(j.path) for j in jobs if j.name == name]
+        med = np.median([cents[p] for p in mine], axis=0)
+        out.update({p: bool(np.linalg.norm(cents[p] - med) < 0.05) for p in mine})
+    return out
 
 
 def split_views() -> tuple[list[ViewJob], list[ViewJob]]:
@@ -50,42 +64,68 @@ def run(method: str = "vfh", held_out: tuple[str, ...] = ()) -> dict:
     return {"rows": rows, "views_per_s": len(train) / t_train, "n_train": len(train)}
 
 
+def _acc(rows: list[dict], key: str = "predicted", sel: list[bool] | None = None) -> float:
+    chosen = [r for i, r in enumerate(rows) if sel is None or sel[i]]
+    return float(np.mean([r[key] == r["truth"] for r in chosen])) if chosen else float("nan")
+
+
 def main() -> None:
     need_shared()
     ref = json.loads((REFERENCE / "anchor_views_8.json").read_text())
     held = tuple(ref["held_out_for_unknown"])
+    train, test = split_views()
+    own = object_views(train + test)
+    is_own = [own[str(j.path)] for j in test]
     closed = run("vfh")
     rows = closed["rows"]
-    acc = float(np.mean([r["predicted"] == r["truth"] for r in rows]))
-    acc_knn = float(np.mean([r["knn"] == r["truth"] for r in rows]))
     med, p90 = median_p90([r["ms"] for r in rows])
     openset = run("vfh", held)
     orow = openset["rows"]
     auc = roc_auc([r["confidence"] for r in orow], [r["known"] for r in orow])
-    known = [r for r in orow if r["known"]]
-    known_acc = float(np.mean([r["predicted"] == r["truth"] for r in known]))
+    auc_own = roc_auc([r["confidence"] for r, o in zip(orow, is_own) if o],
+                      [r["known"] for r, o in zip(orow, is_own) if o])
+    auc_dist = roc_auc([-r["distance"] for r in orow], [r["known"] for r in orow])
     fh = run("fpfh-hue")["rows"]
-    acc_fh = float(np.mean([r["predicted"] == r["truth"] for r in fh]))
     pcl = ref["closed_pcl"]
-    print(f"vfh closed top-1 {acc:.3f} (kNN alone {acc_knn:.3f}); PCL kNN {pcl['knn']['accuracy']:.3f}, "
-          f"ICP {pcl['icp']['accuracy']:.3f}")
-    print(f"unknown AUC {auc:.3f} (PCL {ref['unknown_pcl']['auc']:.3f}); known accuracy {known_acc:.3f}")
-    print(f"per view median {med:.1f} ms p90 {p90:.1f} ms; training {closed['views_per_s']:.0f} views/s")
-    print(f"fpfh-hue closed top-1 {acc_fh:.3f}")
+    n_own = sum(is_own)
+    figures = {
+        "acc": _acc(rows), "acc_knn": _acc(rows, "knn"), "acc_own": _acc(rows, sel=is_own),
+        "acc_other": _acc(rows, sel=[not o for o in is_own]), "auc": auc, "auc_own": auc_own,
+        "auc_dist": auc_dist, "acc_fh": _acc(fh), "ms_med": med, "ms_p90": p90,
+        "views_per_s": closed["views_per_s"],
+    }
+    for k, v in figures.items():
+        print(f"{k:12s} {v:.3f}")
+    pcl_knn, pcl_icp = pcl["knn"]["accuracy"], pcl["icp"]["accuracy"]
     pcl_ms = pcl["ms_per_view"]
-    md = f"""## Instance recognition — vfh_views (8 real objects, even views train, odd test)
-
-| figure | kinrec | PCL 1.13 (`anchor_views_8.json`) |
-|---|---|---|
-| `vfh` top-1 accuracy, closed set (66 test views) | **{acc:.3f}** | kNN {pcl['knn']['accuracy']:.3f}, after CRH+ICP {pcl['icp']['accuracy']:.3f} |
-| kNN alone (first neighbour) | {acc_knn:.3f} | {pcl['knn']['accuracy']:.3f} |
-| known-vs-unknown AUC (2 objects held out) | **{auc:.3f}** | {ref['unknown_pcl']['auc']:.3f} |
-| accuracy on the 51 known views (open set, no threshold) | {known_acc:.3f} | {ref['unknown_pcl']['known_accuracy_icp_no_threshold']:.3f} |
-| `fpfh-hue` top-1 accuracy (colour is noise on this set) | {acc_fh:.3f} | — |
-| time per pre-segmented view, median / p90 | {med:.1f} / {p90:.1f} ms | {json.dumps(pcl_ms)} |
-| training throughput (2 processes, load + normals + descriptors) | {closed['views_per_s']:.0f} views/s | {1000 / pcl['ms_train_per_view']:.0f} views/s ({pcl['ms_train_per_view']} ms/view) |
-"""
-    write_section("recognize_views", md)
+    lines = [
+        "## Instance recognition — vfh_views (8 real objects, even views train, odd test)",
+        "",
+        f"66 test views; {n_own} show their folder's own object. The other {66 - n_own} are *other "
+        "clusters of the same scenes* (cluster_1, ... : other objects on the table, 5 cm or more from "
+        "the folder's object), labelled with the folder's name although the same physical objects recur "
+        "under several folders. No recogniser can name those by their shape; PCL's 0.45 is the same "
+        "ceiling (it names the object views and misses the rest).",
+        "",
+        "| figure | kinrec | PCL 1.13 (`anchor_views_8.json`) |",
+        "|---|---|---|",
+        f"| `vfh` top-1 accuracy, all 66 test views | **{figures['acc']:.3f}** | kNN {pcl_knn:.3f}, "
+        f"after CRH+ICP {pcl_icp:.3f} |",
+        f"| `vfh` top-1 accuracy on the {n_own} views of the folder's own object | **{figures['acc_own']:.3f}** "
+        "| — |",
+        f"| `vfh` top-1 accuracy on the {66 - n_own} other-cluster views | {figures['acc_other']:.3f} | — |",
+        f"| nearest neighbour alone (chi-square, paper binning) | {figures['acc_knn']:.3f} | {pcl_knn:.3f} |",
+        f"| known-vs-unknown AUC, 2 objects held out (confidence) | **{auc:.3f}** | "
+        f"{ref['unknown_pcl']['auc']:.3f} (distance) |",
+        f"| the same AUC on object views only | {auc_own:.3f} | — |",
+        f"| the same AUC by chi-square distance alone | {auc_dist:.3f} | {ref['unknown_pcl']['auc']:.3f} |",
+        f"| `fpfh-hue` top-1 accuracy (blue channel is noise on this set) | {figures['acc_fh']:.3f} | — |",
+        f"| time per pre-segmented view (load excluded), median / p90 | {med:.1f} / {p90:.1f} ms | "
+        f"median {pcl_ms.get('median', pcl_ms)} ms |",
+        f"| training throughput (2 processes: load, voxel, normals, descriptors) | "
+        f"{closed['views_per_s']:.0f} views/s | {1000 / pcl['ms_train_per_view']:.0f} views/s |",
+    ]
+    write_section("recognize_views", "\n".join(lines))
 
 
 if __name__ == "__main__":

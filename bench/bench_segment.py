@@ -34,7 +34,7 @@ from kinrec.segment import SegmentConfig, segment  # noqa: E402
 METHODS = ("auto", "plane", "tables")
 PCL = {"PCL dominant plane (section 2)": "mosd_segment",
        "PCL supervoxels + LCCP (section 6)": "mosd_segment_best"}
-REPEATS = 3
+REPEATS = 5
 ABLATIONS = {
     "no crease cuts (crease_angle 179)": {"crease_angle": 179.0},
     "no occluder re-joining": {"occluded_fraction": 1.01},
@@ -63,6 +63,7 @@ def _scores(pred_of_scene: dict[int, np.ndarray], labels: dict[int, np.ndarray],
 
 def main() -> None:
     need_shared()
+    load = os.getloadavg()[0]  # other jobs on the machine slow every figure down
     gt = json.loads((DATA / "mosd" / "groundtruth_learn.json").read_text())["scenes"]
     frames, labels = {}, {}
     for i in range(N_SCENES):
@@ -95,13 +96,16 @@ def main() -> None:
 
     lines = ["## Table-top segmentation (mOSD learn, 45 scenes, 112 objects)", "",
              "Object-level F1 (IoU >= 0.5 over valid pixels, one-to-one), precision and recall, per scene "
-             "group (F1), and time per 640x480 frame from the loaded frame to the object list.", "",
-             "| method | F1 | precision | recall | boxes | stacked | occluded | cylindric | median ms "
-             "| p90 ms |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "group (F1), the mean over ground-truth objects of the IoU of the best-overlapping predicted "
+             "object, and time per 640x480 frame from the loaded frame to the object list (load average "
+             f"{load:.1f} on {os.cpu_count()} cores when the timing started).", "",
+             "| method | F1 | precision | recall | boxes | stacked | occluded | cylindric | mean IoU "
+             "| median ms | p90 ms |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, total, groups, med, p90 in rows:
         lines.append(f"| {name} | {total.f1:.3f} | {total.precision:.3f} | {total.recall:.3f} | "
-                     + " | ".join(f"{groups[g].f1:.3f}" for g in GROUPS) + f" | {med:.1f} | {p90:.1f} |")
+                     + " | ".join(f"{groups[g].f1:.3f}" for g in GROUPS)
+                     + f" | {total.mean_iou:.3f} | {med:.1f} | {p90:.1f} |")
     lines += ["", "Median stage times (ms) per kinrec method:", ""]
     for method, st in stage_ms.items():
         lines.append(f"- `{method}`: " + ", ".join(f"{k} {v:.1f}" for k, v in st.items()))

@@ -89,23 +89,30 @@ def command(
 def _print_scene(stem: str, result) -> None:  # noqa: ANN001
     table = Table(title=f"{stem}: {len(result.detections)} objects, {result.ms.get('total', 0):.0f} ms",
                   title_justify="left")
-    for col in ("#", "name", "category", "colour", "distance", "confidence", "centroid (m)", "size (m)"):
-        table.add_column(col)
+    for col in ("#", "name", "category", "colour", "distance", "conf.", "centroid (m)", "w×d×h (cm)"):
+        table.add_column(col, no_wrap=col in ("centroid (m)", "w×d×h (cm)"))
     for d in result.detections:
         style = "green" if d.known else "red"
         table.add_row(str(d.index), f"[{style}]{d.name}[/]", d.category, d.color,
                       f"{d.distance:.1f}", f"{d.confidence:.2f}",
-                      " ".join(f"{v:+.3f}" for v in d.centroid) if d.centroid is not None else "",
-                      " ".join(f"{v:.3f}" for v in d.size) if d.size is not None else "")
+                      " ".join(f"{v:+.2f}" for v in d.centroid) if d.centroid is not None else "",
+                      "×".join(f"{100 * v:.0f}" for v in d.size) if d.size is not None else "")
     console.print(table)
 
 
 def _write_images(out: Path, stem: str, frame, result) -> None:  # noqa: ANN001
-    from kinrec.draw import write_label_image, write_overlay
+    """``<stem>_labels.png`` (16-bit, i + 1 = object i) and ``<stem>_overlay.png`` with the names."""
+    import cv2
 
-    out.mkdir(parents=True, exist_ok=True)
-    if frame.shape is None:
+    from kinrec.segment.export import overlay_image
+
+    if frame.shape is None or result.segmentation is None:
         return
-    labels = [(d.indices, d.index, f"{d.index}: {d.name}") for d in result.detections if d.indices is not None]
-    write_label_image(out / f"{stem}_labels.png", frame.shape, [(i, idx) for i, idx, _ in labels])
-    write_overlay(out / f"{stem}_overlay.png", frame, [(i, idx, text) for i, idx, text in labels])
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output folder ({exc.strerror})", out) from None
+    texts = {d.index: f"{d.index} {d.name}" for d in result.detections}
+    cv2.imwrite(str(out / f"{stem}_labels.png"), result.segmentation.label_image(frame.shape))
+    overlay = overlay_image(frame, result.segmentation, texts)
+    cv2.imwrite(str(out / f"{stem}_overlay.png"), cv2.cvtColor(overlay, cv2.COLOR_RGB2BGR))

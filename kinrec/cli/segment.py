@@ -3,7 +3,7 @@
 SCENE is a PCD file, an RGB-D PNG pair or a folder of them. Methods: auto (kinrec's region growing on
 organised frames; the dominant plane otherwise), plane (PCL's dominant-plane pipeline) and tables (the
 RoboCup thesis' multi-table detector). Parameters come from SegmentConfig, overridable with --config
-FILE.toml (a [segment] table, or top-level keys) and the options below.
+FILE.toml (its "segment" table, or top-level keys) and the options below.
 
 With --out DIR: <stem>_object<i>.pcd per object, <stem>_labels.png (16-bit, 0 background, i + 1 =
 object i) and <stem>_overlay.png (objects outlined and numbered). With --json: one line per scene.

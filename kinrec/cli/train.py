@@ -32,8 +32,8 @@ def command(
 ) -> None:
     from kinrec.config import load_config
     from kinrec.db import ModelDB, ModelViews
-    from kinrec.recognize.config import DescribeConfig
     from kinrec.recognize.calibration import calibrate_arrays
+    from kinrec.recognize.config import DescribeConfig
     from kinrec.recognize.training import (
         default_jobs,
         describe_jobs,

@@ -13,8 +13,9 @@ Summary figures:
   ``accuracy_given_segmentation``).
 - ``auc``: ROC AUC of the detection confidence for "the best candidate is the right name"
   (positives) against everything else; ``tpr``/``tnr`` the rates at the recogniser's own decision
-  (accepted = not ``unknown``). ``auc_known`` (when the test holds unknown objects): the reference's
-  known-vs-unknown AUC, score = minus the descriptor distance.
+  (accepted = not ``unknown``). ``auc_known`` (when the test holds unknown objects): known-vs-unknown
+  AUC of the detection confidence (the recogniser's own score); ``auc_known_distance`` the same with
+  score = minus the descriptor distance, the reference's (PCL's only score).
 - ``ap``: average precision of the confidence ranking, recall over every known object.
 """
 
@@ -190,9 +191,11 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
     roc_known = None
     matched = [d for d in dets if d.matched and d.distance is not None]
     if any(d.truth_known for d in matched) and any(not d.truth_known for d in matched):
-        kf, kt, kthr = M.roc_curve([-d.distance for d in matched], [d.truth_known for d in matched])
-        roc_known = {"positive": "the object is known (matched detections)", "score": "-distance",
-                     "fpr": kf, "tpr": kt, "thresholds": -kthr, "auc": M.auc(kf, kt)}
+        kf, kt, kthr = M.roc_curve([d.confidence for d in matched], [d.truth_known for d in matched])
+        df, dt, _ = M.roc_curve([-d.distance for d in matched], [d.truth_known for d in matched])
+        roc_known = {"positive": "the object is known (matched detections)", "score": "confidence",
+                     "fpr": kf, "tpr": kt, "thresholds": kthr, "auc": M.auc(kf, kt),
+                     "auc_distance": M.auc(df, dt)}
     with_dist = [d for d in dets if d.distance is not None]
     dist_stats = M.distance_statistics([d.distance for d in with_dist],
                                        [d.candidate_correct for d in with_dist])
@@ -206,6 +209,7 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
         "accuracy": accuracy, "auc": auc, "ap": ap, "tpr": op_tpr, "tnr": op_tnr,
         "macro_precision": macro["precision"], "macro_recall": macro["recall"], "macro_f1": macro["f1"],
         "auc_known": None if roc_known is None else roc_known["auc"],
+        "auc_known_distance": None if roc_known is None else roc_known["auc_distance"],
         "tp": identity["tp"], "fp": identity["fp"], "fn": identity["fn"],
         "n_detections": len(dets), "n_known_gt": n_known_gt, "n_gt": len(truths), "n_frames": run.n_frames,
         "ms_per_frame": total.get("mean"), "ms_per_frame_median": total.get("median"),

@@ -248,9 +248,26 @@ def _evaluate_scenes(root: Path, models: Any, options: EvalOptions, progress: Pr
         if options.unknown:
             keep = np.array([n not in options.unknown for n in models.names])
             models = models.subset(keep)
-        recognizer = _recognizer(models, options)
         run.n_folds, run.model_names = 1, sorted(known)
         run.n_train_views = [len(models)]
+        if options.n_jobs > 1 and len(scenes) > 1 and voter is None:
+            # One recogniser per worker over the shared models; scenes in chunks, scored in order.
+            size = max(1, -(-len(scenes) // (2 * options.n_jobs)))
+            chunks = [list(range(i, min(i + size, len(scenes)))) for i in range(0, len(scenes), size)]
+            pool = _open_pool(scenes, options, models)
+            try:
+                done = 0
+                results_per_chunk = pool.map(_recognize_fold_worker, [(c, None) for c in chunks])
+                for chunk, results in zip(chunks, results_per_chunk):
+                    for si, result in zip(chunk, results):
+                        _test_scene(run, None, scenes[si], known, "db", options, None, result=result)
+                        done += 1
+                        if progress:
+                            progress("test", done, len(scenes))
+            finally:
+                pool.shutdown()
+            return run
+        recognizer = _recognizer(models, options)
         for k, sc in enumerate(scenes):
             _test_scene(run, recognizer, sc, known, "db", options, voter)
             if progress:
@@ -338,9 +355,11 @@ def _describe_scene(stem: str, path: Path, frame: Frame, truths: list[GTObject],
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(scenes: list[_Scene], options: EvalOptions) -> None:
+def _init_worker(scenes: list[_Scene], options: EvalOptions, models: Any = None) -> None:
     _WORKER["scenes"] = scenes
     _WORKER["options"] = options
+    _WORKER["models"] = models
+    _WORKER["recognizer"] = None
 
 
 def _describe_scene_worker(si: int) -> list[tuple[str, Any, float]]:
@@ -348,10 +367,17 @@ def _describe_scene_worker(si: int) -> list[tuple[str, Any, float]]:
     return _describe_scene(sc.stem, sc.path, sc.frame, sc.truths, sc.plane, _WORKER["options"])
 
 
-def _recognize_fold_worker(task: tuple[list[int], list]) -> list[tuple[list, dict]]:
+def _recognize_fold_worker(task: tuple[list[int], list | None]) -> list[tuple[list, dict]]:
+    """Recognise scenes ``test`` with models built from ``records`` (a fold), or with the worker's
+    shared database models when ``records`` is None."""
     test, records = task
     options: EvalOptions = _WORKER["options"]
-    recognizer = _recognizer(_build_models(records), options)
+    if records is not None:
+        recognizer = _recognizer(_build_models(records), options)
+    else:
+        if _WORKER["recognizer"] is None:
+            _WORKER["recognizer"] = _recognizer(_WORKER["models"], options)
+        recognizer = _WORKER["recognizer"]
     out = []
     for si in test:
         sc: _Scene = _WORKER["scenes"][si]
@@ -361,13 +387,13 @@ def _recognize_fold_worker(task: tuple[list[int], list]) -> list[tuple[list, dic
     return out
 
 
-def _open_pool(scenes: list[_Scene], options: EvalOptions) -> Any:
+def _open_pool(scenes: list[_Scene], options: EvalOptions, models: Any = None) -> Any:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     return ProcessPoolExecutor(max_workers=options.n_jobs, mp_context=ctx, initializer=_init_worker,
-                               initargs=(scenes, options))
+                               initargs=(scenes, options, models))
 
 
 def _test_scene(run: EvaluationRun, recognizer: Any, sc: _Scene, known: set[str], fold: str,

@@ -52,28 +52,36 @@ def frame_stem(k: int) -> str:
 
 
 class _Writer:
-    """Background writer: RawFrame -> Frame -> files, in order, one thread."""
+    """Background writers: RawFrame -> Frame -> files. ``threads`` workers (file names carry the
+    frame number, so the order they finish in does not matter; PNG encoding and file writes release
+    the GIL, so two workers use both cores of a small machine)."""
 
-    def __init__(self, source: OpenNISource, out: Path, fmt: CaptureFormat) -> None:
+    def __init__(self, source: OpenNISource, out: Path, fmt: CaptureFormat, threads: int = 2) -> None:
         self.source = source
         self.out = out
         self.fmt = fmt
         self.saved = 0
         self.files = 0
         self.error: BaseException | None = None
-        self._camera_written = False
-        self._queue: queue.Queue[tuple[int, RawFrame] | None] = queue.Queue(maxsize=_QUEUE_FRAMES)
-        self._thread = threading.Thread(target=self._run, name="kinrec-capture-writer", daemon=True)
-        self._thread.start()
+        self._camera_pending = fmt in ("png", "both")
+        self._lock = threading.Lock()
+        self._queue: queue.Queue[tuple[int, RawFrame, bool] | None] = queue.Queue(maxsize=_QUEUE_FRAMES)
+        self._threads = [threading.Thread(target=self._run, name=f"kinrec-capture-writer-{i}", daemon=True)
+                         for i in range(max(1, threads))]
+        for t in self._threads:
+            t.start()
 
     def put(self, k: int, raw: RawFrame) -> None:
         if self.error is not None:
             raise self.error
-        self._queue.put((k, raw))
+        camera, self._camera_pending = self._camera_pending, False  # camera.json with the first pair
+        self._queue.put((k, raw, camera))
 
     def close(self) -> None:
-        self._queue.put(None)
-        self._thread.join()
+        for _ in self._threads:
+            self._queue.put(None)
+        for t in self._threads:
+            t.join()
 
     def _run(self) -> None:
         from kinrec.io.pcd import write_pcd
@@ -85,19 +93,21 @@ class _Writer:
                 return
             if self.error is not None:
                 continue  # drain after a failure
-            k, raw = item
+            k, raw, camera = item
             try:
                 frame = self.source.to_frame(raw)
                 stem = self.out / frame_stem(k)
+                files = 0
                 if self.fmt in ("pcd", "both"):
                     write_pcd(stem.with_suffix(".pcd"), frame)
-                    self.files += 1
+                    files += 1
                 if self.fmt in ("png", "both"):
                     write_rgbd(stem, frame, depth_scale=frame.meta.get("depth_scale", 0.001),
-                               camera_file=not self._camera_written)
-                    self._camera_written = True
-                    self.files += 2
-                self.saved += 1
+                               camera_file=camera)
+                    files += 2 + int(camera)
+                with self._lock:
+                    self.saved += 1
+                    self.files += files
             except BaseException as exc:  # reported to the reader on its next put / at close
                 self.error = exc
 

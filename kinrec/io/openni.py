@@ -394,6 +394,47 @@ def intrinsics_from_fov(width: int, height: int, hfov: float, vfov: float) -> In
     return Intrinsics(fx, fy, (width - 1) / 2.0, (height - 1) / 2.0, width, height)
 
 
+def pixel_rays(intrinsics: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """((W,) (u - cx) / fx, (H,) (v - cy) / fy) float32: x = rays[0][u] z, y = rays[1][v] z."""
+    k = intrinsics
+    return ((np.arange(k.width, dtype=np.float32) - np.float32(k.cx)) / np.float32(k.fx),
+            (np.arange(k.height, dtype=np.float32) - np.float32(k.cy)) / np.float32(k.fy))
+
+
+def raw_to_frame(raw: RawFrame, intrinsics: Intrinsics, *, depth_scale: float = DEPTH_SCALE,
+                 grids: tuple[np.ndarray, np.ndarray] | None = None, source: str | None = None) -> Frame:
+    """Back-project an OpenNI depth image (+ colour) into an organised ``Frame``.
+
+    raw.depth: (H, W) uint16, ``depth_scale`` metres per unit, 0 = no reading; raw.color: (h, w, 3)
+    uint8 RGB or None (resized to H x W if its size differs). intrinsics: the depth image's camera
+    (the colour camera's when the depth is registered). grids: ``pixel_rays(intrinsics)``, to reuse.
+    Returns points (H*W, 3) float32 metres, row-major, NaN rows where depth is 0 (x = (u - cx) z / fx,
+    y = (v - cy) z / fy); colours (H*W, 3) uint8; timestamp in seconds; the device's frame index.
+    """
+    h, w = raw.depth.shape
+    rays_u, rays_v = grids if grids is not None else pixel_rays(intrinsics)
+    z = raw.depth.astype(np.float32) * np.float32(depth_scale)
+    z[raw.depth == 0] = np.nan
+    points = np.empty((h, w, 3), dtype=np.float32)
+    np.multiply(rays_u[None, :], z, out=points[..., 0])
+    np.multiply(rays_v[:, None], z, out=points[..., 1])
+    points[..., 2] = z
+    colors = None
+    if raw.color is not None:
+        color = raw.color
+        if color.shape[:2] != (h, w):
+            import cv2
+
+            color = cv2.resize(color, (w, h), interpolation=cv2.INTER_AREA)
+        colors = color.reshape(-1, 3)
+    meta: dict[str, Any] = {"depth_scale": depth_scale}
+    if raw.color_offset_us is not None:
+        meta["color_offset_us"] = raw.color_offset_us
+        meta["color_index"] = raw.color_index
+    return Frame(points=points.reshape(-1, 3), colors=colors, shape=(h, w), intrinsics=intrinsics,
+                 source=source, timestamp=raw.timestamp_us / 1e6, frame_index=raw.frame_index, meta=meta)
+
+
 _open_sources: weakref.WeakSet[OpenNISource] = weakref.WeakSet()
 
 
@@ -614,9 +655,7 @@ class OpenNISource:
         except Exception:
             self.intrinsics = Intrinsics.kinect_v1().scaled(w, h)
             self.intrinsics_source = "Kinect v1 defaults (the stream reports no field of view)"
-        k = self.intrinsics
-        self._grids = ((np.arange(w, dtype=np.float32) - np.float32(k.cx)) / np.float32(k.fx),
-                       (np.arange(h, dtype=np.float32) - np.float32(k.cy)) / np.float32(k.fy))
+        self._grids = pixel_rays(self.intrinsics)
 
     # -- reading -------------------------------------------------------------------------------
 
@@ -734,33 +773,14 @@ class OpenNISource:
 
     def to_frame(self, raw: RawFrame) -> Frame:
         """An organised ``Frame``: points (H*W, 3) float32 metres (NaN where depth is 0), colours."""
-        assert self._grids is not None and self.depth_mode is not None
+        assert self.intrinsics is not None and self.depth_mode is not None
         scale = DEPTH_SCALE if self.depth_mode.pixel_format != "DEPTH_100_UM" else DEPTH_SCALE / 10
         h, w = raw.depth.shape
-        if (w, h) != (len(self._grids[0]), len(self._grids[1])):
+        if (w, h) != (self.intrinsics.width, self.intrinsics.height):
             raise InputError(f"frame of {w}x{h} from a {self.depth_mode} stream", self.name)
-        z = raw.depth.astype(np.float32) * np.float32(scale)
-        z[raw.depth == 0] = np.nan
-        points = np.empty((h, w, 3), dtype=np.float32)
-        np.multiply(self._grids[0][None, :], z, out=points[..., 0])
-        np.multiply(self._grids[1][:, None], z, out=points[..., 1])
-        points[..., 2] = z
-        colors = None
-        if raw.color is not None:
-            color = raw.color
-            if color.shape[:2] != (h, w):
-                import cv2
-
-                color = cv2.resize(color, (w, h), interpolation=cv2.INTER_AREA)
-            colors = color.reshape(-1, 3)
-        meta: dict[str, Any] = {"depth_scale": scale, "registered": self.registration,
-                                "intrinsics_source": self.intrinsics_source}
-        if raw.color_offset_us is not None:
-            meta["color_offset_us"] = raw.color_offset_us
-            meta["color_index"] = raw.color_index
-        return Frame(points=points.reshape(-1, 3), colors=colors, shape=(h, w), intrinsics=self.intrinsics,
-                     source=self.name, timestamp=raw.timestamp_us / 1e6, frame_index=raw.frame_index,
-                     meta=meta)
+        frame = raw_to_frame(raw, self.intrinsics, depth_scale=scale, grids=self._grids, source=self.name)
+        frame.meta.update(registered=self.registration, intrinsics_source=self.intrinsics_source)
+        return frame
 
     def frames(self, n: int | None = None, *, seconds: float | None = None) -> Iterator[Frame]:
         """``Frame`` objects (see ``raw_frames`` for when it stops)."""

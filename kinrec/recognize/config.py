@@ -68,8 +68,10 @@ class Global3DConfig:
     """Run global hypothesis verification over the scene (Aldoma et al. 2012)."""
     color_weight: float = 0.5
     """Weight of the H-S colour similarity when ranking instances of the recognised category."""
-    unknown_confidence: float | None = None
-    """Objects whose confidence is below this are ``unknown``. None: calibrated from the database."""
+    unknown_confidence: float = 0.6
+    """Objects whose confidence (colour similarity and geometric fit, see ``color_weight``) is below
+    this are ``unknown``. 0.6: every correct name on the mOSD learn scenes (leave one scene out)
+    scored above it, and a third of the wrong ones below."""
 
 
 @dataclass(frozen=True)

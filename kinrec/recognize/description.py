@@ -37,6 +37,7 @@ class ObjectDescription:
     cloud: np.ndarray
     cloud_normals: np.ndarray
     tree: cKDTree
+    on_table: bool = False  # size measured above a known table (else above the lowest point)
 
 
 def _voxel_index(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
@@ -114,12 +115,13 @@ def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: n
         desc["hs_hist"] = np.zeros(30 * 32, np.float32)
     cloud, cloud_normals = voxel_downsample(points, normals, cfg.voxel)
     colors = None if colors is None or len(colors) != len(points) else colors
+    on_table = table is not None
     if table is None:
         table = np.array([0.0, -1.0, 0.0, float(points[:, 1].max())])
     size = oriented_size(points, np.asarray(table, dtype=np.float64))
     return ObjectDescription(points=points, normals=normals, colors=colors, centroid=centroid, size=size,
                              descriptors=desc, cloud=cloud, cloud_normals=cloud_normals,
-                             tree=cKDTree(cloud))
+                             tree=cKDTree(cloud), on_table=on_table)
 
 
 def describe_view(frame: Frame, *, name: str, category: str = "", color: str = "", source: str = "",

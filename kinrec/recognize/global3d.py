@@ -62,8 +62,7 @@ class Global3DPipeline:
             "vfh_accept", 40.0)
         self.reject = self.cfg.reject_distance if self.cfg.reject_distance is not None else stats.get(
             "vfh_reject", 200.0)
-        self.unknown_confidence = (self.cfg.unknown_confidence if self.cfg.unknown_confidence is not None
-                                   else stats.get("vfh_unknown_confidence", 0.0))
+        self.unknown_confidence = self.cfg.unknown_confidence
 
     # -- per object ---------------------------------------------------------------------------
     def hypotheses(self, obj: ObjectDescription) -> tuple[list[_Candidate], dict[str, float]]:
@@ -84,7 +83,9 @@ class Global3DPipeline:
             return cands, ms
         t0 = time.perf_counter()
         scene_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(obj.cloud.astype(np.float64)))
-        sized = [c for c in cands if _size_ok(obj.size, self.object_size[str(m.names[c.view])], cfg.size_tolerance)]
+        # Sizes are comparable only when measured above a table (a pre-segmented view may be rolled).
+        sized = cands if not obj.on_table else [
+            c for c in cands if _size_ok(obj.size, self.object_size[str(m.names[c.view])], cfg.size_tolerance)]
         # CRH rolls scored without ICP on a subsample; only the best few views go on to ICP.
         coarse = []
         for c in sized:

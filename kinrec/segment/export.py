@@ -35,9 +35,10 @@ def label_image(seg: Segmentation, shape: tuple[int, int]) -> np.ndarray:
     return seg.label_image(shape)
 
 
-def overlay_image(frame: Frame, seg: Segmentation) -> np.ndarray:
+def overlay_image(frame: Frame, seg: Segmentation, texts: dict[int, str] | None = None) -> np.ndarray:
     """(H, W, 3) uint8 RGB picture of an organised frame: objects tinted, outlined and numbered (their
-    ``index``), the table(s) tinted lightly. Pixels without colour are drawn from depth (grey)."""
+    ``index``, or ``texts[index]``, e.g. "0 milk"), the table(s) tinted lightly. Pixels without colour
+    are drawn from depth (grey)."""
     if frame.shape is None:
         raise ValueError("an overlay needs an organised frame")
     h, w = frame.shape
@@ -64,15 +65,18 @@ def overlay_image(frame: Frame, seg: Segmentation) -> np.ndarray:
         contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         colour = tuple(int(c) for c in palette[obj.index])
         cv2.drawContours(out, contours, -1, colour, 2 * scale)
-        # The number sits at the mask's most interior pixel (farthest from its outline), on a disc.
+        # The label sits at the mask's most interior pixel (farthest from its outline), on a dark box.
         inner = cv2.distanceTransform(m, cv2.DIST_L2, 3)
         v, u = np.unravel_index(int(np.argmax(inner)), inner.shape)
-        text = str(obj.index)
-        (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale, 2 * scale)
-        cv2.circle(out, (int(u), int(v)), int(max(tw, th) * 0.8) + 2, (0, 0, 0), -1, cv2.LINE_AA)
-        cv2.circle(out, (int(u), int(v)), int(max(tw, th) * 0.8) + 2, colour, scale, cv2.LINE_AA)
-        cv2.putText(out, text, (int(u - tw / 2), int(v + th / 2)), cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale,
-                    (255, 255, 255), 2 * scale, cv2.LINE_AA)
+        text = str(obj.index) if texts is None else texts.get(obj.index, str(obj.index))
+        font, size, thick = cv2.FONT_HERSHEY_SIMPLEX, 0.6 * scale, max(1, round(1.5 * scale))
+        (tw, th), base = cv2.getTextSize(text, font, size, thick)
+        x0 = int(np.clip(u - tw / 2, 2, w - tw - 2))
+        y0 = int(np.clip(v + th / 2, th + 2, h - base - 2))
+        pad = 3 * scale
+        cv2.rectangle(out, (x0 - pad, y0 - th - pad), (x0 + tw + pad, y0 + base + pad), (0, 0, 0), -1)
+        cv2.rectangle(out, (x0 - pad, y0 - th - pad), (x0 + tw + pad, y0 + base + pad), colour, scale)
+        cv2.putText(out, text, (x0, y0), font, size, (255, 255, 255), thick, cv2.LINE_AA)
     return out
 
 

@@ -174,13 +174,33 @@ def groups_by_label(labels: np.ndarray, min_size: int = 1, max_size: int | None 
     return groups
 
 
+def hull_candidates(uv: np.ndarray) -> np.ndarray:
+    """(M, 2) the points of (N, 2) ``uv`` that may be convex-hull vertices: those not strictly inside the
+    octagon of the extreme points in 8 directions (Akl-Toussaint); exact, and usually M << N."""
+    if len(uv) < 64:
+        return uv
+    dirs = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]], dtype=uv.dtype)
+    proj = uv @ dirs.T
+    octagon = uv[np.argmax(proj, axis=0)]  # counter-clockwise extremes
+    u, v = uv[:, 0], uv[:, 1]
+    strictly_inside = np.ones(len(uv), dtype=bool)
+    for k in range(8):
+        a, b = octagon[k], octagon[(k + 1) % 8]
+        if a[0] == b[0] and a[1] == b[1]:
+            continue
+        # Left of the edge a -> b (counter-clockwise polygon), with a margin for rounding.
+        cross = (b[0] - a[0]) * (v - a[1]) - (b[1] - a[1]) * (u - a[0])
+        strictly_inside &= cross > 1e-9 * (abs(b[0] - a[0]) + abs(b[1] - a[1]))
+    return uv[~strictly_inside]
+
+
 def oriented_size(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     """(3,) float64 [width, depth, height] of an object on a plane: the minimum-area rectangle of the
     points projected on the plane (OpenCV ``minAreaRect``; width >= depth) and the highest point."""
     p = np.asarray(points, dtype=np.float64)
     if len(p) == 0:
         return np.zeros(3)
-    uv = plane_coordinates(p, plane).astype(np.float32)
+    uv = hull_candidates(plane_coordinates(p, plane)).astype(np.float32)
     (_, _), (a, b), _ = cv2.minAreaRect(uv.reshape(-1, 1, 2))
     h = float(max(0.0, (dot3(p, plane[:3]) + plane[3]).max()))
     return np.array([max(a, b), min(a, b), h], dtype=np.float64)

@@ -20,8 +20,9 @@ concave boundaries; convex ones hold an object together):
      the camera, and lying within that circle (the inside of a bowl, pot or mug seen over its rim);
    - nested: a piece whose footprint lies inside another's and whose top is not above it (the bottom of
      a bowl); a stacked object is inside the footprint too, but above the top.
-6. Crease pixels and debris join the nearest object within a few pixels; objects smaller than
-   ``object_min_area`` (m^2 of visible surface) are dropped.
+6. Crease pixels and debris join the nearest object within a few pixels, and so does the band just
+   below ``height_min`` at an object's foot (its base), both only across continuous depth; objects
+   smaller than ``object_min_area`` (m^2 of visible surface) are dropped.
 """
 
 from __future__ import annotations
@@ -187,6 +188,14 @@ class _Piece:
         self.bxyz = frame.points[to_frame[bpix]].astype(np.float64)
         self.z = float(np.median(frame.points[sub, 2]))
         self.centre_px = np.array([np.mean(pix % crop_w), np.mean(pix // crop_w)])
+        self._tree3: cKDTree | None = None
+
+    @property
+    def tree3(self) -> cKDTree:
+        """kd-tree of the boundary points (3-D), built on first use."""
+        if self._tree3 is None:
+            self._tree3 = cKDTree(self.bxyz)
+        return self._tree3
 
 
 def circle_fit(uv: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -224,8 +233,8 @@ def _hangs_on(small: _Piece, big: _Piece, config: SegmentConfig) -> bool:
     tol = config.join_top_tolerance
     if small.bottom < config.float_height or small.bottom < big.bottom or small.top > big.top + tol:
         return False
-    return bool(cKDTree(big.bxyz).query(small.bxyz, k=1, distance_upper_bound=config.attach_distance)[0].min()
-                <= config.attach_distance)
+    gaps = big.tree3.query(small.bxyz, k=1, distance_upper_bound=config.attach_distance)[0]
+    return bool(gaps.min() <= config.attach_distance)
 
 
 def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, owner: np.ndarray,
@@ -280,7 +289,7 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             gap_px = float(dist[k])
             same = False
             if gap_px <= config.join_gap_px:
-                d3 = cKDTree(a.bxyz).query(b.bxyz, k=1)[0].min()
+                d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
                 same = d3 <= config.join_distance
                 if not same:
                     near_p, far_p = (a, b) if a.z < b.z else (b, a)
@@ -318,10 +327,11 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
     return np.array([find(i) for i in range(n)])
 
 
-def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float, z: np.ndarray | None = None,
-                      jump: float = 0.0) -> np.ndarray:
+def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float | np.ndarray,
+                      z: np.ndarray | None = None, jump: float = 0.0) -> np.ndarray:
     """(H, W) int32 copy of ``labels`` where the 0 pixels of ``where`` (bool) take the label of the nearest
-    labelled pixel if it is within ``max_distance`` pixels (OpenCV's exact Euclidean distance transform
+    labelled pixel if it is within ``max_distance`` pixels (a number or an (H, W) array; OpenCV's exact
+    Euclidean distance transform
     with nearest-pixel labels) and, given the (H, W) depth ``z``, if the depth is continuous: within
     ``jump`` x z per pixel of distance, as between grid neighbours."""
     empty = labels == 0
@@ -404,16 +414,15 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
         joined[p.pix] = roots[k] + 1
     joined = joined.reshape(fg.shape)
     # Crease pixels and debris: nearest object within the probe length, if still foreground.
-    joined = fill_from_nearest(joined, fg, config.crease_offset_px, z, config.depth_jump)
-    n_lab = int(joined.max()) + 1
-    obj_area = np.bincount(joined.ravel(), weights=pixel_area, minlength=n_lab)  # without the base band
-    if config.base_height < config.height_min:
-        # The object's lowest centimetre (below height_min, above the table's noise), next to it.
-        hc = height.reshape(h, w)[r0:r1, c0:c1]
-        with np.errstate(invalid="ignore"):
-            base = (hc >= config.base_height) & (hc < config.height_min)
-        joined = fill_from_nearest(joined, base, config.base_reach_px, z, config.depth_jump)
+    # The object's lowest centimetre (below height_min, above the table's noise) next to it, too.
+    hc = height.reshape(h, w)[r0:r1, c0:c1]
+    with np.errstate(invalid="ignore"):
+        base = (hc >= config.base_height) & (hc < config.height_min) & ~fg
+    reach = np.where(fg, np.float32(config.crease_offset_px), np.float32(config.base_reach_px))
+    joined = fill_from_nearest(joined, fg | base, reach, z, config.depth_jump)
     jf = joined.ravel()
+    n_lab = int(jf.max()) + 1
+    obj_area = np.bincount(jf, weights=np.where(base.ravel(), 0.0, pixel_area), minlength=n_lab)
     groups = []
     order = np.argsort(jf, kind="stable")
     bounds = np.cumsum(np.bincount(jf, minlength=n_lab))

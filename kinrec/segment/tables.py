@@ -104,8 +104,8 @@ def find_tables(voxels: np.ndarray, normals: np.ndarray, expected: np.ndarray,
 
 def table_of_points(points: np.ndarray, tables: list[TablePlane], height_min: float,
                     height_max: float) -> np.ndarray:
-    """(N,) int: index of the table each point stands over (height in range, inside its hull), the
-    lowest such table when several; -1 for none."""
+    """(N,) int: index of the table each point stands over (height in range, inside its hull); over
+    several, the one nearest below it; -1 for none."""
     owner = np.full(len(points), -1, dtype=np.int64)
     best = np.full(len(points), np.inf)
     for t, table in enumerate(tables):

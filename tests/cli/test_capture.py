@@ -138,10 +138,39 @@ def test_interrupt_stops_cleanly_and_keeps_frames(tmp_path):
     assert result.saved == 4 == len(list(out.glob("*.pcd")))
 
 
-def test_capture_keeps_up_with_the_stream(tmp_path):
-    # 30 frames saved as PCD + PNG without a gap in the device's frame indices.
+def test_drops_are_counted_from_frame_index_gaps(tmp_path):
+    # Whether a loaded machine drops a frame is for bench/bench_capture.py; here: drops are counted
+    # exactly (every index between the first and last frame is either delivered or dropped).
     with OpenNISource(uri=DUMMY_URI) as src:
         result = capture(src, tmp_path / "rate", frames=30, fmt="both")
-    assert result.delivered == 30 and result.dropped == 0
-    assert result.last_index - result.first_index == 29
+    assert result.delivered == result.saved == 30
+    assert result.last_index - result.first_index + 1 == result.delivered + result.dropped
+    assert result.files == 3 * 30 + 1  # PCD + PNG pair per frame, camera.json once
     assert Path(tmp_path / "rate" / "camera.json").exists()
+
+
+def test_ctrl_c_stops_the_cli_cleanly(tmp_path):
+    """A real SIGINT to a running `kinrec capture`: exit 0, every frame read is saved and whole."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "sigint"
+    # The handler is set explicitly: a test runner started in the background ignores SIGINT, and
+    # children inherit that; a terminal user's kinrec has Python's default handler.
+    code = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "from kinrec.cli.main import main; sys.exit(main(sys.argv[1:]))")
+    proc = subprocess.Popen([sys.executable, "-c", code, "capture", "--device", DUMMY_URI, "--out", str(out),
+                             "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and len(list(out.glob("*.pcd"))) < 5:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 0, stderr
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    assert summary["stopped_by"] == "interrupted" and summary["saved"] >= 5
+    files = sorted(out.glob("*.pcd"))
+    assert len(files) == summary["saved"] == summary["delivered"]
+    assert read_pcd(files[-1]).shape == (240, 320)

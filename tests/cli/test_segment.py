@@ -107,3 +107,21 @@ def test_folder_of_scenes(sample, tmp_path, capsys):
     assert main(["segment", str(tmp_path), "--json"]) == 0
     recs = _json_lines(capsys)
     assert [Path(r["scene"]).name for r in recs] == ["a.pcd", "b.pcd"]
+
+
+def test_rgbd_pair_scene(tmp_path, capsys):
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "segment"))
+    from segment_synthetic import render
+
+    from kinrec.io import write_rgbd
+
+    frame, _ = render([((-0.15, -0.05, 0), (-0.05, 0.05, 0.1)), ((0.05, -0.05, 0), (0.15, 0.06, 0.15))])
+    write_rgbd(tmp_path / "scene", frame)
+    assert main(["segment", str(tmp_path / "scene_rgb.png"), "--json", "--out", str(tmp_path / "out")]) == 0
+    (rec,) = _json_lines(capsys)
+    assert len(rec["tables"]) == 1 and len(rec["objects"]) == 2
+    assert [round(o["size"][2], 2) for o in rec["objects"]] == [0.15, 0.10]
+    labels = cv2.imread(str(tmp_path / "out" / "scene_rgb_labels.png"), cv2.IMREAD_UNCHANGED)
+    assert labels.shape == (240, 320) and labels.max() == 2

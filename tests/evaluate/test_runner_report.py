@@ -4,10 +4,13 @@ matches an independent recomputation from its own per-detection records."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from evaluate_fakes import COLORS, install, make_scene_dataset, make_view_dataset
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from kinrec.errors import InputError
 from kinrec.evaluate.report import summarize, write_report
@@ -37,10 +40,11 @@ def recompute(report: dict) -> dict:
     f1 = 2 * tp / (named + n_known) if named + n_known else None
     if report["kind"] == "views":
         right = sum(1 for g in gts if (g["correct"] if g["known"] else g["predicted"] == "unknown"))
-        acc = right / len(gts)
+        acc = right / len(gts) if gts else None
     else:
         matched_known = [d for d in dets if d["truth"] is not None and d["truth_known"]]
-        acc = sum(d["predicted"] == d["truth"] for d in matched_known) / len(matched_known)
+        acc = (sum(d["predicted"] == d["truth"] for d in matched_known) / len(matched_known)
+               if matched_known else None)
     return {"precision": p, "recall": r, "f1": f1, "accuracy": acc}
 
 
@@ -115,11 +119,14 @@ def _record(name, color):
                       np.zeros(3), 1)
 
 
-def test_database_without_split(scenes):
-    run = evaluate_dataset(scenes, models=_Models([_record("red_box", RED)]), options=EvalOptions())
+@pytest.mark.parametrize("n_jobs", [1, 2])
+def test_database_without_split(scenes, n_jobs):
+    models = _Models([_record("red_box", RED)])
+    run = evaluate_dataset(scenes, models=models, options=EvalOptions(n_jobs=n_jobs))
     report = summarize(run)
     assert report["n_folds"] == 1 and report["identity"]["n_known_gt"] == 3
     assert report["identity"]["tp"] == 3
+    assert [d["scene"] for d in report["detections"]] == [f"s{i}" for i in range(6) for _ in range(2)]
 
 
 def test_vote_over_a_sequence(tmp_path, monkeypatch):
@@ -200,3 +207,45 @@ def test_bad_split_or_unknown_fail_before_loading(scenes, views):
                                                      unknown=frozenset({"nobody"})))
     with pytest.raises(InputError, match="scene datasets"):
         evaluate_dataset(views, options=EvalOptions(split=Split("leave-one-scene-out")))
+
+
+NAMES = ["a", "b", "c", "unknown"]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(NAMES[:3]), st.booleans(), st.booleans(), st.sampled_from(NAMES),
+                          st.floats(0, 1)), max_size=25),
+       st.lists(st.tuples(st.sampled_from(NAMES), st.floats(0, 1)), max_size=6),
+       st.sampled_from(["scenes", "views"]))
+def test_summary_equals_recomputation_for_any_records(objects, strays, kind):
+    """objects: (name, known, matched, predicted, confidence); strays: unmatched detections."""
+    from kinrec.evaluate.runner import EvaluationRun
+    from kinrec.evaluate.scoring import DetectionRecord, TruthRecord
+
+    dets, truths = [], []
+    for name, known, matched, pred, conf in objects:
+        if matched:
+            dets.append(DetectionRecord(
+                scene="s", fold="", index=len(dets), truth=name, truth_known=known, truth_category="",
+                visibility="full", predicted=pred, category="", candidate=pred,
+                correct=known and pred == name, candidate_correct=known and pred == name, confidence=conf,
+                distance=10 * (1 - conf), distance_m=0.9, matched=True, iou=0.8, criterion="mask",
+                n_points=10))
+        truths.append(TruthRecord(scene="s", fold="", name=name, category="", visibility="full", support="",
+                                  known=known, listed_unknown=False, distance_m=0.9, n_points=10,
+                                  detection=len(dets) - 1 if matched else None,
+                                  predicted=pred if matched else "missed",
+                                  correct=matched and known and pred == name, iou=0.8 if matched else None))
+    for pred, conf in strays:
+        dets.append(DetectionRecord(
+            scene="s", fold="", index=len(dets), truth=None, truth_known=False, truth_category="",
+            visibility="", predicted=pred, category="", candidate=pred, correct=False,
+            candidate_correct=False, confidence=conf, distance=5.0, distance_m=0.7, matched=False, iou=None,
+            criterion="", n_points=5))
+    run = EvaluationRun(kind=kind, dataset=Path("d"), method="vfh", split="x", groundtruth=None,
+                        detections=dets, truths=truths, frame_ms=[{"total": 1.0}], n_frames=1,
+                        model_names=["a", "b", "c"])
+    report = summarize(run)
+    for key, value in recompute(report).items():
+        assert _same(report["summary"][key], value), key
+    json.dumps(report, allow_nan=False)  # always valid JSON

@@ -96,3 +96,16 @@ def test_oriented_size_of_a_rotated_box(angle):
     basis = np.stack([e1, e2, TABLE[:3]])  # table coordinates -> camera
     pts = -TABLE[3] * TABLE[:3] + (local @ rot.T) @ basis + np.array([0.05, 0, 0])
     np.testing.assert_allclose(oriented_size(pts, TABLE), [w, d, h], atol=1e-5)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(64, 3000), stretch=st.floats(0.01, 100))
+def test_hull_candidates_keep_every_hull_vertex(seed, n, stretch):
+    from scipy.spatial import ConvexHull
+
+    from kinrec.segment.geometry import hull_candidates
+
+    rng = np.random.default_rng(seed)
+    uv = rng.normal(size=(n, 2)) * [stretch, 1.0] @ np.array([[0.8, 0.6], [-0.6, 0.8]])
+    kept = {tuple(p) for p in hull_candidates(uv)}
+    assert {tuple(p) for p in uv[ConvexHull(uv).vertices]} <= kept

@@ -1,0 +1,107 @@
+"""`kinrec train` and `kinrec recognize` end to end, through the CLI entry point."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from kinrec.cli.main import main
+from kinrec.frame import Frame
+from kinrec.io.pcd import write_pcd
+
+SCENE = "milk_cartoon_all_small_clorox.pcd"
+
+
+def _lines(out: str) -> list[dict]:
+    return [json.loads(line) for line in out.splitlines() if line.strip()]
+
+
+@pytest.fixture(scope="module")
+def demo_db(tmp_path_factory, samples_dir: Path) -> Path:
+    db = tmp_path_factory.mktemp("db") / "demo.h5"
+    assert main(["train", str(samples_dir / "train"), "--db", str(db), "--json"]) == 0
+    return db
+
+
+def test_train_summary(tmp_path: Path, samples_dir: Path, capsys) -> None:
+    db = tmp_path / "m.h5"
+    assert main(["train", str(samples_dir / "train"), "--db", str(db), "--json"]) == 0
+    summary = _lines(capsys.readouterr().out)[-1]
+    assert summary["views_added"] == 1 and summary["objects"] == 1 and db.exists()
+    # --append adds without touching the first view.
+    assert main(["train", str(samples_dir / "train"), "--db", str(db), "--append", "--json"]) == 0
+    assert _lines(capsys.readouterr().out)[-1]["views_total"] == 2
+
+
+def test_recognize_names_the_milk_carton(demo_db: Path, samples_dir: Path, tmp_path: Path, capsys) -> None:
+    rc = main(["recognize", str(samples_dir / SCENE), "--db", str(demo_db), "--json", "--out", str(tmp_path)])
+    assert rc == 0
+    recs = _lines(capsys.readouterr().out)
+    for key in ("scene", "index", "name", "category", "color", "distance", "confidence", "pose", "centroid",
+                "size", "hypotheses", "ms"):
+        assert key in recs[0]
+    milk = [r for r in recs if r["name"] == "milk"]
+    assert milk, recs
+    best = max(milk, key=lambda r: r["confidence"])
+    # The carton stands at about (-0.06, -0.13, 0.78) m in PCL's scene; its pose is a rigid transform.
+    assert np.linalg.norm(np.array(best["centroid"]) - [-0.06, -0.13, 0.78]) < 0.05
+    pose = np.array(best["pose"])
+    np.testing.assert_allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-5)
+    labels = cv2.imread(str(tmp_path / "milk_cartoon_all_small_clorox_labels.png"), cv2.IMREAD_UNCHANGED)
+    assert labels.dtype == np.uint16 and labels.shape == (480, 640)
+    assert set(np.unique(labels)) == {0} | {r["index"] + 1 for r in recs}
+    assert (tmp_path / "milk_cartoon_all_small_clorox_overlay.png").exists()
+
+
+def test_scene_without_objects_exits_1(demo_db: Path, tmp_path: Path, capsys) -> None:
+    # An organised frame of an empty table: a plane 0.8 m below-forward of the camera.
+    h, w = 120, 160
+    v, u = np.mgrid[0:h, 0:w]
+    z = np.full((h, w), 0.9, np.float32)
+    x = (u - w / 2) * z / 130.0
+    y = (v - h / 2) * z / 130.0
+    pts = np.stack([x, y, z], axis=-1).reshape(-1, 3).astype(np.float32)
+    write_pcd(tmp_path / "empty.pcd", Frame(points=pts, shape=(h, w)))
+    rc = main(["recognize", str(tmp_path / "empty.pcd"), "--db", str(demo_db), "--json"])
+    assert rc == 1
+    recs = _lines(capsys.readouterr().out)
+    assert recs == [{"scene": "empty", "index": None, "ms": recs[0]["ms"]}]
+
+
+def test_corrupt_database_is_one_line_exit_2(tmp_path: Path, samples_dir: Path, capsys) -> None:
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 64)
+    rc = main(["recognize", str(samples_dir / SCENE), "--db", str(bad)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "bad.h5" in err[0] and "Traceback" not in err[0]
+
+
+def test_train_skips_descriptor_files(data_dir: Path, tmp_path: Path, capsys) -> None:
+    """vfh_views holds PCL's *_vfh.pcd descriptor files beside the views: skipped with a note."""
+    src = data_dir / "vfh_views" / "000.580.67"
+    ds = tmp_path / "ds" / "obj"
+    ds.mkdir(parents=True)
+    for f in sorted(src.iterdir())[:6]:
+        (ds / f.name).write_bytes(f.read_bytes())
+    assert main(["train", str(tmp_path / "ds"), "--db", str(tmp_path / "v.h5"), "--json"]) == 0
+    summary = _lines(capsys.readouterr().out)[-1]
+    assert summary["views_added"] == 3 and summary["skipped"] == 3
+
+
+def test_recognize_oni_stream(demo_db: Path, tmp_path: Path, capsys) -> None:
+    """`recognize --oni` runs to completion on a real OpenNI2 recording of the Dummy device."""
+    pytest.importorskip("openni", reason="needs the 'openni' Python bindings")
+    from kinrec.io.openni import OpenNIUnavailable, record_oni
+
+    try:
+        n = record_oni(tmp_path / "dummy.oni", 6)
+    except OpenNIUnavailable as exc:
+        pytest.skip(f"needs the OpenNI2 runtime (libopenni2-0): {exc.message}")
+    rc = main(["recognize", "--oni", str(tmp_path / "dummy.oni"), "--db", str(demo_db), "--json", "--vote", "3"])
+    recs = _lines(capsys.readouterr().out)
+    assert rc == 1  # the Dummy device shows no table: nothing recognised
+    assert len(recs) == n and all("objects" in r and "fps" in r for r in recs)
