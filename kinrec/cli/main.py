@@ -41,18 +41,24 @@ def _root(
     _debug = debug
 
 
+def _help(doc: str | None) -> str:
+    """A module docstring as help text: paragraphs kept, the lines inside each joined (rich re-wraps)."""
+    paras = [" ".join(line.strip() for line in p.splitlines()) for p in (doc or "").strip().split("\n\n")]
+    return "\n\n".join(paras)
+
+
 def _register() -> None:
     # Imported here so `kinrec --help` stays fast and each command owns its module.
     from kinrec.cli import capture, db, describe, evaluate, recognize, render, segment, train
 
-    app.command("segment", help=segment.__doc__)(segment.command)
-    app.command("describe", help=describe.__doc__)(describe.command)
-    app.command("train", help=train.__doc__)(train.command)
-    app.command("recognize", help=recognize.__doc__)(recognize.command)
-    app.command("evaluate", help=evaluate.__doc__)(evaluate.command)
-    app.command("capture", help=capture.__doc__)(capture.command)
-    app.add_typer(db.app, name="db", help=db.__doc__)
-    app.command("render", help=render.__doc__)(render.command)
+    app.command("segment", help=_help(segment.__doc__))(segment.command)
+    app.command("describe", help=_help(describe.__doc__))(describe.command)
+    app.command("train", help=_help(train.__doc__))(train.command)
+    app.command("recognize", help=_help(recognize.__doc__))(recognize.command)
+    app.command("evaluate", help=_help(evaluate.__doc__))(evaluate.command)
+    app.command("capture", help=_help(capture.__doc__))(capture.command)
+    app.add_typer(db.app, name="db", help=_help(db.__doc__))
+    app.command("render", help=_help(render.__doc__))(render.command)
 
 
 _register()

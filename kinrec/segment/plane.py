@@ -7,8 +7,6 @@ every full-resolution point joins its nearest clustered voxel within 2 cm.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -24,24 +22,8 @@ from kinrec.segment.geometry import (
     ransac_plane,
     voxel_centroids,
 )
+from kinrec.segment.timing import StageClock
 from kinrec.segment.types import Segmentation, TablePlane
-
-
-class _Clock:
-    """Stage timer: ``lap(name)`` stores the ms since the previous lap."""
-
-    def __init__(self) -> None:
-        self.ms: dict[str, float] = {}
-        self._t = time.perf_counter()
-
-    def lap(self, name: str) -> None:
-        t = time.perf_counter()
-        self.ms[name] = self.ms.get(name, 0.0) + (t - self._t) * 1e3
-        self._t = t
-
-    def done(self) -> dict[str, float]:
-        self.ms["total"] = sum(v for k, v in self.ms.items() if k != "total")
-        return self.ms
 
 
 def workspace_indices(frame: Frame, config: SegmentConfig) -> np.ndarray:
@@ -62,7 +44,7 @@ def dominant_plane(points: np.ndarray, config: SegmentConfig) -> tuple[TablePlan
 
 def segment_plane(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one frame with the dominant-plane method. ``ms`` keys follow PCL's stages."""
-    clock = _Clock()
+    clock = StageClock()
     work = workspace_indices(frame, config)
     clock.lap("passthrough")
     if len(work) < 3:

@@ -46,7 +46,7 @@ from kinrec.segment.geometry import (
     project_to_plane,
     ransac_plane,
 )
-from kinrec.segment.plane import _Clock
+from kinrec.segment.timing import StageClock
 from kinrec.segment.types import Segmentation, TablePlane
 
 
@@ -357,7 +357,7 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one organised frame with kinrec's region growing ("auto")."""
     if frame.shape is None:
         raise ValueError("the region-growing segmenter needs an organised frame")
-    clock = _Clock()
+    clock = StageClock()
     h, w = frame.shape
     work = in_work_space(frame.points, config)
     try:

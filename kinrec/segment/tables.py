@@ -31,7 +31,8 @@ from kinrec.segment.geometry import (
     ransac_plane,
     voxel_centroids,
 )
-from kinrec.segment.plane import _Clock, workspace_indices
+from kinrec.segment.plane import workspace_indices
+from kinrec.segment.timing import StageClock
 from kinrec.segment.types import Segmentation, TablePlane
 
 
@@ -123,7 +124,7 @@ def table_of_points(points: np.ndarray, tables: list[TablePlane], height_min: fl
 
 def segment_tables(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one frame with the thesis' table detector (several tables; objects by 2-D clustering)."""
-    clock = _Clock()
+    clock = StageClock()
     work = workspace_indices(frame, config)
     clock.lap("passthrough")
     if len(work) < 10:

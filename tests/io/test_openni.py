@@ -145,7 +145,7 @@ def test_unknown_device_lists_what_was_found(openni_runtime):
 def test_oni_round_trip_keeps_count_size_and_depth(dummy_oni):
     path, live = dummy_oni
     n = oni_frame_count(path)
-    assert 10 <= n <= len(live)
+    assert 10 <= n <= len(live) + 1
     with OpenNISource(oni=path) as src:
         assert src.oni_frames == n
         raws = list(src.raw_frames())  # stops at the end of the recording

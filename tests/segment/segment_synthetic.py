@@ -70,3 +70,17 @@ def table_plane_camera() -> np.ndarray:
     p_c = axes @ (np.array([0.0, -0.7, 0.0]) - CAM_POS)
     d = -n_cam @ p_c
     return np.append(n_cam, d) if d > 0 else -np.append(n_cam, d)
+
+
+def kinect_noise(frame: Frame, seed: int = 0) -> Frame:
+    """The frame as a Kinect v1 would see it: disparity (inverse depth) with noise of half a 1/8-pixel
+    step and quantised to that step (2.85e-3 m^-1, i.e. 2.9 mm at 1 m), each point moved along its ray."""
+    rng = np.random.default_rng(seed)
+    p = frame.points.astype(np.float64)
+    z = p[:, 2]
+    step = 2.85e-3
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.round((1 / z + rng.normal(0, 0.5 * step, len(z))) / step) * step
+        q = p * ((1 / w) / z)[:, None]
+    return Frame(points=q.astype(np.float32), colors=frame.colors, shape=frame.shape,
+                 intrinsics=frame.intrinsics)

@@ -10,7 +10,7 @@ import pytest
 from conftest import gt_ids, match_objects
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from segment_synthetic import render
+from segment_synthetic import kinect_noise, render
 
 from kinrec.segment import SegmentConfig, segment
 from kinrec.segment.region import (
@@ -75,6 +75,15 @@ def test_occluded_box_is_rejoined(size):
     assert len(seg.objects) == 2
     assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
     assert len(segment(frame, "plane").objects) == 3  # the box behind falls apart
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_kinect_depth_noise_changes_nothing(seed):
+    for boxes in (STACKED, OCCLUDED, APART):
+        frame, label = render(boxes, width=640, height=480)
+        seg = segment(kinect_noise(frame, seed), "auto")
+        assert len(seg.objects) == 2
+        assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
 
 
 def test_apart_boxes_and_sizes():
