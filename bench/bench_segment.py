@@ -40,7 +40,7 @@ ABLATIONS = {
     "no occluder re-joining": {"occluded_fraction": 1.01},
     "no container re-joining": {"container_max_radius": 0.0},
     "no nested re-joining": {"nested_fraction": 1.01},
-    "no handle re-joining (join_distance 0)": {"join_distance": 0.0},
+    "no handle re-joining (join_distance, attach_distance 0)": {"join_distance": 0.0, "attach_distance": 0.0},
     "crease_angle 30": {"crease_angle": 30.0},
     "crease_angle 55": {"crease_angle": 55.0},
     "depth_jump 0.008": {"depth_jump": 0.008},

@@ -733,6 +733,11 @@ class OpenNISource:
             else:
                 colors.append(self._read(self._color, np.uint8, 3))
             at_end = bool(pending) and self._at_end(pending[-1][2])
+            if at_end and self._color is not None and not any(
+                    abs(c[1] - pending[-1][1]) <= tolerance // 2 for c in colors):
+                # The recording's last depth image came first: its colour image may still follow.
+                if self._openni2.wait_for_any_stream([self._color], 0.5) is not None:
+                    colors.append(self._read(self._color, np.uint8, 3))
             while pending:
                 depth = pending[0]
                 if self._color is None:

@@ -46,14 +46,19 @@ def separating_threshold(known: np.ndarray, unknown: np.ndarray) -> float:
     return float((cands[j] + nxt) / 2)
 
 
-def calibrate(models: ModelViews) -> dict[str, float]:
+def calibrate(models: ModelViews) -> dict:
     """Calibration figures stored in the database's stats."""
     return calibrate_arrays(models.descriptors, models.names)
 
 
-def calibrate_arrays(descriptors: dict[str, np.ndarray], names: np.ndarray) -> dict[str, float]:
-    """``calibrate`` from descriptor matrices (V, D) and (V,) object names."""
-    stats: dict[str, float] = {}
+def calibrate_arrays(descriptors: dict[str, np.ndarray], names: np.ndarray) -> dict:
+    """``calibrate`` from descriptor matrices (V, D) and (V,) object names.
+
+    Also per object (``per_object``): its view count and the median VFH distance of its views to
+    their nearest other view of the same object and of another object (the thesis' Table 1 evidence
+    for where an unknown threshold lies).
+    """
+    stats: dict = {}
     if len(names) < 2:
         return stats
     for key, prefix in (("vfh", "vfh"), ("fpfh_hue", "fpfh_hue")):
@@ -70,6 +75,14 @@ def calibrate_arrays(descriptors: dict[str, np.ndarray], names: np.ndarray) -> d
         if len(o):
             stats[f"{prefix}_other_median"] = float(np.median(o))
         if prefix == "vfh":
+            per: dict[str, dict[str, float]] = {}
+            for n in np.unique(names):
+                sel = names == n
+                fin_s, fin_o = same[sel][np.isfinite(same[sel])], other[sel][np.isfinite(other[sel])]
+                per[str(n)] = {"views": int(sel.sum()),
+                               "same_median": float(np.median(fin_s)) if len(fin_s) else None,
+                               "other_median": float(np.median(fin_o)) if len(fin_o) else None}
+            stats["per_object"] = per
             stats["vfh_accept"] = float(min(40.0, np.percentile(s, 25))) if len(s) else 40.0
             stats["vfh_reject"] = float(max(200.0, np.percentile(o, 99) * 1.5)) if len(o) else 200.0
     return stats

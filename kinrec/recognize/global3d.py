@@ -28,6 +28,7 @@ class _Candidate:
     view: int
     distance: float
     fit: Fit | None = None
+    direct: bool = False  # accepted at once by its kNN distance (< accept): no verification
 
 
 def _size_ok(obj_size: np.ndarray, model_size: np.ndarray, tol: float) -> bool:
@@ -81,10 +82,14 @@ class Global3DPipeline:
         ms["knn"] = (time.perf_counter() - t0) * 1e3
         if not cands or cands[0].distance > self.reject:
             return cands, ms
+        if cands[0].distance < self.accept:
+            # Grasping paper: a distance this small is accepted at once; ICP only gives its pose.
+            cands = [cands[0]]
+            cands[0].direct = True
         t0 = time.perf_counter()
         scene_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(obj.cloud.astype(np.float64)))
         # Sizes are comparable only when measured above a table (a pre-segmented view may be rolled).
-        sized = cands if not obj.on_table else [
+        sized = cands if not obj.on_table or cands[0].direct else [
             c for c in cands if _size_ok(obj.size, self.object_size[str(m.names[c.view])], cfg.size_tolerance)]
         # CRH rolls scored without ICP on a subsample; only the best few views go on to ICP.
         coarse = []
@@ -146,7 +151,7 @@ class Global3DPipeline:
         for i, (cands, _) in enumerate(per_obj):
             seen = set()
             for c in cands:
-                if c.fit is None or c.fit.score < self.cfg.min_fit or m.names[c.view] in seen:
+                if c.direct or c.fit is None or c.fit.score < self.cfg.min_fit or m.names[c.view] in seen:
                     continue
                 seen.add(m.names[c.view])
                 posed.append(PosedHypothesis(m.cloud(c.view), m.normals(c.view), c.fit.pose))
@@ -173,6 +178,8 @@ class Global3DPipeline:
             # between similar shapes that choice is better left to colour).
             verified = any(a for (j, _), a in zip(owner, active) if j == i)
             survivors = [c for j, c in owner if j == i] if verified else []
+            if cands and cands[0].direct:
+                survivors = cands[:1]
             best_dist = min((c.distance for c in cands), default=float("inf"))
             det = Detection(index=i, name=UNKNOWN, distance=best_dist, centroid=obj.centroid,
                             size=obj.size, hypotheses=hyps, ms=ms)
@@ -182,7 +189,7 @@ class Global3DPipeline:
                 view, score, sim = self._colour_name(obj, survivors)
                 geo_best = max(survivors, key=lambda c: c.fit.score if c.fit is not None else 0.0)
                 det.confidence = float(np.clip(score, 0.0, 1.0))
-                if det.confidence >= self.unknown_confidence:
+                if det.confidence >= self.unknown_confidence or survivors[0].direct:
                     det.name, det.category = str(m.names[view]), str(m.categories[view])
                     det.color = str(m.colors[view])
                     same = [c for c in survivors if m.names[c.view] == m.names[view]]

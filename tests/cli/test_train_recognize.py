@@ -31,10 +31,12 @@ def test_train_summary(tmp_path: Path, samples_dir: Path, capsys) -> None:
     db = tmp_path / "m.h5"
     assert main(["train", str(samples_dir / "train"), "--db", str(db), "--json"]) == 0
     summary = _lines(capsys.readouterr().out)[-1]
-    assert summary["views_added"] == 1 and summary["objects"] == 1 and db.exists()
-    # --append adds without touching the first view.
+    n_views = sum(1 for _ in (samples_dir / "train").glob("*/*.pcd"))
+    assert summary["views_added"] == n_views and summary["objects"] == 4 and db.exists()
+    assert 0 < summary["thresholds"]["vfh_unknown"] < 1000
+    # --append adds without touching the first views.
     assert main(["train", str(samples_dir / "train"), "--db", str(db), "--append", "--json"]) == 0
-    assert _lines(capsys.readouterr().out)[-1]["views_total"] == 2
+    assert _lines(capsys.readouterr().out)[-1]["views_total"] == 2 * n_views
 
 
 def test_recognize_names_the_milk_carton(demo_db: Path, samples_dir: Path, tmp_path: Path, capsys) -> None:

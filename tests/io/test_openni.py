@@ -153,6 +153,7 @@ def test_oni_round_trip_keeps_count_size_and_depth(dummy_oni):
     assert len(raws) == n
     assert [r.frame_index for r in raws] == list(range(1, n + 1))
     assert all(r.depth.shape == DUMMY_SIZE and r.color is not None for r in raws)
+    assert all(r.color_index == r.frame_index and r.color_offset_us == 0 for r in raws)  # pairs kept
     # The recording is a run of consecutive live frames, depth values unchanged (the recorder may
     # have taken one frame more after the last one read live).
     first = next(i for i, d in enumerate(live) if np.array_equal(d, raws[0].depth))

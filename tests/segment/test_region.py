@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import gt_ids, match_objects
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from segment_scoring import gt_ids, match_objects
 from segment_synthetic import kinect_noise, render
 
 from kinrec.segment import SegmentConfig, segment
