@@ -53,7 +53,7 @@ def _list(device: str | None, oni: Path | None, as_json: bool) -> None:
         return
     if not devices:
         console.print("No OpenNI2 device found. (A Kinect v1 needs libfreenect's OpenNI2 driver: see "
-                      f"docs/kinect.md. The test device opens with --device {DUMMY_URI}.)")
+                      f"the README (With a Kinect). The test device opens with --device {DUMMY_URI}.)")
         return
     for d in devices:
         _print_modes(str(d), list_modes(d.uri))

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 from rich.console import Console
 
-console = Console(highlight=False)
-err_console = Console(stderr=True, highlight=False)
+console = Console(highlight=False, soft_wrap=True)  # lines are not cut at 80 columns in pipes
+err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
 
 def _default(obj: Any) -> Any:

@@ -6,6 +6,7 @@ Exit codes: 0 ok; 1 nothing recognised / evaluation below a requested bar; 2 usa
 from __future__ import annotations
 
 import sys
+import warnings
 
 import typer
 from typer import _click as click
@@ -64,9 +65,16 @@ def _register() -> None:
 _register()
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    from kinrec.cli.console import warn
+
+    warn(str(message))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns (and, as a script, exits with) the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    warnings.showwarning = _show_warning  # library warnings (e.g. default intrinsics) as one line
     try:
         rc = app(args=argv, prog_name="kinrec", standalone_mode=False)
     except KinrecError as exc:

@@ -75,21 +75,15 @@ class EvaluationRun:
 
 
 def load_frame(path: Path) -> Frame:
-    """A scene or view file as a ``Frame`` (``kinrec.io.load_frame`` when present)."""
-    try:
-        from kinrec.io import load_frame as io_load  # type: ignore[attr-defined]
-    except ImportError:
-        from kinrec.io.pcd import read_pcd as io_load
+    """A scene or view file as a ``Frame``."""
+    from kinrec.io import load_frame as io_load
+
     return io_load(path)
 
 
 def _build_models(records: list) -> Any:
-    try:
-        from kinrec.recognize.training import build_models
-    except ImportError:  # pragma: no cover - before training lands
-        from kinrec.db.views import ModelViews
+    from kinrec.recognize.training import build_models
 
-        return ModelViews.from_records(records)
     return build_models(records)
 
 

@@ -125,17 +125,10 @@ class SceneDataset:
 
 
 def _scene_files(paths: list[Path]) -> list[Path]:
-    try:
-        from kinrec.io import find_scenes  # type: ignore[attr-defined]
-    except ImportError:
-        find_scenes = None
-    if find_scenes is not None:
-        found = [Path(getattr(s, "path", s)) for s in find_scenes(paths)]
-        return sorted(found, key=_natural)  # frame_2 before frame_10 (sequences are voted in order)
-    out: list[Path] = []
-    for p in paths:
-        out.extend(sorted(p.glob("*.pcd"), key=_natural) if p.is_dir() else [p])
-    return out
+    from kinrec.io import find_scenes
+
+    # frame_2 before frame_10: sequences are voted in order.
+    return sorted((Path(s) for s in find_scenes(paths)), key=_natural)
 
 
 def _natural(path: Path) -> tuple:

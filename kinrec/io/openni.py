@@ -1,7 +1,7 @@
 """Live RGB-D frames from an OpenNI2 device or ``.oni`` recording, as ``kinrec.frame.Frame``.
 
 Uses the real OpenNI2 runtime (Debian ``libopenni2-0``: the PrimeSense, ONI-file and ``Dummy``
-drivers; a Kinect v1 needs libfreenect's OpenNI2 driver, see docs/kinect.md) through the ``openni``
+drivers; a Kinect v1 needs libfreenect's OpenNI2 driver, see the README (With a Kinect)) through the ``openni``
 Python bindings::
 
     with OpenNISource(uri="Dummy") as src:          # or OpenNISource(oni="take.oni"), or no argument

@@ -55,7 +55,7 @@ class SegmentConfig:
     table_min_width: float = 0.2
     """A table candidate must be at least 20 cm across both ways (thesis): smaller flats are box tops."""
     table_min_points: int = 10
-    """A table candidate holds at least 10 voxels (thesis)."""
+    """A table candidate holds at least 10 voxels (thesis); so does an object of the "tables" method."""
     table_ransac_iterations: int = 100
     """RANSAC iterations per table candidate (thesis: 100)."""
     table_ransac_stop: float = 0.99

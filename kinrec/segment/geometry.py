@@ -147,15 +147,68 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, min_size: int = 1,
 
     points: (N, 3) or (N, 2). Returns index arrays (int64, ascending) of the clusters with
     min_size <= size <= max_size, largest first (ties by smallest index).
+
+    Exact. Where points have many neighbours within the tolerance (more than 2 x ``_KNN`` on a sample),
+    listing every close pair gets costly, so the edges to each point's ``_KNN`` nearest neighbours give
+    sub-clusters first, and two sub-clusters are then joined whenever any of their points are within
+    the tolerance (a kd-tree query per sub-cluster against its neighbours).
     """
     p = np.asarray(points, dtype=np.float64)
     n = len(p)
     if n == 0:
         return []
-    pairs = cKDTree(p).query_pairs(tolerance, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
+    tree = cKDTree(p)
+    sample = p[:: max(1, n // 64)]
+    if tree.query_ball_point(sample, tolerance, return_length=True).mean() <= 2 * _KNN:
+        # Sparse enough: every close pair, directly.
+        pairs = tree.query_pairs(tolerance, output_type="ndarray")
+        graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        return groups_by_label(connected_components(graph, directed=False)[1], min_size, max_size)
+    k = min(_KNN, n)
+    dist, nbr = tree.query(p, k=k, distance_upper_bound=tolerance)
+    dist, nbr = np.atleast_2d(dist), np.atleast_2d(nbr)
+    close = np.isfinite(dist)
+    rows = np.repeat(np.arange(n), k).reshape(n, k)
+    graph = coo_matrix((np.ones(int(close.sum()), dtype=np.int8), (rows[close], nbr[close])), shape=(n, n))
+    n_sub, labels = connected_components(graph, directed=False)
+    if n_sub > 1:
+        labels = _join_close_components(p, labels, n_sub, tolerance)
     return groups_by_label(labels, min_size, max_size)
+
+
+_KNN = 8
+
+
+def _join_close_components(p: np.ndarray, labels: np.ndarray, n_sub: int, tolerance: float) -> np.ndarray:
+    """Merge components of ``labels`` that have points within ``tolerance`` (exact; union-find)."""
+    parent = np.arange(n_sub)
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return int(i)
+
+    members = groups_by_label(labels)
+    comp_of = [int(labels[g[0]]) for g in members]
+    lo = np.array([p[g].min(axis=0) for g in members])
+    hi = np.array([p[g].max(axis=0) for g in members])
+    trees: dict[int, cKDTree] = {}
+    for a in range(len(members)):
+        # Only components whose boxes come within the tolerance can touch.
+        gap = np.maximum(0.0, np.maximum(lo[a] - hi, lo - hi[a]))
+        near = np.flatnonzero(np.sqrt((gap ** 2).sum(axis=1)) <= tolerance)
+        for b in near[near > a]:
+            ra, rb = find(comp_of[a]), find(comp_of[b])
+            if ra == rb:
+                continue
+            small, big = (a, b) if len(members[a]) <= len(members[b]) else (b, a)
+            if big not in trees:
+                trees[big] = cKDTree(p[members[big]])
+            d, _ = trees[big].query(p[members[small]], k=1, distance_upper_bound=tolerance)
+            if np.isfinite(d).any():
+                parent[ra] = rb
+    return np.array([find(int(c)) for c in range(n_sub)])[labels]
 
 
 def groups_by_label(labels: np.ndarray, min_size: int = 1, max_size: int | None = None) -> list[np.ndarray]:

@@ -109,3 +109,25 @@ def test_hull_candidates_keep_every_hull_vertex(seed, n, stretch):
     uv = rng.normal(size=(n, 2)) * [stretch, 1.0] @ np.array([[0.8, 0.6], [-0.6, 0.8]])
     kept = {tuple(p) for p in hull_candidates(uv)}
     assert {tuple(p) for p in uv[ConvexHull(uv).vertices]} <= kept
+
+
+def _brute_clusters(p: np.ndarray, r: float) -> list[list[int]]:
+    from scipy.sparse.csgraph import connected_components
+
+    d = np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1))
+    _, lab = connected_components(d <= r, directed=False)
+    return sorted(sorted(np.flatnonzero(lab == k).tolist()) for k in np.unique(lab))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 300), dims=st.sampled_from([2, 3]),
+       tol=st.sampled_from([0.01, 0.03, 0.1, 0.4]), dense=st.booleans())
+def test_euclidean_clusters_exact_sparse_and_dense(seed, n, dims, tol, dense):
+    rng = np.random.default_rng(seed)
+    if dense:  # many neighbours within the tolerance: the sub-cluster path
+        centres = rng.random((4, dims)) * 0.5
+        pts = np.vstack([rng.normal(c, 0.01, (max(1, n // 4), dims)) for c in centres])
+    else:
+        pts = rng.random((n, dims))
+    got = sorted(sorted(c.tolist()) for c in euclidean_clusters(pts, tol))
+    assert got == _brute_clusters(pts, tol)
