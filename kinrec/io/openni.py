@@ -192,7 +192,7 @@ def _acquire_runtime():
     global _runtime_users
     openni2 = _bindings()
     with _runtime_lock:
-        if _runtime_users == 0:
+        if not openni2.is_initialized():
             directory = runtime_dir()
             try:
                 openni2.initialize([str(directory)])
@@ -204,12 +204,14 @@ def _acquire_runtime():
 
 
 def _release_runtime() -> None:
+    """One user fewer. The runtime itself stays initialised until the process exits (the bindings'
+    own ``atexit`` unloads it, after ours has closed every source): initialising OpenNI2 a second
+    time in one process, after the ONI-file driver has played a recording, crashes in
+    ``oniInitialize`` (it signals a thread of the first session that no longer exists) when the
+    second session starts in another thread."""
     global _runtime_users
-    openni2 = _bindings()
     with _runtime_lock:
         _runtime_users -= 1
-        if _runtime_users == 0 and openni2.is_initialized():
-            openni2.unload()
 
 
 def _text(value: Any) -> str:
