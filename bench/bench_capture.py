@@ -8,19 +8,17 @@ device's with no dropped frame (drops = gaps in the device's frame indices); and
 
 from __future__ import annotations
 
-import io
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
-from contextlib import redirect_stdout
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_section  # noqa: E402
 
-from kinrec.cli.main import main as kinrec  # noqa: E402
 from kinrec.frame import Intrinsics  # noqa: E402
 from kinrec.io.capture import _Writer  # noqa: E402
 from kinrec.io.openni import (  # noqa: E402
@@ -78,14 +76,14 @@ def _vga_writer_ms(tmpdir: Path) -> dict[str, float]:
 
 
 def _cli(args: list[str]) -> dict:
-    buf = io.StringIO()
+    """Run ``kinrec ARGS --json`` as a user would: its own process (fresh OpenNI2 runtime)."""
+    exe = Path(sys.executable).with_name("kinrec")
     t0 = time.perf_counter()
-    with redirect_stdout(buf):
-        rc = kinrec([*args, "--json"])
+    proc = subprocess.run([str(exe), *args, "--json"], capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    if rc != 0:
-        sys.exit(f"bench: kinrec {' '.join(args)} exited {rc}")
-    summary = json.loads(buf.getvalue().strip().splitlines()[-1])
+    if proc.returncode != 0:
+        sys.exit(f"bench: kinrec {' '.join(args)} exited {proc.returncode}: {proc.stderr.strip()[-300:]}")
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
     summary["wall"] = wall
     return summary
 

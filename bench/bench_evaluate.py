@@ -16,13 +16,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, REFERENCE, need_shared, write_section  # noqa: E402
 
+from kinrec.evaluate.report import format_figure as _f  # noqa: E402
 from kinrec.evaluate.report import write_report  # noqa: E402
 from kinrec.evaluate.runner import EvalOptions, evaluate_dataset  # noqa: E402
 from kinrec.evaluate.splits import parse_split  # noqa: E402
-
-
-def _f(x: object, digits: int = 3) -> str:
-    return "–" if x is None else (f"{x:.{digits}f}" if isinstance(x, float) else str(x))
 
 
 def run(dataset: Path, split: str, out: Path, unknown: tuple[str, ...] = (), n_jobs: int = 2
@@ -60,8 +57,9 @@ def main() -> None:
         f"| PCL 1.13 (kNN / after ICP) | {ref_views['knn']['accuracy']:.3f} / "
         f"{ref_views['icp']['accuracy']:.3f} | | | | | |", "",
         f"With {', '.join(held)} held out as unknown ({vunk['summary']['n_known_gt']} known, "
-        f"{vunk['unknown']['n_unknown_gt']} unknown test views): known-vs-unknown AUC by descriptor distance "
-        f"{_f(vunk['summary']['auc_known'])} (PCL {ref_unknown['auc']:.3f}); known views named right "
+        f"{vunk['unknown']['n_unknown_gt']} unknown test views): known-vs-unknown AUC by confidence "
+        f"{_f(vunk['summary']['auc_known'])}, by descriptor distance {_f(vunk['summary']['auc_known_distance'])} "
+        f"(PCL, by distance: {ref_unknown['auc']:.3f}); known views named right "
         f"{_f(vunk['summary']['recall'])} (PCL, ICP, no threshold: "
         f"{ref_unknown['known_accuracy_icp_no_threshold']:.3f}); unknown views rejected "
         f"{_f(vunk['unknown']['true_rejection_rate'])}.", "",

@@ -121,7 +121,7 @@ def main() -> None:
         f"| the same AUC by chi-square distance alone | {auc_dist:.3f} | {ref['unknown_pcl']['auc']:.3f} |",
         f"| `fpfh-hue` top-1 accuracy (blue channel is noise on this set) | {figures['acc_fh']:.3f} | — |",
         f"| time per pre-segmented view (load excluded), median / p90 | {med:.1f} / {p90:.1f} ms | "
-        f"median {pcl_ms.get('median', pcl_ms)} ms |",
+        f"median {pcl_ms['ms_view']['median']:.0f} / p90 {pcl_ms['ms_view']['p90']:.0f} ms |",
         f"| training throughput (2 processes: load, voxel, normals, descriptors) | "
         f"{closed['views_per_s']:.0f} views/s | {1000 / pcl['ms_train_per_view']:.0f} views/s |",
     ]

@@ -5,8 +5,8 @@ field) and a predicted object match at pixel IoU >= 0.5 over the valid pixels, o
 figures are scored the same way from its label PNGs in ``../shared/reference``; its times are its JSONs'
 ``ms.total`` (one run per scene in a fresh process). kinrec's time is the wall clock of ``segment()``
 from the loaded frame to the object list, single process and (like PCL's run) one thread, after one
-warm-up call; the per-scene figure is the fastest of ``REPEATS`` runs (the machine is shared with other
-jobs, and the minimum is the least disturbed).
+warm-up call; the per-scene figure is the median of ``REPEATS`` runs (robust to a run disturbed by
+other jobs, without picking the luckiest one).
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def main() -> None:
                 t0 = time.perf_counter()
                 seg = segment(frames[i], method)
                 runs.append((time.perf_counter() - t0) * 1e3)
-            ms.append(min(runs))
+            ms.append(float(np.median(runs)))
             stages.append(seg.ms)
             preds[i] = seg.label_image(frames[i].shape)
         stage_ms[method] = {k: float(np.median([s.get(k, 0.0) for s in stages])) for k in stages[0]}
@@ -117,7 +117,7 @@ def main() -> None:
                             for i in range(N_SCENES)}, labels, gt)
         lines.append(f"- {label}: {total.f1:.3f} / {total.precision:.3f} / {total.recall:.3f}")
     lines += ["", "PCL times are one run per scene in a fresh process (first-call costs included) on a "
-              f"2-core Xeon VM; kinrec's are the fastest of {REPEATS} runs per scene after one warm-up "
+              f"2-core Xeon VM; kinrec's are the median of {REPEATS} runs per scene after one warm-up "
               "call, in one process with one thread. The `auto` parameters were chosen on these same "
               "learn scenes (as PCL's LCCP settings were); no test scenes are available here to check how "
               "well they carry over."]

@@ -18,6 +18,7 @@ from rich.table import Table
 
 from kinrec.cli.console import console, emit_json, err_console, note
 from kinrec.errors import InputError
+from kinrec.evaluate.report import format_figure as fmt
 
 
 def command(
@@ -127,14 +128,6 @@ def _run_with_progress(dataset: Path, models, options, *, quiet: bool):  # noqa:
         return evaluate_dataset(dataset, models=models, options=options, progress=progress)
 
 
-def _fmt(x: object, digits: int = 3) -> str:
-    if x is None:
-        return "–"
-    if isinstance(x, float):
-        return f"{x:.{digits}f}"
-    return str(x)
-
-
 def _print_summary(report: dict, out_dir: Path) -> None:
     s, idn = report["summary"], report["identity"]
     head = (f"[bold]{Path(report['dataset']).name}[/] ({report['kind']}), {report['method']}, "
@@ -144,7 +137,7 @@ def _print_summary(report: dict, out_dir: Path) -> None:
     table = Table(title="Summary", title_justify="left")
     for col in ("precision", "recall", "F1", "accuracy", "AUC", "AP", "macro F1", "TP", "FP", "FN"):
         table.add_column(col, justify="right")
-    table.add_row(*[_fmt(s[k]) for k in ("precision", "recall", "f1", "accuracy", "auc", "ap", "macro_f1")],
+    table.add_row(*[fmt(s[k]) for k in ("precision", "recall", "f1", "accuracy", "auc", "ap", "macro_f1")],
                   str(idn["tp"]), str(idn["fp"]), str(idn["fn"]))
     console.print(table)
     fpb, fnb = idn["fp_breakdown"], idn["fn_breakdown"]
@@ -154,26 +147,26 @@ def _print_summary(report: dict, out_dir: Path) -> None:
                   f"{fnb['reported_unknown']} reported unknown, {fnb['wrong_name']} wrong name.")
     if "segmentation" in report:
         sg = report["segmentation"]
-        console.print(f"Segmentation: F1 {_fmt(sg['f1'])} (P {_fmt(sg['precision'])}, "
-                      f"R {_fmt(sg['recall'])}, "
-                      f"mean IoU {_fmt(sg['mean_iou'])}); naming accuracy on matched known objects "
-                      f"{_fmt(report['accuracy_given_segmentation']['accuracy'])}.")
+        console.print(f"Segmentation: F1 {fmt(sg['f1'])} (P {fmt(sg['precision'])}, "
+                      f"R {fmt(sg['recall'])}, "
+                      f"mean IoU {fmt(sg['mean_iou'])}); naming accuracy on matched known objects "
+                      f"{fmt(report['accuracy_given_segmentation']['accuracy'])}.")
     bins = Table(title="By object distance", title_justify="left")
     for col in ("distance (m)", "known GT", "TP", "recall", "named", "precision", "F1"):
         bins.add_column(col, justify="right")
     for b in report["distance_bins"]:
-        bins.add_row(b["bin"], str(b["n_known_gt"]), str(b["tp"]), _fmt(b["recall"]), str(b["n_named"]),
-                     _fmt(b["precision"]), _fmt(b["f1"]))
+        bins.add_row(b["bin"], str(b["n_known_gt"]), str(b["tp"]), fmt(b["recall"]), str(b["n_named"]),
+                     fmt(b["precision"]), fmt(b["f1"]))
     console.print(bins)
     timing = Table(title="Timing per frame (ms)", title_justify="left")
     for col in ("stage", "mean", "std", "min", "max", "fps"):
         timing.add_column(col, justify="right")
     for k, v in report["timing_ms"].items():
-        timing.add_row(k, _fmt(v["mean"], 1), _fmt(v["std"], 1), _fmt(v["min"], 1), _fmt(v["max"], 1),
-                       _fmt(v["fps"], 2))
+        timing.add_row(k, fmt(v["mean"], 1), fmt(v["std"], 1), fmt(v["min"], 1), fmt(v["max"], 1),
+                       fmt(v["fps"], 2))
     console.print(timing)
     bt = report["descriptor_distance"]["best_f1_threshold"]
-    console.print(f"Best F1 over a distance threshold: {_fmt(bt['f1'])} at t = {_fmt(bt['threshold'], 2)}.")
+    console.print(f"Best F1 over a distance threshold: {fmt(bt['f1'])} at t = {fmt(bt['threshold'], 2)}.")
     for n in report["notes"][:8]:
         note(n)
     if len(report["notes"]) > 8:

@@ -256,7 +256,8 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
 # Files
 
 
-def _f(x: Any, digits: int = 3) -> str:
+def format_figure(x: Any, digits: int = 3) -> str:
+    """A figure for a table: floats to ``digits`` places, None as an en dash."""
     if x is None:
         return "–"
     if isinstance(x, float):
@@ -266,7 +267,7 @@ def _f(x: Any, digits: int = 3) -> str:
 
 def _table(header: list[str], rows: list[list[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(_f(c) for c in row) + " |" for row in rows]
+    lines += ["| " + " | ".join(format_figure(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
 
@@ -336,13 +337,14 @@ def report_markdown(report: dict[str, Any], plots: list[str] | None = None) -> s
             _table(["", "n", "mean", "std"],
                    [["correct", dd["n_correct"], dd["mean_correct"], dd["std_correct"]],
                     ["wrong", dd["n_wrong"], dd["mean_wrong"], dd["std_wrong"]]]), "",
-            f"Threshold maximising F1 (accept distance <= t): t = {_f(bt['threshold'], 2)}, F1 "
-            f"{_f(bt['f1'])} (precision {_f(bt['precision'])}, recall {_f(bt['recall'])}).", ""]
+            f"Threshold maximising F1 (accept distance <= t): t = {format_figure(bt['threshold'], 2)}, F1 "
+            f"{format_figure(bt['f1'])} (precision {format_figure(bt['precision'])}, "
+            f"recall {format_figure(bt['recall'])}).", ""]
     out += ["## Timing per frame (ms)", "",
             _table(["stage", "n", "mean", "std", "min", "median", "p90", "max", "fps"],
                    [[k, v["n"], v["mean"], v["std"], v["min"], v["median"], v["p90"], v["max"], v["fps"]]
                     for k, v in report["timing_ms"].items()]), "",
-            f"Wall time {_f(s['wall_s'], 1)} s.", ""]
+            f"Wall time {format_figure(s['wall_s'], 1)} s.", ""]
     if report.get("poses"):
         ps = report["poses"]
         out += ["## Poses", "",

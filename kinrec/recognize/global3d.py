@@ -183,12 +183,14 @@ class Global3DPipeline:
             best_dist = min((c.distance for c in cands), default=float("inf"))
             det = Detection(index=i, name=UNKNOWN, distance=best_dist, centroid=obj.centroid,
                             size=obj.size, hypotheses=hyps, ms=ms)
-            if not survivors and cands and cands[0].distance < self.accept and cands[0].fit is None:
-                survivors = [cands[0]]
             if survivors and min(c.distance for c in survivors) <= self.reject:
                 view, score, sim = self._colour_name(obj, survivors)
                 geo_best = max(survivors, key=lambda c: c.fit.score if c.fit is not None else 0.0)
                 det.confidence = float(np.clip(score, 0.0, 1.0))
+                # The shape is verified: its category stands even when no instance is close enough
+                # in colour (a can of an unknown brand is still a can).
+                det.category = str(m.categories[geo_best.view])
+                det.pose = None if geo_best.fit is None else geo_best.fit.pose
                 if det.confidence >= self.unknown_confidence or survivors[0].direct:
                     det.name, det.category = str(m.names[view]), str(m.categories[view])
                     det.color = str(m.colors[view])
