@@ -15,12 +15,13 @@ Files, for the ``k``-th frame of the stream (``k`` counts every frame delivered,
 from __future__ import annotations
 
 import queue
+import signal
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from kinrec.errors import InputError
 from kinrec.io.openni import OpenNISource, RawFrame, StreamStopped
@@ -139,6 +140,18 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
     writer = _Writer(source, out, fmt) if out is not None else None
     t0 = time.perf_counter()
     failure: BaseException | None = None
+    interrupted = False
+
+    def on_sigint(signum: int, frame: object) -> None:
+        # The first Ctrl-C asks the reader to stop between frames (so a frame is never read and then
+        # lost half-way); a second one interrupts at once.
+        nonlocal interrupted
+        if interrupted:
+            raise KeyboardInterrupt
+        interrupted = True
+        source.request_stop()
+
+    previous = _install_sigint(on_sigint)
     try:
         if record is not None:
             result.recording = source.start_recording(record)
@@ -154,7 +167,9 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
             if on_frame is not None:
                 result.saved = writer.saved if writer else 0
                 on_frame(result)
-        if source.oni is not None and (frames is None or result.delivered < frames) and seconds is None:
+        if interrupted:
+            result.stopped_by = "interrupted"
+        elif source.oni is not None and (frames is None or result.delivered < frames) and seconds is None:
             result.stopped_by = "end of recording"
     except KeyboardInterrupt:
         result.stopped_by = "interrupted"
@@ -162,6 +177,8 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
         result.stopped_by = "error"
         failure = exc
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
         result.seconds = time.perf_counter() - t0
         if record is not None:
             try:
@@ -179,3 +196,15 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
             raise StreamStopped(failure.message + kept, failure.path) from None
         raise failure
     return result
+
+
+def _install_sigint(handler: Callable[[int, object], None]) -> Any:
+    """Install ``handler`` for SIGINT when it can be (main thread) and Ctrl-C is not ignored; the
+    previous handler, or None when nothing was installed."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    previous = signal.getsignal(signal.SIGINT)
+    if previous in (signal.SIG_IGN, None):
+        return None
+    signal.signal(signal.SIGINT, handler)
+    return previous

@@ -498,6 +498,7 @@ class OpenNISource:
         self._recorder: Any = None
         self._started_at: float | None = None
         self._skipped = False
+        self._stop = threading.Event()
         self._grids: tuple[np.ndarray, np.ndarray] | None = None
         self._closed = True
 
@@ -661,11 +662,23 @@ class OpenNISource:
 
     # -- reading -------------------------------------------------------------------------------
 
+    def request_stop(self) -> None:
+        """Ask ``raw_frames`` to end after the frame in hand (safe from a signal handler or another
+        thread; a Ctrl-C handled this way never leaves a frame read but not passed on)."""
+        self._stop.set()
+
+    @property
+    def stop_requested(self) -> bool:
+        return self._stop.is_set()
+
     def _wait(self, streams: list[Any], since: float | None = None) -> Any:
         """The next stream with a frame; ``StreamStopped`` once ``read_timeout`` s have passed since
-        ``since`` (default now: the last depth frame, so a colour stream alone does not keep it alive)."""
+        ``since`` (default now: the last depth frame, so a colour stream alone does not keep it alive).
+        None once ``request_stop`` was called."""
         deadline = (time.monotonic() if since is None else since) + self.read_timeout
         while True:
+            if self._stop.is_set():
+                return None
             ready = self._openni2.wait_for_any_stream(streams, _POLL)
             if time.monotonic() >= deadline:
                 what = "recording" if self.oni is not None else "device"
@@ -702,7 +715,8 @@ class OpenNISource:
         Stops after ``n`` frames, ``seconds`` s, or at the end of a recording (whichever is first;
         none = until the caller stops). Pairs each depth image with the colour image nearest in time
         (within one frame period; frame sync makes them equal). Raises ``StreamStopped`` when no
-        frame arrives for ``read_timeout`` s.
+        frame arrives for ``read_timeout`` s; ends early, after the depth images already read, once
+        ``request_stop`` is called.
         """
         if self._closed or self._depth is None:
             raise RuntimeError("the source is not open with streams")
@@ -729,6 +743,15 @@ class OpenNISource:
             if (n is not None and emitted >= n) or (t_end is not None and time.monotonic() >= t_end):
                 return
             ready = self._wait(streams, last_depth)
+            if ready is None:  # stop requested: hand on the depth images already read, then end
+                for depth in pending:
+                    if n is not None and emitted >= n:
+                        break
+                    near = min(colors, key=lambda c: abs(c[1] - depth[1]), default=None)
+                    self.stats.add(depth[2])
+                    emitted += 1
+                    yield pair(depth, near)
+                return
             if ready is self._depth:
                 pending.append(self._read(self._depth, depth_dtype, 1))
                 last_depth = time.monotonic()
@@ -767,6 +790,8 @@ class OpenNISource:
         streams = [self._depth] + ([self._color] if self._color is not None else [])
         while seen < count:
             ready = self._wait(streams)
+            if ready is None:
+                return
             frame = ready.read_frame()
             if ready is self._depth:
                 seen += 1

@@ -214,6 +214,21 @@ def test_stream_that_stops_raises_stream_stopped(openni_runtime):
                 pass
 
 
+def test_request_stop_ends_the_stream_between_frames(openni_runtime):
+    # Ctrl-C in `kinrec capture` goes through request_stop: the generator ends cleanly, every frame
+    # it counted was handed out, and a stopped source yields nothing more.
+    with OpenNISource(uri=DUMMY_URI) as src:
+        got = []
+        for raw in src.raw_frames(50):
+            got.append(raw)
+            if len(got) == 3:
+                src.request_stop()
+        assert src.stop_requested
+        assert 3 <= len(got) < 50
+        assert src.stats.frames == len(got)
+        assert list(src.raw_frames(5)) == []
+
+
 def test_missing_recording_is_an_input_error(openni_runtime, tmp_path):
     with pytest.raises(InputError, match="not found"):
         with OpenNISource(oni=tmp_path / "absent.oni"):
