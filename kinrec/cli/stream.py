@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from rich.live import Live
@@ -22,34 +23,50 @@ def _table(source: str, index: int, fps: float, voted: list, dets: list) -> Tabl
     return t
 
 
+@dataclass
+class _Progress:
+    frames: int = 0
+    any_known: bool = False
+
+
 def recognize_stream(recognizer: Recognizer, *, device: str | None, oni: Path | None, frames: int | None,
                      vote: int, json_out: bool) -> int:
-    """Recognise every frame of the stream; exit code 0 if anything was recognised, else 1."""
+    """Recognise every frame of the stream until it ends, ``frames`` frames, or Ctrl-C (the usual
+    way a live run ends: streams are closed and the exit code is as usual). Exit code 0 if anything
+    was recognised, else 1."""
     from kinrec.io.openni import OpenNISource
     from kinrec.recognize.voting import MultiFrameVote
 
     voter = MultiFrameVote(window=max(vote, 1))
-    any_known = False
+    progress = _Progress()
     t0 = time.perf_counter()
     with OpenNISource(device, oni=oni) as src, Live(console=console, auto_refresh=False,
                                                     transient=False) as live:
         live_on = not json_out and console.is_terminal
-        for n, frame in enumerate(src.frames(frames), start=1):
-            result = recognizer.recognize(frame)
-            dets = result.detections
-            voted = voter.update([(d.centroid, d.name if d.known else None, d.confidence) for d in dets])
-            any_known |= any(v.name for v in voted)
-            fps = n / max(time.perf_counter() - t0, 1e-9)
-            index = frame.frame_index if frame.frame_index is not None else n - 1
-            if json_out:
-                emit_json({"frame": index, "timestamp": frame.timestamp, "fps": round(fps, 2),
-                           "ms": {k: round(v, 3) for k, v in result.ms.items()},
-                           "objects": [{**d.to_json(src.name), "voted_name": v.name or "unknown",
-                                        "votes": v.votes, "seen": v.seen, "track": v.track_id}
-                                       for d, v in zip(dets, voted)]})
-            elif live_on:
-                live.update(_table(src.name, index, fps, voted, dets), refresh=True)
-            else:
-                names = ", ".join(f"{v.name or 'unknown'} ({v.votes}/{v.seen})" for v in voted) or "no object"
-                console.print(f"frame {index}: {names}")
-    return 0 if any_known else 1
+        try:
+            for frame in src.frames(frames):
+                result = recognizer.recognize(frame)
+                dets = result.detections
+                voted = voter.update([(d.centroid, d.name if d.known else None, d.confidence) for d in dets])
+                progress.frames += 1
+                progress.any_known |= any(v.name for v in voted)
+                n = progress.frames
+                fps = n / max(time.perf_counter() - t0, 1e-9)
+                index = frame.frame_index if frame.frame_index is not None else n - 1
+                if json_out:
+                    emit_json({"frame": index, "timestamp": frame.timestamp, "fps": round(fps, 2),
+                               "ms": {k: round(v, 3) for k, v in result.ms.items()},
+                               "objects": [{**d.to_json(src.name), "voted_name": v.name or "unknown",
+                                            "votes": v.votes, "seen": v.seen, "track": v.track_id}
+                                           for d, v in zip(dets, voted)]})
+                elif live_on:
+                    live.update(_table(src.name, index, fps, voted, dets), refresh=True)
+                else:
+                    names = (", ".join(f"{v.name or 'unknown'} ({v.votes}/{v.seen})" for v in voted)
+                             or "no object")
+                    console.print(f"frame {index}: {names}")
+        except KeyboardInterrupt:
+            pass
+    if not json_out:
+        console.print(f"{progress.frames} frames recognised from {src.name}")
+    return 0 if progress.any_known else 1

@@ -107,3 +107,38 @@ def test_recognize_oni_stream(demo_db: Path, tmp_path: Path, capsys) -> None:
     recs = _lines(capsys.readouterr().out)
     assert rc == 1  # the Dummy device shows no table: nothing recognised
     assert len(recs) == n and all("objects" in r and "fps" in r for r in recs)
+
+
+def test_ctrl_c_ends_live_recognition_as_usual(demo_db: Path) -> None:
+    """Ctrl-C is how a live `recognize --device` run ends: streams closed, usual exit code, no traceback."""
+    pytest.importorskip("openni", reason="needs the 'openni' Python bindings")
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from kinrec.io.openni import DUMMY_URI, OpenNIUnavailable, list_devices
+
+    try:
+        list_devices()
+    except OpenNIUnavailable as exc:
+        pytest.skip(f"needs the OpenNI2 runtime (libopenni2-0): {exc.message}")
+    # As in the capture test: a runner started in the background ignores SIGINT, and children inherit it.
+    code = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "from kinrec.cli.main import main; sys.exit(main(sys.argv[1:]))")
+    proc = subprocess.Popen([sys.executable, "-c", code, "recognize", "--device", DUMMY_URI, "--db", str(demo_db),
+                             "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    deadline = time.monotonic() + 30
+    assert proc.stdout is not None
+    while time.monotonic() < deadline and len(lines) < 3:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+    proc.send_signal(signal.SIGINT)
+    rest, stderr = proc.communicate(timeout=30)
+    records = _lines("".join(lines) + rest)
+    assert len(records) >= 3 and all("objects" in r for r in records)
+    assert proc.returncode == 1, stderr  # the Dummy device shows no table: nothing recognised
+    assert "Traceback" not in stderr and "interrupted" not in stderr
