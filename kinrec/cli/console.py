@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
+from rich.table import Table
 
 console = Console(highlight=False, soft_wrap=True)  # lines are not cut at 80 columns in pipes
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
@@ -33,3 +34,8 @@ def warn(message: str) -> None:
 
 def note(message: str) -> None:
     err_console.print(f"[dim]kinrec:[/dim] {message}")
+
+
+def plain_table(title: str | None = None) -> Table:
+    """A table with a bold header and no rules: it fits an 80-column pipe without wrapping cells."""
+    return Table(title=title, title_justify="left", box=None, pad_edge=False, header_style="bold")

@@ -10,7 +10,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from kinrec.cli.console import console, emit_json, note
+from kinrec.cli.console import console, emit_json, note, plain_table
 from kinrec.db import DESCRIPTOR_SIZES, ModelDB
 from kinrec.errors import DatabaseError
 
@@ -18,16 +18,11 @@ app = typer.Typer(no_args_is_help=True)
 
 _DB = typer.Argument(..., help="Model database (.h5) written by `kinrec train`.", show_default=False)
 _JSON = typer.Option(False, "--json", help="Print JSON Lines (one record per line) for scripts.")
-_SHOWN_VALUES = 4  # descriptor values shown per view in the table
 
 
 def _finite(values: np.ndarray) -> list[float | None]:
     """JSON has no NaN: non-finite values become null."""
     return [float(x) if np.isfinite(x) else None for x in np.ravel(values)]
-
-
-def _vec(values: np.ndarray, digits: int = 3) -> str:
-    return " ".join(f"{float(x):.{digits}f}" for x in values)
 
 
 @app.command("info")
@@ -84,7 +79,7 @@ def list_(db: Path = _DB, json: bool = _JSON) -> None:
     if not objects:
         note(f"{db}: no objects")
         return
-    table = Table()
+    table = plain_table()
     table.add_column("name")
     table.add_column("category")
     table.add_column("colour")
@@ -97,7 +92,7 @@ def list_(db: Path = _DB, json: bool = _JSON) -> None:
 @app.command("show")
 def show(db: Path = _DB, name: str = typer.Argument(..., help="Object name (see `kinrec db list`)."),
          json: bool = _JSON) -> None:
-    """The stored views of one object: source, points, size, centroid, first descriptor values."""
+    """The stored views of one object: points, size, centroid, source (values: --json or `db export`)."""
     views = ModelDB(db).views_of(name)
     if not views:
         raise DatabaseError(f"no object named {name!r} (see `kinrec db list`)", db)
@@ -120,22 +115,24 @@ def show(db: Path = _DB, name: str = typer.Argument(..., help="Object name (see 
                   f"colour {first.color or '-'}  {len(views)} views  descriptors "
                   + (", ".join(f"{k} ({len(next(v.descriptors[k] for v in views if k in v.descriptors))})"
                                for k in keys) or "none"))
-    table = Table()
+    table = plain_table()
     table.add_column("#", justify="right")
-    table.add_column("source", overflow="fold")
     table.add_column("points", justify="right")
     table.add_column("voxels", justify="right")
-    table.add_column("size (m)")
-    table.add_column("centroid (m)")
-    table.add_column("first values")
+    table.add_column("size (cm)", no_wrap=True)
+    table.add_column("centroid (m)", no_wrap=True)
+    table.add_column("source", no_wrap=True)
+    # File names in the table, their folder once above it (paths would not fit a terminal row).
+    folders = {str(Path(v.source).parent) for v in views if v.source}
+    if len(folders) == 1:
+        console.print(f"views from {folders.pop()}/")
+        source_of = {id(v): Path(v.source).name for v in views if v.source}
+    else:
+        source_of = {id(v): v.source for v in views if v.source}
     for i, v in enumerate(views):
-        present = [k for k in keys if k in v.descriptors]
-        shown = "-"
-        if present:
-            head = v.descriptors[present[0]][:_SHOWN_VALUES]
-            shown = f"{present[0]}: " + " ".join(f"{float(x):.3g}" for x in head) + " …"
-        table.add_row(str(i), v.source or "-", str(v.n_points), str(len(v.cloud)), _vec(v.size),
-                      _vec(v.centroid), shown)
+        size = "×".join(f"{100 * x:.0f}" for x in v.size) if v.size is not None else "-"
+        centroid = " ".join(f"{x:+.2f}" for x in v.centroid) if v.centroid is not None else "-"
+        table.add_row(str(i), str(v.n_points), str(len(v.cloud)), size, centroid, source_of.get(id(v), "-"))
     console.print(table)
 
 

@@ -14,9 +14,8 @@ import sys
 from pathlib import Path
 
 import typer
-from rich.table import Table
 
-from kinrec.cli.console import console, emit_json, err_console, note
+from kinrec.cli.console import console, emit_json, err_console, note, plain_table
 from kinrec.errors import InputError
 from kinrec.evaluate.report import format_figure as fmt
 
@@ -134,7 +133,7 @@ def _print_summary(report: dict, out_dir: Path) -> None:
             f"split {report['split'] or 'database'}: {s['n_frames']} frames, {report['n_folds']} fold(s), "
             f"{s['wall_s']:.1f} s")
     console.print(head)
-    table = Table(title="Summary", title_justify="left")
+    table = plain_table("Summary")
     for col in ("precision", "recall", "F1", "accuracy", "AUC", "AP", "macro F1", "TP", "FP", "FN"):
         table.add_column(col, justify="right")
     table.add_row(*[fmt(s[k]) for k in ("precision", "recall", "f1", "accuracy", "auc", "ap", "macro_f1")],
@@ -151,14 +150,14 @@ def _print_summary(report: dict, out_dir: Path) -> None:
                       f"R {fmt(sg['recall'])}, "
                       f"mean IoU {fmt(sg['mean_iou'])}); naming accuracy on matched known objects "
                       f"{fmt(report['accuracy_given_segmentation']['accuracy'])}.")
-    bins = Table(title="By object distance", title_justify="left")
+    bins = plain_table("By object distance")
     for col in ("distance (m)", "known GT", "TP", "recall", "named", "precision", "F1"):
         bins.add_column(col, justify="right")
     for b in report["distance_bins"]:
         bins.add_row(b["bin"], str(b["n_known_gt"]), str(b["tp"]), fmt(b["recall"]), str(b["n_named"]),
                      fmt(b["precision"]), fmt(b["f1"]))
     console.print(bins)
-    timing = Table(title="Timing per frame (ms)", title_justify="left")
+    timing = plain_table("Timing per frame (ms)")
     for col in ("stage", "mean", "std", "min", "max", "fps"):
         timing.add_column(col, justify="right")
     for k, v in report["timing_ms"].items():

@@ -10,9 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.table import Table
 
-from kinrec.cli.console import console, emit_json
+from kinrec.cli.console import console, emit_json, plain_table
 from kinrec.errors import InputError
 
 
@@ -87,16 +86,20 @@ def command(
 
 
 def _print_scene(stem: str, result) -> None:  # noqa: ANN001
-    table = Table(title=f"{stem}: {len(result.detections)} objects, {result.ms.get('total', 0):.0f} ms",
-                  title_justify="left")
-    for col in ("#", "name", "category", "colour", "distance", "conf.", "centroid (m)", "w×d×h (cm)"):
-        table.add_column(col, no_wrap=col in ("centroid (m)", "w×d×h (cm)"))
+    # No vertical rules and no empty colour column: the table fits an 80-column pipe unwrapped.
+    table = plain_table(f"{stem}: {len(result.detections)} objects, {result.ms.get('total', 0):.0f} ms")
+    with_colour = any(d.color for d in result.detections)
+    cols = ["#", "name", "category"] + (["colour"] if with_colour else []) + [
+        "distance", "conf.", "centroid (m)", "size (cm)"]
+    for col in cols:
+        table.add_column(col, no_wrap=True, justify="right" if col in ("#", "distance", "conf.") else "left")
     for d in result.detections:
         style = "green" if d.known else "red"
-        table.add_row(str(d.index), f"[{style}]{d.name}[/]", d.category, d.color,
-                      f"{d.distance:.1f}", f"{d.confidence:.2f}",
-                      " ".join(f"{v:+.2f}" for v in d.centroid) if d.centroid is not None else "",
-                      "×".join(f"{100 * v:.0f}" for v in d.size) if d.size is not None else "")
+        row = [str(d.index), f"[{style}]{d.name}[/]", d.category] + ([d.color] if with_colour else []) + [
+            f"{d.distance:.1f}", f"{d.confidence:.2f}",
+            " ".join(f"{v:+.2f}" for v in d.centroid) if d.centroid is not None else "",
+            "×".join(f"{100 * v:.0f}" for v in d.size) if d.size is not None else ""]
+        table.add_row(*row)
     console.print(table)
 
 
