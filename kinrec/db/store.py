@@ -31,7 +31,10 @@ so it needs no schema bump.
 Writes are atomic: the file is copied to ``<path>.tmp-<pid>`` in the same directory, the copy is
 modified, flushed, fsync'ed and renamed over the original with ``os.replace``. A writer killed
 midway leaves the old file intact; its temp file is removed by the next write. One writer at a
-time: two concurrent writers do not corrupt the file, but the last rename wins.
+time: a write holds an exclusive ``flock`` on ``.<name>.lock`` beside the file (removed when the
+write ends), so two processes appending at once both land, one after the other; a writer waits up
+to a minute for another before giving up with an error. Readers take no lock: they see the file
+as it was before or after a write, never during one.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ import json
 import os
 import re
 import shutil
+import time
 from collections.abc import Iterator
 from datetime import datetime, timezone
 from pathlib import Path
@@ -53,6 +57,11 @@ import numpy as np
 from kinrec.db.views import DESCRIPTOR_SIZES, ModelViews, ViewRecord
 from kinrec.errors import DatabaseError
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: no advisory locks, one writer at a time is up to the user
+    fcntl = None  # type: ignore[assignment]
+
 FORMAT = "kinrec-model-db"
 SCHEMA_VERSION = 1
 
@@ -62,6 +71,7 @@ _CORRUPT = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError, 
 _TEXT_COLUMNS = ("name", "category", "color", "source", "time", "meta")
 _ROW_CHUNK = 256          # views per chunk of the per-view datasets
 _POINT_CHUNK = 4096       # points per chunk of /clouds/* (48 KiB)
+_LOCK_WAIT = 60.0         # s a writer waits for another one before giving up
 
 
 def _descriptor_chunk(width: int) -> int:
@@ -178,6 +188,8 @@ class ModelDB:
     Raises:
         DatabaseError: missing, not HDF5, truncated/corrupt, foreign HDF5, or a newer schema.
     """
+
+    _lock_depth = 0  # > 0 while this object holds the write lock (writes nest inside remove)
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
@@ -298,44 +310,95 @@ class ModelDB:
                     p.unlink()
 
     @contextlib.contextmanager
-    def _writing(self, copy: bool = True) -> Iterator[h5py.File]:
-        """Yield the database copied aside (or a new empty file), then fsync and rename it over."""
-        if copy:
-            with self._open_read():  # the file may have changed since it was opened
-                pass
+    def _write_lock(self) -> Iterator[None]:
+        """Hold the exclusive write lock: ``flock`` on ``.<name>.lock`` beside the file.
+
+        The lock file is removed before the lock is released; a writer that locked a file since
+        removed (or replaced) sees the path no longer names it and tries again, so two writers never
+        both hold the lock. Re-entrant within one ``ModelDB`` object.
+        """
+        if self._lock_depth or fcntl is None:
+            self._lock_depth += 1
+            try:
+                yield
+            finally:
+                self._lock_depth -= 1
+            return
         target = self._target()
-        self._clean_stale_temps(target)
-        tmp = target.with_name(f"{target.name}.tmp-{os.getpid()}")
-        try:
-            if copy:
-                shutil.copyfile(target, tmp)
-                shutil.copymode(target, tmp)
-            f = h5py.File(tmp, "r+" if copy else "w")
-        except OSError as exc:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-            raise DatabaseError(f"cannot write beside it: {_short(exc)}", self.path) from None
-        try:
+        lock_path = target.with_name(f".{target.name}.lock")
+        deadline = time.monotonic() + _LOCK_WAIT
+        while True:
             try:
-                yield f
-                f.attrs["modified"] = _now()
-            finally:
-                f.close()
-            fd = os.open(tmp, os.O_RDONLY)
+                fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise DatabaseError(f"cannot create the write lock {lock_path.name}: {_short(exc)}",
+                                    self.path) from None
             try:
-                os.fsync(fd)
-            finally:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
                 os.close(fd)
-            os.replace(tmp, target)
-            _fsync_dir(target.parent)
-        except OSError as exc:
+                if time.monotonic() >= deadline:
+                    raise DatabaseError(f"another process has been writing it for {_LOCK_WAIT:g} s "
+                                        f"(lock {lock_path.name}); try again later", self.path) from None
+                time.sleep(0.02)
+                continue
+            try:
+                same = os.fstat(fd).st_ino == os.stat(lock_path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # locked a lock file its holder has just removed: take the new one
+        self._lock_depth = 1
+        try:
+            yield
+        finally:
+            self._lock_depth = 0
             with contextlib.suppress(OSError):
-                tmp.unlink()
-            raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
-        except BaseException:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-            raise
+                lock_path.unlink()
+            os.close(fd)
+
+    @contextlib.contextmanager
+    def _writing(self, copy: bool = True) -> Iterator[h5py.File]:
+        """Under the write lock, yield the database copied aside (or a new empty file), then fsync
+        and rename it over."""
+        with self._write_lock():
+            if copy:
+                with self._open_read():  # the file may have changed since it was opened
+                    pass
+            target = self._target()
+            self._clean_stale_temps(target)
+            tmp = target.with_name(f"{target.name}.tmp-{os.getpid()}")
+            try:
+                if copy:
+                    shutil.copyfile(target, tmp)
+                    shutil.copymode(target, tmp)
+                f = h5py.File(tmp, "r+" if copy else "w")
+            except OSError as exc:
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+                raise DatabaseError(f"cannot write beside it: {_short(exc)}", self.path) from None
+            try:
+                try:
+                    yield f
+                    f.attrs["modified"] = _now()
+                finally:
+                    f.close()
+                fd = os.open(tmp, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+                os.replace(tmp, target)
+                _fsync_dir(target.parent)
+            except OSError as exc:
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+                raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+                raise
 
     # -- writing -----------------------------------------------------------------------------
 
@@ -457,6 +520,10 @@ class ModelDB:
         datasets), keeping their view ids, times and the database's stats and created date. A
         descriptor no remaining view has is dropped.
         """
+        with self._write_lock():  # read and rewrite as one: no append may land in between
+            return self._remove(name)
+
+    def _remove(self, name: str) -> int:
         with self._open_read() as f:
             names = f["views/name"].asstr()[()]
             keep = names != name

@@ -571,3 +571,57 @@ def test_write_keeps_file_mode(db_path: Path, views) -> None:
     db_path.chmod(0o640)
     ModelDB(db_path).append(views(n=1))
     assert db_path.stat().st_mode & 0o777 == 0o640
+
+
+_CONCURRENT_WRITER = textwrap.dedent("""
+    import sys, time
+    import numpy as np
+    from kinrec.db import ModelDB, ViewRecord
+
+    path, who, n, start = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
+    rng = np.random.default_rng(abs(hash(who)) % 2**32)
+    db = ModelDB(path)
+    while time.time() < start:  # both writers begin together
+        time.sleep(0.001)
+    for i in range(n):
+        db.append([ViewRecord(name=f"{who}_{i}", category="c", color="",
+                              descriptors={"vfh": rng.random(308, dtype=np.float32)},
+                              cloud=rng.random((20_000, 3), dtype=np.float32),
+                              centroid=np.zeros(3), size=np.ones(3), n_points=20_000)])
+""")
+
+
+def test_concurrent_writers_both_land(db_path: Path, views) -> None:
+    """Two processes appending to one database at once: every view of both is there afterwards
+    (the write lock serialises the copy-modify-rename; without it the last rename would win)."""
+    ModelDB.create(db_path).append(views("seed", 1))
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    n, start = 8, time.time() + 2.0
+    procs = [subprocess.Popen([sys.executable, "-c", _CONCURRENT_WRITER, str(db_path), who, str(n), str(start)],
+                              env=env, stderr=subprocess.PIPE, text=True) for who in ("a", "b")]
+    for proc in procs:
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+    names = ModelDB(db_path).load().names
+    assert sorted(set(names)) == sorted({"seed"} | {f"{w}_{i}" for w in "ab" for i in range(n)})
+    assert len(names) == 1 + 2 * n
+    assert list(db_path.parent.iterdir()) == [db_path]  # the lock file goes with the last write
+
+
+def test_writer_waits_for_the_lock_then_gives_up(db_path: Path, views, monkeypatch) -> None:
+    import fcntl
+
+    db = ModelDB.create(db_path)
+    lock = db_path.with_name(f".{db_path.name}.lock")
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # another writer holds it
+        monkeypatch.setattr(store_module, "_LOCK_WAIT", 0.2)
+        t0 = time.monotonic()
+        with pytest.raises(DatabaseError, match="another process has been writing it"):
+            db.append(views("late", 1))
+        assert time.monotonic() - t0 >= 0.2
+    finally:
+        os.close(fd)
+    db.append(views("late", 1))  # released: the write goes through
+    assert [o[0] for o in db.list_objects()] == ["late"]
