@@ -25,7 +25,8 @@ def command(
     unknown_distance: float | None = typer.Option(
         None, "--unknown-distance", help="fpfh-hue: chi-square above which an object is unknown "
         "(default: calibrated from the database)."),
-    config: Path | None = typer.Option(None, "--config", help="TOML with [vfh] / [fpfh_hue] / [segment]."),
+    config: Path | None = typer.Option(
+        None, "--config", help="TOML file with \\[vfh], \\[fpfh_hue], \\[describe] and \\[segment] tables."),
     out: Path | None = typer.Option(None, "--out", help="Write <stem>_overlay.png and <stem>_labels.png."),
     json_out: bool = typer.Option(False, "--json", help="JSON Lines: one line per object."),
     device: str | None = typer.Option(None, "--device", help="OpenNI2 device URI (live)."),

@@ -27,7 +27,7 @@ def command(
     binning: str = typer.Option("paper", "--binning", help="VFH binning: paper or pcl."),
     normals: str = typer.Option("estimate", "--normals", help="estimate, or file: use the PCDs' own normals."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
-    config: Path | None = typer.Option(None, "--config", help="TOML file with a [describe] table."),
+    config: Path | None = typer.Option(None, "--config", help="TOML file with a \\[describe] table."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary line."),
 ) -> None:
     from kinrec.config import load_config
