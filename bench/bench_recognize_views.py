@@ -34,6 +34,27 @@ def object_views(jobs: list[ViewJob]) -> dict[str, bool]:
     return out
 
 
+def distractor_neighbours(train: list[ViewJob], test: list[ViewJob], own: dict[str, bool]) -> dict[str, float]:
+    """For each other-cluster test view, its nearest training view by VFH (chi-square): how often that
+    is another folder's other-cluster view (the same distractor filed under another name), and the
+    median distance to it. Evidence that these labels cannot be learned from shape."""
+    from kinrec.features import chi_square_many
+
+    tr = describe_jobs(train, n_jobs=2).records
+    te = describe_jobs([j for j in test if not own[str(j.path)]], n_jobs=2).records
+    h_train = np.stack([r.descriptors["vfh"] for r in tr])
+    other_folder = same_folder = 0
+    dists = []
+    for r in te:
+        d = chi_square_many(r.descriptors["vfh"], h_train)
+        near = tr[int(np.argmin(d))]
+        dists.append(float(d.min()))
+        same_folder += near.name == r.name
+        other_folder += near.name != r.name and not own[near.source]
+    return {"n": len(te), "other_folder_distractor": other_folder, "same_folder": same_folder,
+            "median_distance": float(np.median(dists))}
+
+
 def split_views() -> tuple[list[ViewJob], list[ViewJob]]:
     train, test = [], []
     for obj in sorted(p for p in (DATA / "vfh_views").iterdir() if p.is_dir()):
@@ -76,6 +97,7 @@ def main() -> None:
     train, test = split_views()
     own = object_views(train + test)
     is_own = [own[str(j.path)] for j in test]
+    nn = distractor_neighbours(train, test, own)
     closed = run("vfh")
     rows = closed["rows"]
     med, p90 = median_p90([r["ms"] for r in rows])
@@ -105,7 +127,10 @@ def main() -> None:
         "clusters of the same scenes* (cluster_1, ... : other objects on the table, 5 cm or more from "
         "the folder's object), labelled with the folder's name although the same physical objects recur "
         "under several folders. No recogniser can name those by their shape; PCL's 0.45 is the same "
-        "ceiling (it names the object views and misses the rest).",
+        "ceiling (it names the object views and misses the rest). Measured: of these "
+        f"{nn['n']} views, {nn['other_folder_distractor']} have as their nearest training view (VFH, "
+        f"chi-square, median distance {nn['median_distance']:.1f}) an other-cluster view filed under "
+        f"*another* folder, and {nn['same_folder']} one of their own folder.",
         "",
         "| figure | kinrec | PCL 1.13 (`anchor_views_8.json`) |",
         "|---|---|---|",
