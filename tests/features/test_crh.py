@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rigid import scales
 
 from kinrec.features import camera_axis_rotation, centroid_f32, crh, crh_roll_candidates, roll_transform
 from kinrec.features.crh import roll_correlation
@@ -131,3 +132,14 @@ def test_crh_degenerate_input():
         crh(pts, along_sight[:1])
     with pytest.raises(ValueError):
         crh(pts, np.zeros((2, 4), np.float32))
+
+
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(scale=scales)
+def test_crh_invariant_to_scale_about_the_camera(one_view, scale):
+    # CRH reads the normals in the frame of the line of sight through the centroid: scaling the view
+    # about the camera keeps both.
+    pts, nrm = one_view.normal_set("file_normals")
+    a = crh(pts, nrm)
+    b = crh((pts.astype(np.float64) * scale).astype(np.float32), nrm)
+    np.testing.assert_allclose(a, b, atol=2e-3)

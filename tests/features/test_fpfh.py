@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rigid import moved, rotations, translations
 from scipy.spatial import cKDTree
 
 from kinrec.features import fpfh, fpfh_mean, spfh
@@ -96,3 +97,17 @@ def test_fpfh_rejects_mismatched_normals(one_view):
     pts, nrm = one_view.normal_set("file_normals")
     with pytest.raises(ValueError):
         fpfh(pts, nrm[:-1])
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31), rot=rotations, shift=translations)
+def test_fpfh_invariant_to_a_rigid_motion(one_view, seed, rot, shift):
+    # FPFH sees only the Darboux angles between point pairs: a rigid motion of points and normals
+    # leaves it alone, up to the odd pair whose angle re-rounds across a bin edge.
+    pts, nrm = one_view.normal_set("file_normals")
+    idx = np.random.default_rng(seed).choice(len(pts), 800, replace=False)
+    pts, nrm = pts[idx], nrm[idx]
+    a = fpfh(pts, nrm)
+    b = fpfh(*moved(pts, nrm, rot, shift))
+    diff = np.abs(a - b)
+    assert np.median(diff) < 1e-4 and np.mean(diff > 0.5) < 0.01

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rigid import rotations, scales, translations
 from scipy.spatial import cKDTree
 
 from kinrec.features import estimate_normals, organized_normals, radius_pairs
@@ -116,3 +117,28 @@ def test_organized_normals_on_a_real_scene(data_dir):
     both = np.isfinite(crop_normals[fin]).all(axis=1) & np.isfinite(ref).all(axis=1)
     ang = _angles_deg(crop_normals[fin][both], ref[both])
     assert np.median(ang) < 5.0 and np.mean(ang < 15.0) > 0.85
+
+
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(rot=rotations, shift=translations)
+def test_normals_turn_with_a_rigid_motion(one_view, rot, shift):
+    # Cloud and sensor moved together: each normal is the old one turned by the same rotation.
+    pts = one_view.points[:1500]
+    a = estimate_normals(pts, radius=0.015)
+    moved_pts = (pts.astype(np.float64) @ rot.T + shift).astype(np.float32)
+    b = estimate_normals(moved_pts, radius=0.015, viewpoint=shift)
+    ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+    assert ok.mean() > 0.99
+    # float32 coordinates re-rounded: a neighbour on the radius may come or go for the odd point
+    assert np.mean(_angles_deg((a[ok] @ rot.T).astype(np.float32), b[ok]) < 0.5) > 0.99
+
+
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(scale=scales)
+def test_normals_invariant_to_scale_with_the_radius(one_view, scale):
+    pts = one_view.points[:1500]
+    a = estimate_normals(pts, radius=0.015)
+    b = estimate_normals((pts.astype(np.float64) * scale).astype(np.float32), radius=0.015 * scale)
+    ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+    assert ok.mean() > 0.99
+    assert np.mean(_angles_deg(a[ok], b[ok]) < 0.5) > 0.99

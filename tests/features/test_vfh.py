@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rigid import moved, rotations, scales, translations
 
 from kinrec.features import VFH_SIZE, vfh
 
@@ -111,3 +112,34 @@ def test_vfh_invariant_to_translation_with_the_viewpoint(one_view, seed, shift, 
     # translation changes the float rounding of the centroid differences: a few pairs may move bin
     assert np.count_nonzero(np.abs(a - b) > 1e-3) <= 6
     assert np.abs(a - b).sum() <= 6 * 100.0 / (len(pts) - 1) + 1e-2
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31), rot=rotations, shift=translations, binning=st.sampled_from(["pcl", "paper"]))
+def test_vfh_invariant_to_a_rigid_motion_of_view_and_viewpoint(one_view, seed, rot, shift, binning):
+    # Moving the object and the sensor together changes nothing the descriptor sees.
+    pts, nrm = _view_subset(one_view, seed)
+    a = vfh(pts, nrm, binning=binning)
+    b = vfh(*moved(pts, nrm, rot, shift), binning=binning, viewpoint=shift)
+    assert np.count_nonzero(np.abs(a - b) > 1e-3) <= 6
+    assert np.abs(a - b).sum() <= 6 * 100.0 / (len(pts) - 1) + 1e-2
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31), scale=scales)
+def test_vfh_invariant_to_scale_about_the_viewpoint(one_view, seed, scale):
+    # Angles do not see scale, and neither does the unit view direction of the paper's binning;
+    # PCL >= 1.10.1 normalises (vp - c, -1) as a 4-vector, so only its shape bins are scale-free.
+    pts, nrm = _view_subset(one_view, seed)
+    scaled = (pts.astype(np.float64) * scale).astype(np.float32)
+    a, b = vfh(pts, nrm), vfh(scaled, nrm)
+    assert np.count_nonzero(np.abs(a - b) > 1e-3) <= 6
+    a, b = vfh(pts, nrm, binning="pcl"), vfh(scaled, nrm, binning="pcl")
+    assert np.count_nonzero(np.abs(a[:180] - b[:180]) > 1e-3) <= 6
+
+
+def test_pcl_binning_viewpoint_block_is_not_scale_free(one_view):
+    # The documented PCL >= 1.10.1 quirk, so the test above asserts no more than is true.
+    pts, nrm = one_view.normal_set("file_normals")
+    a, b = vfh(pts, nrm, binning="pcl"), vfh(pts * np.float32(3.0), nrm, binning="pcl")
+    assert np.abs(a[180:] - b[180:]).sum() > 10.0
