@@ -22,10 +22,10 @@ from kinrec.evaluate.runner import EvalOptions, evaluate_dataset  # noqa: E402
 from kinrec.evaluate.splits import parse_split  # noqa: E402
 
 
-def run(dataset: Path, split: str, out: Path, unknown: tuple[str, ...] = (), n_jobs: int = 2
-        ) -> tuple[dict, float]:
+def run(dataset: Path, split: str, out: Path, unknown: tuple[str, ...] = (), n_jobs: int = 2,
+        method: str = "vfh") -> tuple[dict, float]:
     t0 = time.perf_counter()
-    options = EvalOptions(split=parse_split(split), unknown=frozenset(unknown), n_jobs=n_jobs)
+    options = EvalOptions(method=method, split=parse_split(split), unknown=frozenset(unknown), n_jobs=n_jobs)
     result = evaluate_dataset(dataset, options=options)
     report = write_report(result, out)
     return report, time.perf_counter() - t0
@@ -42,8 +42,10 @@ def main() -> None:
         views, t_views = run(DATA / "vfh_views", "even-odd", Path(tmp) / "views")
         vunk, _ = run(DATA / "vfh_views", "even-odd", Path(tmp) / "views_unknown", held)
         scenes, t_scenes = run(DATA / "mosd" / "learn", "leave-one-scene-out", Path(tmp) / "scenes")
+        fh, _ = run(DATA / "mosd" / "learn", "leave-one-scene-out", Path(tmp) / "scenes_fh", method="fpfh-hue")
     sv, ss = views["summary"], scenes["summary"]
     idn, ref_idn = scenes["identity"], ref_scenes["identity"]
+    fidn = fh["identity"]
     lines = [
         "## evaluate", "",
         "`kinrec evaluate` end to end (train per fold in memory, recognise, score, write report.json, "
@@ -70,10 +72,13 @@ def main() -> None:
         "",
         "| | TP | FP | FN | precision | recall | F1 | macro F1 | seg. F1 | accuracy given seg. |",
         "|---|---|---|---|---|---|---|---|---|---|",
-        f"| kinrec | {idn['tp']} | {idn['fp']} | {idn['fn']} | {_f(idn['precision'])} | "
+        f"| kinrec `vfh` | {idn['tp']} | {idn['fp']} | {idn['fn']} | {_f(idn['precision'])} | "
         f"{_f(idn['recall'])} | {_f(idn['f1'])} | {_f(idn['macro_f1'])} | "
         f"{_f(scenes['segmentation']['f1'])} | "
         f"{_f(scenes['accuracy_given_segmentation']['accuracy'])} |",
+        f"| kinrec `fpfh-hue` | {fidn['tp']} | {fidn['fp']} | {fidn['fn']} | {_f(fidn['precision'])} | "
+        f"{_f(fidn['recall'])} | {_f(fidn['f1'])} | {_f(fidn['macro_f1'])} | "
+        f"{_f(fh['segmentation']['f1'])} | {_f(fh['accuracy_given_segmentation']['accuracy'])} |",
         f"| PCL 1.13 (closed set) | {ref_idn['tp']} | {ref_idn['fp']} | {ref_idn['fn']} | "
         f"{ref_idn['precision']:.3f} | {ref_idn['recall']:.3f} | {ref_idn['f1']:.3f} | "
         f"{ref_idn['macro_f1']:.3f} | {ref_scenes['segmentation']['f1']:.3f} | "

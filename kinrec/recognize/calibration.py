@@ -2,9 +2,16 @@
 
 For each training view, its nearest other view of the same object gives a *known* distance and its
 nearest view of any other object an *unknown-like* distance (what an object absent from the
-database would see). The threshold that best separates the two (maximum balanced accuracy) is the
-unknown threshold; accept/reject bands follow the grasping paper's 40/200 spirit: accept below the
-known distances' median, reject above the unknown-like distances' 90th percentile.
+database would see).
+
+- ``vfh``: the threshold that best separates the two (maximum balanced accuracy) is the unknown
+  threshold; accept/reject bands follow the grasping paper's 40/200 spirit: accept below the known
+  distances' quartile, reject far above the unknown-like distances.
+- ``fpfh_hue``: as the RoboCup thesis chooses its threshold from the distances of correct and wrong
+  matches (its Table 1), the threshold maximises the F1 of naming each training view by its nearest
+  other view, accepted when nearer than the threshold (``f1_threshold``). Objects with a single view
+  count there as the unknown objects they would be, so the rejection weighs unknowns as often as the
+  database has them. The balanced threshold is kept as ``fpfh_hue_unknown_balanced``.
 """
 
 from __future__ import annotations
@@ -46,6 +53,30 @@ def separating_threshold(known: np.ndarray, unknown: np.ndarray) -> float:
     return float((cands[j] + nxt) / 2)
 
 
+def f1_threshold(distance: np.ndarray, correct: np.ndarray) -> float:
+    """The distance t maximising F1 of "name by the nearest view, if d <= t" (ties: the smallest t).
+
+    distance: (V,) nearest-view distances; correct: (V,) bool, that view is of the same object.
+    TP = correct and accepted, FP = wrong and accepted, FN = every view not named correctly; so
+    F1 = 2 TP / (2 TP + FP + FN) with TP + FN = V. Returns the midpoint to the next distance (inf when
+    nothing is ever named correctly: rejection then buys nothing).
+    """
+    d = np.asarray(distance, dtype=np.float64)
+    ok = np.asarray(correct, dtype=bool)
+    keep = np.isfinite(d)
+    d, ok = d[keep], ok[keep]
+    if not ok.any():
+        return float("inf")
+    order = np.argsort(d, kind="stable")
+    d, ok = d[order], ok[order]
+    tp = np.cumsum(ok)
+    fp = np.cumsum(~ok)
+    last = np.r_[d[1:] != d[:-1], True]  # accept whole groups of equal distances
+    f1 = np.where(last, 2 * tp / (2 * tp + fp + (len(ok) - tp)), -1.0)
+    j = int(np.argmax(f1))
+    return float((d[j] + d[j + 1]) / 2) if j + 1 < len(d) else float(d[j] * 1.5)
+
+
 def calibrate(models: ModelViews) -> dict:
     """Calibration figures stored in the database's stats."""
     return calibrate_arrays(models.descriptors, models.names)
@@ -68,8 +99,12 @@ def calibrate_arrays(descriptors: dict[str, np.ndarray], names: np.ndarray) -> d
         s = same[np.isfinite(same)]
         o = other[np.isfinite(other)]
         # With a single object, "other" is empty: only the known side can be described.
-        stats[f"{prefix}_unknown"] = separating_threshold(same, other) if len(o) else (
+        balanced = separating_threshold(same, other) if len(o) else (
             float(np.percentile(s, 95)) * 1.5 if len(s) else float("inf"))
+        stats[f"{prefix}_unknown"] = balanced
+        if prefix == "fpfh_hue" and len(o):
+            stats["fpfh_hue_unknown_balanced"] = balanced
+            stats["fpfh_hue_unknown"] = f1_threshold(np.minimum(same, other), same < other)
         if len(s):
             stats[f"{prefix}_known_median"] = float(np.median(s))
         if len(o):

@@ -82,4 +82,4 @@ class FpfhHueConfig:
     """Hypotheses (neighbours) reported; the name is the nearest view's."""
     unknown_distance: float | None = None
     """Chi-square above which an object is unknown (thesis: correct ~20-30, wrong ~50, unknown ~98).
-    None: calibrated from the database (leave-one-view-out)."""
+    None: calibrated from the database (the leave-one-view-out F1 maximum, ``calibration.f1_threshold``)."""
