@@ -33,6 +33,7 @@ from kinrec.io.pcd import write_pcd  # noqa: E402
 from kinrec.io.rgbd import write_rgbd  # noqa: E402
 
 FRAMES = 100
+REPEATS = 6  # extra `--format both` runs: a drop is rare, so one run says little
 VGA_REPEATS = 20
 VGA_FRAMES = 60
 
@@ -109,6 +110,8 @@ def main() -> None:
             s = _cli(["capture", "--device", DUMMY_URI, "--frames", str(FRAMES), "--format", fmt,
                       "--out", str(tmpdir / fmt)])
             rows.append((f"`kinrec capture --device Dummy --frames {FRAMES} --format {fmt}`", s))
+        repeats = [_cli(["capture", "--device", DUMMY_URI, "--frames", str(FRAMES), "--format", "both",
+                         "--out", str(tmpdir / f"both{i}")]) for i in range(REPEATS)]
         oni = tmpdir / "take.oni"
         n = record_oni(oni, FRAMES)
         s = _cli(["capture", "--oni", str(oni), "--format", "both", "--out", str(tmpdir / "conv")])
@@ -131,7 +134,12 @@ def main() -> None:
     for label, s in rows:
         lines.append(f"| {label} | {s['delivered']} | {s['saved']} | {s['dropped']} | {s['fps']:.1f} "
                      f"| {s['wall']:.2f} |")
+    drops = [r["dropped"] for r in repeats]
     lines += [
+        "",
+        f"{REPEATS} more runs of `--format both`, {FRAMES} frames each: dropped per run {drops} "
+        f"({sum(drops)} of {REPEATS * FRAMES} frames), capture fps {min(r['fps'] for r in repeats):.1f}-"
+        f"{max(r['fps'] for r in repeats):.1f}.",
         "",
         "Writer-thread cost per 640x480 frame (a Kinect's default mode; synthetic depth with 10 % holes, "
         f"median of {VGA_REPEATS}): back-projection {vga['to_frame']:.1f} ms, + PCD (binary) "

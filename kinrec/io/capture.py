@@ -3,7 +3,9 @@
 The reader (the caller's thread) only copies each frame out of OpenNI's buffers, so it keeps up
 with the sensor; a writer thread turns frames into points and files. OpenNI keeps one frame per
 stream, so a reader that fell behind would lose frames: drops are counted from gaps in the depth
-frame indices (``CaptureResult.dropped``).
+frame indices (``CaptureResult.dropped``). The one pause longer than a frame period that Python
+itself imposes is a full garbage collection (measured 16-80 ms in the CLI process, holding the
+GIL): the objects that exist when capture starts are frozen out of the collector until it ends.
 
 Files, for the ``k``-th frame of the stream (``k`` counts every frame delivered, saved or not)::
 
@@ -14,6 +16,7 @@ Files, for the ``k``-th frame of the stream (``k`` counts every frame delivered,
 
 from __future__ import annotations
 
+import gc
 import queue
 import signal
 import threading
@@ -152,6 +155,7 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
         source.request_stop()
 
     previous = _install_sigint(on_sigint)
+    gc.freeze()  # later collections skip everything loaded so far: no full-GC pause while streaming
     try:
         if record is not None:
             result.recording = source.start_recording(record)
@@ -177,6 +181,7 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
         result.stopped_by = "error"
         failure = exc
     finally:
+        gc.unfreeze()
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
         result.seconds = time.perf_counter() - t0
