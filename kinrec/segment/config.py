@@ -31,7 +31,11 @@ class SegmentConfig:
     plane_distance: float = 0.01
     """RANSAC inlier distance to the plane (PCL's 1 cm, about 3x the Kinect depth step at 1 m)."""
     plane_iterations: int = 1000
-    """RANSAC iterations (PCL ``SACSegmentation`` default 1000): ample for a plane holding > 30% of points."""
+    """RANSAC iterations at most (PCL ``SACSegmentation`` default 1000): ample for a plane holding > 30%
+    of points."""
+    plane_probability: float = 0.99
+    """RANSAC stops once a better plane is this unlikely to exist (PCL ``SampleConsensus`` default 0.99:
+    with half the points on the table, ~35 samples instead of 1000)."""
     cluster_tolerance: float = 0.02
     """Euclidean clustering distance (PCL's 2 cm): 4 voxels, bridges depth holes but not 3 cm gaps."""
     cluster_min_size: int = 100

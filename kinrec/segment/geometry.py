@@ -43,18 +43,21 @@ def fit_plane(points: np.ndarray) -> np.ndarray:
 
 
 def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
-                 refit: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                 refit: bool = True, probability: float = 0.99) -> tuple[np.ndarray, np.ndarray]:
     """Dominant plane of (N, 3) points by RANSAC (Open3D ``segment_plane``, 3-point samples, seeded).
 
-    With ``refit`` the plane is refitted by least squares to the inliers and the inliers selected again
-    (PCL ``setOptimizeCoefficients(true)``). Returns the oriented (4,) plane and the (N,) bool inlier mask.
+    At most ``iterations`` samples; fewer once the best plane so far is found with ``probability``
+    (the adaptive stop of PCL's ``RandomSampleConsensus``). With ``refit`` the plane is refitted by
+    least squares to the inliers and the inliers selected again (PCL ``setOptimizeCoefficients(true)``).
+    Returns the oriented (4,) plane and the (N,) bool inlier mask.
     """
     p = np.asarray(points, dtype=np.float64)
     if len(p) < 3:
         raise ValueError("a plane needs at least 3 points")
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
     o3d.utility.random.seed(int(seed))
-    model, _ = cloud.segment_plane(distance_threshold=distance, ransac_n=3, num_iterations=int(iterations))
+    model, _ = cloud.segment_plane(distance_threshold=distance, ransac_n=3, num_iterations=int(iterations),
+                                   probability=float(probability))
     plane = orient_plane(np.asarray(model))
     inliers = np.abs(dot3(p, plane[:3]) + plane[3]) <= distance
     if refit and inliers.sum() >= 3:

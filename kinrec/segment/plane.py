@@ -37,7 +37,8 @@ def workspace_indices(frame: Frame, config: SegmentConfig) -> np.ndarray:
 
 def dominant_plane(points: np.ndarray, config: SegmentConfig) -> tuple[TablePlane, np.ndarray]:
     """RANSAC dominant plane of (N, 3) points and its hull; returns the table and the (N,) inlier mask."""
-    plane, inliers = ransac_plane(points, config.plane_distance, config.plane_iterations, config.seed)
+    plane, inliers = ransac_plane(points, config.plane_distance, config.plane_iterations, config.seed,
+                                  probability=config.plane_probability)
     hull = convex_hull_on_plane(project_to_plane(points[inliers], plane), plane)
     return TablePlane(coefficients=plane, hull=hull, n_inliers=int(inliers.sum())), inliers
 

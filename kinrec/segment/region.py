@@ -77,7 +77,8 @@ def table_from_grid(frame: Frame, config: SegmentConfig,
         sub = pts[work & np.isfinite(pts).all(axis=1)]
     if len(sub) < 3:
         raise ValueError("no plane in an empty work space")
-    plane, inliers = ransac_plane(sub, config.plane_distance, config.plane_iterations, config.seed)
+    plane, inliers = ransac_plane(sub, config.plane_distance, config.plane_iterations, config.seed,
+                                  probability=config.plane_probability)
     height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
     with np.errstate(invalid="ignore"):
         on_plane = (np.abs(height) <= config.plane_distance) & work

@@ -139,7 +139,8 @@ def segment_tables(frame: Frame, config: SegmentConfig) -> Segmentation:
         expected = np.asarray(config.table_normal, dtype=np.float64)
         expected /= np.linalg.norm(expected)
     else:
-        dominant, _ = ransac_plane(voxels, config.plane_distance, config.plane_iterations, config.seed)
+        dominant, _ = ransac_plane(voxels, config.plane_distance, config.plane_iterations, config.seed,
+                                   probability=config.plane_probability)
         expected = dominant[:3]
     tables = find_tables(voxels, normals, expected, config)
     clock.lap("tables")
