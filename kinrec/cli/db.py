@@ -124,15 +124,14 @@ def show(db: Path = _DB, name: str = typer.Argument(..., help="Object name (see 
     table.add_column("source", no_wrap=True)
     # File names in the table, their folder once above it (paths would not fit a terminal row).
     folders = {str(Path(v.source).parent) for v in views if v.source}
-    if len(folders) == 1:
+    one_folder = len(folders) == 1
+    if one_folder:
         console.print(f"views from {folders.pop()}/")
-        source_of = {id(v): Path(v.source).name for v in views if v.source}
-    else:
-        source_of = {id(v): v.source for v in views if v.source}
     for i, v in enumerate(views):
         size = "×".join(f"{100 * x:.0f}" for x in v.size) if v.size is not None else "-"
         centroid = " ".join(f"{x:+.2f}" for x in v.centroid) if v.centroid is not None else "-"
-        table.add_row(str(i), str(v.n_points), str(len(v.cloud)), size, centroid, source_of.get(id(v), "-"))
+        source = (Path(v.source).name if one_folder else v.source) if v.source else "-"
+        table.add_row(str(i), str(v.n_points), str(len(v.cloud)), size, centroid, source)
     console.print(table)
 
 

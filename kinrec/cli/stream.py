@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 from rich.live import Live
@@ -23,12 +22,6 @@ def _table(source: str, index: int, fps: float, voted: list, dets: list) -> Tabl
     return t
 
 
-@dataclass
-class _Progress:
-    frames: int = 0
-    any_known: bool = False
-
-
 def recognize_stream(recognizer: Recognizer, *, device: str | None, oni: Path | None, frames: int | None,
                      vote: int, json_out: bool) -> int:
     """Recognise every frame of the stream until it ends, ``frames`` frames, or Ctrl-C (the usual
@@ -38,7 +31,7 @@ def recognize_stream(recognizer: Recognizer, *, device: str | None, oni: Path | 
     from kinrec.recognize.voting import MultiFrameVote
 
     voter = MultiFrameVote(window=max(vote, 1))
-    progress = _Progress()
+    n, any_known = 0, False  # frames recognised so far (a Ctrl-C mid-frame does not count it)
     t0 = time.perf_counter()
     with OpenNISource(device, oni=oni) as src, Live(console=console, auto_refresh=False,
                                                     transient=False) as live:
@@ -48,9 +41,8 @@ def recognize_stream(recognizer: Recognizer, *, device: str | None, oni: Path | 
                 result = recognizer.recognize(frame)
                 dets = result.detections
                 voted = voter.update([(d.centroid, d.name if d.known else None, d.confidence) for d in dets])
-                progress.frames += 1
-                progress.any_known |= any(v.name for v in voted)
-                n = progress.frames
+                n += 1
+                any_known |= any(v.name for v in voted)
                 fps = n / max(time.perf_counter() - t0, 1e-9)
                 index = frame.frame_index if frame.frame_index is not None else n - 1
                 if json_out:
@@ -68,5 +60,5 @@ def recognize_stream(recognizer: Recognizer, *, device: str | None, oni: Path | 
         except KeyboardInterrupt:
             pass
     if not json_out:
-        console.print(f"{progress.frames} frames recognised from {src.name}")
-    return 0 if progress.any_known else 1
+        console.print(f"{n} frames recognised from {src.name}")
+    return 0 if any_known else 1

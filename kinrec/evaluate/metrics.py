@@ -252,10 +252,11 @@ def best_f1_threshold(distances: Sequence[float], candidate_correct: Sequence[bo
     c = np.asarray(candidate_correct, dtype=bool)
     best = {"threshold": float("nan"), "f1": float("nan"), "precision": float("nan"),
             "recall": float("nan"), "tp": 0, "fp": 0, "fn": int(n_relevant)}
-    for t in [*np.unique(d[np.isfinite(d)]), np.inf]:
-        acc = d <= t
-        tp = int(np.sum(acc & c))
-        fp = int(np.sum(acc & ~c))
+    cands = np.r_[np.unique(d[np.isfinite(d)]), np.inf]
+    # accepted correct / wrong detections at every candidate at once (sorted counts, not a pass each)
+    tps = np.searchsorted(np.sort(d[c]), cands, side="right")
+    fps = np.searchsorted(np.sort(d[~c]), cands, side="right")
+    for t, tp, fp in zip(cands, tps.tolist(), fps.tolist()):
         p, r, f1 = precision_recall_f1(tp, fp, n_relevant - tp)
         if np.isfinite(f1) and (not np.isfinite(best["f1"]) or f1 > best["f1"] + 1e-12):
             best = {"threshold": float(t), "f1": f1, "precision": p, "recall": r, "tp": tp, "fp": fp,

@@ -743,19 +743,11 @@ class OpenNISource:
             if (n is not None and emitted >= n) or (t_end is not None and time.monotonic() >= t_end):
                 return
             ready = self._wait(streams, last_depth)
-            if ready is None:  # stop requested: hand on the depth images already read, then end
-                for depth in pending:
-                    if n is not None and emitted >= n:
-                        break
-                    near = min(colors, key=lambda c: abs(c[1] - depth[1]), default=None)
-                    self.stats.add(depth[2])
-                    emitted += 1
-                    yield pair(depth, near)
-                return
+            stopping = ready is None  # stop requested: hand on the depth images already read, then end
             if ready is self._depth:
                 pending.append(self._read(self._depth, depth_dtype, 1))
                 last_depth = time.monotonic()
-            else:
+            elif ready is not None:
                 colors.append(self._read(self._color, np.uint8, 3))
             at_end = bool(pending) and self._at_end(pending[-1][2])
             if at_end and self._color is not None and not any(
@@ -771,7 +763,8 @@ class OpenNISource:
                     near = min(colors, key=lambda c: abs(c[1] - depth[1]), default=None)
                     if near is not None and abs(near[1] - depth[1]) <= tolerance // 2:
                         out = pair(depth, near)
-                    elif colors and colors[-1][1] > depth[1] + tolerance // 2 or len(pending) > 2 or at_end:
+                    elif (colors and colors[-1][1] > depth[1] + tolerance // 2 or len(pending) > 2 or at_end
+                          or stopping):
                         # No closer colour image will come: pair with the nearest there is.
                         out = pair(depth, near)
                     else:
@@ -783,6 +776,7 @@ class OpenNISource:
                 if (n is not None and emitted >= n) or self._at_end(out.frame_index):
                     finished = True
                     break
+            finished |= stopping
 
     def _skip(self, count: int) -> None:
         self._skipped = True

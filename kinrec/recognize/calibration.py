@@ -54,27 +54,22 @@ def separating_threshold(known: np.ndarray, unknown: np.ndarray) -> float:
 
 
 def f1_threshold(distance: np.ndarray, correct: np.ndarray) -> float:
-    """The distance t maximising F1 of "name by the nearest view, if d <= t" (ties: the smallest t).
+    """The unknown threshold from nearest-view matches: the distance that maximises their identity F1
+    (``kinrec.evaluate.metrics.best_f1_threshold``, every view relevant), moved halfway to the next
+    larger distance so that a view at exactly that distance is not on the edge.
 
     distance: (V,) nearest-view distances; correct: (V,) bool, that view is of the same object.
-    TP = correct and accepted, FP = wrong and accepted, FN = every view not named correctly; so
-    F1 = 2 TP / (2 TP + FP + FN) with TP + FN = V. Returns the midpoint to the next distance (inf when
-    nothing is ever named correctly: rejection then buys nothing).
+    inf when nothing is ever named correctly (rejection then buys nothing).
     """
+    from kinrec.evaluate.metrics import best_f1_threshold
+
     d = np.asarray(distance, dtype=np.float64)
-    ok = np.asarray(correct, dtype=bool)
-    keep = np.isfinite(d)
-    d, ok = d[keep], ok[keep]
-    if not ok.any():
+    best = best_f1_threshold(d, np.asarray(correct, dtype=bool), len(d))
+    t = best["threshold"]
+    if best["tp"] == 0 or not np.isfinite(t):
         return float("inf")
-    order = np.argsort(d, kind="stable")
-    d, ok = d[order], ok[order]
-    tp = np.cumsum(ok)
-    fp = np.cumsum(~ok)
-    last = np.r_[d[1:] != d[:-1], True]  # accept whole groups of equal distances
-    f1 = np.where(last, 2 * tp / (2 * tp + fp + (len(ok) - tp)), -1.0)
-    j = int(np.argmax(f1))
-    return float((d[j] + d[j + 1]) / 2) if j + 1 < len(d) else float(d[j] * 1.5)
+    above = d[d > t]
+    return float((t + above.min()) / 2) if len(above) else float(t * 1.5)
 
 
 def calibrate(models: ModelViews) -> dict:
