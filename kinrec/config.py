@@ -1,9 +1,9 @@
 """Typed pipeline configurations: the papers' defaults, overridable from a TOML file and the CLI.
 
-Each pipeline owns one frozen dataclass (``SegmentConfig``, ``Global3DConfig``, ...). This module only
+Each pipeline owns one frozen dataclass (``SegmentConfig``, ``VfhConfig``, ...). This module only
 knows how to layer overrides onto any of them::
 
-    cfg = load_config(Global3DConfig, toml_path, section="vfh", overrides={"k": 7})
+    cfg = load_config(VfhConfig, toml_path, section="vfh", overrides={"k": 7})
 """
 
 from __future__ import annotations

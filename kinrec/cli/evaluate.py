@@ -16,6 +16,7 @@ from pathlib import Path
 import typer
 
 from kinrec.cli.console import console, emit_json, err_console, note, plain_table
+from kinrec.cli.options import method_option
 from kinrec.errors import InputError
 from kinrec.evaluate.report import format_figure as fmt
 
@@ -23,7 +24,7 @@ from kinrec.evaluate.report import format_figure as fmt
 def command(
     dataset: Path = typer.Argument(..., help="View dataset (folder per object) or scene folder."),
     db: Path | None = typer.Option(None, "--db", help="Model database to score (not needed with --split)."),
-    method: str = typer.Option("vfh", "--method", "-m", help="vfh or fpfh-hue."),
+    method: str = method_option(),
     split: str | None = typer.Option(
         None, "--split", help="even-odd, leave-one-out, kfold:K (views); leave-one-scene-out, kfold:K "
         "(scenes)."),
@@ -38,8 +39,8 @@ def command(
     min_f1: float | None = typer.Option(None, "--min-f1", help="Exit 1 when the F1 is below this."),
     vote: int = typer.Option(1, "--vote", help="Multi-frame voting window (frame sequences)."),
     segment_method: str = typer.Option("auto", "--segment", help="Segmentation: auto, plane or tables."),
-    config: Path | None = typer.Option(None, "--config", help="TOML file with vfh, fpfh_hue, describe "
-                                       "and segment tables."),
+    config: Path | None = typer.Option(None, "--config", help="TOML file: the method's table (vfh, "
+                                       "fpfh_hue, ...), describe and segment tables."),
     file_normals: bool = typer.Option(False, "--file-normals", help="Use the normals stored in view "
                                       "files instead of estimating them."),
     no_plots: bool = typer.Option(False, "--no-plots", help="Skip the PNG plots."),
@@ -49,9 +50,9 @@ def command(
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions
     from kinrec.evaluate.splits import parse_split
+    from kinrec.recognize import get_method, load_method_configs
 
-    if method not in ("vfh", "fpfh-hue"):
-        raise InputError(f"--method must be vfh or fpfh-hue, not {method!r}")
+    get_method(method)  # an unknown name fails first
     if not dataset.exists():
         raise InputError("dataset not found", dataset)
     parsed_split = parse_split(split) if split else None
@@ -66,11 +67,11 @@ def command(
         stats = models.stats
     elif db is not None:
         note("--split builds the models per fold; --db is not used")
-    pcfg, dcfg, scfg = _configs(method, config, stats)
+    cfgs = load_method_configs(method, config, stats)
     names = frozenset(n.strip() for n in (unknown or "").split(",") if n.strip())
     options = EvalOptions(method=method, split=parsed_split, unknown=names, gt_masks=gt_masks,
-                          vote=vote if vote > 1 else None, groundtruth=groundtruth, config=pcfg,
-                          describe=dcfg, segment_method=segment_method, segment_config=scfg,
+                          vote=vote if vote > 1 else None, groundtruth=groundtruth, config=cfgs.pipeline,
+                          describe=cfgs.describe, segment_method=segment_method, segment_config=cfgs.segment,
                           use_file_normals=file_normals,
                           n_jobs=jobs if jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
     out_dir = out if out is not None else Path.cwd() / f"evaluate_{dataset.resolve().name}"
@@ -88,24 +89,6 @@ def command(
                 shown = "undefined" if f1 is None else f"{f1:.3f}"
                 console.print(f"[red]F1 {shown} is below --min-f1 {min_f1}[/]")
             raise typer.Exit(1)
-
-
-def _configs(method: str, config: Path | None, stats: dict) -> tuple:
-    from kinrec.config import load_config
-    from kinrec.recognize.config import DescribeConfig, FpfhHueConfig, Global3DConfig
-
-    binning = stats.get("describe_binning")
-    dcfg = load_config(DescribeConfig, config, "describe", {"binning": binning} if binning else None)
-    if method == "vfh":
-        pcfg = load_config(Global3DConfig, config, "vfh")
-    else:
-        pcfg = load_config(FpfhHueConfig, config, "fpfh_hue")
-    scfg = None
-    if config is not None:
-        from kinrec.segment.config import SegmentConfig
-
-        scfg = load_config(SegmentConfig, config, "segment")
-    return pcfg, dcfg, scfg
 
 
 def _run_with_progress(dataset: Path, models, options, *, quiet: bool):  # noqa: ANN001, ANN202

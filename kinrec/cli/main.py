@@ -12,6 +12,7 @@ import typer
 from typer import _click as click
 
 from kinrec import __version__
+from kinrec.cli.options import refresh_method_help
 from kinrec.errors import KinrecError
 
 app = typer.Typer(
@@ -75,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns (and, as a script, exits with) the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     warnings.showwarning = _show_warning  # library warnings (e.g. default intrinsics) as one line
+    refresh_method_help()
     try:
         rc = app(args=argv, prog_name="kinrec", standalone_mode=False)
     except KinrecError as exc:

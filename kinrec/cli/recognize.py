@@ -1,8 +1,8 @@
 """Find and name objects in scenes against a model database.
 
-Each scene is segmented (table-top), each object described and named by the chosen pipeline:
-vfh (VFH kNN, CRH, ICP, verification, colour within the category; 6-DoF pose) or fpfh-hue
-(255-bin FPFH+hue kNN with an unknown threshold). Exit 1 when nothing was recognised.
+Each scene is segmented (table-top), each object described and named by the chosen pipeline
+(--method: vfh, the default, gives a 6-DoF pose; see --method below for every registered one).
+Exit 1 when nothing was recognised.
 """
 
 from __future__ import annotations
@@ -12,21 +12,25 @@ from pathlib import Path
 import typer
 
 from kinrec.cli.console import console, emit_json, plain_table
+from kinrec.cli.options import method_option
 from kinrec.errors import InputError
+from kinrec.recognize import RecognitionResult
 
 
 def command(
     scenes: list[Path] = typer.Argument(None, help="Scene files or folders (PCD, RGB-D pairs)."),
     db: Path = typer.Option(..., "--db", help="Model database (HDF5) made by `kinrec train`."),
-    method: str = typer.Option("vfh", "--method", "-m", help="vfh or fpfh-hue."),
+    method: str = method_option(),
     no_segment: bool = typer.Option(False, "--no-segment", help="Each input is already one object."),
     segment_method: str = typer.Option("auto", "--segment", help="Segmentation: auto, plane or tables."),
-    k: int | None = typer.Option(None, "--k", help="kNN neighbours (vfh: 5) / hypotheses (fpfh-hue: 1)."),
+    k: int | None = typer.Option(None, "--k", help="kNN neighbours (vfh: 5) / hypotheses (fpfh-hue: 1); "
+                                 "for methods whose config has a k."),
     unknown_distance: float | None = typer.Option(
         None, "--unknown-distance", help="fpfh-hue: chi-square above which an object is unknown "
         "(default: calibrated from the database)."),
     config: Path | None = typer.Option(
-        None, "--config", help="TOML file with \\[vfh], \\[fpfh_hue], \\[describe] and \\[segment] tables."),
+        None, "--config", help="TOML file: the method's table (\\[vfh], \\[fpfh_hue], ...), \\[describe], "
+        "\\[segment]."),
     out: Path | None = typer.Option(None, "--out", help="Write <stem>_overlay.png and <stem>_labels.png."),
     json_out: bool = typer.Option(False, "--json", help="JSON Lines: one line per object."),
     device: str | None = typer.Option(None, "--device", help="OpenNI2 device URI (live)."),
@@ -34,29 +38,16 @@ def command(
     frames: int | None = typer.Option(None, "--frames", help="Stop a stream after this many frames."),
     vote: int = typer.Option(1, "--vote", help="Multi-frame voting window for streams."),
 ) -> None:
-    from kinrec.config import load_config
     from kinrec.db import ModelDB
-    from kinrec.recognize import make_recognizer
-    from kinrec.recognize.config import DescribeConfig, FpfhHueConfig, Global3DConfig
+    from kinrec.recognize import get_method, load_method_configs, make_recognizer
 
-    if method not in ("vfh", "fpfh-hue"):
-        raise InputError(f"--method must be vfh or fpfh-hue, not {method!r}")
-    store = ModelDB(db)
-    models = store.load()
-    stats = models.stats
-    dcfg = load_config(DescribeConfig, config, "describe",
-                       {"binning": stats.get("describe_binning")} if stats.get("describe_binning") else None)
-    if method == "vfh":
-        pcfg = load_config(Global3DConfig, config, "vfh", {"k": k})
-    else:
-        pcfg = load_config(FpfhHueConfig, config, "fpfh_hue", {"k": k, "unknown_distance": unknown_distance})
-    seg_cfg = None
-    if config is not None:
-        from kinrec.segment.config import SegmentConfig
-
-        seg_cfg = load_config(SegmentConfig, config, "segment")
-    recognizer = make_recognizer(method, models, pcfg, describe=dcfg, segment_method=segment_method,
-                                 segment_config=seg_cfg)
+    spec = get_method(method)  # an unknown name fails before the database is read
+    models = ModelDB(db).load()
+    cfgs = load_method_configs(method, config, models.stats,
+                               _known_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance}))
+    spec.check_models(models, db)
+    recognizer = make_recognizer(method, models, cfgs.pipeline, describe=cfgs.describe,
+                                 segment_method=segment_method, segment_config=cfgs.segment)
     if device is not None or oni is not None:
         from kinrec.cli.stream import recognize_stream
 
@@ -65,6 +56,7 @@ def command(
     if not scenes:
         raise InputError("give scene files, or --device / --oni for a stream")
     from kinrec.io import find_scenes, load_frame
+    from kinrec.recognize.output import write_recognition_images
 
     any_known = False
     for path in find_scenes(scenes):
@@ -73,7 +65,7 @@ def command(
         stem = Path(path).stem
         any_known |= any(d.known for d in result.detections)
         if out is not None:
-            _write_images(out, stem, frame, result)
+            write_recognition_images(out, stem, frame, result)
         if json_out:
             if not result.detections:
                 emit_json({"scene": stem, "index": None, "ms": result.ms})
@@ -86,7 +78,16 @@ def command(
     raise typer.Exit(0 if any_known else 1)
 
 
-def _print_scene(stem: str, result) -> None:  # noqa: ANN001
+def _known_overrides(config_class: type, options: dict[str, object]) -> dict[str, object]:
+    """The given command-line options that the method's config has (``--k`` means nothing to a
+    method without neighbours)."""
+    import dataclasses
+
+    fields = {f.name for f in dataclasses.fields(config_class)}
+    return {k: v for k, v in options.items() if v is not None and k in fields}
+
+
+def _print_scene(stem: str, result: RecognitionResult) -> None:
     # No vertical rules and no empty colour column: the table fits an 80-column pipe unwrapped.
     table = plain_table(f"{stem}: {len(result.detections)} objects, {result.ms.get('total', 0):.0f} ms")
     with_colour = any(d.color for d in result.detections)
@@ -102,21 +103,3 @@ def _print_scene(stem: str, result) -> None:  # noqa: ANN001
             "×".join(f"{100 * v:.0f}" for v in d.size) if d.size is not None else ""]
         table.add_row(*row)
     console.print(table)
-
-
-def _write_images(out: Path, stem: str, frame, result) -> None:  # noqa: ANN001
-    """``<stem>_labels.png`` (16-bit, i + 1 = object i) and ``<stem>_overlay.png`` with the names."""
-    import cv2
-
-    from kinrec.segment.export import overlay_image
-
-    if frame.shape is None or result.segmentation is None:
-        return
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output folder ({exc.strerror})", out) from None
-    texts = {d.index: f"{d.index} {d.name}" for d in result.detections}
-    cv2.imwrite(str(out / f"{stem}_labels.png"), result.segmentation.label_image(frame.shape))
-    overlay = overlay_image(frame, result.segmentation, texts)
-    cv2.imwrite(str(out / f"{stem}_overlay.png"), cv2.cvtColor(overlay, cv2.COLOR_RGB2BGR))

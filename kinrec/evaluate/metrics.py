@@ -14,24 +14,21 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from kinrec.recognize.thresholds import best_f1_threshold, precision_recall_f1
+from kinrec.recognize.thresholds import ratio as _ratio
+
+__all__ = ["DISTANCE_BINS", "MISSED", "NO_OBJECT", "UNKNOWN", "accuracy", "auc", "average_precision",
+           "best_f1_threshold", "confusion_matrix", "distance_bin", "distance_statistics",
+           "identity_scores", "macro_average", "per_class_scores", "precision_recall_curve",
+           "precision_recall_f1", "rates_at_operating_point", "roc_auc", "roc_curve", "rotation_error",
+           "timing_statistics", "translation_error"]
+
 UNKNOWN = "unknown"
 MISSED = "missed"
 NO_OBJECT = "(no object)"
 # Object distance bins (m) of the grasping paper's Tables 1-2; a distance goes to the bin that holds it
 # rounded to the centimetre, as the paper's bins are written.
 DISTANCE_BINS: tuple[tuple[float, float], ...] = ((0.50, 0.80), (0.81, 1.10), (1.11, 1.50))
-
-
-def _ratio(num: float, den: float) -> float:
-    return float(num) / float(den) if den else float("nan")
-
-
-def precision_recall_f1(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
-    """Precision TP / (TP + FP), recall TP / (TP + FN) and F1 = 2PR / (P + R) = 2TP / (2TP + FP + FN).
-
-    Each is NaN when its denominator is 0 (van Rijsbergen, *Information Retrieval*, 1979, ch. 7).
-    """
-    return _ratio(tp, tp + fp), _ratio(tp, tp + fn), _ratio(2 * tp, 2 * tp + fp + fn)
 
 
 def identity_scores(truth: Sequence[str | None], predicted: Sequence[str], truth_known: Sequence[bool],
@@ -238,30 +235,6 @@ def distance_statistics(distances: Sequence[float], correct: Sequence[bool]) -> 
         out[f"mean_{key}"] = float(d[sel].mean()) if sel.any() else float("nan")
         out[f"std_{key}"] = float(d[sel].std()) if sel.any() else float("nan")
     return out
-
-
-def best_f1_threshold(distances: Sequence[float], candidate_correct: Sequence[bool], n_relevant: int
-                      ) -> dict[str, float | int]:
-    """The descriptor-distance threshold t (accept distance <= t) that maximises identity F1.
-
-    For each candidate t (every finite distance, and +inf = accept all): TP = accepted detections
-    whose best candidate is correct, FP = accepted others, FN = ``n_relevant`` - TP. Ties in F1 keep
-    the smallest t. (The reference's open-set threshold is chosen this way.)
-    """
-    d = np.asarray(distances, dtype=np.float64)
-    c = np.asarray(candidate_correct, dtype=bool)
-    best = {"threshold": float("nan"), "f1": float("nan"), "precision": float("nan"),
-            "recall": float("nan"), "tp": 0, "fp": 0, "fn": int(n_relevant)}
-    cands = np.r_[np.unique(d[np.isfinite(d)]), np.inf]
-    # accepted correct / wrong detections at every candidate at once (sorted counts, not a pass each)
-    tps = np.searchsorted(np.sort(d[c]), cands, side="right")
-    fps = np.searchsorted(np.sort(d[~c]), cands, side="right")
-    for t, tp, fp in zip(cands, tps.tolist(), fps.tolist()):
-        p, r, f1 = precision_recall_f1(tp, fp, n_relevant - tp)
-        if np.isfinite(f1) and (not np.isfinite(best["f1"]) or f1 > best["f1"] + 1e-12):
-            best = {"threshold": float(t), "f1": f1, "precision": p, "recall": r, "tp": tp, "fp": fp,
-                    "fn": int(n_relevant - tp)}
-    return best
 
 
 def timing_statistics(ms: Sequence[float]) -> dict[str, float | int]:

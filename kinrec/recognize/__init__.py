@@ -1,116 +1,43 @@
-"""Recognition pipelines: one module per pipeline, one ``Detection`` type for all.
+"""Recognition pipelines: one module per pipeline (``vfh.py``, ``fpfh_hue.py``), each registered in
+``registry`` under its ``--method`` name; one ``Detection`` type for all.
 
-    make_recognizer("vfh" | "fpfh-hue", models) -> Recognizer
+    make_recognizer(method, models) -> Recognizer        (method: one of method_names())
     Recognizer.recognize(frame) -> RecognitionResult   (segment, describe, name)
     describe_view(frame, name=...) -> ViewRecord       (a database row, for training)
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
-
-import numpy as np
-
-from kinrec.db.views import ModelViews
-from kinrec.errors import InputError
-from kinrec.frame import Frame
-from kinrec.recognize.config import DescribeConfig, FpfhHueConfig, Global3DConfig
-from kinrec.recognize.description import ObjectDescription, describe_points, describe_view
+from kinrec.recognize import fpfh_hue as _fpfh_hue_module  # noqa: F401  (registers "fpfh-hue")
+from kinrec.recognize import vfh as _vfh_module  # noqa: F401  (registers "vfh", the default)
+from kinrec.recognize.config import DescribeConfig, FpfhHueConfig, VerificationConfig, VfhConfig
+from kinrec.recognize.description import (
+    DescriptorInput,
+    ObjectDescription,
+    describe_points,
+    describe_view,
+    descriptor_keys,
+    register_descriptor,
+)
 from kinrec.recognize.detection import UNKNOWN, Detection, Hypothesis
 from kinrec.recognize.fpfh_hue import FpfhHuePipeline
-from kinrec.recognize.global3d import Global3DPipeline
-from kinrec.recognize.verification import SceneDepth
-from kinrec.segment.types import SceneObject, Segmentation
+from kinrec.recognize.recognizer import RecognitionResult, Recognizer, make_recognizer
+from kinrec.recognize.registry import (
+    DEFAULT_METHOD,
+    Method,
+    MethodConfigs,
+    Pipeline,
+    SceneContext,
+    get_method,
+    load_method_configs,
+    method_names,
+    register,
+    unregister,
+)
+from kinrec.recognize.vfh import VfhPipeline
 
-METHODS = ("vfh", "fpfh-hue")
-
-__all__ = ["METHODS", "UNKNOWN", "DescribeConfig", "Detection", "FpfhHueConfig", "Global3DConfig",
-           "Hypothesis", "ObjectDescription", "RecognitionResult", "Recognizer", "describe_points",
-           "describe_view", "make_recognizer"]
-
-
-@dataclass
-class RecognitionResult:
-    """Detections of one frame (one per segmented object), the segmentation used, timings (ms)."""
-
-    detections: list[Detection]
-    segmentation: Segmentation | None
-    ms: dict[str, float] = field(default_factory=dict)
-
-
-class Recognizer:
-    """Segments a frame, describes each object and names it with one pipeline."""
-
-    def __init__(self, method: str, models: ModelViews, config: Global3DConfig | FpfhHueConfig | None = None,
-                 describe: DescribeConfig | None = None, segment_method: str = "auto",
-                 segment_config: object | None = None) -> None:
-        if method not in METHODS:
-            raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-        if len(models) == 0:
-            raise InputError("the model database has no views")
-        self.method = method
-        self.describe_cfg = describe or DescribeConfig()
-        if method == "vfh":
-            self.pipeline: Global3DPipeline | FpfhHuePipeline = Global3DPipeline(
-                models, config if isinstance(config, Global3DConfig) else None, self.describe_cfg)
-        else:
-            self.pipeline = FpfhHuePipeline(models, config if isinstance(config, FpfhHueConfig) else None)
-        self.segment_method = segment_method
-        self.segment_config = segment_config
-
-    def recognize(self, frame: Frame, *, segmentation: Segmentation | None = None,
-                  segment: bool = True) -> RecognitionResult:
-        """Name every object of ``frame``.
-
-        segmentation: use these objects (e.g. ground-truth masks); segment=False: the whole frame is
-        one object (a pre-segmented view).
-        """
-        ms: dict[str, float] = {}
-        t_all = time.perf_counter()
-        if segmentation is None and segment:
-            from kinrec.segment import segment as run_segment
-
-            t0 = time.perf_counter()
-            segmentation = run_segment(frame, method=self.segment_method, config=self.segment_config)
-            ms["segment"] = (time.perf_counter() - t0) * 1e3
-        if segmentation is not None:
-            objects = segmentation.objects
-            tables = [segmentation.tables[o.table].coefficients if o.table is not None and segmentation.tables
-                   else None for o in objects]
-        else:
-            finite = frame.finite_mask
-            idx = np.flatnonzero(finite)
-            pts = frame.points[idx]
-            objects = [SceneObject(index=0, indices=idx, points=pts,
-                                   colors=None if frame.colors is None else frame.colors[idx],
-                                   centroid=pts.astype(np.float64).mean(axis=0), size=np.zeros(3))]
-            tables = [None]
-        t0 = time.perf_counter()
-        described, kept = [], []
-        for obj, table in zip(objects, tables):
-            try:
-                described.append(
-                    describe_points(obj.points, obj.colors, table=table, config=self.describe_cfg))
-                kept.append(obj)
-            except InputError:
-                continue  # too few points to describe: not an object we can name
-        ms["describe"] = (time.perf_counter() - t0) * 1e3
-        t0 = time.perf_counter()
-        depth = None
-        if frame.shape is not None and frame.intrinsics is not None:
-            k = frame.intrinsics
-            depth = SceneDepth(frame.points[:, 2].reshape(frame.shape), k.fx, k.fy, k.cx, k.cy)
-        dets = self.pipeline.recognize(described, depth)
-        ms["recognize"] = (time.perf_counter() - t0) * 1e3
-        for det, obj in zip(dets, kept):
-            det.index = obj.index
-            det.indices, det.mask, det.bbox = obj.indices, obj.mask, obj.bbox
-        ms["total"] = (time.perf_counter() - t_all) * 1e3
-        return RecognitionResult(detections=dets, segmentation=segmentation, ms=ms)
-
-
-def make_recognizer(method: str, models: ModelViews, config: Global3DConfig | FpfhHueConfig | None = None,
-                    **kwargs: object) -> Recognizer:
-    """A ``Recognizer`` for ``method`` (``vfh`` or ``fpfh-hue``) over ``models``."""
-    return Recognizer(method, models, config, **kwargs)  # type: ignore[arg-type]
+__all__ = ["DEFAULT_METHOD", "UNKNOWN", "DescribeConfig", "DescriptorInput", "Detection", "FpfhHueConfig",
+           "FpfhHuePipeline", "Hypothesis", "Method", "MethodConfigs", "ObjectDescription", "Pipeline",
+           "RecognitionResult", "Recognizer", "SceneContext", "VerificationConfig", "VfhConfig", "VfhPipeline",
+           "describe_points", "describe_view", "descriptor_keys", "get_method", "load_method_configs",
+           "make_recognizer", "method_names", "register", "register_descriptor", "unregister"]

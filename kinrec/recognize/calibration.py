@@ -20,6 +20,7 @@ import numpy as np
 
 from kinrec.db.views import ModelViews
 from kinrec.features import chi_square_many
+from kinrec.recognize.thresholds import f1_threshold, separating_threshold
 
 
 def loo_distances(matrix: np.ndarray, names: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -39,80 +40,80 @@ def loo_distances(matrix: np.ndarray, names: np.ndarray) -> tuple[np.ndarray, np
     return same, other
 
 
-def separating_threshold(known: np.ndarray, unknown: np.ndarray) -> float:
-    """The distance t maximising balanced accuracy of "known iff d <= t"."""
-    known = known[np.isfinite(known)]
-    unknown = unknown[np.isfinite(unknown)]
-    if len(known) == 0 or len(unknown) == 0:
-        return float("inf")
-    cands = np.unique(np.concatenate([known, unknown]))
-    tpr = np.searchsorted(np.sort(known), cands, side="right") / len(known)
-    tnr = 1 - np.searchsorted(np.sort(unknown), cands, side="right") / len(unknown)
-    j = int(np.argmax(tpr + tnr))
-    nxt = cands[j + 1] if j + 1 < len(cands) else cands[j]
-    return float((cands[j] + nxt) / 2)
+def _distance_figures(matrix: np.ndarray, names: np.ndarray, prefix: str
+                      ) -> tuple[dict, np.ndarray, np.ndarray]:
+    """``<prefix>_unknown`` (balanced), ``_known_median``, ``_other_median`` of one descriptor, and
+    the (V,) same-object / other-object leave-one-view-out distances they come from."""
+    stats: dict = {}
+    same, other = loo_distances(matrix, names)
+    s = same[np.isfinite(same)]
+    o = other[np.isfinite(other)]
+    # With a single object, "other" is empty: only the known side can be described.
+    stats[f"{prefix}_unknown"] = separating_threshold(same, other) if len(o) else (
+        float(np.percentile(s, 95)) * 1.5 if len(s) else float("inf"))
+    if len(s):
+        stats[f"{prefix}_known_median"] = float(np.median(s))
+    if len(o):
+        stats[f"{prefix}_other_median"] = float(np.median(o))
+    return stats, same, other
 
 
-def f1_threshold(distance: np.ndarray, correct: np.ndarray) -> float:
-    """The unknown threshold from nearest-view matches: the distance that maximises their identity F1
-    (``kinrec.evaluate.metrics.best_f1_threshold``, every view relevant), moved halfway to the next
-    larger distance so that a view at exactly that distance is not on the edge.
+def calibrate_vfh(models: ModelViews) -> dict:
+    """The ``vfh`` method's figures (``Method.calibrate``): unknown threshold, accept/reject bands
+    (``vfh_accept``, ``vfh_reject``) and, per object (``per_object``), its view count and the median
+    VFH distance of its views to their nearest other view of the same object and of another object
+    (the thesis' Table 1 evidence for where an unknown threshold lies)."""
+    names = models.names
+    if len(names) < 2 or "vfh" not in models.descriptors:
+        return {}
+    stats, same, other = _distance_figures(models.descriptors["vfh"], names, "vfh")
+    s, o = same[np.isfinite(same)], other[np.isfinite(other)]
+    per: dict[str, dict[str, float | None]] = {}
+    for n in np.unique(names):
+        sel = names == n
+        fin_s, fin_o = same[sel][np.isfinite(same[sel])], other[sel][np.isfinite(other[sel])]
+        per[str(n)] = {"views": int(sel.sum()),
+                       "same_median": float(np.median(fin_s)) if len(fin_s) else None,
+                       "other_median": float(np.median(fin_o)) if len(fin_o) else None}
+    stats["per_object"] = per
+    stats["vfh_accept"] = float(min(40.0, np.percentile(s, 25))) if len(s) else 40.0
+    stats["vfh_reject"] = float(max(200.0, np.percentile(o, 99) * 1.5)) if len(o) else 200.0
+    return stats
 
-    distance: (V,) nearest-view distances; correct: (V,) bool, that view is of the same object.
-    inf when nothing is ever named correctly (rejection then buys nothing).
-    """
-    from kinrec.evaluate.metrics import best_f1_threshold
 
-    d = np.asarray(distance, dtype=np.float64)
-    best = best_f1_threshold(d, np.asarray(correct, dtype=bool), len(d))
-    t = best["threshold"]
-    if best["tp"] == 0 or not np.isfinite(t):
-        return float("inf")
-    above = d[d > t]
-    return float((t + above.min()) / 2) if len(above) else float(t * 1.5)
+def calibrate_fpfh_hue(models: ModelViews) -> dict:
+    """The ``fpfh-hue`` method's figures (``Method.calibrate``): ``fpfh_hue_unknown`` is the F1
+    threshold of nearest-view naming (``f1_threshold``), the balanced one is kept as
+    ``fpfh_hue_unknown_balanced``."""
+    names = models.names
+    if len(names) < 2 or "fpfh_hue" not in models.descriptors:
+        return {}
+    stats, same, other = _distance_figures(models.descriptors["fpfh_hue"], names, "fpfh_hue")
+    if np.isfinite(other).any():
+        stats["fpfh_hue_unknown_balanced"] = stats["fpfh_hue_unknown"]
+        stats["fpfh_hue_unknown"] = f1_threshold(np.minimum(same, other), same < other)
+    return stats
 
 
 def calibrate(models: ModelViews) -> dict:
-    """Calibration figures stored in the database's stats."""
-    return calibrate_arrays(models.descriptors, models.names)
+    """Calibration figures stored in the database's stats: every registered method's
+    ``Method.calibrate`` (``kinrec.recognize.registry.calibrate_all``)."""
+    from kinrec.recognize.registry import calibrate_all
+
+    return calibrate_all(models)
 
 
 def calibrate_arrays(descriptors: dict[str, np.ndarray], names: np.ndarray) -> dict:
-    """``calibrate`` from descriptor matrices (V, D) and (V,) object names.
+    """``calibrate`` from descriptor matrices (V, D) and (V,) object names alone."""
+    return calibrate(_names_only_views(descriptors, names))
 
-    Also per object (``per_object``): its view count and the median VFH distance of its views to
-    their nearest other view of the same object and of another object (the thesis' Table 1 evidence
-    for where an unknown threshold lies).
-    """
-    stats: dict = {}
-    if len(names) < 2:
-        return stats
-    for key, prefix in (("vfh", "vfh"), ("fpfh_hue", "fpfh_hue")):
-        if key not in descriptors:
-            continue
-        same, other = loo_distances(descriptors[key], names)
-        s = same[np.isfinite(same)]
-        o = other[np.isfinite(other)]
-        # With a single object, "other" is empty: only the known side can be described.
-        balanced = separating_threshold(same, other) if len(o) else (
-            float(np.percentile(s, 95)) * 1.5 if len(s) else float("inf"))
-        stats[f"{prefix}_unknown"] = balanced
-        if prefix == "fpfh_hue" and len(o):
-            stats["fpfh_hue_unknown_balanced"] = balanced
-            stats["fpfh_hue_unknown"] = f1_threshold(np.minimum(same, other), same < other)
-        if len(s):
-            stats[f"{prefix}_known_median"] = float(np.median(s))
-        if len(o):
-            stats[f"{prefix}_other_median"] = float(np.median(o))
-        if prefix == "vfh":
-            per: dict[str, dict[str, float]] = {}
-            for n in np.unique(names):
-                sel = names == n
-                fin_s, fin_o = same[sel][np.isfinite(same[sel])], other[sel][np.isfinite(other[sel])]
-                per[str(n)] = {"views": int(sel.sum()),
-                               "same_median": float(np.median(fin_s)) if len(fin_s) else None,
-                               "other_median": float(np.median(fin_o)) if len(fin_o) else None}
-            stats["per_object"] = per
-            stats["vfh_accept"] = float(min(40.0, np.percentile(s, 25))) if len(s) else 40.0
-            stats["vfh_reject"] = float(max(200.0, np.percentile(o, 99) * 1.5)) if len(o) else 200.0
-    return stats
+
+def _names_only_views(descriptors: dict[str, np.ndarray], names: np.ndarray) -> ModelViews:
+    """A ``ModelViews`` holding only names and descriptors (calibration reads nothing else)."""
+    v = len(names)
+    empty = np.zeros((v, 3))
+    return ModelViews(names=np.asarray(names), categories=np.asarray(names), colors=np.full(v, ""),
+                      sources=np.full(v, ""), descriptors=dict(descriptors), centroids=empty, sizes=empty,
+                      n_points=np.zeros(v, np.int64), cloud_points=np.zeros((0, 3), np.float32),
+                      cloud_offsets=np.zeros(v + 1, np.int64), cloud_normals=None,
+                      poses=np.full((v, 4, 4), np.nan))

@@ -1,12 +1,13 @@
 """One typed configuration per recognition pipeline, with the papers' defaults and why.
 
-Override from a TOML file (``[vfh]`` / ``[fpfh_hue]`` tables) or the command line; see
-``kinrec.config.load_config``.
+Override from a TOML file (``[vfh]`` with its nested ``[vfh.verification]``, ``[fpfh_hue]``,
+``[describe]``) or the command line; see ``kinrec.config.load_config``. Which table belongs to which
+``--method`` is in the registry (``kinrec.recognize.registry``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
@@ -28,9 +29,30 @@ class DescribeConfig:
 
 
 @dataclass(frozen=True)
-class Global3DConfig:
-    """The global 3D pipeline (Aldoma/Rusu grasping paper): VFH kNN, CRH roll, ICP, size
-    constraints, hypothesis verification, then H-S colour matching within the category."""
+class VerificationConfig:
+    """Weights of the global hypothesis verification cost (Aldoma et al. 2012,
+    ``kinrec.recognize.verification``); PCL's tutorial values where it has them. The inlier distance
+    eps is ``VfhConfig.inlier_distance``, shared with the ICP fit score."""
+
+    outlier_weight: float = 0.6
+    """lam per model outlier, relative to one explained point. PCL's tutorial uses 3 on full models;
+    against a single training view ~20 deg away many model points are legitimately unseen."""
+    clutter_weight: float = 0.5
+    """Weight of an unexplained scene point within ``clutter_radius`` of an active model."""
+    clutter_radius: float = 0.03
+    """PCL tutorial: 3 cm."""
+    occlusion_tolerance: float = 0.01
+    """A model point more than this (m) behind the observed surface is occluded, not an outlier
+    (PCL tutorial: 1 cm)."""
+    hypothesis_cost: float = 5.0
+    """Cost of activating a hypothesis, in explained points."""
+
+
+@dataclass(frozen=True)
+class VfhConfig:
+    """The ``vfh`` pipeline (Aldoma/Rusu grasping paper): VFH kNN, CRH roll, ICP, size
+    constraints, hypothesis verification, then H-S colour matching within the category.
+    TOML: ``[vfh]``, verification weights in ``[vfh.verification]``."""
 
     k: int = 5
     """kNN neighbours (grasping paper: 5)."""
@@ -58,7 +80,8 @@ class Global3DConfig:
     """ICP correspondence distance (m) (the references: 1.5 cm)."""
     inlier_distance: float = 0.01
     """A point is explained when a point of the other cloud lies within this (m): ~3x the Kinect
-    depth step at 1 m."""
+    depth step at 1 m. Used by the CRH coarse fit, the ICP fit score and verification (its eps; PCL's
+    tutorial 5 mm, kinrec 1 cm for Kinect noise at ~1 m on 5 mm voxels)."""
     size_tolerance: float = 0.35
     """Size constraint: the object's width and height may exceed the model view's by at most this
     fraction (smaller is allowed: occlusion)."""
@@ -66,6 +89,8 @@ class Global3DConfig:
     """Hypotheses whose symmetric inlier score is below this are dropped before verification."""
     verify: bool = True
     """Run global hypothesis verification over the scene (Aldoma et al. 2012)."""
+    verification: VerificationConfig = field(default_factory=VerificationConfig)
+    """The verification cost's weights (TOML ``[vfh.verification]``)."""
     color_weight: float = 0.5
     """Weight of the H-S colour similarity when ranking instances of the recognised category."""
     unknown_confidence: float = 0.6
@@ -76,7 +101,8 @@ class Global3DConfig:
 
 @dataclass(frozen=True)
 class FpfhHueConfig:
-    """The FPFH+hue pipeline (RoboCup@Home thesis): 255-bin feature, chi-square kNN, threshold."""
+    """The ``fpfh-hue`` pipeline (RoboCup@Home thesis): 255-bin feature, chi-square kNN, threshold.
+    TOML: ``[fpfh_hue]``."""
 
     k: int = 1
     """Hypotheses (neighbours) reported; the name is the nearest view's."""

@@ -1,12 +1,18 @@
-"""Describe one object's points: every descriptor the pipelines use, computed once.
+"""Describe one object's points: every registered descriptor, computed once.
 
 The same function describes training views (stored as ``ViewRecord``) and scene objects (queries),
 so database and queries can never disagree on normals, binning or voxel size.
+
+Descriptors are pluggable: ``register_descriptor(key, fn)`` maps a database key to a function of one
+object's ``DescriptorInput`` (points, normals, colours and, for image descriptors, the frame and the
+object's pixel mask). Training computes every registered key for each view; the descriptor math
+itself lives as pure functions in ``kinrec.features``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
 import numpy as np
@@ -18,6 +24,7 @@ from kinrec.features import crh, estimate_normals, fpfh_hue, hs_histogram, vfh
 from kinrec.frame import Frame
 from kinrec.recognize.config import DescribeConfig
 from kinrec.segment.geometry import oriented_size
+from kinrec.segment.types import SceneObject
 
 
 @dataclass
@@ -38,6 +45,72 @@ class ObjectDescription:
     cloud_normals: np.ndarray
     tree: cKDTree
     on_table: bool = False  # size measured above a known table (else above the lowest point)
+    object: SceneObject | None = None  # the segmented object (indices, mask, bbox into the frame)
+
+
+@dataclass(frozen=True)
+class DescriptorInput:
+    """What a descriptor function sees of one object.
+
+    points (N, 3) float32 and normals (N, 3) float32 (unit, NaN-free) at the described resolution;
+    colors: (M, 3) uint8 of every point of the object (M >= N: colour histograms use every pixel),
+    or None; frame: the whole frame and mask: (H, W) bool the object's pixels, when known (scene
+    objects of organised frames; None for training views given as clouds); computed: the
+    descriptors already computed for this object, in registration order (e.g. ``fpfh_hue`` reuses
+    ``vfh``).
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    colors: np.ndarray | None
+    config: DescribeConfig
+    frame: Frame | None = None
+    mask: np.ndarray | None = None
+    computed: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+DescriptorFunction = Callable[[DescriptorInput], np.ndarray]
+_DESCRIPTORS: dict[str, DescriptorFunction] = {}
+
+
+def register_descriptor(key: str, function: DescriptorFunction) -> None:
+    """Compute ``function`` for every described object and store it as database key ``key``."""
+    _DESCRIPTORS[key] = function
+
+
+def unregister_descriptor(key: str) -> None:
+    _DESCRIPTORS.pop(key, None)
+
+
+def descriptor_keys() -> tuple[str, ...]:
+    """The registered database descriptor keys, in computation order."""
+    return tuple(_DESCRIPTORS)
+
+
+def _vfh(d: DescriptorInput) -> np.ndarray:
+    return vfh(d.points, d.normals, binning=d.config.binning)
+
+
+def _vfh_pcl(d: DescriptorInput) -> np.ndarray:
+    return d.computed["vfh"] if d.config.binning == "pcl" else vfh(d.points, d.normals, binning="pcl")
+
+
+def _fpfh_hue(d: DescriptorInput) -> np.ndarray:
+    h = d.computed["vfh"]
+    if d.colors is None:
+        return np.concatenate([h[:135], np.zeros(120, np.float32)])
+    return fpfh_hue(h, d.colors, value_threshold=d.config.value_threshold)
+
+
+def _hs_hist(d: DescriptorInput) -> np.ndarray:
+    return np.zeros(30 * 32, np.float32) if d.colors is None else hs_histogram(d.colors).ravel()
+
+
+register_descriptor("vfh", _vfh)
+register_descriptor("crh", lambda d: crh(d.points, d.normals))
+register_descriptor("vfh_pcl", _vfh_pcl)
+register_descriptor("fpfh_hue", _fpfh_hue)
+register_descriptor("hs_hist", _hs_hist)
 
 
 def _voxel_index(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
@@ -76,12 +149,15 @@ def voxel_downsample(points: np.ndarray, normals: np.ndarray, voxel: float) -> t
 
 def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: np.ndarray | None = None,
                     table: np.ndarray | None = None, config: DescribeConfig | None = None,
-                    source: str = "") -> ObjectDescription:
+                    source: str = "", frame: Frame | None = None,
+                    mask: np.ndarray | None = None) -> ObjectDescription:
     """Describe an object given as (N, 3) float32 points (NaN-free) and optional (N, 3) uint8 colours.
 
     ``normals``: use these (N, 3) instead of estimating them (e.g. a PCD's own normals).
     ``table``: the supporting plane [a, b, c, d] (4,), for the oriented size; None: a level table
     under the lowest point (camera -y up), as for turntable training views.
+    ``frame``, ``mask``: the whole frame and the object's (H, W) pixels, for image descriptors.
+    Every registered descriptor (``register_descriptor``) is computed.
     """
     cfg = config or DescribeConfig()
     points = np.ascontiguousarray(points, dtype=np.float32)
@@ -104,15 +180,11 @@ def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: n
     if len(points) < 10:
         raise InputError("object has fewer than 10 points with a valid normal", source or None)
     centroid = points.astype(np.float64).mean(axis=0)
-    h = vfh(points, normals, binning=cfg.binning)
-    desc = {"vfh": h, "crh": crh(points, normals)}
-    desc["vfh_pcl"] = h if cfg.binning == "pcl" else vfh(points, normals, binning="pcl")
-    if colors is not None:
-        desc["fpfh_hue"] = fpfh_hue(h, colors, value_threshold=cfg.value_threshold)
-        desc["hs_hist"] = hs_histogram(colors).ravel()
-    else:
-        desc["fpfh_hue"] = np.concatenate([h[:135], np.zeros(120, np.float32)])
-        desc["hs_hist"] = np.zeros(30 * 32, np.float32)
+    desc: dict[str, np.ndarray] = {}
+    view = DescriptorInput(points=points, normals=normals, colors=colors, config=cfg, frame=frame,
+                           mask=mask, computed=desc)
+    for key, function in _DESCRIPTORS.items():
+        desc[key] = function(view)
     cloud, cloud_normals = voxel_downsample(points, normals, cfg.voxel)
     colors = None if colors is None or len(colors) != len(points) else colors
     on_table = table is not None

@@ -8,24 +8,27 @@ import time
 import numpy as np
 
 from kinrec.db.views import ModelViews
-from kinrec.recognize.config import FpfhHueConfig
+from kinrec.recognize.calibration import calibrate_fpfh_hue
+from kinrec.recognize.config import DescribeConfig, FpfhHueConfig
 from kinrec.recognize.description import ObjectDescription
 from kinrec.recognize.detection import UNKNOWN, Detection, Hypothesis
 from kinrec.recognize.knn import nearest_views
+from kinrec.recognize.registry import Method, SceneContext, register
 
 
 class FpfhHuePipeline:
     """Name each object by its nearest training view under chi-square on the 255-bin feature."""
 
-    def __init__(self, models: ModelViews, config: FpfhHueConfig | None = None) -> None:
+    def __init__(self, models: ModelViews, config: FpfhHueConfig | None = None,
+                 describe: DescribeConfig | None = None) -> None:
         self.models = models
         self.cfg = config or FpfhHueConfig()
         self.matrix = models.descriptors["fpfh_hue"]
         self.threshold = (self.cfg.unknown_distance if self.cfg.unknown_distance is not None
                           else models.stats.get("fpfh_hue_unknown", float("inf")))
 
-    def recognize(self, objects: list[ObjectDescription], depth: object = None) -> list[Detection]:
-        """One ``Detection`` per object; ``depth`` is unused (the same call as the vfh pipeline)."""
+    def recognize(self, objects: list[ObjectDescription], scene: SceneContext | None = None) -> list[Detection]:
+        """One ``Detection`` per object; ``scene`` is unused (only the objects' features count)."""
         m = self.models
         dets = []
         for i, obj in enumerate(objects):
@@ -51,3 +54,9 @@ class FpfhHuePipeline:
                 det.name, det.category, det.color = best.name, best.category, best.color
             dets.append(det)
         return dets
+
+
+register(Method(
+    name="fpfh-hue", pipeline=FpfhHuePipeline, config=FpfhHueConfig, table="fpfh_hue",
+    descriptors=("fpfh_hue",), calibrate=calibrate_fpfh_hue,
+    summary="255-bin FPFH+hue chi-square kNN with an unknown-object threshold (RoboCup@Home thesis)"))

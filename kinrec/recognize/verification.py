@@ -21,26 +21,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from kinrec.geometry import transform_points
+from kinrec.recognize.config import VerificationConfig, VfhConfig
 
-
-@dataclass(frozen=True)
-class VerificationConfig:
-    """Weights of the verification cost; PCL's tutorial values where it has them."""
-
-    inlier_distance: float = 0.01
-    """eps (m): PCL tutorial 5 mm; kinrec 1 cm for Kinect noise at ~1 m on 5 mm voxels."""
-    outlier_weight: float = 0.6
-    """lam per model outlier, relative to one explained point. PCL's tutorial uses 3 on full models;
-    against a single training view ~20 deg away many model points are legitimately unseen."""
-    clutter_weight: float = 0.5
-    """Weight of an unexplained scene point within ``clutter_radius`` of an active model."""
-    clutter_radius: float = 0.03
-    """PCL tutorial: 3 cm."""
-    occlusion_tolerance: float = 0.01
-    """A model point more than this (m) behind the observed surface is occluded, not an outlier
-    (PCL tutorial: 1 cm)."""
-    hypothesis_cost: float = 5.0
-    """Cost of activating a hypothesis, in explained points."""
+__all__ = ["PosedHypothesis", "SceneDepth", "VerificationConfig", "verify"]
 
 
 @dataclass
@@ -80,7 +63,7 @@ class PosedHypothesis:
 
 
 def _terms(hyps: list[PosedHypothesis], scene: np.ndarray, scene_normals: np.ndarray | None,
-           cfg: VerificationConfig, depth: SceneDepth | None = None
+           cfg: VerificationConfig, eps: float, depth: SceneDepth | None = None
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per hypothesis: explained weight per scene point (H, S), outlier counts (H,), clutter mask (H, S)."""
     tree = cKDTree(scene)
@@ -90,13 +73,13 @@ def _terms(hyps: list[PosedHypothesis], scene: np.ndarray, scene_normals: np.nda
     outliers = np.zeros(len(hyps))
     for i, h in enumerate(hyps):
         moved = transform_points(h.pose, h.cloud)
-        d, j = tree.query(moved, k=1, distance_upper_bound=cfg.inlier_distance)
+        d, j = tree.query(moved, k=1, distance_upper_bound=eps)
         ok = np.isfinite(d)
         unexplained = ~ok
         if depth is not None:
             unexplained &= depth.visible(moved, cfg.occlusion_tolerance)
         outliers[i] = np.count_nonzero(unexplained)
-        w = 1.0 - (d[ok] / cfg.inlier_distance) ** 2
+        w = 1.0 - (d[ok] / eps) ** 2
         if scene_normals is not None and h.normals is not None:
             nm = h.normals[ok] @ h.pose[:3, :3].T
             w = w * np.abs(np.einsum("ij,ij->i", nm, scene_normals[j[ok]]))
@@ -121,18 +104,21 @@ def _cost(x: np.ndarray, explained: np.ndarray, outliers: np.ndarray, clutter: n
 
 
 def verify(hyps: list[PosedHypothesis], scene: np.ndarray, scene_normals: np.ndarray | None = None,
-           config: VerificationConfig | None = None, depth: SceneDepth | None = None) -> np.ndarray:
+           config: VerificationConfig | None = None, depth: SceneDepth | None = None, *,
+           inlier_distance: float | None = None) -> np.ndarray:
     """Which hypotheses to keep.
 
     hyps: posed model views; scene: (S, 3) float32 scene points (e.g. the objects' 5 mm voxels);
     scene_normals: (S, 3) or None; depth: the scene's depth image, so that model points hidden
     behind other surfaces (or where the sensor had no reading) are not counted as outliers.
+    inlier_distance: eps (m) of e_h(p); None: ``VfhConfig``'s default (the one definition).
     Returns (H,) bool.
     """
     cfg = config or VerificationConfig()
+    eps = VfhConfig().inlier_distance if inlier_distance is None else inlier_distance
     if not hyps:
         return np.zeros(0, dtype=bool)
-    explained, outliers, clutter = _terms(hyps, scene, scene_normals, cfg, depth)
+    explained, outliers, clutter = _terms(hyps, scene, scene_normals, cfg, eps, depth)
     best_x, best_c = None, np.inf
     for start in (np.ones(len(hyps), bool), np.zeros(len(hyps), bool)):
         x, c = start.copy(), _cost(start, explained, outliers, clutter, cfg)

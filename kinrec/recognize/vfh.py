@@ -1,5 +1,5 @@
-"""The global 3D pipeline (Aldoma, Rusu et al., "CAD-model recognition and 6DOF pose estimation
-using 3D cues", and Rusu et al. 2010, VFH): per segmented object
+"""The ``vfh`` pipeline, global 3D (Aldoma, Rusu et al., "CAD-model recognition and 6DOF pose
+estimation using 3D cues", and Rusu et al. 2010, VFH): per segmented object
 
     VFH chi-square kNN -> CRH roll candidates -> ICP -> size constraints
     -> global hypothesis verification over the scene -> H-S colour match within the category.
@@ -16,11 +16,13 @@ import open3d as o3d
 from kinrec.db.views import ModelViews
 from kinrec.features import compare_hs
 from kinrec.recognize.alignment import Fit, coarse_poses, icp, score_fit, subsample
-from kinrec.recognize.config import DescribeConfig, Global3DConfig
+from kinrec.recognize.calibration import calibrate_vfh
+from kinrec.recognize.config import DescribeConfig, VfhConfig
 from kinrec.recognize.description import ObjectDescription
 from kinrec.recognize.detection import UNKNOWN, Detection, Hypothesis
 from kinrec.recognize.knn import best_per_object, knn_with_category_rule, nearest_views
-from kinrec.recognize.verification import PosedHypothesis, SceneDepth, VerificationConfig, verify
+from kinrec.recognize.registry import Method, SceneContext, register
+from kinrec.recognize.verification import PosedHypothesis, SceneDepth, verify
 
 
 @dataclass
@@ -43,16 +45,14 @@ def _size_ok(obj_size: np.ndarray, model_size: np.ndarray, tol: float) -> bool:
     return bool(w <= (1 + tol) * mw and h <= (1 + tol) * mh)
 
 
-class Global3DPipeline:
+class VfhPipeline:
     """Recognise described objects against a ``ModelViews`` set (see module docstring)."""
 
-    def __init__(self, models: ModelViews, config: Global3DConfig | None = None,
-                 describe: DescribeConfig | None = None,
-                 verification: VerificationConfig | None = None) -> None:
+    def __init__(self, models: ModelViews, config: VfhConfig | None = None,
+                 describe: DescribeConfig | None = None) -> None:
         self.models = models
-        self.cfg = config or Global3DConfig()
+        self.cfg = config or VfhConfig()
         self.describe_cfg = describe or DescribeConfig()
-        self.verification = verification or VerificationConfig(inlier_distance=self.cfg.inlier_distance)
         key = "vfh" if self.describe_cfg.binning == "paper" else "vfh_pcl"
         self.matrix = models.descriptors[key]
         self.key = key
@@ -136,9 +136,10 @@ class Global3DPipeline:
         return best_view, best_val, best_sim
 
     # -- a scene ------------------------------------------------------------------------------
-    def recognize(self, objects: list[ObjectDescription], depth: SceneDepth | None = None) -> list[Detection]:
-        """One ``Detection`` per object (``index`` = position in ``objects``); ``depth``: the scene's
-        depth image for occlusion-aware verification (organised frames)."""
+    def recognize(self, objects: list[ObjectDescription], scene: SceneContext | None = None) -> list[Detection]:
+        """One ``Detection`` per object (``index`` = position in ``objects``); ``scene.depth``: the
+        scene's depth image for occlusion-aware verification (organised frames)."""
+        depth: SceneDepth | None = None if scene is None else scene.depth
         m = self.models
         per_obj = []
         for obj in objects:
@@ -161,9 +162,10 @@ class Global3DPipeline:
         active = np.ones(len(posed), bool)
         if self.cfg.verify and posed:
             t0 = time.perf_counter()
-            scene = np.concatenate([o.cloud for o in objects])
+            cloud = np.concatenate([o.cloud for o in objects])
             normals = np.concatenate([o.cloud_normals for o in objects])
-            active = verify(posed, scene, normals, self.verification, depth)
+            active = verify(posed, cloud, normals, self.cfg.verification, depth,
+                            inlier_distance=self.cfg.inlier_distance)
             dt = (time.perf_counter() - t0) * 1e3
             for _, ms in per_obj:
                 ms["verify"] = dt / max(len(objects), 1)
@@ -200,3 +202,10 @@ class Global3DPipeline:
                     det.pose = None if pose_from.fit is None else pose_from.fit.pose
             dets.append(det)
         return dets
+
+
+register(Method(
+    name="vfh", pipeline=VfhPipeline, config=VfhConfig, table="vfh",
+    descriptors=("vfh", "vfh_pcl", "crh", "hs_hist"), calibrate=calibrate_vfh,
+    summary="VFH chi-square kNN, CRH roll, ICP, size constraint, global hypothesis verification, "
+            "H-S colour within the category; 6-DoF pose (Aldoma, Rusu et al.)"))

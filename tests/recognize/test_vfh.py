@@ -1,4 +1,4 @@
-"""The global 3D pipeline on real views: names, poses, roll recovery, unknown objects."""
+"""The vfh pipeline (recognize/vfh.py) on real views: names, poses, roll recovery, unknown objects."""
 
 from __future__ import annotations
 

@@ -1,0 +1,80 @@
+"""Threshold searches over descriptor distances: the F1-maximising and the balanced-accuracy
+threshold. Used by training-time calibration (``kinrec.recognize.calibration``) and re-exported by
+``kinrec.evaluate.metrics`` for the reports; they sit at recognize's rank so calibration never
+imports ``evaluate``."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["best_f1_threshold", "f1_threshold", "precision_recall_f1", "ratio", "separating_threshold"]
+
+
+def ratio(num: float, den: float) -> float:
+    """num / den, NaN when den is 0."""
+    return float(num) / float(den) if den else float("nan")
+
+
+def precision_recall_f1(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
+    """Precision TP / (TP + FP), recall TP / (TP + FN) and F1 = 2PR / (P + R) = 2TP / (2TP + FP + FN).
+
+    Each is NaN when its denominator is 0 (van Rijsbergen, *Information Retrieval*, 1979, ch. 7).
+    """
+    return ratio(tp, tp + fp), ratio(tp, tp + fn), ratio(2 * tp, 2 * tp + fp + fn)
+
+
+def best_f1_threshold(distances: Sequence[float], candidate_correct: Sequence[bool], n_relevant: int
+                      ) -> dict[str, float | int]:
+    """The descriptor-distance threshold t (accept distance <= t) that maximises identity F1.
+
+    For each candidate t (every finite distance, and +inf = accept all): TP = accepted detections
+    whose best candidate is correct, FP = accepted others, FN = ``n_relevant`` - TP. Ties in F1 keep
+    the smallest t. (The reference's open-set threshold is chosen this way.)
+    """
+    d = np.asarray(distances, dtype=np.float64)
+    c = np.asarray(candidate_correct, dtype=bool)
+    best = {"threshold": float("nan"), "f1": float("nan"), "precision": float("nan"),
+            "recall": float("nan"), "tp": 0, "fp": 0, "fn": int(n_relevant)}
+    cands = np.r_[np.unique(d[np.isfinite(d)]), np.inf]
+    # accepted correct / wrong detections at every candidate at once (sorted counts, not a pass each)
+    tps = np.searchsorted(np.sort(d[c]), cands, side="right")
+    fps = np.searchsorted(np.sort(d[~c]), cands, side="right")
+    for t, tp, fp in zip(cands, tps.tolist(), fps.tolist()):
+        p, r, f1 = precision_recall_f1(tp, fp, n_relevant - tp)
+        if np.isfinite(f1) and (not np.isfinite(best["f1"]) or f1 > best["f1"] + 1e-12):
+            best = {"threshold": float(t), "f1": f1, "precision": p, "recall": r, "tp": tp, "fp": fp,
+                    "fn": int(n_relevant - tp)}
+    return best
+
+
+def separating_threshold(known: np.ndarray, unknown: np.ndarray) -> float:
+    """The distance t maximising balanced accuracy of "known iff d <= t"."""
+    known = known[np.isfinite(known)]
+    unknown = unknown[np.isfinite(unknown)]
+    if len(known) == 0 or len(unknown) == 0:
+        return float("inf")
+    cands = np.unique(np.concatenate([known, unknown]))
+    tpr = np.searchsorted(np.sort(known), cands, side="right") / len(known)
+    tnr = 1 - np.searchsorted(np.sort(unknown), cands, side="right") / len(unknown)
+    j = int(np.argmax(tpr + tnr))
+    nxt = cands[j + 1] if j + 1 < len(cands) else cands[j]
+    return float((cands[j] + nxt) / 2)
+
+
+def f1_threshold(distance: np.ndarray, correct: np.ndarray) -> float:
+    """The unknown threshold from nearest-view matches: the distance that maximises their identity F1
+    (``best_f1_threshold``, every view relevant), moved halfway to the next
+    larger distance so that a view at exactly that distance is not on the edge.
+
+    distance: (V,) nearest-view distances; correct: (V,) bool, that view is of the same object.
+    inf when nothing is ever named correctly (rejection then buys nothing).
+    """
+    d = np.asarray(distance, dtype=np.float64)
+    best = best_f1_threshold(d, np.asarray(correct, dtype=bool), len(d))
+    t = best["threshold"]
+    if best["tp"] == 0 or not np.isfinite(t):
+        return float("inf")
+    above = d[d > t]
+    return float((t + above.min()) / 2) if len(above) else float(t * 1.5)
