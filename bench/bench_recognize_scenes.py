@@ -14,7 +14,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, REFERENCE, median_p90, need_shared, write_section  # noqa: E402
 
 from kinrec.io import load_frame  # noqa: E402
-from kinrec.recognize import make_recognizer  # noqa: E402
+from kinrec.recognize import make_recognizer, method_names  # noqa: E402
 from kinrec.recognize.knn import nearest_views  # noqa: E402
 from kinrec.recognize.training import build_models, describe_jobs, jobs_from_groundtruth  # noqa: E402
 
@@ -29,7 +29,7 @@ def main() -> None:
     t_train = time.perf_counter() - t0
     models = build_models(trained.records)
     stages: dict[str, list[float]] = {}
-    for method in ("vfh", "fpfh-hue"):
+    for method in method_names():  # every registered pipeline
         rec = make_recognizer(method, models)
         rec.recognize(load_frame(scenes / "learn0.pcd"))  # warm-up: first-call costs
         for path in sorted(scenes.glob("learn*.pcd"), key=lambda p: int(p.stem[5:])):

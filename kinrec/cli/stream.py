@@ -28,7 +28,7 @@ def recognize_stream(recognizer: Recognizer, *, device: str | None, oni: Path | 
     way a live run ends: streams are closed and the exit code is as usual). Exit code 0 if anything
     was recognised, else 1."""
     from kinrec.io.openni import OpenNISource
-    from kinrec.recognize.voting import MultiFrameVote
+    from kinrec.recognize.voting import MultiFrameVote, vote_detections
 
     voter = MultiFrameVote(window=max(vote, 1))
     n, any_known = 0, False  # frames recognised so far (a Ctrl-C mid-frame does not count it)
@@ -40,7 +40,7 @@ def recognize_stream(recognizer: Recognizer, *, device: str | None, oni: Path | 
             for frame in src.frames(frames):
                 result = recognizer.recognize(frame)
                 dets = result.detections
-                voted = voter.update([(d.centroid, d.name if d.known else None, d.confidence) for d in dets])
+                voted = vote_detections(voter, dets, frame.points)
                 n += 1
                 any_known |= any(v.name for v in voted)
                 fps = n / max(time.perf_counter() - t0, 1e-9)

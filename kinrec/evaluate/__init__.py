@@ -6,31 +6,17 @@ metrics and report files (``kinrec evaluate``).
     report = write_report(run, "out/")          # report.json, report.md, PNG plots
     print(report["summary"]["f1"])
 
-Modules: ``groundtruth`` (file format, ``gt_objects``), ``matching`` (detection <-> object),
+The ground-truth file format is ``kinrec.io.groundtruth``. Modules: ``matching`` (detection <-> object),
 ``splits`` (datasets and folds), ``metrics`` (pure functions), ``scoring`` (per-detection records),
 ``runner`` (train/test orchestration), ``report`` and ``plots`` (files).
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from kinrec.evaluate.matching import MatchCriteria, Matching, match_regions
+from kinrec.evaluate.report import summarize, write_report
+from kinrec.evaluate.runner import EvalOptions, EvaluationRun, Recognition, evaluate_dataset
+from kinrec.evaluate.splits import Split, parse_split
 
-# Lazy exports: ``import kinrec.evaluate.groundtruth`` (used by training) stays light.
-_EXPORTS = {
-    "GroundTruth": "groundtruth", "GTObject": "groundtruth", "ObjectAnnotation": "groundtruth",
-    "SceneGroundTruth": "groundtruth", "find_groundtruth": "groundtruth", "gt_objects": "groundtruth",
-    "load_groundtruth": "groundtruth", "table_plane": "groundtruth",
-    "MatchCriteria": "matching", "Matching": "matching", "match_regions": "matching",
-    "summarize": "report", "write_report": "report",
-    "EvalOptions": "runner", "EvaluationRun": "runner", "evaluate_dataset": "runner",
-    "Split": "splits", "parse_split": "splits",
-}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f"kinrec.evaluate.{_EXPORTS[name]}"), name)
-    raise AttributeError(f"module 'kinrec.evaluate' has no attribute {name!r}")
+__all__ = ["EvalOptions", "EvaluationRun", "MatchCriteria", "Matching", "Recognition", "Split", "evaluate_dataset",
+           "match_regions", "parse_split", "summarize", "write_report"]

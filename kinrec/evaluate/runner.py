@@ -4,16 +4,19 @@ frame and score it. The result (``EvaluationRun``) holds per-detection and per-o
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
+from kinrec.db.views import ModelViews, ViewRecord
 from kinrec.errors import InputError
-from kinrec.evaluate.groundtruth import GTObject, ObjectAnnotation, gt_objects, load_groundtruth, table_plane
 from kinrec.evaluate.matching import MatchCriteria
 from kinrec.evaluate.scoring import DetectionRecord, TruthRecord, score_frame
 from kinrec.evaluate.splits import (
@@ -25,10 +28,21 @@ from kinrec.evaluate.splits import (
     view_folds,
 )
 from kinrec.frame import Frame
+from kinrec.io import load_frame
+from kinrec.io.groundtruth import GTObject, ObjectAnnotation, gt_objects, load_groundtruth
+from kinrec.recognize import RecognitionResult, describe_view, make_recognizer
+from kinrec.recognize.config import DescribeConfig
+from kinrec.recognize.detection import Detection
+from kinrec.recognize.training import build_models, table_plane
+from kinrec.recognize.voting import MultiFrameVote, renamed_by_vote, vote_detections
+from kinrec.segment.config import SegmentConfig
+from kinrec.segment.geometry import oriented_size
+from kinrec.segment.types import SceneObject, Segmentation, TablePlane
 
 MIN_VIEW_POINTS = 10  # describe_points' own minimum: fewer cannot be described
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
+T = TypeVar("T")
 
 
 @dataclass
@@ -42,10 +56,10 @@ class EvalOptions:
     vote: int | None = None
     groundtruth: Path | None = None
     criteria: MatchCriteria = MatchCriteria()
-    config: Any = None  # the pipeline's config dataclass (None: its defaults)
-    describe: Any = None  # kinrec.recognize.config.DescribeConfig for training views and queries
+    config: Any = None  # an instance of the method's config dataclass (Method.config; None: defaults)
+    describe: DescribeConfig | None = None  # for training views and queries (None: defaults)
     segment_method: str = "auto"
-    segment_config: Any = None
+    segment_config: SegmentConfig | None = None
     use_file_normals: bool = False
     n_jobs: int = 1  # worker processes for the test stage of scene folds (1: in this process)
 
@@ -74,49 +88,55 @@ class EvaluationRun:
     wall_s: float = 0.0
 
 
-def load_frame(path: Path) -> Frame:
-    """A scene or view file as a ``Frame``."""
-    from kinrec.io import load_frame as io_load
+class FrameRecognizer(Protocol):
+    """What the runner needs of a recogniser (``kinrec.recognize.Recognizer`` is one)."""
 
-    return io_load(path)
-
-
-def _build_models(records: list) -> Any:
-    from kinrec.recognize.training import build_models
-
-    return build_models(records)
+    def recognize(self, frame: Frame, *, segmentation: Segmentation | None = None,
+                  segment: bool = True) -> RecognitionResult: ...
 
 
-def _recognizer(models: Any, options: EvalOptions) -> Any:
-    from kinrec.recognize import make_recognizer
+class ViewDescriber(Protocol):
+    """Turns one training view (the object's points) into a database row."""
 
-    kwargs: dict[str, Any] = {"segment_method": options.segment_method}
-    if options.describe is not None:
-        kwargs["describe"] = options.describe
-    if options.segment_config is not None:
-        kwargs["segment_config"] = options.segment_config
-    return make_recognizer(options.method, models, options.config, **kwargs)
+    def __call__(self, frame: Frame, *, name: str, category: str, color: str, source: str,
+                 table: np.ndarray | None, options: EvalOptions) -> ViewRecord: ...
 
 
-def _describe(frame: Frame, *, name: str, category: str, color: str, source: str,
-              table: np.ndarray | None, options: EvalOptions) -> Any:
-    from kinrec.recognize import describe_view
-
-    kwargs: dict[str, Any] = {}
-    if options.describe is not None:
-        kwargs["config"] = options.describe
-    if table is not None:
-        kwargs["table"] = table
-    if options.use_file_normals:
-        kwargs["use_file_normals"] = True
-    return describe_view(frame, name=name, category=category, color=color, source=source, **kwargs)
+def describe_training_view(frame: Frame, *, name: str, category: str, color: str, source: str,
+                           table: np.ndarray | None, options: EvalOptions) -> ViewRecord:
+    """``describe_view`` with the evaluation's describe config and normal source."""
+    return describe_view(frame, name=name, category=category, color=color, source=source,
+                         config=options.describe, use_file_normals=options.use_file_normals, table=table)
 
 
-def gt_segmentation(frame: Frame, truths: list[GTObject], plane: np.ndarray | None) -> Any:
+def registry_recognizer(models: ModelViews, options: EvalOptions) -> FrameRecognizer:
+    """The registered method ``options.method`` over ``models`` (``make_recognizer``)."""
+    return make_recognizer(options.method, models, options.config, describe=options.describe,
+                           segment_method=options.segment_method, segment_config=options.segment_config)
+
+
+@dataclass(frozen=True)
+class Recognition:
+    """How the runner turns training views into models and names frames: the registry's method
+    by default (``registry_recognition``); a test passes its own."""
+
+    describe: ViewDescriber
+    build_models: Callable[[list[ViewRecord], EvalOptions], ModelViews]
+    recognizer: Callable[[ModelViews, EvalOptions], FrameRecognizer]
+
+
+def _fold_models(records: list[ViewRecord], options: EvalOptions) -> ModelViews:
+    # The calibration of ``kinrec train`` (training.build_models), so folds score what a database would.
+    return build_models(records, describe=options.describe)
+
+
+def registry_recognition() -> Recognition:
+    return Recognition(describe=describe_training_view, build_models=_fold_models, recognizer=registry_recognizer)
+
+
+def gt_segmentation(frame: Frame, truths: list[GTObject], plane: np.ndarray | None) -> Segmentation:
     """A ``Segmentation`` whose objects are the ground-truth masks (``--gt-masks``), object i =
     truths[i] (objects without points are left out); the table from ``table_labels`` when known."""
-    from kinrec.segment.geometry import oriented_size
-    from kinrec.segment.types import SceneObject, Segmentation, TablePlane
 
     tables = [] if plane is None else [TablePlane(coefficients=plane, hull=np.zeros((0, 3), np.float32),
                                                   n_inliers=0)]
@@ -135,39 +155,18 @@ def gt_segmentation(frame: Frame, truths: list[GTObject], plane: np.ndarray | No
     return Segmentation(tables=tables, objects=objects, method="groundtruth")
 
 
-def _voter(n: int | None) -> Any:
-    if not n or n <= 1:
-        return None
-    from kinrec.recognize.voting import MultiFrameVote
-
-    return MultiFrameVote(window=n)
-
-
-def _apply_vote(voter: Any, detections: list, points: np.ndarray) -> list:
-    """The frame's detections renamed by the multi-frame vote (``kinrec.recognize.voting``): objects
-    are tracked across consecutive frames by centroid, each named by its majority over the window."""
-    from dataclasses import replace
-
-    from kinrec.recognize.detection import UNKNOWN
-
-    obs = []
-    for d in detections:
-        c = d.centroid
-        if c is None and d.indices is not None and len(d.indices):
-            c = points[d.indices].astype(np.float64).mean(axis=0)
-        obs.append((np.zeros(3) if c is None else c, None if d.name == UNKNOWN else d.name, d.confidence))
-    voted = voter.update(obs)
-    return [replace(d, name=v.name or UNKNOWN, confidence=v.confidence) for d, v in zip(detections, voted)]
-
-
-def evaluate_dataset(dataset: str | Path, *, models: Any = None, options: EvalOptions | None = None,
-                     progress: Progress | None = None) -> EvaluationRun:
+def evaluate_dataset(dataset: str | Path, *, models: ModelViews | None = None,
+                     options: EvalOptions | None = None, progress: Progress | None = None,
+                     recognition: Recognition | None = None) -> EvaluationRun:
     """Evaluate recognition on a dataset (see ``kinrec.evaluate.splits`` for kinds and splits).
 
     models: a ``ModelViews`` (e.g. ``ModelDB(path).load()``) to score on every frame; required
         when ``options.split`` is None, ignored otherwise (each fold builds its own in memory).
+    recognition: how views are described, fold models built and frames named; default: the
+        registered method ``options.method`` (``registry_recognition``).
     """
     options = options or EvalOptions()
+    recognition = recognition or registry_recognition()
     root = Path(dataset)
     if not root.exists():
         raise InputError("dataset not found", root)
@@ -175,15 +174,15 @@ def evaluate_dataset(dataset: str | Path, *, models: Any = None, options: EvalOp
         raise InputError("give a model database (--db) or a --split to train per fold", root)
     t0 = time.perf_counter()
     if is_view_dataset(root):
-        run = _evaluate_views(root, models, options, progress)
+        run = _evaluate_views(root, models, options, progress, recognition)
     else:
-        run = _evaluate_scenes(root, models, options, progress)
+        run = _evaluate_scenes(root, models, options, progress, recognition)
     run.wall_s = time.perf_counter() - t0
     return run
 
 
 # ---------------------------------------------------------------------------------------------------
-# Scene datasets
+# The test stage: one loop over an executor, for scene and view datasets, database or folds
 
 
 @dataclass
@@ -196,8 +195,141 @@ class _Scene:
     load_ms: float
 
 
-def _evaluate_scenes(root: Path, models: Any, options: EvalOptions, progress: Progress | None
-                     ) -> EvaluationRun:
+@dataclass
+class _View:
+    obj: str
+    position: int
+    path: Path
+    frame: Frame
+    load_ms: float
+
+
+@dataclass(frozen=True)
+class _TestTask:
+    """Frames ``items`` (indices into the tester's frames) recognised with the models of one fold."""
+
+    fold: str
+    items: tuple[int, ...]
+    known: frozenset[str]
+    records: tuple[ViewRecord, ...] | None  # the fold's training views; None: the database models
+
+
+FrameResult = tuple[list[Detection], dict[str, float]]
+
+
+class _Tester:
+    """Recognises the frames of test tasks; lives in this process or, forked, in each worker."""
+
+    def __init__(self, frames: list[_Scene] | list[_View], options: EvalOptions, recognition: Recognition,
+                 models: ModelViews | None) -> None:
+        self.frames = frames
+        self.options = options
+        self.recognition = recognition
+        self.models = models
+        self._db_recognizer: FrameRecognizer | None = None
+
+    def recognizer(self, task: _TestTask) -> FrameRecognizer:
+        if task.records is not None:
+            models = self.recognition.build_models(list(task.records), self.options)
+            return self.recognition.recognizer(models, self.options)
+        if self._db_recognizer is None:  # one per process over the shared database
+            assert self.models is not None
+            self._db_recognizer = self.recognition.recognizer(self.models, self.options)
+        return self._db_recognizer
+
+    def run(self, task: _TestTask) -> list[FrameResult]:
+        recognizer = self.recognizer(task)
+        out = []
+        for i in task.items:
+            item = self.frames[i]
+            if isinstance(item, _View):
+                result = recognizer.recognize(item.frame, segment=False)  # a view is one object
+            else:
+                seg = gt_segmentation(item.frame, item.truths, item.plane) if self.options.gt_masks else None
+                result = recognizer.recognize(item.frame, segmentation=seg)
+            out.append((list(result.detections), dict(result.ms)))
+        return out
+
+    def describe_scene(self, si: int) -> list[tuple[ViewRecord | str, float]]:
+        sc = self.frames[si]
+        assert isinstance(sc, _Scene)
+        return _describe_scene(sc, self.options, self.recognition.describe)
+
+
+_TESTER: _Tester | None = None  # a worker process's tester (set by the pool initializer)
+
+
+def _init_worker(tester: _Tester) -> None:
+    global _TESTER
+    _TESTER = tester
+
+
+def _run_in_worker(task: _TestTask) -> list[FrameResult]:
+    assert _TESTER is not None
+    return _TESTER.run(task)
+
+
+def _describe_in_worker(si: int) -> list[tuple[ViewRecord | str, float]]:
+    assert _TESTER is not None
+    return _TESTER.describe_scene(si)
+
+
+class _InProcess(Executor):
+    """``n_jobs=1``: tasks run here, lazily and in order, as they are consumed."""
+
+    def map(self, fn: Callable[..., T], *iterables: Iterable[Any], timeout: float | None = None,
+            chunksize: int = 1) -> Iterator[T]:
+        return map(fn, *iterables)
+
+
+@contextmanager
+def _executor(tester: _Tester, n_jobs: int) -> Iterator[tuple[Executor, bool]]:
+    """(executor, in_process): a fork-started process pool whose workers share the loaded frames
+    (each gets ``tester``), or the in-process executor for ``n_jobs <= 1``."""
+    if n_jobs <= 1:
+        yield _InProcess(), True
+        return
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx, initializer=_init_worker,
+                             initargs=(tester,)) as pool:
+        yield pool, False
+
+
+def _run_tests(run: EvaluationRun, tester: _Tester, tasks: list[_TestTask], executor: Executor,
+               in_process: bool, score: Callable[[int, FrameResult, _TestTask], None],
+               progress: Progress | None) -> None:
+    """Recognise every task's frames on ``executor`` and score them here, in task order (so a
+    multi-frame vote sees the frames in sequence whichever process recognised them)."""
+    total = sum(len(t.items) for t in tasks)
+    done = 0
+    results = executor.map(tester.run if in_process else _run_in_worker, tasks)
+    for task, frame_results in zip(tasks, results):
+        for i, result in zip(task.items, frame_results):
+            score(i, result, task)
+            done += 1
+            if progress:
+                progress("test", done, total)
+
+
+def _database_tasks(n_frames: int, models: ModelViews, options: EvalOptions, n_jobs: int
+                    ) -> tuple[list[_TestTask], ModelViews, frozenset[str]]:
+    """Tasks scoring every frame against the database (its ``--unknown`` objects removed), in
+    chunks of frames for the workers."""
+    known = frozenset(str(n) for n in models.names) - set(options.unknown)
+    if options.unknown:
+        models = models.subset(np.array([n not in options.unknown for n in models.names]))
+    size = 1 if n_jobs <= 1 else max(1, -(-n_frames // (2 * n_jobs)))
+    tasks = [_TestTask("db", tuple(range(i, min(i + size, n_frames))), known, None)
+             for i in range(0, n_frames, size)]
+    return tasks, models, known
+
+
+# ---------------------------------------------------------------------------------------------------
+# Scene datasets
+
+
+def _evaluate_scenes(root: Path, models: ModelViews | None, options: EvalOptions, progress: Progress | None,
+                     recognition: Recognition) -> EvaluationRun:
     ds = open_scene_dataset(root, options.groundtruth)
     if ds.groundtruth is None:
         folder = root if root.is_dir() else root.parent
@@ -231,53 +363,33 @@ def _evaluate_scenes(root: Path, models: Any, options: EvalOptions, progress: Pr
         load_ms = (time.perf_counter() - t) * 1e3
         sgt = gt.scene(path.stem)
         assert sgt is not None
-        scenes.append(_Scene(path.stem, path, frame, gt_objects(frame, sgt), table_plane(frame, sgt),
-                             load_ms))
+        scenes.append(_Scene(path.stem, path, frame, gt_objects(frame, sgt),
+                             table_plane(frame, sgt.table_labels), load_ms))
         if progress:
             progress("load", k + 1, len(scene_paths))
-    voter = _voter(options.vote)
+    voter = MultiFrameVote(window=options.vote) if options.vote and options.vote > 1 else None
 
+    def score(si: int, result: FrameResult, task: _TestTask) -> None:
+        _score_scene(run, scenes[si], result, task, options, voter)
+
+    n_jobs = options.n_jobs if len(scenes) > 1 else 1
+    tester = _Tester(scenes, options, recognition, None)
     if options.split is None:
-        known = set(str(n) for n in models.names) - set(options.unknown)
-        if options.unknown:
-            keep = np.array([n not in options.unknown for n in models.names])
-            models = models.subset(keep)
-        run.n_folds, run.model_names = 1, sorted(known)
-        run.n_train_views = [len(models)]
-        if options.n_jobs > 1 and len(scenes) > 1 and voter is None:
-            # One recogniser per worker over the shared models; scenes in chunks, scored in order.
-            size = max(1, -(-len(scenes) // (2 * options.n_jobs)))
-            chunks = [list(range(i, min(i + size, len(scenes)))) for i in range(0, len(scenes), size)]
-            pool = _open_pool(scenes, options, models)
-            try:
-                done = 0
-                results_per_chunk = pool.map(_recognize_fold_worker, [(c, None) for c in chunks])
-                for chunk, results in zip(chunks, results_per_chunk):
-                    for si, result in zip(chunk, results):
-                        _test_scene(run, None, scenes[si], known, "db", options, None, result=result)
-                        done += 1
-                        if progress:
-                            progress("test", done, len(scenes))
-            finally:
-                pool.shutdown()
-            return run
-        recognizer = _recognizer(models, options)
-        for k, sc in enumerate(scenes):
-            _test_scene(run, recognizer, sc, known, "db", options, voter)
-            if progress:
-                progress("test", k + 1, len(scenes))
+        assert models is not None
+        tasks, tester.models, known = _database_tasks(len(scenes), models, options, n_jobs)
+        run.n_folds, run.model_names, run.n_train_views = 1, sorted(known), [len(tester.models)]
+        with _executor(tester, n_jobs) as (executor, in_process):
+            _run_tests(run, tester, tasks, executor, in_process, score, progress)
         return run
 
-    # Training views: every annotated object's mask, described once and shared by the folds.
-    pool = _open_pool(scenes, options) if options.n_jobs > 1 and len(scenes) > 1 else None
-    try:
-        view_records: list[tuple[int, Any]] = []
-        per_scene = (pool.map(_describe_scene_worker, range(len(scenes))) if pool is not None
-                     else (_describe_scene(sc.stem, sc.path, sc.frame, sc.truths, sc.plane, options)
-                           for sc in scenes))
+    with _executor(tester, n_jobs) as (executor, in_process):
+        # Training views: every annotated object's mask, described once and shared by the folds.
+        view_records: list[tuple[int, ViewRecord]] = []
+        per_scene = executor.map(tester.describe_scene if in_process else _describe_in_worker,
+                                 range(len(scenes)))
         for si, outcomes in enumerate(per_scene):
-            for kind, value, ms in outcomes:
-                if kind == "note":
+            for value, ms in outcomes:
+                if isinstance(value, str):
                     run.notes.append(value)
                 else:
                     view_records.append((si, value))
@@ -286,122 +398,49 @@ def _evaluate_scenes(root: Path, models: Any, options: EvalOptions, progress: Pr
                 progress("train", si + 1, len(scenes))
         folds = scene_folds([sc.stem for sc in scenes], options.split)
         run.n_folds = len(folds)
-        all_names: set[str] = set()
-        jobs = []
+        tasks = []
         for fold in folds:
             train = set(fold.train)
-            records = [r for si, r in view_records if si in train]
+            records = tuple(r for si, r in view_records if si in train)
             if not records:
                 run.notes.append(f"fold {fold.name}: no training view; skipped")
                 continue
-            known = {r.name for r in records}
-            all_names |= known
             run.n_train_views.append(len(records))
-            jobs.append((fold, records, known))
-        n_tested = 0
-        if pool is not None and voter is None:
-            # Folds are independent: recognised in the workers, scored here in fold order.
-            results = pool.map(_recognize_fold_worker, [(fold.test, records) for fold, records, _ in jobs])
-            for (fold, _, known), fold_results in zip(jobs, results):
-                for si, result in zip(fold.test, fold_results):
-                    _test_scene(run, None, scenes[si], known, fold.name, options, None, result=result)
-                    n_tested += 1
-                    if progress:
-                        progress("test", n_tested, len(scenes))
-        else:
-            for fold, records, known in jobs:
-                recognizer = _recognizer(_build_models(records), options)
-                for si in fold.test:
-                    _test_scene(run, recognizer, scenes[si], known, fold.name, options, voter)
-                    n_tested += 1
-                    if progress:
-                        progress("test", n_tested, len(scenes))
-    finally:
-        if pool is not None:
-            pool.shutdown()
-    run.model_names = sorted(all_names)
+            tasks.append(_TestTask(fold.name, tuple(fold.test), frozenset(r.name for r in records), records))
+        _run_tests(run, tester, tasks, executor, in_process, score, progress)
+    run.model_names = sorted(set().union(*(t.known for t in tasks)))
     return run
 
 
-def _describe_scene(stem: str, path: Path, frame: Frame, truths: list[GTObject], plane: np.ndarray | None,
-                    options: EvalOptions) -> list[tuple[str, Any, float]]:
-    """("view", ViewRecord, ms) for each trainable annotated object of a scene, ("note", text, 0)
-    for those that cannot be described."""
-    out: list[tuple[str, Any, float]] = []
-    for gi, g in enumerate(truths):
+def _describe_scene(sc: _Scene, options: EvalOptions, describe: ViewDescriber
+                    ) -> list[tuple[ViewRecord | str, float]]:
+    """(ViewRecord, ms) for each trainable annotated object of a scene, (note, 0) for those that
+    cannot be described."""
+    out: list[tuple[ViewRecord | str, float]] = []
+    for gi, g in enumerate(sc.truths):
         if g.listed_unknown or g.name in options.unknown:
             continue
         if g.indices is None or len(g.indices) < MIN_VIEW_POINTS:
-            out.append(("note", f"{stem}: {g.name} has {g.n_points} valid points; not a training view", 0.0))
+            out.append((f"{sc.stem}: {g.name} has {g.n_points} valid points; not a training view", 0.0))
             continue
         t = time.perf_counter()
         try:
-            rec = _describe(frame.select(g.indices), name=g.name, category=g.category or g.name,
-                            color=g.color, source=f"{path}#{gi}", table=plane, options=options)
+            rec = describe(sc.frame.select(g.indices), name=g.name, category=g.category or g.name,
+                           color=g.color, source=f"{sc.path}#{gi}", table=sc.plane, options=options)
         except InputError as exc:
-            out.append(("note", f"{stem}: {g.name} not described ({exc.message})", 0.0))
+            out.append((f"{sc.stem}: {g.name} not described ({exc.message})", 0.0))
             continue
-        out.append(("view", rec, (time.perf_counter() - t) * 1e3))
+        out.append((rec, (time.perf_counter() - t) * 1e3))
     return out
 
 
-# Worker-process state (set once per worker by the pool initializer; fork shares the loaded scenes).
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(scenes: list[_Scene], options: EvalOptions, models: Any = None) -> None:
-    _WORKER["scenes"] = scenes
-    _WORKER["options"] = options
-    _WORKER["models"] = models
-    _WORKER["recognizer"] = None
-
-
-def _describe_scene_worker(si: int) -> list[tuple[str, Any, float]]:
-    sc: _Scene = _WORKER["scenes"][si]
-    return _describe_scene(sc.stem, sc.path, sc.frame, sc.truths, sc.plane, _WORKER["options"])
-
-
-def _recognize_fold_worker(task: tuple[list[int], list | None]) -> list[tuple[list, dict]]:
-    """Recognise scenes ``test`` with models built from ``records`` (a fold), or with the worker's
-    shared database models when ``records`` is None."""
-    test, records = task
-    options: EvalOptions = _WORKER["options"]
-    if records is not None:
-        recognizer = _recognizer(_build_models(records), options)
-    else:
-        if _WORKER["recognizer"] is None:
-            _WORKER["recognizer"] = _recognizer(_WORKER["models"], options)
-        recognizer = _WORKER["recognizer"]
-    out = []
-    for si in test:
-        sc: _Scene = _WORKER["scenes"][si]
-        seg = gt_segmentation(sc.frame, sc.truths, sc.plane) if options.gt_masks else None
-        result = recognizer.recognize(sc.frame, segmentation=seg)
-        out.append((list(result.detections), dict(result.ms)))
-    return out
-
-
-def _open_pool(scenes: list[_Scene], options: EvalOptions, models: Any = None) -> Any:
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    return ProcessPoolExecutor(max_workers=options.n_jobs, mp_context=ctx, initializer=_init_worker,
-                               initargs=(scenes, options, models))
-
-
-def _test_scene(run: EvaluationRun, recognizer: Any, sc: _Scene, known: set[str], fold: str,
-                options: EvalOptions, voter: Any, result: tuple[list, dict] | None = None) -> None:
-    if result is None:
-        seg = gt_segmentation(sc.frame, sc.truths, sc.plane) if options.gt_masks else None
-        res = recognizer.recognize(sc.frame, segmentation=seg)
-        dets, ms = list(res.detections), dict(res.ms)
-    else:
-        dets, ms = result
+def _score_scene(run: EvaluationRun, sc: _Scene, result: FrameResult, task: _TestTask, options: EvalOptions,
+                 voter: MultiFrameVote | None) -> None:
+    dets, ms = result
     if voter is not None:
-        dets = _apply_vote(voter, dets, sc.frame.points)
-    d_rec, t_rec = score_frame(sc.stem, dets, sc.truths, known, fold=fold, valid=sc.frame.finite_mask,
-                               points=sc.frame.points, criteria=options.criteria,
+        dets = renamed_by_vote(dets, vote_detections(voter, dets, sc.frame.points))
+    d_rec, t_rec = score_frame(sc.stem, dets, sc.truths, set(task.known), fold=task.fold,
+                               valid=sc.frame.finite_mask, points=sc.frame.points, criteria=options.criteria,
                                first_detection=len(run.detections))
     run.detections.extend(d_rec)
     run.truths.extend(t_rec)
@@ -413,15 +452,6 @@ def _test_scene(run: EvaluationRun, recognizer: Any, sc: _Scene, known: set[str]
 # View datasets
 
 
-@dataclass
-class _View:
-    obj: str
-    position: int
-    path: Path
-    frame: Frame
-    load_ms: float
-
-
 def _view_truth(obj: str, frame: Frame) -> GTObject:
     idx = np.flatnonzero(frame.finite_mask).astype(np.int64)
     centroid = frame.points[idx].astype(np.float64).mean(axis=0) if len(idx) else None
@@ -430,8 +460,8 @@ def _view_truth(obj: str, frame: Frame) -> GTObject:
                     annotation=ObjectAnnotation(name=obj))
 
 
-def _evaluate_views(root: Path, models: Any, options: EvalOptions, progress: Progress | None
-                    ) -> EvaluationRun:
+def _evaluate_views(root: Path, models: ModelViews | None, options: EvalOptions, progress: Progress | None,
+                    recognition: Recognition) -> EvaluationRun:
     ds = open_view_dataset(root)
     if options.split is not None:
         view_folds({}, options.split)  # a scene-dataset split fails here, before loading
@@ -462,74 +492,64 @@ def _evaluate_views(root: Path, models: Any, options: EvalOptions, progress: Pro
                 progress("load", done, total)
     if not views:
         raise InputError("no readable views", root)
-    by_key = {(v.obj, v.position): v for lst in views.values() for v in lst}
-    voter = None
+    flat = [v for lst in views.values() for v in lst]
+    index = {(v.obj, v.position): i for i, v in enumerate(flat)}
     if options.vote and options.vote > 1:
         run.notes.append("--vote applies to frame sequences (scene datasets); each view is scored alone")
 
+    def score(i: int, result: FrameResult, task: _TestTask) -> None:
+        _score_view(run, flat[i], result, task, options)
+
+    tester = _Tester(flat, options, recognition, None)
     if options.split is None:
-        known = set(str(n) for n in models.names) - set(options.unknown)
-        if options.unknown:
-            models = models.subset(np.array([n not in options.unknown for n in models.names]))
-        recognizer = _recognizer(models, options)
-        run.n_folds, run.model_names, run.n_train_views = 1, sorted(known), [len(models)]
-        tests = list(by_key)
-        for k, key in enumerate(tests):
-            _test_view(run, recognizer, by_key[key], known, "db", options, voter)
-            if progress:
-                progress("test", k + 1, len(tests))
+        assert models is not None
+        tasks, tester.models, known = _database_tasks(len(flat), models, options, 1)
+        run.n_folds, run.model_names, run.n_train_views = 1, sorted(known), [len(tester.models)]
+        with _executor(tester, 1) as (executor, in_process):  # views are quick: no worker processes
+            _run_tests(run, tester, tasks, executor, in_process, score, progress)
         return run
 
     folds = view_folds({k: len(v) for k, v in views.items()}, options.split, set(options.unknown))
     run.n_folds = len(folds)
     needed = sorted({key for f in folds for key in f.train})
-    records: dict[tuple[str, int], Any] = {}
+    records: dict[tuple[str, int], ViewRecord] = {}
     for k, key in enumerate(needed):
-        v = by_key[key]
+        v = flat[index[key]]
         if len(v.frame) < MIN_VIEW_POINTS:
             run.notes.append(f"{v.path.relative_to(root)}: {len(v.frame)} points; not a training view")
             continue
         t = time.perf_counter()
         try:
-            records[key] = _describe(v.frame, name=v.obj, category=v.obj, color="", source=str(v.path),
-                                     table=None, options=options)
+            records[key] = recognition.describe(v.frame, name=v.obj, category=v.obj, color="",
+                                                source=str(v.path), table=None, options=options)
         except InputError as exc:
             run.notes.append(f"{v.path.relative_to(root)} not described ({exc.message})")
             continue
         run.train_ms.append((time.perf_counter() - t) * 1e3)
         if progress:
             progress("train", k + 1, len(needed))
-    all_names: set[str] = set()
-    n_tests = sum(len(f.test) for f in folds)
-    n_done = 0
+    tasks = []
     for fold in folds:
-        train = [records[key] for key in fold.train if key in records]
+        train = tuple(records[key] for key in fold.train if key in records)
         if not train:
             run.notes.append(f"fold {fold.name}: no training view; skipped")
             continue
-        fold_models = _build_models(train)
-        known = {r.name for r in train}
-        all_names |= known
         run.n_train_views.append(len(train))
-        recognizer = _recognizer(fold_models, options)
-        for key in fold.test:
-            _test_view(run, recognizer, by_key[key], known, fold.name, options, voter)
-            n_done += 1
-            if progress:
-                progress("test", n_done, n_tests)
-    run.model_names = sorted(all_names)
+        tasks.append(_TestTask(fold.name, tuple(index[key] for key in fold.test),
+                               frozenset(r.name for r in train), train))
+    with _executor(tester, 1) as (executor, in_process):
+        _run_tests(run, tester, tasks, executor, in_process, score, progress)
+    run.model_names = sorted(set().union(*(t.known for t in tasks)))
     return run
 
 
-def _test_view(run: EvaluationRun, recognizer: Any, v: _View, known: set[str], fold: str,
-               options: EvalOptions, voter: Any) -> None:
-    result = recognizer.recognize(v.frame, segment=False)
-    dets = list(result.detections)
-    truth = _view_truth(v.obj, v.frame)
-    d_rec, t_rec = score_frame(f"{v.obj}/{v.path.stem}", dets, [truth], known, fold=fold,
-                               points=v.frame.points, criteria=options.criteria,
+def _score_view(run: EvaluationRun, v: _View, result: FrameResult, task: _TestTask,
+                options: EvalOptions) -> None:
+    dets, ms = result
+    d_rec, t_rec = score_frame(f"{v.obj}/{v.path.stem}", dets, [_view_truth(v.obj, v.frame)], set(task.known),
+                               fold=task.fold, points=v.frame.points, criteria=options.criteria,
                                first_detection=len(run.detections))
     run.detections.extend(d_rec)
     run.truths.extend(t_rec)
-    run.frame_ms.append({"load": v.load_ms, **{k: float(val) for k, val in result.ms.items()}})
+    run.frame_ms.append({"load": v.load_ms, **{k: float(val) for k, val in ms.items()}})
     run.n_frames += 1

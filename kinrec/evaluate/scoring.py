@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from kinrec.evaluate.groundtruth import GTObject
 from kinrec.evaluate.matching import MatchCriteria, match_regions
 from kinrec.evaluate.metrics import UNKNOWN, rotation_error, translation_error
+from kinrec.io.groundtruth import GTObject
 
 if TYPE_CHECKING:  # importing kinrec.recognize loads every pipeline; records need only the type
     from kinrec.recognize.detection import Detection

@@ -2,7 +2,7 @@
 
 Two kinds of dataset:
 - **scene dataset**: a folder of scenes (PCD files, or whatever ``kinrec.io.find_scenes`` accepts)
-  with a ground-truth file (``kinrec.evaluate.groundtruth``). Splits: ``leave-one-scene-out``
+  with a ground-truth file (``kinrec.io.groundtruth``). Splits: ``leave-one-scene-out``
   (each fold trains on the annotated objects of every other scene, each object's mask one view, and
   tests the held-out scene) and ``kfold:K`` (scene i in fold i mod K, scenes sorted by name).
 - **view dataset**: a folder per object holding its segmented views (``*.pcd``). Views are sorted
@@ -162,7 +162,7 @@ def open_view_dataset(root: Path) -> ViewDataset:
 def open_scene_dataset(root: Path, groundtruth: Path | None = None) -> SceneDataset:
     """The scenes of a folder (or one scene file) and their ground-truth file (see
     ``find_groundtruth``)."""
-    from kinrec.evaluate.groundtruth import find_groundtruth
+    from kinrec.io.groundtruth import find_groundtruth
 
     if not root.exists():
         raise InputError("dataset not found", root)

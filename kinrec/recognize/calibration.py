@@ -105,11 +105,12 @@ def calibrate(models: ModelViews) -> dict:
 
 def calibrate_arrays(descriptors: dict[str, np.ndarray], names: np.ndarray) -> dict:
     """``calibrate`` from descriptor matrices (V, D) and (V,) object names alone."""
-    return calibrate(_names_only_views(descriptors, names))
+    return calibrate(names_and_descriptors(descriptors, names))
 
 
-def _names_only_views(descriptors: dict[str, np.ndarray], names: np.ndarray) -> ModelViews:
-    """A ``ModelViews`` holding only names and descriptors (calibration reads nothing else)."""
+def names_and_descriptors(descriptors: dict[str, np.ndarray], names: np.ndarray) -> ModelViews:
+    """A ``ModelViews`` holding only names and (V, D) descriptors: what ``Method.calibrate`` reads
+    (training calibrates old + new views this way without loading every cloud)."""
     v = len(names)
     empty = np.zeros((v, 3))
     return ModelViews(names=np.asarray(names), categories=np.asarray(names), colors=np.full(v, ""),

@@ -10,7 +10,8 @@ Datasets (see ``collect_views``):
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable
+import time
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,8 +21,12 @@ import numpy as np
 from kinrec.db.views import ModelViews, ViewRecord
 from kinrec.errors import InputError
 from kinrec.frame import Frame
+from kinrec.io.groundtruth import find_groundtruth, load_groundtruth
+from kinrec.recognize.calibration import names_and_descriptors
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import describe_view
+from kinrec.recognize.registry import calibrate_all
+from kinrec.segment.geometry import fit_plane
 
 
 @dataclass(frozen=True)
@@ -43,6 +48,18 @@ class TrainResult:
     skipped: list[tuple[str, str]] = field(default_factory=list)  # (file, reason)
 
 
+def table_plane(frame: Frame, table_labels: Sequence[int] | None) -> np.ndarray | None:
+    """(4,) float64 [a, b, c, d] least-squares plane of the frame's points whose ``label`` is one of
+    ``table_labels`` (unit normal, d > 0: the camera above it), or None without table labels or
+    with fewer than 3 such points."""
+    if not table_labels or frame.labels is None:
+        return None
+    sel = np.isin(frame.labels, np.asarray(table_labels, dtype=frame.labels.dtype)) & frame.finite_mask
+    if sel.sum() < 3:
+        return None
+    return fit_plane(frame.points[sel].astype(np.float64))
+
+
 def object_of_job(job: ViewJob, frame: Frame) -> tuple[Frame, np.ndarray | None]:
     """The object's points of a job's frame and its table plane (or None)."""
     if job.mask_labels is not None:
@@ -51,14 +68,7 @@ def object_of_job(job: ViewJob, frame: Frame) -> tuple[Frame, np.ndarray | None]
         sel = np.isin(frame.labels, job.mask_labels) & frame.finite_mask
         if not sel.any():
             raise InputError(f"no points with labels {list(job.mask_labels)}", job.path)
-        table = None
-        if job.table_labels:
-            from kinrec.segment.geometry import fit_plane
-
-            tsel = np.isin(frame.labels, job.table_labels) & frame.finite_mask
-            if tsel.sum() >= 3:
-                table = fit_plane(frame.points[tsel].astype(np.float64))
-        return frame.select(sel), table
+        return frame.select(sel), table_plane(frame, job.table_labels)
     if frame.is_organized:
         # A whole scene: keep the object nearest the camera on the table.
         from kinrec.segment import segment
@@ -121,7 +131,6 @@ def _collect(out: TrainResult, r: ViewRecord | tuple[str, str], progress: Callab
 
 def jobs_from_groundtruth(gt_path: Path, scene_dir: Path, scenes: Iterable[str] | None = None) -> list[ViewJob]:
     """One job per annotated object of each scene (optionally only ``scenes``)."""
-    from kinrec.evaluate.groundtruth import load_groundtruth
     from kinrec.io import find_scenes
 
     gt = load_groundtruth(gt_path)
@@ -158,11 +167,91 @@ def default_jobs() -> int:
     return max(1, min(os.cpu_count() or 1, 4))
 
 
-def build_models(records: list[ViewRecord], calibrate_thresholds: bool = True) -> ModelViews:
-    """In-memory ``ModelViews`` with calibration stats (used by evaluation folds)."""
-    from kinrec.recognize.calibration import calibrate
+def calibration_stats(models: ModelViews, describe: DescribeConfig | None = None) -> dict:
+    """The ``/stats`` of a model set: every registered method's ``Method.calibrate`` and the VFH
+    binning its views were described with (queries must be described the same way)."""
+    stats = calibrate_all(models)
+    stats["describe_binning"] = (describe or DescribeConfig()).binning
+    return stats
 
+
+def build_models(records: list[ViewRecord], calibrate_thresholds: bool = True,
+                 describe: DescribeConfig | None = None) -> ModelViews:
+    """In-memory ``ModelViews`` with the same calibration as ``train_database`` gives a database
+    (used by evaluation folds)."""
     models = ModelViews.from_records(records)
     if calibrate_thresholds:
-        models.stats = calibrate(models)
+        models.stats = calibration_stats(models, describe)
     return models
+
+
+def find_view_jobs(dataset: Path, groundtruth: Path | None = None) -> tuple[list[ViewJob], list[tuple[str, str]]]:
+    """The views of a training dataset: annotated scenes when a ground-truth file is given or found
+    in ``dataset`` (``groundtruth*.json``), else a folder per object or the Washington layout.
+    Returns the jobs and the files skipped (with reasons); InputError when there is no view."""
+    if not dataset.exists():
+        raise InputError("dataset not found", dataset)
+    gt = groundtruth
+    if gt is None and dataset.is_dir():
+        gt = find_groundtruth(dataset)
+    jobs, skipped = (jobs_from_groundtruth(gt, dataset), []) if gt is not None else jobs_from_folders(dataset)
+    if not jobs:
+        raise InputError("no training views found (expected a folder per object, the Washington layout, "
+                         "or a groundtruth.json)", dataset)
+    return jobs, skipped
+
+
+@dataclass
+class TrainSummary:
+    """What ``train_database`` did."""
+
+    db: Path
+    views_added: int
+    views_total: int
+    objects: int
+    skipped: list[tuple[str, str]]  # (file, reason)
+    seconds: float
+    describe_seconds: float
+    stats: dict
+
+
+def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None = None, append: bool = False,
+                   groundtruth: Path | None = None, n_jobs: int = 0, use_file_normals: bool = False,
+                   progress: Callable[[int], None] | None = None,
+                   on_jobs: Callable[[int], None] | None = None) -> TrainSummary:
+    """Describe every view of ``dataset`` (``find_view_jobs``), calibrate every registered method on
+    the whole model set (old + new views with ``append``) and write views and thresholds to ``db``
+    in one atomic step.
+
+    n_jobs: worker processes (0: one per core, at most 4); progress(k): k more views described;
+    on_jobs(n): called once with the number of views found, before describing.
+    """
+    from kinrec.db import ModelDB
+
+    cfg = describe or DescribeConfig()
+    t0 = time.perf_counter()
+    view_jobs, skipped = find_view_jobs(dataset, groundtruth)
+    if on_jobs is not None:
+        on_jobs(len(view_jobs))
+    result = describe_jobs(view_jobs, cfg, n_jobs=n_jobs or default_jobs(), use_file_normals=use_file_normals,
+                           progress=progress)
+    skipped = skipped + result.skipped
+    if not result.records:
+        raise InputError(f"none of the {len(view_jobs)} views could be described "
+                         f"(first problem: {skipped[0][1] if skipped else 'unknown'})", dataset)
+    t_describe = time.perf_counter() - t0
+    store = ModelDB(db) if append and db.exists() else ModelDB.create(db, overwrite=True)
+    new = ModelViews.from_records(result.records)
+    old = store.load() if append else None
+    if old is not None and len(old):
+        names = np.concatenate([old.names, new.names])
+        descs = {k: np.concatenate([old.descriptors[k], v]) for k, v in new.descriptors.items()
+                 if k in old.descriptors}
+        everything = names_and_descriptors(descs, names)
+    else:
+        everything = new
+    stats = calibration_stats(everything, cfg)
+    store.append(result.records, stats=stats)
+    return TrainSummary(db=db, views_added=len(result.records), views_total=len(everything),
+                        objects=len(store.list_objects()), skipped=skipped,
+                        seconds=time.perf_counter() - t0, describe_seconds=t_describe, stats=stats)

@@ -8,17 +8,19 @@ confidence, then the most recent). A track not seen for ``window`` frames is for
 
     vote = MultiFrameVote(window=5)
     for frame in source.frames():
-        voted = vote.update([(d.centroid, d.name, d.confidence) for d in detections])
+        voted = vote_detections(vote, detections)      # or vote.update([(centroid, name, conf), ...])
 """
 
 from __future__ import annotations
 
 from collections import Counter, deque
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+
+from kinrec.recognize.detection import UNKNOWN, Detection
 
 Observation = tuple[Sequence[float] | np.ndarray, str | None, float]
 
@@ -129,3 +131,22 @@ class MultiFrameVote:
         best = max(counts, key=lambda n: (counts[n], conf_sum[n], last_seen[n]))
         return VotedObject(track.track_id, centroid, best, counts[best], len(track.history),
                            conf_sum[best] / counts[best], name, conf)
+
+
+def vote_detections(voter: MultiFrameVote, detections: Sequence[Detection],
+                    points: np.ndarray | None = None) -> list[VotedObject]:
+    """Add one frame's detections to ``voter``: each is tracked by its centroid (from its point
+    ``indices`` into ``points`` (N, 3) when it has none), unknown names vote None. Returns the voted
+    objects, one per detection, in order."""
+    obs: list[Observation] = []
+    for d in detections:
+        c = d.centroid
+        if c is None and points is not None and d.indices is not None and len(d.indices):
+            c = points[d.indices].astype(np.float64).mean(axis=0)
+        obs.append((np.zeros(3) if c is None else c, d.name if d.known else None, d.confidence))
+    return voter.update(obs)
+
+
+def renamed_by_vote(detections: Sequence[Detection], voted: Sequence[VotedObject]) -> list[Detection]:
+    """Copies of ``detections`` named (and confident) as the vote says."""
+    return [replace(d, name=v.name or UNKNOWN, confidence=v.confidence) for d, v in zip(detections, voted)]

@@ -69,13 +69,20 @@ class FakeRecognizer:
         return FakeResult(dets, segmentation, {"segment": 1.0, "recognize": 2.0, "total": 3.0})
 
 
+def fake_recognition():
+    """The runner's ``recognition`` parameter: views described by mean colour, named by the nearest."""
+    from kinrec.evaluate.runner import Recognition
+
+    return Recognition(describe=fake_describe, build_models=lambda records, options: list(records),
+                       recognizer=lambda models, options: FakeRecognizer(models))
+
+
 def install(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Route the runner through the fakes."""
+    """Make ``kinrec evaluate`` (the CLI, which has no recognition parameter) use the fakes: the
+    runner's one public seam, its default ``Recognition``."""
     from kinrec.evaluate import runner
 
-    monkeypatch.setattr(runner, "_describe", fake_describe)
-    monkeypatch.setattr(runner, "_build_models", lambda records: list(records))
-    monkeypatch.setattr(runner, "_recognizer", lambda models, options: FakeRecognizer(models))
+    monkeypatch.setattr(runner, "registry_recognition", fake_recognition)
 
 
 def write_pcd(path: Path, points: np.ndarray, colors: np.ndarray, labels: np.ndarray | None = None,

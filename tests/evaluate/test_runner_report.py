@@ -8,13 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from evaluate_fakes import COLORS, install, make_scene_dataset, make_view_dataset
+from evaluate_fakes import COLORS, fake_recognition, make_scene_dataset, make_view_dataset
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from kinrec.errors import InputError
 from kinrec.evaluate.report import summarize, write_report
-from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
+from kinrec.evaluate.runner import EvalOptions
+from kinrec.evaluate.runner import evaluate_dataset as _evaluate_dataset
 from kinrec.evaluate.splits import Split
 
 RED, GREEN, BLUE = COLORS["red_box"], COLORS["green_can"], COLORS["blue_mug"]
@@ -26,6 +27,11 @@ SCENES = {
     "s4": [("red_box", RED, 0.9), ("lonely", (250, 250, 0), 0.9)],
     "s5": [("grey_a", (128, 128, 128), 0.8), ("grey_b", (135, 135, 135), 1.0)],
 }
+
+
+def evaluate_dataset(dataset, **kwargs):
+    """The runner with the fake recogniser passed in (its ``recognition`` parameter)."""
+    return _evaluate_dataset(dataset, recognition=fake_recognition(), **kwargs)
 
 
 def recompute(report: dict) -> dict:
@@ -53,8 +59,7 @@ def _same(a, b):
 
 
 @pytest.fixture
-def scenes(tmp_path, monkeypatch):
-    install(monkeypatch)
+def scenes(tmp_path):
     return make_scene_dataset(tmp_path, SCENES)
 
 
@@ -129,8 +134,7 @@ def test_database_without_split(scenes, n_jobs):
     assert [d["scene"] for d in report["detections"]] == [f"s{i}" for i in range(6) for _ in range(2)]
 
 
-def test_vote_over_a_sequence(tmp_path, monkeypatch):
-    install(monkeypatch)
+def test_vote_over_a_sequence(tmp_path):
     pinkish = (200, 70, 70)  # nearer the pink model than the red one
     folder = make_scene_dataset(tmp_path, {"f0": [("red_box", RED, 0.8)], "f1": [("red_box", pinkish, 0.8)],
                                            "f2": [("red_box", RED, 0.8)]})
@@ -142,8 +146,7 @@ def test_vote_over_a_sequence(tmp_path, monkeypatch):
     assert voted["vote"] == 3 and voted["identity"]["tp"] == 3
 
 
-def test_missing_groundtruth_and_database(tmp_path, monkeypatch):
-    install(monkeypatch)
+def test_missing_groundtruth_and_database(tmp_path):
     folder = make_scene_dataset(tmp_path, {"s0": [("red_box", RED, 0.8)]})
     (tmp_path / "groundtruth_scenes.json").unlink()
     with pytest.raises(InputError, match="no ground truth"):
@@ -156,8 +159,7 @@ VIEWS = {"a": [RED, RED, RED, RED, (40, 190, 40)], "b": [GREEN, GREEN, GREEN, GR
 
 
 @pytest.fixture
-def views(tmp_path, monkeypatch):
-    install(monkeypatch)
+def views(tmp_path):
     return make_view_dataset(tmp_path / "views", VIEWS)
 
 

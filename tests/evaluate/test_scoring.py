@@ -7,10 +7,10 @@ import csv
 import numpy as np
 import pytest
 
-from kinrec.evaluate.groundtruth import GTObject, ObjectAnnotation
 from kinrec.evaluate.report import write_report
 from kinrec.evaluate.runner import EvaluationRun
 from kinrec.evaluate.scoring import score_frame
+from kinrec.io.groundtruth import GTObject, ObjectAnnotation
 from kinrec.recognize.detection import Detection, Hypothesis
 
 

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from kinrec.errors import InputError
-from kinrec.evaluate.groundtruth import (
+from kinrec.frame import Frame
+from kinrec.io.groundtruth import (
     find_groundtruth,
     gt_objects,
     load_groundtruth,
     parse_groundtruth,
 )
-from kinrec.frame import Frame
 
 
 def _write(tmp_path: Path, data, name: str = "groundtruth.json") -> Path:

@@ -425,17 +425,3 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
             support=ann.support, indices=indices, mask=mask, bbox=bbox, centroid=centroid,
             pose=ann.pose, listed_unknown=listed_unknown, annotation=ann))
     return out
-
-
-def table_plane(frame: Frame, scene_gt: SceneGroundTruth) -> np.ndarray | None:
-    """(4,) float64 [a, b, c, d] least-squares plane of the scene's ``table_labels`` points (unit
-    normal, d > 0: the camera above it), or None without table labels or with fewer than 3 points."""
-    if not scene_gt.table_labels or frame.labels is None:
-        return None
-    sel = np.isin(frame.labels, np.asarray(scene_gt.table_labels, dtype=frame.labels.dtype))
-    sel &= frame.finite_mask
-    if sel.sum() < 3:
-        return None
-    from kinrec.segment.geometry import fit_plane
-
-    return fit_plane(frame.points[sel].astype(np.float64))
