@@ -20,43 +20,17 @@ import numpy as np
 import typer
 
 from kinrec.cli.console import console, emit_json
-from kinrec.errors import InputError
-
-DESCRIPTORS = ("vfh", "vfh-pcl", "crh", "fpfh-hue", "hs-hist")
-NORMAL_SOURCES = ("auto", "file", "estimate")
+from kinrec.recognize.description import NORMAL_SOURCES
+from kinrec.recognize.description import VIEW_DESCRIPTORS as DESCRIPTORS
 
 
 def _describe(path: Path, descriptor: str, normals_from: str, radius: float) -> dict:
-    from kinrec.features import crh, estimate_normals, fpfh_hue, hs_histogram, vfh
     from kinrec.io.pcd import read_pcd
+    from kinrec.recognize.description import describe_whole_view
 
-    frame = read_pcd(path, drop_nan=True)
-    points = frame.points
-    if normals_from == "file" and frame.normals is None:
-        raise InputError("has no normal_x normal_y normal_z fields (use --normals estimate)", path)
-    use_file = frame.normals is not None and normals_from in ("auto", "file")
-    colors = frame.colors
-    if descriptor in ("fpfh-hue", "hs-hist") and colors is None:
-        raise InputError(f"has no colour (rgb/rgba field), needed for {descriptor}", path)
-    if descriptor == "hs-hist":
-        values = hs_histogram(colors).ravel()
-        return {"file": str(path), "descriptor": descriptor, "n_points": len(points), "normals": None,
-                "values": values}
-    if len(points) < 3:
-        raise InputError(f"has {len(points)} finite points; a descriptor needs at least 3", path)
-    normals = (np.asarray(frame.normals, dtype=np.float32) if use_file
-               else estimate_normals(points, radius=radius))
-    ok = np.isfinite(normals).all(axis=1)
-    points, normals = points[ok], normals[ok]
-    if len(points) < 3:
-        raise InputError(f"only {len(points)} points have a finite normal (try a larger --radius)", path)
-    if descriptor == "crh":
-        values = crh(points, normals)
-    else:
-        h = vfh(points, normals, binning="pcl" if descriptor == "vfh-pcl" else "paper")
-        values = fpfh_hue(h, colors[ok]) if descriptor == "fpfh-hue" else h
-    return {"file": str(path), "descriptor": descriptor, "n_points": int(len(points)),
-            "normals": "file" if use_file else f"r={radius:g}", "values": values}
+    d = describe_whole_view(read_pcd(path), descriptor, normals_from, radius)
+    return {"file": str(path), "descriptor": descriptor, "n_points": d.n_points, "normals": d.normals,
+            "values": d.values}
 
 
 def command(

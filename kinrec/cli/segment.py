@@ -19,6 +19,7 @@ import typer
 from kinrec.cli.console import console, emit_json
 from kinrec.config import load_config
 from kinrec.errors import InputError
+from kinrec.io import find_scenes, load_frame
 from kinrec.segment import METHODS, SegmentConfig, segment
 from kinrec.segment.export import segmentation_record, write_outputs
 
@@ -31,22 +32,6 @@ def _config(path: Path | None, overrides: dict) -> SegmentConfig:
         except (tomllib.TOMLDecodeError, UnicodeDecodeError):
             section = None  # load_config reports it
     return load_config(SegmentConfig, path, section=section, overrides=overrides)
-
-
-def _load(path: Path):
-    try:
-        from kinrec.io import load_frame
-    except ImportError:  # pragma: no cover - older io package
-        from kinrec.io.pcd import read_pcd as load_frame
-    return load_frame(path)
-
-
-def _scenes(paths: list[Path]) -> list[Path]:
-    try:
-        from kinrec.io import find_scenes
-    except ImportError:  # pragma: no cover - older io package
-        return paths
-    return find_scenes(paths)
 
 
 def command(
@@ -66,11 +51,11 @@ def command(
         raise typer.BadParameter(f"{method!r} is not one of {', '.join(METHODS)}", param_hint="--method")
     cfg = _config(config, {"z_max": z_max, "plane_distance": plane_distance, "height_min": height_min,
                            "height_max": height_max})
-    files = _scenes(scenes)
+    files = find_scenes(scenes)
     if not files:
         raise InputError("no scenes found", ", ".join(str(s) for s in scenes))
     for path in files:
-        frame = _load(path)
+        frame = load_frame(path)
         seg = segment(frame, method, cfg)
         written = write_outputs(frame, seg, out, path.stem) if out is not None else []
         if json_lines:

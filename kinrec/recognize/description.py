@@ -209,3 +209,57 @@ def describe_view(frame: Frame, *, name: str, category: str = "", color: str = "
         cloud_normals=d.cloud_normals, centroid=d.centroid, size=d.size, n_points=len(d.points),
         source=src, time=datetime.now(UTC).isoformat(timespec="seconds"), meta=dict(meta or {}),
     )
+
+
+VIEW_DESCRIPTORS = ("vfh", "vfh-pcl", "crh", "fpfh-hue", "hs-hist")
+"""Descriptors of ``describe_whole_view`` (``kinrec describe --descriptor``)."""
+NORMAL_SOURCES = ("auto", "file", "estimate")
+
+
+@dataclass
+class ViewDescriptor:
+    """One descriptor of a whole view: values (D,) float32, the points used, where normals came from
+    (``file``, ``r=<radius>``, or None when the descriptor needs none)."""
+
+    descriptor: str
+    values: np.ndarray
+    n_points: int
+    normals: str | None
+
+
+def describe_whole_view(frame: Frame, descriptor: str, normals: str = "auto", radius: float = 0.015
+                        ) -> ViewDescriptor:
+    """A descriptor of a whole view, as PCL's ``pcl_vfh_estimation`` computes it: NaN points dropped,
+    normals from the file (``normals="file"``, or ``auto`` when it has them) or estimated at
+    ``radius`` (PCL ``NormalEstimation``), points whose normal is not finite dropped before the
+    descriptor. ``descriptor``: one of ``VIEW_DESCRIPTORS``. InputError (naming the frame's file)
+    when the view lacks what the descriptor needs."""
+    if descriptor not in VIEW_DESCRIPTORS:
+        raise ValueError(f"descriptor must be one of {', '.join(VIEW_DESCRIPTORS)}, not {descriptor!r}")
+    if normals not in NORMAL_SOURCES:
+        raise ValueError(f"normals must be one of {', '.join(NORMAL_SOURCES)}, not {normals!r}")
+    path = frame.source
+    frame = frame.dropna()
+    points, colors = frame.points, frame.colors
+    if normals == "file" and frame.normals is None:
+        raise InputError("has no normal_x normal_y normal_z fields (use --normals estimate)", path)
+    use_file = frame.normals is not None and normals in ("auto", "file")
+    if descriptor in ("fpfh-hue", "hs-hist") and colors is None:
+        raise InputError(f"has no colour (rgb/rgba field), needed for {descriptor}", path)
+    if descriptor == "hs-hist":
+        assert colors is not None
+        return ViewDescriptor(descriptor, hs_histogram(colors).ravel(), len(points), None)
+    if len(points) < 3:
+        raise InputError(f"has {len(points)} finite points; a descriptor needs at least 3", path)
+    n = (np.asarray(frame.normals, dtype=np.float32) if use_file
+         else estimate_normals(points, radius=radius))
+    ok = np.isfinite(n).all(axis=1)
+    points, n = points[ok], n[ok]
+    if len(points) < 3:
+        raise InputError(f"only {len(points)} points have a finite normal (try a larger --radius)", path)
+    if descriptor == "crh":
+        values = crh(points, n)
+    else:
+        h = vfh(points, n, binning="pcl" if descriptor == "vfh-pcl" else "paper")
+        values = fpfh_hue(h, colors[ok]) if descriptor == "fpfh-hue" and colors is not None else h
+    return ViewDescriptor(descriptor, values, int(len(points)), "file" if use_file else f"r={radius:g}")
