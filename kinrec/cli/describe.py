@@ -20,8 +20,6 @@ import numpy as np
 import typer
 
 from kinrec.cli.console import console, emit_json
-from kinrec.recognize.description import NORMAL_SOURCES
-from kinrec.recognize.description import VIEW_DESCRIPTORS as DESCRIPTORS
 
 
 def _describe(path: Path, descriptor: str, normals_from: str, radius: float) -> dict:
@@ -35,12 +33,15 @@ def _describe(path: Path, descriptor: str, normals_from: str, radius: float) -> 
 
 def command(
     views: list[Path] = typer.Argument(..., metavar="VIEW...", help="Object views (PCD files)."),
-    descriptor: str = typer.Option("vfh", "--descriptor", "-d", help=f"One of {', '.join(DESCRIPTORS)}."),
+    descriptor: str = typer.Option("vfh", "--descriptor", "-d", help="One of the descriptors above."),
     normals: str = typer.Option("auto", "--normals",
                                 help="file, estimate, or auto (the file's when it has them)."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
     json_lines: bool = typer.Option(False, "--json", help="One JSON line per view instead of a table."),
 ) -> None:
+    from kinrec.recognize.description import NORMAL_SOURCES
+    from kinrec.recognize.description import VIEW_DESCRIPTORS as DESCRIPTORS
+
     if descriptor not in DESCRIPTORS:
         raise typer.BadParameter(f"{descriptor!r} is not one of {', '.join(DESCRIPTORS)}",
                                  param_hint="--descriptor")

@@ -16,15 +16,14 @@ from pathlib import Path
 import typer
 
 from kinrec.cli.console import console, emit_json, err_console, note, plain_table
-from kinrec.cli.options import method_option
+from kinrec.cli.options import method_option, resolve_method
 from kinrec.errors import InputError
-from kinrec.evaluate.report import format_figure as fmt
 
 
 def command(
     dataset: Path = typer.Argument(..., help="View dataset (folder per object) or scene folder."),
     db: Path | None = typer.Option(None, "--db", help="Model database to score (not needed with --split)."),
-    method: str = method_option(),
+    method: str | None = method_option(),
     split: str | None = typer.Option(
         None, "--split", help="even-odd, leave-one-out, kfold:K (views); leave-one-scene-out, kfold:K "
         "(scenes)."),
@@ -50,9 +49,9 @@ def command(
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions
     from kinrec.evaluate.splits import parse_split
-    from kinrec.recognize import get_method, load_method_configs
+    from kinrec.recognize import load_method_configs
 
-    get_method(method)  # an unknown name fails first
+    method = resolve_method(method)  # an unknown name fails first
     if not dataset.exists():
         raise InputError("dataset not found", dataset)
     parsed_split = parse_split(split) if split else None
@@ -111,6 +110,8 @@ def _run_with_progress(dataset: Path, models, options, *, quiet: bool):  # noqa:
 
 
 def _print_summary(report: dict, out_dir: Path) -> None:
+    from kinrec.evaluate.report import format_figure as fmt
+
     s, idn = report["summary"], report["identity"]
     head = (f"[bold]{Path(report['dataset']).name}[/] ({report['kind']}), {report['method']}, "
             f"split {report['split'] or 'database'}: {s['n_frames']} frames, {report['n_folds']} fold(s), "

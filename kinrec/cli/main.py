@@ -76,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns (and, as a script, exits with) the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     warnings.showwarning = _show_warning  # library warnings (e.g. default intrinsics) as one line
-    refresh_method_help()
+    if "--help" in argv or "-h" in argv:
+        refresh_method_help()
     try:
         rc = app(args=argv, prog_name="kinrec", standalone_mode=False)
     except KinrecError as exc:

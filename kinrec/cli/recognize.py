@@ -8,19 +8,22 @@ Exit 1 when nothing was recognised.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from kinrec.cli.console import console, emit_json, plain_table
-from kinrec.cli.options import method_option
+from kinrec.cli.options import method_option, resolve_method
 from kinrec.errors import InputError
-from kinrec.recognize import RecognitionResult
+
+if TYPE_CHECKING:
+    from kinrec.recognize import RecognitionResult
 
 
 def command(
     scenes: list[Path] = typer.Argument(None, help="Scene files or folders (PCD, RGB-D pairs)."),
     db: Path = typer.Option(..., "--db", help="Model database (HDF5) made by `kinrec train`."),
-    method: str = method_option(),
+    method: str | None = method_option(),
     no_segment: bool = typer.Option(False, "--no-segment", help="Each input is already one object."),
     segment_method: str = typer.Option("auto", "--segment", help="Segmentation: auto, plane or tables."),
     k: int | None = typer.Option(None, "--k", help="kNN neighbours (vfh: 5) / hypotheses (fpfh-hue: 1); "
@@ -41,7 +44,8 @@ def command(
     from kinrec.db import ModelDB
     from kinrec.recognize import get_method, load_method_configs, make_recognizer
 
-    spec = get_method(method)  # an unknown name fails before the database is read
+    method = resolve_method(method)  # an unknown name fails before the database is read
+    spec = get_method(method)
     models = ModelDB(db).load()
     cfgs = load_method_configs(method, config, models.stats,
                                _known_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance}))

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.live import Live
 from rich.table import Table
 
 from kinrec.cli.console import console, emit_json
-from kinrec.recognize import Recognizer
+
+if TYPE_CHECKING:
+    from kinrec.recognize import Recognizer
 
 
 def _table(source: str, index: int, fps: float, voted: list, dets: list) -> Table:  # noqa: ANN001
