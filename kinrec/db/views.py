@@ -15,7 +15,7 @@ import numpy as np
 
 # Descriptor datasets and their lengths. Later pipelines (Hough spectrum, colour spectrum) add keys.
 DESCRIPTOR_SIZES: dict[str, int] = {
-    "vfh": 308,       # kinrec.features.vfh, binning="paper"
+    "vfh": 308,       # kinrec.features.vfh(..., binning="paper")
     "vfh_pcl": 308,   # binning="pcl" (PCL >= 1.10.1)
     "crh": 90,        # kinrec.features.crh
     "fpfh_hue": 255,  # kinrec.features.fpfh_hue

@@ -8,8 +8,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from rigid import scales
 
-from kinrec.features import camera_axis_rotation, centroid_f32, crh, crh_roll_candidates, roll_transform
-from kinrec.features.crh import roll_correlation
+from kinrec.features import (
+    camera_axis_rotation,
+    centroid_f32,
+    crh,
+    crh_roll_candidates,
+    roll_correlation,
+    roll_transform,
+)
 
 
 def _roll_about_line_of_sight(points, normals, degrees):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from kinrec.features._pair import as_xyz
-from kinrec.features.vfh import centroid_f32
+from kinrec.features._vfh import centroid_f32
 
 N_BINS = 90
 BIN_DEG = 360 // N_BINS  # 4

@@ -20,9 +20,9 @@ import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
+from kinrec.features._normals import radius_pairs
 from kinrec.features._pair import F32, as_xyz, pair_features_soa
-from kinrec.features.normals import radius_pairs
-from kinrec.features.vfh import _D_PI
+from kinrec.features._vfh import _D_PI
 
 N_BINS = 11
 FPFH_SIZE = 3 * N_BINS  # 33
