@@ -16,7 +16,10 @@ KINECT_CY = 239.5
 
 @dataclass(frozen=True)
 class Intrinsics:
-    """Pinhole intrinsics of the depth camera (pixels), with image size when known."""
+    """Pinhole intrinsics of the depth camera (pixels), with image size when known.
+
+    The one home of projection (``project``) and back-projection (``backproject``) in kinrec.
+    """
 
     fx: float = KINECT_FX
     fy: float = KINECT_FY
@@ -34,14 +37,93 @@ class Intrinsics:
         """(3, 3) float64 camera matrix."""
         return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1]], dtype=np.float64)
 
-    def project(self, points: np.ndarray) -> np.ndarray:
-        """Pixel coordinates of camera-frame points.
+    def pixel_rays(self, width: int | None = None, height: int | None = None, *,
+                   origin: tuple[int, int] = (0, 0), dtype: type = np.float32
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """The pinhole rays of a pixel grid, separated by axis: ``x = ru[u] z``, ``y = rv[v] z``.
 
-        points: (N, 3) float, z > 0. Returns (N, 2) float64 (u, v).
+        Parameters
+        ----------
+        width, height : int, optional
+            Size of the grid (default: the camera's image size).
+        origin : (2,) int
+            Full-image pixel (u, v) of the grid's (0, 0), for a crop of the image.
+        dtype : numpy float type
+            Arithmetic of ``(u - cx) / fx`` (float32 as the OpenNI / PCL grabbers).
+
+        Returns
+        -------
+        ru : (width,) array of ``dtype``
+            ``(origin_u + i - cx) / fx``.
+        rv : (height,) array of ``dtype``
+            ``(origin_v + j - cy) / fy``.
         """
-        p = np.asarray(points, dtype=np.float64)
+        width = self.width if width is None else width
+        height = self.height if height is None else height
+        ru = (np.arange(width, dtype=dtype) + dtype(origin[0]) - dtype(self.cx)) / dtype(self.fx)
+        rv = (np.arange(height, dtype=dtype) + dtype(origin[1]) - dtype(self.cy)) / dtype(self.fy)
+        return ru, rv
+
+    def backproject(self, depth: np.ndarray, uv: np.ndarray | None = None, *,
+                    origin: tuple[int, int] = (0, 0), dtype: type = np.float32) -> np.ndarray:
+        """Camera-frame points of pixels with a depth: ``x = (u - cx) / fx z``, ``y = (v - cy) / fy z``.
+
+        The inverse of ``project`` for points in front of the camera (as ``depth_image_proc`` /
+        PCL's ``OpenNIGrabber`` convert depth images to clouds).
+
+        Parameters
+        ----------
+        depth : (H, W) or, with ``uv``, (N,) array of float
+            Depth in metres along +z; NaN, 0 or negative where the sensor had no reading.
+        uv : (N, 2) array of float or int, optional
+            Pixel (u, v) of each depth value; without it ``depth`` is an image and its pixel
+            (i, j) is ``(origin_u + i, origin_v + j)``.
+        origin : (2,) int
+            Full-image pixel of the depth image's (0, 0), for crops (ignored with ``uv``).
+        dtype : numpy float type
+            Arithmetic precision (float32 as the OpenNI grabber; the result is float32 either way).
+
+        Returns
+        -------
+        (H*W, 3) or (N, 3) array of float32
+            Points in metres, row-major for an image (point ``j*W + i`` is pixel (i, j)), NaN rows
+            where there is no reading.
+        """
+        z = np.asarray(depth, dtype=dtype)
+        z = np.where(z > 0, z, dtype(np.nan))
+        if uv is not None:
+            pix = np.asarray(uv, dtype=dtype).reshape(-1, 2)
+            if len(pix) != z.size:
+                raise ValueError(f"{len(pix)} pixels for {z.size} depth values")
+            z = z.reshape(-1)
+            ru = (pix[:, 0] - dtype(self.cx)) / dtype(self.fx)
+            rv = (pix[:, 1] - dtype(self.cy)) / dtype(self.fy)
+            return np.stack([ru * z, rv * z, z], axis=1).astype(np.float32, copy=False)
+        h, w = z.shape
+        ru, rv = self.pixel_rays(w, h, origin=origin, dtype=dtype)
+        points = np.empty((h, w, 3), dtype=np.float32)
+        np.multiply(ru[None, :], z, out=points[..., 0], casting="same_kind")
+        np.multiply(rv[:, None], z, out=points[..., 1], casting="same_kind")
+        points[..., 2] = z
+        return points.reshape(-1, 3)
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Pixel coordinates of camera-frame points: ``u = fx x / z + cx``, ``v = fy y / z + cy``.
+
+        Parameters
+        ----------
+        points : (N, 3) array of float
+            Camera-frame points; z <= 0 gives inf or NaN pixels (no warning), for callers to mask.
+
+        Returns
+        -------
+        (N, 2) array of float64
+            (u, v), unrounded (pixel centres are integers).
+        """
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         z = p[:, 2]
-        return np.stack([self.fx * p[:, 0] / z + self.cx, self.fy * p[:, 1] / z + self.cy], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.stack([self.fx * p[:, 0] / z + self.cx, self.fy * p[:, 1] / z + self.cy], axis=1)
 
     def scaled(self, width: int, height: int) -> Intrinsics:
         """The same camera at another resolution (e.g. the 320x240 OpenNI Dummy device)."""

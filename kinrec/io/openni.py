@@ -396,31 +396,18 @@ def intrinsics_from_fov(width: int, height: int, hfov: float, vfov: float) -> In
     return Intrinsics(fx, fy, (width - 1) / 2.0, (height - 1) / 2.0, width, height)
 
 
-def pixel_rays(intrinsics: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
-    """((W,) (u - cx) / fx, (H,) (v - cy) / fy) float32: x = rays[0][u] z, y = rays[1][v] z."""
-    k = intrinsics
-    return ((np.arange(k.width, dtype=np.float32) - np.float32(k.cx)) / np.float32(k.fx),
-            (np.arange(k.height, dtype=np.float32) - np.float32(k.cy)) / np.float32(k.fy))
-
-
 def raw_to_frame(raw: RawFrame, intrinsics: Intrinsics, *, depth_scale: float = DEPTH_SCALE,
-                 grids: tuple[np.ndarray, np.ndarray] | None = None, source: str | None = None) -> Frame:
+                 source: str | None = None) -> Frame:
     """Back-project an OpenNI depth image (+ colour) into an organised ``Frame``.
 
     raw.depth: (H, W) uint16, ``depth_scale`` metres per unit, 0 = no reading; raw.color: (h, w, 3)
     uint8 RGB or None (resized to H x W if its size differs). intrinsics: the depth image's camera
-    (the colour camera's when the depth is registered). grids: ``pixel_rays(intrinsics)``, to reuse.
+    (the colour camera's when the depth is registered).
     Returns points (H*W, 3) float32 metres, row-major, NaN rows where depth is 0 (x = (u - cx) z / fx,
     y = (v - cy) z / fy); colours (H*W, 3) uint8; timestamp in seconds; the device's frame index.
     """
     h, w = raw.depth.shape
-    rays_u, rays_v = grids if grids is not None else pixel_rays(intrinsics)
-    z = raw.depth.astype(np.float32) * np.float32(depth_scale)
-    z[raw.depth == 0] = np.nan
-    points = np.empty((h, w, 3), dtype=np.float32)
-    np.multiply(rays_u[None, :], z, out=points[..., 0])
-    np.multiply(rays_v[:, None], z, out=points[..., 1])
-    points[..., 2] = z
+    points = intrinsics.backproject(raw.depth.astype(np.float32) * np.float32(depth_scale))
     colors = None
     if raw.color is not None:
         color = raw.color
@@ -499,7 +486,6 @@ class OpenNISource:
         self._started_at: float | None = None
         self._skipped = False
         self._stop = threading.Event()
-        self._grids: tuple[np.ndarray, np.ndarray] | None = None
         self._closed = True
 
     # -- opening -------------------------------------------------------------------------------
@@ -658,7 +644,6 @@ class OpenNISource:
         except Exception:
             self.intrinsics = Intrinsics.kinect_v1().scaled(w, h)
             self.intrinsics_source = "Kinect v1 defaults (the stream reports no field of view)"
-        self._grids = pixel_rays(self.intrinsics)
 
     # -- reading -------------------------------------------------------------------------------
 
@@ -804,7 +789,7 @@ class OpenNISource:
         h, w = raw.depth.shape
         if (w, h) != (self.intrinsics.width, self.intrinsics.height):
             raise InputError(f"frame of {w}x{h} from a {self.depth_mode} stream", self.name)
-        frame = raw_to_frame(raw, self.intrinsics, depth_scale=scale, grids=self._grids, source=self.name)
+        frame = raw_to_frame(raw, self.intrinsics, depth_scale=scale, source=self.name)
         frame.meta.update(registered=self.registration, intrinsics_source=self.intrinsics_source)
         return frame
 

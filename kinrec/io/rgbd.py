@@ -263,22 +263,22 @@ def _sized(intrinsics: Intrinsics, width: int, height: int) -> Intrinsics:
 # ----------------------------------------------------------------------------- geometry
 
 def depth_to_points(depth_m: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
-    """Back-project a depth image through a pinhole camera.
+    """Back-project a depth image through a pinhole camera (``Intrinsics.backproject``).
 
-    depth_m: (H, W) float depth in metres, NaN (or 0) where there is no reading.
-    Returns (H*W, 3) float32 points, row-major (point v*W + u is pixel (u, v)), NaN rows where
-    there is no reading: x = (u - cx) z / fx, y = (v - cy) z / fy.
+    Parameters
+    ----------
+    depth_m : (H, W) array of float
+        Depth in metres, NaN (or 0) where there is no reading.
+    intrinsics : Intrinsics
+        The depth camera.
+
+    Returns
+    -------
+    (H*W, 3) array of float32
+        Row-major points (point v*W + u is pixel (u, v)), NaN rows where there is no reading:
+        x = (u - cx) / fx z, y = (v - cy) / fy z, in float32 arithmetic.
     """
-    z = np.asarray(depth_m, dtype=np.float32)
-    z = np.where(z > 0, z, np.float32(np.nan))
-    h, w = z.shape
-    u = (np.arange(w, dtype=np.float32) - np.float32(intrinsics.cx)) / np.float32(intrinsics.fx)
-    v = (np.arange(h, dtype=np.float32) - np.float32(intrinsics.cy)) / np.float32(intrinsics.fy)
-    points = np.empty((h, w, 3), dtype=np.float32)
-    points[..., 0] = u[None, :] * z
-    points[..., 1] = v[:, None] * z
-    points[..., 2] = z
-    return points.reshape(-1, 3)
+    return intrinsics.backproject(depth_m)
 
 
 def register_depth(depth_m: np.ndarray, depth_intrinsics: Intrinsics, color_intrinsics: Intrinsics,
@@ -299,8 +299,7 @@ def register_depth(depth_m: np.ndarray, depth_intrinsics: Intrinsics, color_intr
     if len(moved) == 0:
         return out.reshape(hc, wc)
     z = moved[:, 2]
-    u = np.rint(color_intrinsics.fx * moved[:, 0] / z + color_intrinsics.cx).astype(np.int64)
-    v = np.rint(color_intrinsics.fy * moved[:, 1] / z + color_intrinsics.cy).astype(np.int64)
+    u, v = np.rint(color_intrinsics.project(moved)).astype(np.int64).T
     inside = (u >= 0) & (u < wc) & (v >= 0) & (v < hc)
     lin, z = v[inside] * wc + u[inside], z[inside]
     order = np.lexsort((z, lin))  # by pixel, then nearest first

@@ -96,21 +96,24 @@ def read_loc(path: str | Path) -> tuple[int, int]:
 
 def crop_to_points(depth_mm: np.ndarray, left: int, top: int, depth_scale: float = DEFAULT_DEPTH_SCALE
                    ) -> np.ndarray:
-    """Back-project a depth crop as ``depthToCloud.m``.
+    """Back-project a depth crop as ``depthToCloud.m`` (float64 arithmetic, as MATLAB).
 
-    depth_mm: (h, w) depth units (0 = none); left, top: 1-based crop origin from ``_loc.txt``.
-    Returns (h*w, 3) float32, row-major, NaN where depth is 0.
+    Parameters
+    ----------
+    depth_mm : (h, w) array of uint16
+        Depth units (0 = no reading).
+    left, top : int
+        1-based crop origin from ``_loc.txt``.
+    depth_scale : float
+        Metres per depth unit.
+
+    Returns
+    -------
+    (h*w, 3) array of float32
+        Row-major points, NaN rows where the depth is 0.
     """
-    h, w = depth_mm.shape
     z = depth_mm.astype(np.float64) * depth_scale
-    z[depth_mm == 0] = np.nan
-    xs = np.arange(w) + left - WASHINGTON_CENTER[0]  # = 1-based column + left - 1 - 320
-    ys = np.arange(h) + top - WASHINGTON_CENTER[1]
-    points = np.empty((h, w, 3), dtype=np.float32)
-    points[..., 0] = xs[None, :] * z / WASHINGTON_FOCAL
-    points[..., 1] = ys[:, None] * z / WASHINGTON_FOCAL
-    points[..., 2] = z
-    return points.reshape(-1, 3)
+    return WASHINGTON_INTRINSICS.backproject(z, origin=(left - 1, top - 1), dtype=np.float64)
 
 
 def read_washington(path: str | Path, *, depth_scale: float | None = None) -> Frame:

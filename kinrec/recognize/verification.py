@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from kinrec.frame import Intrinsics
 from kinrec.geometry import transform_points
 
 
@@ -60,9 +61,9 @@ class SceneDepth:
         p = np.asarray(points, dtype=np.float64)
         h, w = self.z.shape
         z = p[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.round(self.fx * p[:, 0] / z + self.cx).astype(np.int64)
-            v = np.round(self.fy * p[:, 1] / z + self.cy).astype(np.int64)
+        uv = Intrinsics(self.fx, self.fy, self.cx, self.cy, w, h).project(p)
+        with np.errstate(invalid="ignore"):
+            u, v = np.round(uv).astype(np.int64).T
         inside = (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
         out = np.zeros(len(p), dtype=bool)
         zs = self.z[v[inside], u[inside]]
