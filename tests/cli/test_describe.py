@@ -47,14 +47,24 @@ def test_describe_estimated_normals_and_several_views(data_dir, reference, capsy
     assert np.abs(np.asarray(recs[0]["values"]) - ref).sum() < 0.1 * ref.sum()
 
 
-def test_describe_colour_descriptors(data_dir, capsys):
-    milk = data_dir / "pcl_samples" / "milk_color.pcd"
+def test_describe_colour_descriptors(samples_dir, capsys):
+    milk = samples_dir / "train" / "milk" / "milk_color.pcd"
     assert main(["describe", str(milk), "-d", "fpfh-hue", "--json"]) == 0
     (rec,) = _json_lines(capsys)
     assert len(rec["values"]) == 255 and sum(rec["values"][135:]) == pytest.approx(100, abs=1e-3)
     assert main(["describe", str(milk), "-d", "hs-hist", "--json"]) == 0
     (rec,) = _json_lines(capsys)
     assert len(rec["values"]) == 960 and sum(rec["values"]) == pytest.approx(1.0, abs=1e-4)
+
+
+def test_describe_table_on_a_sample(samples_dir, capsys):
+    view = samples_dir / "train" / "vfh_100.919.00" / "1258146320333_cluster_0.pcd"
+    assert main(["describe", str(view), "-d", "crh", "--json"]) == 0
+    (rec,) = _json_lines(capsys)
+    assert len(rec["values"]) == 90 and rec["normals"] == "r=0.015"  # the sample has no normals
+    assert main(["describe", str(view), "-d", "crh"]) == 0
+    out = capsys.readouterr().out
+    assert "crh" in out and str(rec["n_points"]) in out and "r=0.015" in out
 
 
 def test_describe_table(data_dir, capsys):
@@ -64,14 +74,14 @@ def test_describe_table(data_dir, capsys):
     assert "crh" in out and "3484" in out and "90" in out
 
 
-def test_describe_errors(data_dir, tmp_path, capsys):
-    bunny = data_dir / "pcl_samples" / "bun0.pcd"
+def test_describe_errors(samples_dir, tmp_path, capsys):
+    bunny = samples_dir / "bun0.pcd"
     assert main(["describe", str(tmp_path / "missing.pcd")]) == 2
     assert "missing.pcd" in capsys.readouterr().err
     assert main(["describe", str(bunny), "-d", "hs-hist"]) == 2  # bun0 has no colour
     err = capsys.readouterr().err
     assert err.startswith("kinrec: error:") and "colour" in err
-    assert main(["describe", str(data_dir / "pcl_samples" / "milk.pcd"), "--normals", "file"]) == 2
+    assert main(["describe", str(samples_dir / "train" / "milk" / "milk_color.pcd"), "--normals", "file"]) == 2
     assert "normal" in capsys.readouterr().err
     assert main(["describe", str(bunny), "-d", "sift"]) == 2
     assert main(["describe", str(bunny), "--radius", "-1"]) == 2

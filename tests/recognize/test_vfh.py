@@ -78,3 +78,47 @@ def test_unknown_object_scores_below_known(views, models, data_dir: Path) -> Non
     other = _object_views(data_dir / "vfh_views" / "401.431.44")[1]  # a tall bottle, not trained
     unknown = rec.recognize(load_frame(other), segment=False).detections[0]
     assert unknown.confidence < known.confidence
+
+
+# --- the same checks on the samples (three views each of three objects of the same PCL data) ----------
+
+SAMPLE_OBJECTS = ("vfh_100.919.00", "vfh_200.921.07", "vfh_401.431.44")
+
+
+@pytest.fixture(scope="module")
+def sample_views(samples_dir: Path) -> dict[str, list[Path]]:
+    return {o: sorted((samples_dir / "train" / o).glob("*.pcd")) for o in SAMPLE_OBJECTS}
+
+
+@pytest.mark.parametrize("unknown", SAMPLE_OBJECTS)
+def test_samples_leave_one_object_out(sample_views, unknown) -> None:
+    """Trained on views 0 and 2 of two objects: view 1 of each is named, with a rigid pose; the third
+    object is unknown and less confident than every known one."""
+    known = [o for o in SAMPLE_OBJECTS if o != unknown]
+    models = build_models(describe_jobs([ViewJob(o, o, "", v) for o in known
+                                         for v in sample_views[o][0::2]]).records)
+    assert {"vfh_accept", "vfh_reject", "vfh_unknown"} <= set(models.stats)
+    rec = make_recognizer("vfh", models)
+    confidences = []
+    for obj in known:
+        det = rec.recognize(load_frame(sample_views[obj][1]), segment=False).detections[0]
+        assert det.name == obj and det.category == obj
+        assert det.pose is not None
+        np.testing.assert_allclose(det.pose[:3, :3] @ det.pose[:3, :3].T, np.eye(3), atol=1e-6)
+        confidences.append(det.confidence)
+    stranger = rec.recognize(load_frame(sample_views[unknown][1]), segment=False).detections[0]
+    assert stranger.name == "unknown" and stranger.confidence < min(confidences)
+
+
+def test_samples_rolled_view_recovers_the_roll(sample_views) -> None:
+    obj = SAMPLE_OBJECTS[0]
+    models = build_models(describe_jobs([ViewJob(o, o, "", v) for o in SAMPLE_OBJECTS
+                                         for v in sample_views[o]]).records)
+    rolled = _roll(load_frame(sample_views[obj][0], drop_nan=True).points, np.radians(60))
+    det = make_recognizer("vfh", models).recognize(Frame(points=rolled), segment=False).detections[0]
+    assert det.name == obj
+    view = next(h for h in det.hypotheses if h.name == obj and h.pose is not None)
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(rolled).query(transform_points(view.pose, models.cloud(view.view_id)))
+    assert np.median(d) < 0.005
