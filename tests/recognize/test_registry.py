@@ -1,0 +1,93 @@
+"""The pipeline registry: names, lookup errors, config loading from each method's TOML table,
+calibration through ``Method.calibrate``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kinrec.errors import InputError
+from kinrec.recognize import (
+    FpfhHueConfig,
+    Method,
+    VerificationConfig,
+    VfhConfig,
+    get_method,
+    load_method_configs,
+    make_recognizer,
+    method_names,
+    register,
+    unregister,
+)
+from kinrec.recognize.calibration import names_and_descriptors
+from kinrec.recognize.registry import calibrate_all
+
+
+def test_built_in_methods_default_first() -> None:
+    assert method_names()[:2] == ("vfh", "fpfh-hue")
+    vfh = get_method("vfh")
+    assert vfh.config is VfhConfig and vfh.table == "vfh" and {"vfh", "crh"} <= set(vfh.descriptors)
+    with pytest.raises(InputError, match="unknown method 'hough'; choose one of vfh, fpfh-hue"):
+        get_method("hough")
+
+
+def test_verification_sits_inside_the_vfh_config(tmp_path: Path) -> None:
+    assert VfhConfig().verification == VerificationConfig()
+    assert not hasattr(VerificationConfig(), "inlier_distance")  # defined once, in VfhConfig
+    toml = tmp_path / "c.toml"
+    toml.write_text("[vfh]\nk = 7\ninlier_distance = 0.008\n[vfh.verification]\noutlier_weight = 1.5\n"
+                    "[fpfh_hue]\nunknown_distance = 60\n[describe]\nnormal_radius = 0.02\n[segment]\nz_max = 1.2\n")
+    vfh = load_method_configs("vfh", toml, {"describe_binning": "pcl"}, {"k": 9})
+    assert vfh.pipeline.k == 9 and vfh.pipeline.inlier_distance == 0.008  # the override wins over TOML
+    assert vfh.pipeline.verification == VerificationConfig(outlier_weight=1.5)
+    assert vfh.describe.binning == "pcl" and vfh.describe.normal_radius == 0.02  # the database's binning
+    assert vfh.segment is not None and vfh.segment.z_max == 1.2
+    fh = load_method_configs("fpfh-hue", toml)
+    assert fh.pipeline == FpfhHueConfig(unknown_distance=60.0) and fh.method.name == "fpfh-hue"
+    assert load_method_configs("vfh").segment is None
+    toml.write_text("[vfh.verification]\nlambda = 2\n")
+    with pytest.raises(InputError, match="lambda"):
+        load_method_configs("vfh", toml)
+
+
+def test_calibration_runs_each_method_whose_descriptors_exist() -> None:
+    rng = np.random.default_rng(0)
+    names = np.repeat(["a", "b", "c"], 4)
+    fh = rng.random((12, 255)).astype(np.float32) * 10
+    stats = calibrate_all(names_and_descriptors({"fpfh_hue": fh}, names))
+    assert "fpfh_hue_unknown" in stats and not any(k.startswith("vfh") for k in stats)
+    assert stats == get_method("fpfh-hue").calibrate(names_and_descriptors({"fpfh_hue": fh}, names))
+
+
+class _Echo:
+    """A pipeline that keeps its config and names nothing."""
+
+    def __init__(self, models, config, describe) -> None:
+        self.config = config
+
+    def recognize(self, objects, scene):
+        return []
+
+
+def test_register_a_method_and_check_its_needs(samples_dir: Path) -> None:
+    from kinrec.recognize.training import build_models, describe_jobs, jobs_from_folders
+
+    jobs, _ = jobs_from_folders(samples_dir / "train")
+    models = build_models(describe_jobs(jobs[:3]).records)
+    register(Method(name="echo", pipeline=_Echo, config=VfhConfig, table="echo", descriptors=("sift",),
+                    calibrate=None, summary="test"))
+    try:
+        assert "echo" in method_names()
+        with pytest.raises(InputError, match="no sift descriptors"):
+            make_recognizer("echo", models)
+        register(Method(name="echo", pipeline=_Echo, config=VfhConfig, table="echo", descriptors=(),
+                        calibrate=None, summary="test"))
+        rec = make_recognizer("echo", models, VfhConfig(k=2))
+        assert rec.pipeline.config == VfhConfig(k=2)
+        with pytest.raises(TypeError, match="VfhConfig"):
+            make_recognizer("echo", models, FpfhHueConfig())
+    finally:
+        unregister("echo")
+    assert "echo" not in method_names()
