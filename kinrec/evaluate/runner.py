@@ -33,6 +33,7 @@ from kinrec.io.groundtruth import GTObject, ObjectAnnotation, gt_objects, load_g
 from kinrec.recognize import RecognitionResult, describe_view, make_recognizer
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.detection import Detection
+from kinrec.recognize.registry import DEFAULT_METHOD
 from kinrec.recognize.training import build_models, table_plane
 from kinrec.recognize.voting import MultiFrameVote, renamed_by_vote, vote_detections
 from kinrec.segment.config import SegmentConfig
@@ -49,7 +50,7 @@ T = TypeVar("T")
 class EvalOptions:
     """What ``evaluate_dataset`` runs (the CLI's options)."""
 
-    method: str = "vfh"
+    method: str = DEFAULT_METHOD  # a registered --method name
     split: Split | None = None
     unknown: frozenset[str] = frozenset()
     gt_masks: bool = False
