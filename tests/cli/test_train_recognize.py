@@ -82,13 +82,20 @@ def test_corrupt_database_is_one_line_exit_2(tmp_path: Path, samples_dir: Path, 
     assert rc == 2 and len(err) == 1 and "bad.h5" in err[0] and "Traceback" not in err[0]
 
 
-def test_train_skips_descriptor_files(data_dir: Path, tmp_path: Path, capsys) -> None:
-    """vfh_views holds PCL's *_vfh.pcd descriptor files beside the views: skipped with a note."""
-    src = data_dir / "vfh_views" / "000.580.67"
+def _pcl_vfh_file(path: Path) -> None:
+    """A descriptor file as PCL's VFH tutorial writes beside each view: one point of 308 ``vfh`` bins."""
+    values = " ".join(["0.5"] * 308)
+    path.write_text("# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS vfh\nSIZE 4\nTYPE F\n"
+                    f"COUNT 308\nWIDTH 1\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 1\nDATA ascii\n{values}\n")
+
+
+def test_train_skips_descriptor_files(samples_dir: Path, tmp_path: Path, capsys) -> None:
+    """PCL's *_vfh.pcd descriptor files beside the views (as in its vfh_views data): skipped with a note."""
     ds = tmp_path / "ds" / "obj"
     ds.mkdir(parents=True)
-    for f in sorted(src.iterdir())[:6]:
+    for f in sorted((samples_dir / "train" / "vfh_100.919.00").glob("*.pcd")):
         (ds / f.name).write_bytes(f.read_bytes())
+        _pcl_vfh_file(ds / f"{f.stem}_vfh.pcd")
     assert main(["train", str(tmp_path / "ds"), "--db", str(tmp_path / "v.h5"), "--json"]) == 0
     summary = _lines(capsys.readouterr().out)[-1]
     assert summary["views_added"] == 3 and summary["skipped"] == 3
