@@ -28,24 +28,23 @@ existing rows are neither rewritten nor recomputed (adding an object must not re
 A new descriptor key is a new dataset under ``/descriptors``; readers take whatever keys are there,
 so it needs no schema bump.
 
-Writes are atomic: the file is copied to ``<path>.tmp-<pid>`` in the same directory, the copy is
-modified, flushed, fsync'ed and renamed over the original with ``os.replace``. A writer killed
-midway leaves the old file intact; its temp file is removed by the next write. One writer at a
-time: a write holds an exclusive ``flock`` on ``.<name>.lock`` beside the file (removed when the
-write ends), so two processes appending at once both land, one after the other; a writer waits up
-to a minute for another before giving up with an error. Readers take no lock: they see the file
-as it was before or after a write, never during one.
+Writes are atomic (``kinrec.io.atomic``): the file is copied to ``<path>.tmp-<pid>`` in the same
+directory, the copy is modified, flushed, fsync'ed and renamed over the original with
+``os.replace``. A writer killed midway leaves the old file intact; its temp file is removed by the
+next write. One writer at a time (``kinrec.db.lock``): a write holds an exclusive ``flock`` on
+``.<name>.lock`` beside the file (removed when the write ends), so two processes appending at once
+both land, one after the other; a writer waits up to a minute for another before giving up with an
+error. Readers take no lock: they see the file as it was before or after a write, never during one.
+The text export (``export_text``) is ``kinrec.db.export``.
 """
 
 from __future__ import annotations
 
 import contextlib
-import glob
 import json
 import os
 import re
 import shutil
-import time
 from collections.abc import Iterator
 from datetime import datetime, timezone
 from pathlib import Path
@@ -54,13 +53,10 @@ from typing import IO, Any
 import h5py
 import numpy as np
 
+from kinrec.db import export, lock
 from kinrec.db.views import DESCRIPTOR_SIZES, ModelViews, ViewRecord
 from kinrec.errors import DatabaseError
-
-try:
-    import fcntl
-except ImportError:  # pragma: no cover - Windows: no advisory locks, one writer at a time is up to the user
-    fcntl = None  # type: ignore[assignment]
+from kinrec.io import atomic
 
 FORMAT = "kinrec-model-db"
 SCHEMA_VERSION = 1
@@ -71,7 +67,6 @@ _CORRUPT = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError, 
 _TEXT_COLUMNS = ("name", "category", "color", "source", "time", "meta")
 _ROW_CHUNK = 256          # views per chunk of the per-view datasets
 _POINT_CHUNK = 4096       # points per chunk of /clouds/* (48 KiB)
-_LOCK_WAIT = 60.0         # s a writer waits for another one before giving up
 
 
 def _descriptor_chunk(width: int) -> int:
@@ -87,25 +82,6 @@ def _kinrec_version() -> str:
     from kinrec import __version__
 
     return __version__
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by someone else
-        return True
-    return True
-
-
-def _fsync_dir(directory: Path) -> None:
-    with contextlib.suppress(OSError):  # not every filesystem lets a directory be fsync'ed
-        fd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
 
 
 def _resizable(group: h5py.Group, name: str, tail: tuple[int, ...], dtype: Any, chunk: int,
@@ -297,108 +273,51 @@ class ModelDB:
         """The file a write replaces: through a symlink, the real file (the link stays a link)."""
         return self.path.resolve() if self.path.is_symlink() else self.path
 
-    def _clean_stale_temps(self, target: Path) -> None:
-        """Remove temp files left by writers that died (their pid is gone) or by this process."""
-        prefix = target.name + ".tmp-"
-        for p in target.parent.glob(glob.escape(prefix) + "*"):
-            m = re.match(r"(\d+)$", p.name[len(prefix):])
-            if m is None:
-                continue
-            pid = int(m.group(1))
-            if pid == os.getpid() or not _pid_alive(pid):
-                with contextlib.suppress(OSError):
-                    p.unlink()
-
     @contextlib.contextmanager
     def _write_lock(self) -> Iterator[None]:
-        """Hold the exclusive write lock: ``flock`` on ``.<name>.lock`` beside the file.
-
-        The lock file is removed before the lock is released; a writer that locked a file since
-        removed (or replaced) sees the path no longer names it and tries again, so two writers never
-        both hold the lock. Re-entrant within one ``ModelDB`` object.
-        """
-        if self._lock_depth or fcntl is None:
+        """Hold the exclusive write lock (``kinrec.db.lock``); re-entrant within one ``ModelDB``."""
+        if self._lock_depth:
             self._lock_depth += 1
             try:
                 yield
             finally:
                 self._lock_depth -= 1
             return
-        target = self._target()
-        lock_path = target.with_name(f".{target.name}.lock")
-        deadline = time.monotonic() + _LOCK_WAIT
-        while True:
+        with lock.write_lock(self._target(), owner=self.path):
+            self._lock_depth = 1
             try:
-                fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as exc:
-                raise DatabaseError(f"cannot create the write lock {lock_path.name}: {_short(exc)}",
-                                    self.path) from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                os.close(fd)
-                if time.monotonic() >= deadline:
-                    raise DatabaseError(f"another process has been writing it for {_LOCK_WAIT:g} s "
-                                        f"(lock {lock_path.name}); try again later", self.path) from None
-                time.sleep(0.02)
-                continue
-            try:
-                same = os.fstat(fd).st_ino == os.stat(lock_path).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)  # locked a lock file its holder has just removed: take the new one
-        self._lock_depth = 1
-        try:
-            yield
-        finally:
-            self._lock_depth = 0
-            with contextlib.suppress(OSError):
-                lock_path.unlink()
-            os.close(fd)
+                yield
+            finally:
+                self._lock_depth = 0
 
     @contextlib.contextmanager
     def _writing(self, copy: bool = True) -> Iterator[h5py.File]:
         """Under the write lock, yield the database copied aside (or a new empty file), then fsync
-        and rename it over."""
+        and rename it over (``kinrec.io.atomic.replacing``)."""
         with self._write_lock():
             if copy:
                 with self._open_read():  # the file may have changed since it was opened
                     pass
             target = self._target()
-            self._clean_stale_temps(target)
-            tmp = target.with_name(f"{target.name}.tmp-{os.getpid()}")
+            atomic.remove_stale_temps(target)
             try:
-                if copy:
-                    shutil.copyfile(target, tmp)
-                    shutil.copymode(target, tmp)
-                f = h5py.File(tmp, "r+" if copy else "w")
-            except OSError as exc:
-                with contextlib.suppress(OSError):
-                    tmp.unlink()
-                raise DatabaseError(f"cannot write beside it: {_short(exc)}", self.path) from None
-            try:
-                try:
-                    yield f
-                    f.attrs["modified"] = _now()
-                finally:
-                    f.close()
-                fd = os.open(tmp, os.O_RDONLY)
-                try:
-                    os.fsync(fd)
-                finally:
-                    os.close(fd)
-                os.replace(tmp, target)
-                _fsync_dir(target.parent)
-            except OSError as exc:
-                with contextlib.suppress(OSError):
-                    tmp.unlink()
-                raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
-            except BaseException:
-                with contextlib.suppress(OSError):
-                    tmp.unlink()
+                with atomic.replacing(target) as tmp:
+                    try:
+                        if copy:
+                            shutil.copyfile(target, tmp)
+                            shutil.copymode(target, tmp)
+                        f = h5py.File(tmp, "r+" if copy else "w")
+                    except OSError as exc:
+                        raise DatabaseError(f"cannot write beside it: {_short(exc)}", self.path) from None
+                    try:
+                        yield f
+                        f.attrs["modified"] = _now()
+                    finally:
+                        f.close()
+            except DatabaseError:
                 raise
+            except OSError as exc:
+                raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
 
     # -- writing -----------------------------------------------------------------------------
 
@@ -669,14 +588,7 @@ class ModelDB:
         stats = self.stats
         with self._open_read() as f:
             raw = _read_raw(f)
-        if hasattr(out, "write"):
-            _write_text(out, info, stats, raw)  # type: ignore[arg-type]
-            return
-        try:
-            with open(out, "w", encoding="utf-8") as stream:  # type: ignore[arg-type]
-                _write_text(stream, info, stats, raw)
-        except OSError as exc:
-            raise DatabaseError(f"cannot write export: {exc.strerror or exc}", out) from None  # type: ignore[arg-type]
+        export.export_text(out, info, stats, raw)
 
     def __repr__(self) -> str:
         return f"ModelDB({str(self.path)!r})"
@@ -729,44 +641,3 @@ def _read_raw(f: h5py.File) -> dict[str, Any]:
         "normals": f["clouds/normals"][()] if "normals" in f["clouds"] else None,
         "offsets": f["clouds/offsets"][()],
     }
-
-
-def _line(text: object) -> str:
-    """A free-text field on one line of the dump."""
-    return str(text).replace("\\", "\\\\").replace("\n", "\\n").replace("\r", "\\r")
-
-
-def _fmt(values: np.ndarray) -> str:
-    """Shortest text that reads back to the same float32 / float64 value (numpy scalar ``str``)."""
-    return " ".join(str(x) for x in np.ravel(values))
-
-
-def _write_text(out: IO[str], info: dict[str, Any], stats: dict[str, Any], raw: dict[str, Any]) -> None:
-    v = raw["views"]
-    w = out.write
-    w(f"# kinrec model database {info['path']}\n")
-    w(f"# format {info['format']} schema {info['schema_version']}; {info['n_views']} views of "
-      f"{info['n_objects']} objects; created {info['created']}, modified {info['modified']}\n")
-    w("# descriptors: " + (", ".join(f"{k} ({d})" for k, d in info["descriptors"].items()) or "none") + "\n")
-    w(f"stats: {json.dumps(stats, sort_keys=True)}\n")
-    offsets = raw["offsets"]
-    for i in range(len(v["view_id"])):
-        w("\n")
-        w(f"[view {int(v['view_id'][i])}]\n")
-        w(f"name: {_line(v['name'][i])}\n")
-        w(f"category: {_line(v['category'][i])}\n")
-        w(f"color: {_line(v['color'][i])}\n")
-        w(f"source: {_line(v['source'][i])}\n")
-        w(f"time: {_line(v['time'][i])}\n")
-        for key, value in json.loads(v["meta"][i]).items():
-            w(f"meta.{_line(key)}: {_line(value)}\n")
-        w(f"n_points: {int(v['n_points'][i])}\n")
-        w(f"centroid: {_fmt(v['centroid'][i])}\n")
-        w(f"size: {_fmt(v['size'][i])}\n")
-        pose = v["pose"][i]
-        w(f"pose: {'unknown' if np.isnan(pose).all() else _fmt(pose)}\n")
-        w(f"cloud_points: {int(offsets[i + 1] - offsets[i])}"
-          f"{' (with normals)' if v['has_normals'][i] else ''}\n")
-        for key, values in raw["descriptors"].items():
-            row = values[i]
-            w(f"{key} ({len(row)}): {'absent' if np.isnan(row).all() else _fmt(row)}\n")

@@ -33,6 +33,7 @@ from pypcd4 import Encoding, MetaData, PointCloud
 
 from kinrec.errors import InputError
 from kinrec.frame import Frame, Intrinsics
+from kinrec.io.atomic import replacing
 
 PcdEncoding = Literal["ascii", "binary", "binary_compressed"]
 
@@ -454,15 +455,13 @@ def write_pcd(path: str | Path, frame: Frame, *, encoding: PcdEncoding = "binary
     if frame.shape is not None:
         h, w = frame.shape
         cloud.metadata.width, cloud.metadata.height = w, h
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
-        with open(tmp, "wb") as fp:
+        # Not durable: a flush per file would cost a capture frames; the rename alone keeps readers safe.
+        with replacing(path, durable=False) as tmp, open(tmp, "wb") as fp:
             if encoding == "binary_compressed":
                 _save_compressed(cloud, fp)
             else:
                 cloud.save(fp, encoding=Encoding(encoding))
-        os.replace(tmp, path)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise InputError(f"cannot write PCD ({exc.strerror or exc})", path) from None
     return path

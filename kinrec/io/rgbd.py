@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -43,6 +42,7 @@ import numpy as np
 
 from kinrec.errors import InputError
 from kinrec.frame import Frame, Intrinsics
+from kinrec.io import atomic
 
 CAMERA_FILE_NAMES = ("camera.json", "camera_params.json", "intrinsics.json")
 DEFAULT_DEPTH_SCALE = 0.001  # metres per unit: OpenNI / Kinect millimetres
@@ -408,12 +408,9 @@ def read_rgbd(path: str | Path, *, depth_scale: float | None = None,
 # ----------------------------------------------------------------------------- writing
 
 def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
+        atomic.write_bytes(path, data, durable=False)  # as write_pcd: captures write many files
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise InputError(f"cannot write file ({exc.strerror or exc})", path) from None
 
 

@@ -20,6 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from kinrec.db import SCHEMA_VERSION, ModelDB, ModelViews, ViewRecord
+from kinrec.db import lock as lock_module
 from kinrec.db import store as store_module
 from kinrec.errors import DatabaseError
 
@@ -573,38 +574,70 @@ def test_write_keeps_file_mode(db_path: Path, views) -> None:
     assert db_path.stat().st_mode & 0o777 == 0o640
 
 
-_CONCURRENT_WRITER = textwrap.dedent("""
-    import sys, time
+# A writer that says when it holds the lock ("locked") and, told to, waits for a line on stdin
+# before writing; and says when it finds the lock taken ("blocked", once).
+_WRITER = textwrap.dedent("""
+    import sys
     import numpy as np
-    from kinrec.db import ModelDB, ViewRecord
+    from kinrec.db import ModelDB, ViewRecord, lock, store
 
-    path, who, n, start = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
-    rng = np.random.default_rng(abs(hash(who)) % 2**32)
-    db = ModelDB(path)
-    while time.time() < start:  # both writers begin together
-        time.sleep(0.001)
-    for i in range(n):
-        db.append([ViewRecord(name=f"{who}_{i}", category="c", color="",
-                              descriptors={"vfh": rng.random(308, dtype=np.float32)},
-                              cloud=rng.random((20_000, 3), dtype=np.float32),
-                              centroid=np.zeros(3), size=np.ones(3), n_points=20_000)])
+    path, who, hold = sys.argv[1], sys.argv[2], sys.argv[3] == "hold"
+    append_into = store.ModelDB._append_into
+    def announced(self, f, records):
+        print("locked", flush=True)
+        if hold:
+            sys.stdin.readline()
+        return append_into(self, f, records)
+    store.ModelDB._append_into = announced
+    wait_busy, said = lock._wait_busy, []
+    def busy(path):
+        if not said:
+            print("blocked", flush=True)
+            said.append(path)
+        wait_busy(path)
+    lock._wait_busy = busy
+    rng = np.random.default_rng(len(who))
+    ModelDB(path).append([ViewRecord(name=who, category="c", color="",
+                                     descriptors={"vfh": rng.random(308, dtype=np.float32)},
+                                     cloud=rng.random((2_000, 3), dtype=np.float32),
+                                     centroid=np.zeros(3), size=np.ones(3), n_points=2_000)])
+    print("done", flush=True)
 """)
 
 
-def test_concurrent_writers_both_land(db_path: Path, views) -> None:
-    """Two processes appending to one database at once: every view of both is there afterwards
-    (the write lock serialises the copy-modify-rename; without it the last rename would win)."""
+def test_second_writer_waits_for_the_first_and_both_land(db_path: Path, views) -> None:
+    """Writer B starts while A provably holds the lock (A said so and waits for us), B says it is
+    blocked, only then A goes on: both views land, A's first (without the lock B's rename, made
+    from the file before A's, would drop A's view)."""
     ModelDB.create(db_path).append(views("seed", 1))
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    n, start = 8, time.time() + 2.0
-    procs = [subprocess.Popen([sys.executable, "-c", _CONCURRENT_WRITER, str(db_path), who, str(n), str(start)],
-                              env=env, stderr=subprocess.PIPE, text=True) for who in ("a", "b")]
-    for proc in procs:
-        _, err = proc.communicate(timeout=120)
-        assert proc.returncode == 0, err
-    names = ModelDB(db_path).load().names
-    assert sorted(set(names)) == sorted({"seed"} | {f"{w}_{i}" for w in "ab" for i in range(n)})
-    assert len(names) == 1 + 2 * n
+
+    def writer(who: str, hold: str) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-c", _WRITER, str(db_path), who, hold], env=env,
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+
+    a = writer("a", "hold")
+    b = None
+    try:
+        assert a.stdout.readline().strip() == "locked", a.stderr.read()
+        b = writer("b", "go")
+        assert b.stdout.readline().strip() == "blocked", b.stderr.read()  # A holds it, B waits
+        a.stdin.write("go\n")
+        a.stdin.flush()
+        assert a.stdout.readline().strip() == "done", a.stderr.read()
+        assert b.stdout.read().split() == ["locked", "done"]  # B took the lock after A let it go
+        for proc in (a, b):
+            assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    finally:
+        for proc in (a, b):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            if proc is not None:
+                for stream in (proc.stdin, proc.stdout, proc.stderr):
+                    stream.close()
+    assert ModelDB(db_path).load().names.tolist() == ["seed", "a", "b"]
     assert list(db_path.parent.iterdir()) == [db_path]  # the lock file goes with the last write
 
 
@@ -616,7 +649,7 @@ def test_writer_waits_for_the_lock_then_gives_up(db_path: Path, views, monkeypat
     fd = os.open(lock, os.O_RDWR | os.O_CREAT)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)  # another writer holds it
-        monkeypatch.setattr(store_module, "_LOCK_WAIT", 0.2)
+        monkeypatch.setattr(lock_module, "LOCK_WAIT", 0.2)
         t0 = time.monotonic()
         with pytest.raises(DatabaseError, match="another process has been writing it"):
             db.append(views("late", 1))
