@@ -1,0 +1,132 @@
+"""Keypoint matching of the 2D image pipeline (Neves et al.): SIFT or ORB inside the object's mask,
+Lowe's ratio test, and the RANSAC homography's inlier count as the match confidence.
+
+- SIFT (Lowe 2004, ``cv2.SIFT_create``): 128 float descriptors, matched with FLANN's randomised
+  kd-trees (``cv2.FlannBasedMatcher``, 5 trees, 50 checks: OpenCV's matching tutorial).
+- ORB (Rublee et al. 2011, ``cv2.ORB_create``): 32-byte binary descriptors, the patent-free stand-in
+  for the paper's SURF, matched by brute force in Hamming distance (``cv2.BFMatcher(NORM_HAMMING)``).
+- Ratio test: a match is good when its nearest neighbour is closer than ``ratio`` times the second
+  nearest (Lowe's 0.8, which rejects 90 % of false matches for 5 % of the true ones).
+- Confidence: with at least ``min_matches`` good matches (OpenCV's homography tutorial: 10), the
+  number of inliers of ``cv2.findHomography(..., RANSAC, 5 px)``; else 0.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+KeypointKind = Literal["sift", "orb"]
+RATIO = 0.8
+MIN_MATCHES = 10
+RANSAC_PX = 5.0
+N_FEATURES = 500  # ORB's default; SIFT keeps all it finds (0) unless told
+_BORDER = 32  # ORB drops keypoints within its 31-pixel edge threshold of the image border
+
+
+def descriptor_shape(kind: KeypointKind) -> tuple[int, np.dtype]:
+    """(length, dtype) of one descriptor: SIFT (128, float32), ORB (32, uint8)."""
+    if kind == "sift":
+        return 128, np.dtype(np.float32)
+    if kind == "orb":
+        return 32, np.dtype(np.uint8)
+    raise ValueError(f"kind must be 'sift' or 'orb', not {kind!r}")
+
+
+def _detector(kind: KeypointKind, n_features: int | None):
+    import cv2
+
+    if kind == "sift":
+        return cv2.SIFT_create(nfeatures=0 if n_features is None else n_features)
+    if kind == "orb":
+        return cv2.ORB_create(nfeatures=N_FEATURES if n_features is None else n_features)
+    raise ValueError(f"kind must be 'sift' or 'orb', not {kind!r}")
+
+
+def detect_keypoints(gray: np.ndarray, mask: np.ndarray, kind: KeypointKind = "orb", *,
+                     n_features: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Keypoints and descriptors of an object: SIFT or ORB on the grey image inside its mask.
+
+    The detector runs on the mask's box (padded by ORB's 32-pixel border), not the whole frame.
+
+    Args:
+        gray: (H, W) uint8 grey image (``cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)``).
+        mask: (H, W) bool object mask.
+        kind: "sift" or "orb".
+        n_features: the detector's cap (ORB default 500, SIFT default unlimited).
+
+    Returns:
+        (xy, descriptors): (K, 2) float32 keypoint positions in the full image, and (K, 128) float32
+        (SIFT) or (K, 32) uint8 (ORB) descriptors; K = 0 gives empty arrays of those widths.
+    """
+    from kinrec.features._roi import crop_roi
+
+    size, dtype = descriptor_shape(kind)
+    img, roi_mask, (u0, v0) = crop_roi(np.asarray(gray), mask, pad=_BORDER)
+    if roi_mask.sum() == 0:
+        return np.zeros((0, 2), np.float32), np.zeros((0, size), dtype)
+    keypoints, desc = _detector(kind, n_features).detectAndCompute(
+        np.ascontiguousarray(img, dtype=np.uint8), roi_mask.astype(np.uint8))
+    if desc is None or not keypoints:
+        return np.zeros((0, 2), np.float32), np.zeros((0, size), dtype)
+    xy = np.array([k.pt for k in keypoints], np.float32) + np.array([u0, v0], np.float32)
+    return xy, np.ascontiguousarray(desc, dtype=dtype)
+
+
+def _matcher(kind: KeypointKind):
+    import cv2
+
+    if kind == "sift":
+        return cv2.FlannBasedMatcher({"algorithm": 1, "trees": 5}, {"checks": 50})  # 1: FLANN_INDEX_KDTREE
+    return cv2.BFMatcher(cv2.NORM_HAMMING)
+
+
+def ratio_matches(query: np.ndarray, train: np.ndarray, kind: KeypointKind = "orb", *,
+                  ratio: float = RATIO) -> np.ndarray:
+    """Good matches of query descriptors among train descriptors by Lowe's ratio test.
+
+    Args:
+        query: (Q, D) descriptors of the scene object; train: (T, D) of one database view (same
+            kind: float32 SIFT or uint8 ORB).
+        kind: "sift" (FLANN, L2) or "orb" (brute force, Hamming).
+        ratio: keep a match when d1 < ratio * d2 (its two nearest train descriptors).
+
+    Returns:
+        (M, 2) int32 [query index, train index] pairs, M <= Q; empty when either side has fewer
+        than 2 descriptors (no second neighbour to compare with).
+    """
+    if len(query) < 2 or len(train) < 2:
+        return np.zeros((0, 2), np.int32)
+    pairs = _matcher(kind).knnMatch(query, train, k=2)
+    good = [(m.queryIdx, m.trainIdx) for m, n in (p for p in pairs if len(p) == 2)
+            if m.distance < ratio * n.distance]
+    return np.array(good, np.int32).reshape(-1, 2)
+
+
+def homography_inliers(query_xy: np.ndarray, train_xy: np.ndarray, matches: np.ndarray, *,
+                       min_matches: int = MIN_MATCHES, reproj_px: float = RANSAC_PX) -> int:
+    """Inliers of the RANSAC homography between matched keypoints: the match's confidence.
+
+    Args:
+        query_xy: (Q, 2) float32 scene keypoints; train_xy: (T, 2) the view's.
+        matches: (M, 2) int [query index, train index] good matches (``ratio_matches``).
+        min_matches: fewer good matches than this (and never fewer than 4, a homography's minimum)
+            give 0.
+        reproj_px: RANSAC's reprojection threshold (pixels).
+
+    Returns:
+        int: the number of matches consistent with the homography, 0 when there are too few
+        matches or no homography is found.
+    """
+    import cv2
+
+    m = np.asarray(matches).reshape(-1, 2)
+    if len(m) < max(min_matches, 4):
+        return 0
+    src = np.asarray(query_xy, np.float32)[m[:, 0]].reshape(-1, 1, 2)
+    dst = np.asarray(train_xy, np.float32)[m[:, 1]].reshape(-1, 1, 2)
+    h, inliers = cv2.findHomography(src, dst, cv2.RANSAC, reproj_px)
+    if h is None or inliers is None:
+        return 0
+    return int(inliers.sum())
