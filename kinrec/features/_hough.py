@@ -141,11 +141,10 @@ def theta_bins(step: float = DEFAULT_STEP) -> np.ndarray:
     ``step`` must divide 180 (1, 2, 3, 4, 5, 6, 9, 10 in the paper's range 1-10): otherwise the theta
     grid would not wrap onto itself and a rotation would not be a circular shift.
     """
-    n = 180.0 / step
-    if not (STEP_RANGE[0] <= step <= STEP_RANGE[1]) or abs(n - round(n)) > 1e-9:
+    if not (STEP_RANGE[0] <= step <= STEP_RANGE[1]) or abs(180.0 / step - round(180.0 / step)) > 1e-9:
         raise ValueError(f"step must divide 180 and lie in {STEP_RANGE[0]:g}-{STEP_RANGE[1]:g} degrees, "
                          f"not {step!r}")
-    return np.arange(round(n)) * float(step)
+    return np.arange(round(180.0 / step)) * float(step)
 
 
 def hough_transform(points: np.ndarray, *, step: float = DEFAULT_STEP,
