@@ -130,3 +130,46 @@ def homography_inliers(query_xy: np.ndarray, train_xy: np.ndarray, matches: np.n
     if h is None or inliers is None:
         return 0
     return int(inliers.sum())
+
+
+def packed_size(kind: KeypointKind, capacity: int) -> int:
+    """Length of ``pack_keypoints``' vector for ``capacity`` keypoints: 1 + 2 C + C D."""
+    size, _ = descriptor_shape(kind)
+    return 1 + capacity * (2 + size)
+
+
+def pack_keypoints(xy: np.ndarray, descriptors: np.ndarray, kind: KeypointKind, capacity: int) -> np.ndarray:
+    """One fixed-length float32 row holding a view's keypoints, for a (V, D) descriptor store.
+
+    Layout: [K, x_1, y_1, ..., x_C, y_C, d_1 (D values), ..., d_C], zero-padded after the K-th
+    keypoint; ORB's bytes are stored as their values 0-255 (exact in float32). Keypoints beyond
+    ``capacity`` are dropped (the detector's strongest come first).
+
+    Args:
+        xy: (K, 2) float keypoint positions; descriptors: (K, D) as ``detect_keypoints`` returns.
+        kind: "sift" or "orb"; capacity: C, the row's keypoint slots.
+
+    Returns:
+        (packed_size(kind, capacity),) float32.
+    """
+    size, _ = descriptor_shape(kind)
+    k = min(len(xy), capacity)
+    out = np.zeros(packed_size(kind, capacity), np.float32)
+    out[0] = k
+    out[1:1 + 2 * k] = np.asarray(xy, np.float32)[:k].ravel()
+    start = 1 + 2 * capacity
+    out[start:start + k * size] = np.asarray(descriptors)[:k].astype(np.float32).ravel()
+    return out
+
+
+def unpack_keypoints(row: np.ndarray, kind: KeypointKind) -> tuple[np.ndarray, np.ndarray]:
+    """The inverse of ``pack_keypoints``: ((K, 2) float32 xy, (K, D) descriptors of ``kind``'s dtype)."""
+    size, dtype = descriptor_shape(kind)
+    row = np.asarray(row, np.float32).ravel()
+    capacity = (len(row) - 1) // (2 + size)
+    if len(row) != packed_size(kind, capacity) or not np.isfinite(row[0]):
+        raise ValueError(f"not a packed {kind} row of length 1 + C * {2 + size}: {len(row)}")
+    k = int(row[0])
+    xy = row[1:1 + 2 * k].reshape(k, 2).copy()
+    start = 1 + 2 * capacity
+    return xy, row[start:start + k * size].reshape(k, size).astype(dtype)

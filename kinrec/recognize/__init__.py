@@ -8,7 +8,10 @@
 
 from __future__ import annotations
 
+from kinrec.recognize import color_hist as _color_hist_module  # noqa: F401  (registers "color-hist")
 from kinrec.recognize import fpfh_hue as _fpfh_hue_module  # noqa: F401  (registers "fpfh-hue")
+from kinrec.recognize import hough as _hough_module  # noqa: F401  (registers "hough")
+from kinrec.recognize import keypoints as _keypoints_module  # noqa: F401  (registers "sift", "orb")
 from kinrec.recognize import vfh as _vfh_module  # noqa: F401  (registers "vfh", the default)
 from kinrec.recognize.config import DescribeConfig, FpfhHueConfig, VerificationConfig, VfhConfig
 from kinrec.recognize.description import (

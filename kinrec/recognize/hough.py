@@ -1,0 +1,256 @@
+"""The 2.5D Hough-spectrum pipeline (Mateo Sanguino & Ponce Gomez): the object's contour -> Hough
+spectrum HS, its pixels -> colour spectrum CS; each database view scores the fused fitness
+w = alpha w_CS + (1 - alpha) w_HS, the best view names the object unless w is below a threshold.
+
+The database holds, per view, ``hough_spectrum`` (HS at the describe-time defaults: 5 degree step,
+P = 100, 16 rho bins), ``hough_contour`` (200 contour points, so a config with another step, P or
+rho resolution re-derives the views' spectra) and ``color_spectrum``. The threshold is calibrated
+at training (``calibrate_hough``: the leave-one-view-out F1 maximum, as ``fpfh-hue``'s) unless the
+config gives one. Output per object: name, w (``confidence``), w_HS, w_CS, the in-plane rotation
+estimate (degrees, modulo 180) and the time.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from kinrec.db.views import ModelViews
+from kinrec.features._color_spectrum import color_fitness, color_spectrum
+from kinrec.features._hough import (
+    DEFAULT_POINTS,
+    DEFAULT_RHO_BINS,
+    DEFAULT_STEP,
+    fused_fitness,
+    hough_spectrum,
+    mask_contour,
+    sample_contour,
+    spectrum_fitness,
+)
+from kinrec.recognize.config import DescribeConfig
+from kinrec.recognize.description import DescriptorInput, ObjectDescription, register_descriptor
+from kinrec.recognize.detection import UNKNOWN, Detection, Hypothesis
+from kinrec.recognize.image_object import ImageObject, described_image, image_object
+from kinrec.recognize.registry import Method, SceneContext, register
+from kinrec.recognize.thresholds import f1_threshold
+
+STORED_CONTOUR_POINTS = 200
+"""Contour points kept per view (``hough_contour``): enough to re-sample any P <= 200."""
+
+
+@dataclass(frozen=True)
+class HoughConfig:
+    """The ``hough`` pipeline (Mateo Sanguino & Ponce Gomez). TOML: ``[hough]``."""
+
+    near: float | None = None
+    """Distance window [near, far] (m): only the object's pixels with depth inside it form its mask,
+    as the paper cuts the object out of the depth image. None: the segmentation's whole object."""
+    far: float | None = None
+    """Far end of the distance window (m); None: no far limit."""
+    step: float = DEFAULT_STEP
+    """Theta step Delta psi (degrees, a divisor of 180 in 1-10): the paper found 5-10 the best
+    time/fitness trade-off."""
+    points: int = DEFAULT_POINTS
+    """Contour points P sampled evenly (0: all of them); the paper: 50-100."""
+    rho_bins: int = DEFAULT_RHO_BINS
+    """rho bins per half-extent of the contour (scale-free bins; 16 named most mosd/learn objects)."""
+    alpha: float = 0.5
+    """Weight of the colour spectrum in w = alpha w_CS + (1 - alpha) w_HS (the paper's option; 0.5
+    beat 0 and 1 on mosd/learn, bench_hough2d)."""
+    threshold: float | None = None
+    """Fused fitness below which an object is unknown (the paper discarded w <= 0.6). None: the
+    database's calibrated ``hough_threshold`` (computed for the default alpha; another alpha is
+    re-calibrated on the database when the pipeline is built)."""
+    k: int = 5
+    """Hypotheses (distinct objects) reported, best first."""
+
+
+@dataclass
+class HoughDetection(Detection):
+    """A ``Detection`` with the Hough pipeline's figures (``confidence`` is w, clipped to [0, 1])."""
+
+    w: float = float("nan")
+    w_hs: float = float("nan")
+    w_cs: float = float("nan")
+    rotation_deg: float = float("nan")
+    extra: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self, scene: str) -> dict:
+        out = super().to_json(scene)
+        out.update({"w": _round(self.w), "w_hs": _round(self.w_hs), "w_cs": _round(self.w_cs),
+                    "rotation_deg": _round(self.rotation_deg)})
+        return out
+
+
+def _round(x: float) -> float | None:
+    return round(float(x), 6) if np.isfinite(x) else None
+
+
+# ---------------------------------------------------------------------------------------------------
+# Database descriptors
+
+
+def _window(mask: np.ndarray, depth: np.ndarray | None, near: float | None, far: float | None) -> np.ndarray:
+    if depth is None or (near is None and far is None):
+        return mask
+    keep = np.isfinite(depth)
+    if near is not None:
+        keep &= depth >= near
+    if far is not None:
+        keep &= depth <= far
+    return mask & keep
+
+
+def object_spectra(obj: ImageObject, *, step: float = DEFAULT_STEP, points: int = DEFAULT_POINTS,
+                   rho_bins: int = DEFAULT_RHO_BINS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(HS (180/step,) float32, CS float32, stored contour (2 * 200,) float32) of one object."""
+    contour = mask_contour(obj.mask)
+    hs = hough_spectrum(sample_contour(contour, points or "all"), step=step, rho_bins=rho_bins)
+    cs = color_spectrum(np.zeros((0, 3), np.uint8) if obj.colors is None else obj.colors)
+    kept = np.zeros((STORED_CONTOUR_POINTS, 2), np.float32)
+    sampled = sample_contour(contour, STORED_CONTOUR_POINTS)
+    kept[:len(sampled)] = sampled
+    if 0 < len(sampled) < STORED_CONTOUR_POINTS:
+        kept[len(sampled):] = sampled[-1]  # repeat the last point: a short contour stays one shape
+    return hs, cs, kept.ravel()
+
+
+def _hs_descriptor(d: DescriptorInput) -> np.ndarray:
+    return object_spectra(described_image(d))[0]
+
+
+def _cs_descriptor(d: DescriptorInput) -> np.ndarray:
+    return color_spectrum(np.zeros((0, 3), np.uint8) if d.colors is None else d.colors)
+
+
+def _contour_descriptor(d: DescriptorInput) -> np.ndarray:
+    return object_spectra(described_image(d))[2]
+
+
+register_descriptor("hough_spectrum", _hs_descriptor)
+register_descriptor("hough_contour", _contour_descriptor)
+register_descriptor("color_spectrum", _cs_descriptor)
+
+
+def view_spectra(models: ModelViews, cfg: HoughConfig) -> np.ndarray:
+    """(V, 180/step) HS of every database view under ``cfg`` (the stored ones at the defaults)."""
+    if (cfg.step, cfg.points, cfg.rho_bins) == (DEFAULT_STEP, DEFAULT_POINTS, DEFAULT_RHO_BINS):
+        return np.asarray(models.descriptors["hough_spectrum"], np.float64)
+    contours = np.asarray(models.descriptors["hough_contour"], np.float64).reshape(len(models), -1, 2)
+    return np.stack([hough_spectrum(sample_contour(c, cfg.points or "all"), step=cfg.step, rho_bins=cfg.rho_bins)
+                     for c in contours]).astype(np.float64)
+
+
+def loo_fitness(hs: np.ndarray, cs: np.ndarray, alpha: float, step: float = DEFAULT_STEP) -> np.ndarray:
+    """(V, V) fused fitness of every view against every other view (diagonal -inf)."""
+    w = np.empty((len(hs), len(hs)))
+    for i in range(len(hs)):
+        w_hs, _ = spectrum_fitness(hs[i], hs, step=step)
+        w[i] = fused_fitness(color_fitness(cs[i], cs), w_hs, alpha)
+    np.fill_diagonal(w, -np.inf)
+    return w
+
+
+def hough_threshold(hs: np.ndarray, cs: np.ndarray, names: np.ndarray, alpha: float,
+                    step: float = DEFAULT_STEP) -> float:
+    """Fused-fitness threshold: the F1 maximum of naming each view by its best other view."""
+    if len(names) < 2:
+        return float("-inf")
+    w = loo_fitness(hs, cs, alpha, step)
+    best = w.argmax(axis=1)
+    t = f1_threshold(-w[np.arange(len(w)), best], names[best] == names)
+    return -t if np.isfinite(t) else float("-inf")
+
+
+def calibrate_hough(models: ModelViews) -> dict:
+    """``hough_threshold`` (default alpha) for the database's ``/stats``."""
+    hs = np.asarray(models.descriptors["hough_spectrum"], np.float64)
+    cs = np.asarray(models.descriptors["color_spectrum"], np.float64)
+    return {"hough_threshold": hough_threshold(hs, cs, models.names, HoughConfig().alpha)}
+
+
+# ---------------------------------------------------------------------------------------------------
+# The pipeline
+
+
+def scene_image_object(obj: ObjectDescription, scene: SceneContext | None) -> ImageObject:
+    """The query object's image form from the scene frame (full resolution), else its description."""
+    if scene is not None and obj.object is not None:
+        return image_object(scene.frame, obj.object.indices)
+    return described_image(DescriptorInput(points=obj.points, normals=obj.normals, colors=obj.colors,
+                                           config=DescribeConfig()))
+
+
+def top_hypotheses(models: ModelViews, score: np.ndarray, k: int) -> list[Hypothesis]:
+    """The best view of each of the ``k`` best objects by ``score`` (higher better), best first."""
+    hyps, seen = [], set()
+    for v in np.argsort(-score, kind="stable"):
+        name = str(models.names[v])
+        if name in seen or not np.isfinite(score[v]):
+            continue
+        seen.add(name)
+        hyps.append(Hypothesis(name=name, category=str(models.categories[v]), color=str(models.colors[v]),
+                               view_id=int(v), distance=float(1.0 - score[v]), score=float(score[v])))
+        if len(hyps) >= max(k, 1):
+            break
+    return hyps
+
+
+class HoughPipeline:
+    """Name each object by the database view of highest fused fitness w."""
+
+    def __init__(self, models: ModelViews, config: HoughConfig | None = None,
+                 describe: DescribeConfig | None = None) -> None:
+        self.models = models
+        self.cfg = cfg = config or HoughConfig()
+        self.hs = view_spectra(models, cfg)
+        self.cs = np.asarray(models.descriptors["color_spectrum"], np.float64)
+        if cfg.threshold is not None:
+            self.threshold = float(cfg.threshold)
+        elif cfg.alpha == HoughConfig().alpha and (cfg.step, cfg.points, cfg.rho_bins) == (
+                DEFAULT_STEP, DEFAULT_POINTS, DEFAULT_RHO_BINS) and "hough_threshold" in models.stats:
+            self.threshold = float(models.stats["hough_threshold"])
+        else:
+            self.threshold = hough_threshold(self.hs, self.cs, models.names, cfg.alpha, cfg.step)
+
+    def recognize(self, objects: list[ObjectDescription], scene: SceneContext | None = None) -> list[Detection]:
+        cfg = self.cfg
+        depth = None
+        if scene is not None and scene.frame.shape is not None:
+            depth = scene.frame.image(scene.frame.points[:, 2])
+        dets: list[Detection] = []
+        for i, obj in enumerate(objects):
+            t0 = time.perf_counter()
+            img = scene_image_object(obj, scene)
+            if depth is not None and (cfg.near is not None or cfg.far is not None):
+                img = ImageObject(mask=_window(img.mask, depth, cfg.near, cfg.far), colors=img.colors, gray=img.gray)
+            t1 = time.perf_counter()
+            hs, cs, _ = object_spectra(img, step=cfg.step, points=cfg.points, rho_bins=cfg.rho_bins)
+            t2 = time.perf_counter()
+            w_hs, rot = spectrum_fitness(hs, self.hs, step=cfg.step)
+            w_cs = color_fitness(cs, self.cs)
+            w = fused_fitness(w_cs, w_hs, cfg.alpha)
+            best = int(np.argmax(w))
+            det = HoughDetection(index=i, name=UNKNOWN, distance=float(1.0 - w[best]),
+                                 confidence=float(np.clip(w[best], 0.0, 1.0)), centroid=obj.centroid,
+                                 size=obj.size, hypotheses=top_hypotheses(self.models, w, cfg.k),
+                                 w=float(w[best]), w_hs=float(w_hs[best]), w_cs=float(w_cs[best]),
+                                 rotation_deg=float(rot[best]))
+            if w[best] >= self.threshold:
+                v = best
+                det.name, det.category, det.color = (str(self.models.names[v]), str(self.models.categories[v]),
+                                                     str(self.models.colors[v]))
+            t3 = time.perf_counter()
+            det.ms = {"projection": (t1 - t0) * 1e3, "spectra": (t2 - t1) * 1e3,
+                      "classification": (t3 - t2) * 1e3}
+            dets.append(det)
+        return dets
+
+
+register(Method(
+    name="hough", pipeline=HoughPipeline, config=HoughConfig, table="hough",
+    descriptors=("hough_spectrum", "hough_contour", "color_spectrum"), calibrate=calibrate_hough,
+    summary="2.5D Hough spectrum + colour spectrum, fused fitness w = a w_CS + (1 - a) w_HS "
+            "(Mateo Sanguino & Ponce Gomez)"))
