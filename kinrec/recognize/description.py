@@ -203,7 +203,8 @@ def describe_view(frame: Frame, *, name: str, category: str = "", color: str = "
     frame = frame.dropna()
     src = source or str(frame.source or "")
     normals = frame.normals if use_file_normals else None
-    d = describe_points(frame.points, frame.colors, normals=normals, table=table, config=config, source=src)
+    d = describe_points(frame.points, frame.colors, normals=normals, table=table, config=config, source=src,
+                        frame=frame)  # the view itself: image descriptors rasterise it
     return ViewRecord(
         name=name, category=category or name, color=color, descriptors=d.descriptors, cloud=d.cloud,
         cloud_normals=d.cloud_normals, centroid=d.centroid, size=d.size, n_points=len(d.points),
