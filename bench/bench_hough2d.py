@@ -46,6 +46,8 @@ from kinrec.features._hough import (  # noqa: E402
 from kinrec.features._keypoints import detect_keypoints, homography_inliers, ratio_matches  # noqa: E402
 from kinrec.features.color import hs_histogram  # noqa: E402
 from kinrec.io.pcd import read_pcd  # noqa: E402
+from kinrec.recognize.image_object import image_object  # noqa: E402
+from kinrec.recognize.keypoints import object_keypoints  # noqa: E402
 
 ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 COMPARES = ("correlation", "chisqr", "intersection", "bhattacharyya")
@@ -62,24 +64,24 @@ class Sample:
     mask: np.ndarray      # (H, W) bool
     contour: np.ndarray   # (M, 2) int32
     colors: np.ndarray    # (K, 3) uint8 masked pixels
+    gray: np.ndarray      # (H, W) uint8, 0 outside the mask
     keypoints: dict[str, tuple[np.ndarray, np.ndarray]]
 
 
 def load_samples(split: str = "learn") -> list[Sample]:
-    import cv2
-
+    """Every annotated object of the split's scenes in image form, as the pipelines see it
+    (``image_object``: mask, colours, grey image blanked outside the mask)."""
     gt = load_groundtruth(DATA / "mosd" / f"groundtruth_{split}.json")
     out = []
     for stem in sorted(gt.scenes, key=lambda s: int(s.lstrip("learnst"))):
         frame = read_pcd(DATA / "mosd" / split / f"{stem}.pcd")
-        rgb = frame.image(frame.colors)
-        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
         for obj in gt_objects(frame, gt.scenes[stem]):
-            if obj.mask is None or not obj.mask.any():
+            if obj.indices is None or not len(obj.indices):
                 continue
-            kps = {kind: detect_keypoints(gray, obj.mask, kind) for kind in ("sift", "orb")}
-            out.append(Sample(stem, obj.name, obj.visibility, obj.mask, mask_contour(obj.mask),
-                              rgb[obj.mask], kps))
+            img = image_object(frame, obj.indices)
+            kps = {kind: object_keypoints(img, kind) for kind in ("sift", "orb")}
+            out.append(Sample(stem, obj.name, obj.visibility, img.mask, mask_contour(img.mask),
+                              img.colors, img.gray, kps))
     return out
 
 
@@ -152,14 +154,11 @@ def _time(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
 def speed(samples: list[Sample]) -> dict[str, tuple[float, float]]:
     """Per-object time (ms) of each method against a 100-view database: from the object's mask and
     pixels (grey image converted once per frame, not counted) to the best view."""
-    import cv2
-
     db, queries = samples[:100], samples[100:] or samples[:10]
     hs_db = np.stack([hough_spectrum(sample_contour(s.contour)) for s in db])
     cs_db = np.stack([color_spectrum(s.colors) for s in db])
     hh_db = np.stack([hs_histogram(s.colors).ravel() for s in db]).astype(np.float64)
     out: dict[str, list[float]] = {"hough": [], "color-hist": [], "orb": []}
-    gray_img = np.zeros(queries[0].mask.shape, np.uint8)
     for q in queries:
         def hough(q=q):
             hs = hough_spectrum(sample_contour(mask_contour(q.mask)))
@@ -170,10 +169,8 @@ def speed(samples: list[Sample]) -> dict[str, tuple[float, float]]:
         def color_hist(q=q):
             return int(np.argmax(compare_hist_many(hs_histogram(q.colors), hh_db, "correlation")))
 
-        gray_img[q.mask] = cv2.cvtColor(q.colors.reshape(-1, 1, 3), cv2.COLOR_RGB2GRAY).ravel()
-
         def orb(q=q):
-            xy, d = detect_keypoints(gray_img, q.mask, "orb")
+            xy, d = detect_keypoints(q.gray, q.mask, "orb")
             return int(np.argmax([homography_inliers(xy, v.keypoints["orb"][0],
                                                      ratio_matches(d, v.keypoints["orb"][1], "orb"))
                                   for v in db]))
@@ -183,23 +180,49 @@ def speed(samples: list[Sample]) -> dict[str, tuple[float, float]]:
     return {k: median_p90(v) for k, v in out.items()}
 
 
-def baseline_3d() -> dict[str, dict[str, float]]:
-    """vfh and fpfh-hue on the same protocol through ``kinrec evaluate --gt-masks``."""
+def evaluate_protocol1(methods: tuple[str, ...]) -> dict[str, dict]:
+    """``kinrec evaluate mosd/learn --split leave-one-scene-out --gt-masks --method M`` reports."""
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
     from kinrec.evaluate.splits import parse_split
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for method in ("vfh", "fpfh-hue"):
+        for method in methods:
             options = EvalOptions(method=method, split=parse_split("leave-one-scene-out"), gt_masks=True,
                                   n_jobs=2)
-            report = write_report(evaluate_dataset(DATA / "mosd" / "learn", options=options), Path(tmp) / method)
-            vis = report["by_visibility"]
-            acc = {v: vis[v]["accuracy_given_segmentation"] for v in VISIBILITIES if v in vis}
-            acc["all"] = report["accuracy_given_segmentation"]["accuracy"]
-            out[method] = acc
+            out[method] = write_report(evaluate_dataset(DATA / "mosd" / "learn", options=options),
+                                       Path(tmp) / method)
     return out
+
+
+def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int]:
+    """``kinrec evaluate mosd/dev --db <all of learn> --method M`` (kinrec's segmentation) reports,
+    and the database's view count."""
+    from kinrec.evaluate.report import write_report
+    from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
+    from kinrec.recognize.training import build_models, describe_jobs, jobs_from_groundtruth
+
+    jobs = jobs_from_groundtruth(DATA / "mosd" / "groundtruth_learn.json", DATA / "mosd" / "learn")
+    models = build_models(describe_jobs(jobs, n_jobs=2).records)
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for method in methods:
+            options = EvalOptions(method=method, groundtruth=DATA / "mosd" / "groundtruth_dev.json", n_jobs=2)
+            out[method] = write_report(evaluate_dataset(DATA / "mosd" / "dev", models=models, options=options),
+                                       Path(tmp) / method)
+    return out, len(models)
+
+
+def _visibility_accuracy(report: dict) -> dict[str, float]:
+    vis = report["by_visibility"]
+    acc = {v: vis[v]["accuracy_given_segmentation"] if v in vis else float("nan") for v in VISIBILITIES}
+    acc["all"] = report["accuracy_given_segmentation"]["accuracy"]
+    return acc
+
+
+def _f(x: float | None) -> str:
+    return "-" if x is None or not np.isfinite(x) else f"{x:.3f}"
 
 
 def alpha_plot(acc_by_alpha: dict[float, dict[str, float]], path: Path) -> Path:
@@ -254,7 +277,8 @@ def main() -> None:
     t_kp = time.perf_counter()
     by_kind = {k: loso_accuracy(samples, keypoint_scores(samples, k)) for k in ("sift", "orb")}
     t_kp = time.perf_counter() - t_kp
-    base = baseline_3d()
+    p1 = evaluate_protocol1(("vfh", "fpfh-hue", "hough", "color-hist"))
+    p2, n_learn_views = evaluate_protocol2(("vfh", "fpfh-hue", "hough", "color-hist", "sift", "orb"))
     plot = alpha_plot(by_alpha, RESULTS / "hough2d_alpha.png")
     best_compare = max(COMPARES, key=lambda m: by_compare[m]["all"])
 
@@ -266,15 +290,27 @@ def main() -> None:
                           by_compare[m]))
     for k in ("sift", "orb"):
         lines.append(_row(k, by_kind[k]))
-    for m, acc in base.items():
-        lines.append(_row(f"{m} (`evaluate --gt-masks`, rejections count as misses)",
-                          {**{v: float("nan") for v in VISIBILITIES}, **acc}))
+    for m, rep in p1.items():
+        lines.append(_row(f"`kinrec evaluate --gt-masks --method {m}` (with its threshold: a rejection "
+                          "is a miss)", _visibility_accuracy(rep)))
     lines += ["", f"alpha sweep: `bench/results/{plot.name}`. Hough spectrum: step {DEFAULT_STEP:g} deg, "
               f"P = {DEFAULT_POINTS}, {DEFAULT_RHO_BINS} rho bins per half-extent, "
               f"{'zero-mean' if ZERO_MEAN else 'plain normalised'} correlation. "
               "Its parameters were chosen on learn with the spectrum alone (alpha = 0):", "",
               "| Hough spectrum variant (alpha = 0) | full | partial | heavy | all |", "|---|---|---|---|---|"]
     lines += [_row(label, acc) for label, acc in sweep]
+    lines += ["", f"Protocol 2: `mosd/dev` (11 cluttered scenes, 113 objects, 60 of them not in learn), "
+              f"database = all {n_learn_views} annotated objects of learn, end to end with kinrec's "
+              "segmentation (`kinrec evaluate mosd/dev --db learn.h5 --method M`): identity precision / "
+              "recall / F1 (a known object named right is a TP; a wrong name, or a name for an unknown "
+              "object, a FP) and the known-vs-unknown AUC of the confidence:", "",
+              "| method | precision | recall | F1 | unknown AUC | unknown rejected | seg. F1 | ms / scene |",
+              "|---|---|---|---|---|---|---|---|"]
+    for m, rep in p2.items():
+        idn, unk, sm = rep["identity"], rep["unknown"], rep["summary"]
+        lines.append(f"| {m} | {_f(idn['precision'])} | {_f(idn['recall'])} | {_f(idn['f1'])} | "
+                     f"{_f(sm.get('auc_known'))} | {_f(unk.get('true_rejection_rate'))} | "
+                     f"{_f(rep['segmentation']['f1'])} | {sm['ms_per_frame']:.0f} |")
     sp = speed(samples)
     targets = {"hough": 10.0, "color-hist": 2.0, "orb": 20.0}
     lines += ["", "Speed per object against a 100-view database (from mask and pixels to the best view; ms):", "",
