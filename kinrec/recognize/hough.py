@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kinrec.db.views import ModelViews
+from kinrec.errors import InputError
 from kinrec.features._color_spectrum import color_fitness, color_spectrum
 from kinrec.features._hough import (
     DEFAULT_POINTS,
@@ -254,3 +255,55 @@ register(Method(
     descriptors=("hough_spectrum", "hough_contour", "color_spectrum"), calibrate=calibrate_hough,
     summary="2.5D Hough spectrum + colour spectrum, fused fitness w = a w_CS + (1 - a) w_HS "
             "(Mateo Sanguino & Ponce Gomez)"))
+
+
+# ---------------------------------------------------------------------------------------------------
+# ``kinrec describe VIEW --descriptor hough-spectrum|color-spectrum``
+
+
+def view_image_object(frame, *, near: float | None = None, far: float | None = None) -> ImageObject:
+    """The object of a view file in image form, as ``kinrec describe`` takes it.
+
+    - organised frame with a distance window: the pixels whose depth lies in [near, far] (the
+      paper's object mask from depth);
+    - organised frame without one: the table-top segmentation's object nearest the camera (as
+      training reduces a whole-scene view), or every finite point when no table is found;
+    - unorganised view (a segmented PCD, a Washington crop with its mask): all its points.
+    """
+    if frame.shape is None:
+        return image_object(frame)
+    if near is not None or far is not None:
+        z = frame.points[:, 2]
+        keep = frame.finite_mask & (z >= (near if near is not None else -np.inf)) & (z <= (far if far is not None
+                                                                                              else np.inf))
+        return image_object(frame, np.flatnonzero(keep))
+    from kinrec.segment import segment
+
+    seg = segment(frame)
+    if seg.objects:
+        obj = min(seg.objects, key=lambda o: float(np.linalg.norm(o.centroid)))
+        return image_object(frame, obj.indices)
+    return image_object(frame)
+
+
+def describe_spectrum(frame, descriptor: str, *, near: float | None = None, far: float | None = None,
+                      step: float = DEFAULT_STEP, points: int = DEFAULT_POINTS,
+                      rho_bins: int = DEFAULT_RHO_BINS) -> dict:
+    """The Hough or colour spectrum of one view, as a JSON-able record.
+
+    descriptor: "hough-spectrum" (HS, one value per theta bin) or "color-spectrum" (CS: hue |
+    saturation | intensity). Returns {"descriptor", "n_pixels", "n_contour_points", "step",
+    "points", "values"}.
+    """
+    if descriptor not in ("hough-spectrum", "color-spectrum"):
+        raise InputError(f"descriptor must be hough-spectrum or color-spectrum, not {descriptor!r}", frame.source)
+    img = view_image_object(frame, near=near, far=far)
+    if not img.mask.any():
+        raise InputError("no object pixels (empty view, or nothing inside the distance window)", frame.source)
+    if descriptor == "color-spectrum" and (img.colors is None or not len(img.colors)):
+        raise InputError("has no colour (rgb/rgba field), needed for color-spectrum", frame.source)
+    hs, cs, _ = object_spectra(img, step=step, points=points, rho_bins=rho_bins)
+    values = hs if descriptor == "hough-spectrum" else cs
+    return {"descriptor": descriptor, "n_pixels": int(img.mask.sum()),
+            "n_contour_points": int(len(mask_contour(img.mask))), "step": float(step), "points": int(points),
+            "values": [round(float(v), 6) for v in values]}

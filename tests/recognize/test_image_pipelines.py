@@ -164,3 +164,22 @@ def test_image_object_of_organised_and_unorganised_frames(scene):
     bare.pixels = None
     projected = image_object(bare, close_px=0)
     assert np.array_equal(projected.mask, view.mask)
+
+
+def test_describe_spectra_of_views(scene):
+    from kinrec.recognize.hough import describe_spectrum
+
+    # the segmented view file; the whole scene (its nearest object); a depth window around the carton
+    view = load_frame(SAMPLES / "train" / "milk" / "milk_color.pcd")
+    hs = describe_spectrum(view, "hough-spectrum")
+    assert len(hs["values"]) == 36 and max(hs["values"]) == 1.0 and hs["n_pixels"] >= 13704
+    cs = describe_spectrum(view, "color-spectrum")
+    assert len(cs["values"]) == 68 and sum(cs["values"]) == pytest.approx(3.0, abs=1e-4)
+    assert len(describe_spectrum(view, "hough-spectrum", step=10, points=50)["values"]) == 18
+    z = float(np.median(milk_view().points[:, 2]))
+    windowed = describe_spectrum(scene, "hough-spectrum", near=z - 0.06, far=z + 0.06)
+    assert windowed["n_pixels"] > 5000
+    with pytest.raises(InputError, match="window"):
+        describe_spectrum(scene, "hough-spectrum", near=20.0)
+    with pytest.raises(InputError):
+        describe_spectrum(view, "vfh")
