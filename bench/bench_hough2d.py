@@ -29,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, RESULTS, median_p90, need_shared, write_section  # noqa: E402
 
-from kinrec.evaluate.groundtruth import gt_objects, load_groundtruth  # noqa: E402
+from kinrec.io.groundtruth import gt_objects, load_groundtruth  # noqa: E402
 from kinrec.features._color_hist import HIGHER_IS_BETTER, compare_hist_many  # noqa: E402
 from kinrec.features._color_spectrum import color_fitness, color_spectrum  # noqa: E402
 from kinrec.features._hough import (  # noqa: E402

@@ -171,7 +171,7 @@ def test_real_view_against_itself_rotated_30_degrees(step):
 
 def test_real_mosd_objects_rotated(data_dir):
     # The same acceptance on mOSD learn objects (a box and a cylinder), both rotation directions.
-    from kinrec.evaluate.groundtruth import gt_objects, load_groundtruth
+    from kinrec.io.groundtruth import gt_objects, load_groundtruth
     from kinrec.io.pcd import read_pcd
 
     gt = load_groundtruth(data_dir / "mosd" / "groundtruth_learn.json")
