@@ -105,11 +105,15 @@ def _window(mask: np.ndarray, depth: np.ndarray | None, near: float | None, far:
 
 
 def object_spectra(obj: ImageObject, *, step: float = DEFAULT_STEP, points: int = DEFAULT_POINTS,
-                   rho_bins: int = DEFAULT_RHO_BINS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(HS (180/step,) float32, CS float32, stored contour (2 * 200,) float32) of one object."""
+                   rho_bins: int = DEFAULT_RHO_BINS, with_contour: bool = True
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(HS (180/step,) float32, CS float32, stored contour (2 * 200,) float32 or None when not
+    ``with_contour``) of one object."""
     contour = mask_contour(obj.mask)
     hs = hough_spectrum(sample_contour(contour, points or "all"), step=step, rho_bins=rho_bins)
     cs = color_spectrum(np.zeros((0, 3), np.uint8) if obj.colors is None else obj.colors)
+    if not with_contour:
+        return hs, cs, None
     kept = np.zeros((STORED_CONTOUR_POINTS, 2), np.float32)
     sampled = sample_contour(contour, STORED_CONTOUR_POINTS)
     kept[:len(sampled)] = sampled
@@ -119,7 +123,7 @@ def object_spectra(obj: ImageObject, *, step: float = DEFAULT_STEP, points: int 
 
 
 def _hs_descriptor(d: DescriptorInput) -> np.ndarray:
-    return object_spectra(described_image(d))[0]
+    return object_spectra(described_image(d), with_contour=False)[0]
 
 
 def _cs_descriptor(d: DescriptorInput) -> np.ndarray:
@@ -228,7 +232,8 @@ class HoughPipeline:
             if depth is not None and (cfg.near is not None or cfg.far is not None):
                 img = ImageObject(mask=_window(img.mask, depth, cfg.near, cfg.far), colors=img.colors, gray=img.gray)
             t1 = time.perf_counter()
-            hs, cs, _ = object_spectra(img, step=cfg.step, points=cfg.points, rho_bins=cfg.rho_bins)
+            hs, cs, _ = object_spectra(img, step=cfg.step, points=cfg.points, rho_bins=cfg.rho_bins,
+                                       with_contour=False)
             t2 = time.perf_counter()
             w_hs, rot = spectrum_fitness(hs, self.hs, step=cfg.step)
             w_cs = color_fitness(cs, self.cs)
@@ -302,7 +307,7 @@ def describe_spectrum(frame, descriptor: str, *, near: float | None = None, far:
         raise InputError("no object pixels (empty view, or nothing inside the distance window)", frame.source)
     if descriptor == "color-spectrum" and (img.colors is None or not len(img.colors)):
         raise InputError("has no colour (rgb/rgba field), needed for color-spectrum", frame.source)
-    hs, cs, _ = object_spectra(img, step=step, points=points, rho_bins=rho_bins)
+    hs, cs, _ = object_spectra(img, step=step, points=points, rho_bins=rho_bins, with_contour=False)
     values = hs if descriptor == "hough-spectrum" else cs
     return {"descriptor": descriptor, "n_pixels": int(img.mask.sum()),
             "n_contour_points": int(len(mask_contour(img.mask))), "step": float(step), "points": int(points),
