@@ -8,10 +8,7 @@
 
 from __future__ import annotations
 
-from kinrec.recognize import color_hist as _color_hist_module  # noqa: F401  (registers "color-hist")
 from kinrec.recognize import fpfh_hue as _fpfh_hue_module  # noqa: F401  (registers "fpfh-hue")
-from kinrec.recognize import hough as _hough_module  # noqa: F401  (registers "hough")
-from kinrec.recognize import keypoints as _keypoints_module  # noqa: F401  (registers "sift", "orb")
 from kinrec.recognize import vfh as _vfh_module  # noqa: F401  (registers "vfh", the default)
 from kinrec.recognize.config import DescribeConfig, FpfhHueConfig, VerificationConfig, VfhConfig
 from kinrec.recognize.description import (
@@ -44,3 +41,8 @@ __all__ = ["DEFAULT_METHOD", "UNKNOWN", "DescribeConfig", "DescriptorInput", "De
            "RecognitionResult", "Recognizer", "SceneContext", "VerificationConfig", "VfhConfig", "VfhPipeline",
            "describe_points", "describe_view", "descriptor_keys", "get_method", "load_method_configs",
            "make_recognizer", "method_names", "register", "register_descriptor", "unregister"]
+
+# The 2D / 2.5D pipelines register after the 3D ones, so --method lists vfh, fpfh-hue first.
+from kinrec.recognize import color_hist as _color_hist_module  # noqa: E402, F401  (registers "color-hist")
+from kinrec.recognize import hough as _hough_module  # noqa: E402, F401  (registers "hough")
+from kinrec.recognize import keypoints as _keypoints_module  # noqa: E402, F401  (registers "sift", "orb")
