@@ -17,6 +17,7 @@ values are the library's defaults. Speed: per object against a 100-view database
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 import time
@@ -311,9 +312,11 @@ def main() -> None:
         lines.append(f"| {m} | {_f(idn['precision'])} | {_f(idn['recall'])} | {_f(idn['f1'])} | "
                      f"{_f(sm.get('auc_known'))} | {_f(unk.get('true_rejection_rate'))} | "
                      f"{_f(rep['segmentation']['f1'])} | {sm['ms_per_frame']:.0f} |")
+    load = os.getloadavg()[0]
     sp = speed(samples)
     targets = {"hough": 10.0, "color-hist": 2.0, "orb": 20.0}
-    lines += ["", "Speed per object against a 100-view database (from mask and pixels to the best view; ms):", "",
+    lines += ["", "Speed per object against a 100-view database (from mask and pixels to the best view; ms; "
+              f"load average {load:.1f} on {os.cpu_count()} cores when it began):", "",
               "| method | median | p90 | target |", "|---|---|---|---|"]
     lines += [f"| {k} | {sp[k][0]:.2f} | {sp[k][1]:.2f} | <= {targets[k]:g} |" for k in targets]
     lines += ["", f"Loading the 45 scenes with SIFT and ORB keypoints: {t_load:.1f} s; keypoint LOSO matching "

@@ -21,8 +21,9 @@ from kinrec.features._color_hist import HIGHER_IS_BETTER, compare_hist_many
 from kinrec.features.color import hs_histogram
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import ObjectDescription
-from kinrec.recognize.detection import UNKNOWN, Detection, Hypothesis
+from kinrec.recognize.detection import UNKNOWN, Detection
 from kinrec.recognize.hough import scene_image_object
+from kinrec.recognize.image_object import top_hypotheses
 from kinrec.recognize.registry import Method, SceneContext, register
 from kinrec.recognize.thresholds import f1_threshold
 
@@ -98,15 +99,10 @@ class ColorHistPipeline:
             hist = hs_histogram(colors).ravel()
             scores = compare_hist_many(hist, self.hists, cfg.compare)
             dist = _as_distance(scores, cfg.compare)
-            hyps, seen = [], set()
-            for v in np.argsort(dist, kind="stable"):
-                if m.names[v] in seen:
-                    continue
-                seen.add(m.names[v])
-                hyps.append(Hypothesis(name=str(m.names[v]), category=str(m.categories[v]), color=str(m.colors[v]),
-                                       view_id=int(v), distance=float(dist[v]), score=float(scores[v])))
-                if len(hyps) >= max(cfg.k, 1):
-                    break
+            # rank by similarity (higher better): the negated distance
+            hyps = top_hypotheses(m, -dist, cfg.k, distance=dist)
+            for h in hyps:
+                h.score = float(scores[h.view_id])
             best = hyps[0]
             score = float(best.score)
             # Confidence in [0, 1], higher = better: the similarity itself, or 1 - distance.

@@ -32,8 +32,8 @@ from kinrec.features._hough import (
 )
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import DescriptorInput, ObjectDescription, register_descriptor
-from kinrec.recognize.detection import UNKNOWN, Detection, Hypothesis
-from kinrec.recognize.image_object import ImageObject, described_image, image_object
+from kinrec.recognize.detection import UNKNOWN, Detection
+from kinrec.recognize.image_object import ImageObject, described_image, image_object, top_hypotheses
 from kinrec.recognize.registry import Method, SceneContext, register
 from kinrec.recognize.thresholds import f1_threshold
 
@@ -186,21 +186,6 @@ def scene_image_object(obj: ObjectDescription, scene: SceneContext | None) -> Im
         return image_object(scene.frame, obj.object.indices)
     return described_image(DescriptorInput(points=obj.points, normals=obj.normals, colors=obj.colors,
                                            config=DescribeConfig()))
-
-
-def top_hypotheses(models: ModelViews, score: np.ndarray, k: int) -> list[Hypothesis]:
-    """The best view of each of the ``k`` best objects by ``score`` (higher better), best first."""
-    hyps, seen = [], set()
-    for v in np.argsort(-score, kind="stable"):
-        name = str(models.names[v])
-        if name in seen or not np.isfinite(score[v]):
-            continue
-        seen.add(name)
-        hyps.append(Hypothesis(name=name, category=str(models.categories[v]), color=str(models.colors[v]),
-                               view_id=int(v), distance=float(1.0 - score[v]), score=float(score[v])))
-        if len(hyps) >= max(k, 1):
-            break
-    return hyps
 
 
 class HoughPipeline:

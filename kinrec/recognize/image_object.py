@@ -15,8 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kinrec.db.views import ModelViews
 from kinrec.features._roi import pixels_mask, project_mask
 from kinrec.frame import Frame, Intrinsics
+from kinrec.recognize.detection import Hypothesis
 
 
 @dataclass(frozen=True)
@@ -122,3 +124,24 @@ def described_image(d) -> ImageObject:
     if frame is not None and mask is None and frame.shape is None and _is_object_frame(frame, d.points):
         return image_object(frame)
     return points_image_object(d.points, d.colors, voxel=d.config.describe_voxel)
+
+
+def top_hypotheses(models: ModelViews, score: np.ndarray, k: int, distance: np.ndarray | None = None
+                   ) -> list[Hypothesis]:
+    """The best view of each of the ``k`` best-scoring objects, best first.
+
+    score: (V,) higher = better; views with a non-finite score are no candidates. distance: (V,)
+    the hypotheses' ``distance`` (default 1 - score).
+    """
+    dist = 1.0 - score if distance is None else distance
+    hyps, seen = [], set()
+    for v in np.argsort(-score, kind="stable"):
+        name = str(models.names[v])
+        if name in seen or not np.isfinite(score[v]):
+            continue
+        seen.add(name)
+        hyps.append(Hypothesis(name=name, category=str(models.categories[v]), color=str(models.colors[v]),
+                               view_id=int(v), distance=float(dist[v]), score=float(score[v])))
+        if len(hyps) >= max(k, 1):
+            break
+    return hyps

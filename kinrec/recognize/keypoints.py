@@ -29,9 +29,9 @@ from kinrec.features._keypoints import (
 )
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import DescriptorInput, ObjectDescription, register_descriptor
-from kinrec.recognize.detection import UNKNOWN, Detection, Hypothesis
+from kinrec.recognize.detection import UNKNOWN, Detection
 from kinrec.recognize.hough import scene_image_object
-from kinrec.recognize.image_object import ImageObject, described_image
+from kinrec.recognize.image_object import ImageObject, described_image, top_hypotheses
 from kinrec.recognize.registry import Method, SceneContext, register
 
 CAPACITY: dict[str, int] = {"sift": 300, "orb": 500}
@@ -101,15 +101,7 @@ class KeypointPipeline:
             xy, desc = object_keypoints(img, self.kind)
             t2 = time.perf_counter()
             inl = self.inliers(xy, desc)
-            hyps, seen = [], set()
-            for v in np.argsort(-inl, kind="stable"):
-                if m.names[v] in seen or inl[v] <= 0:
-                    continue
-                seen.add(m.names[v])
-                hyps.append(Hypothesis(name=str(m.names[v]), category=str(m.categories[v]), color=str(m.colors[v]),
-                                       view_id=int(v), distance=float(1.0 / (1.0 + inl[v])), score=float(inl[v])))
-                if len(hyps) >= max(cfg.k, 1):
-                    break
+            hyps = top_hypotheses(m, np.where(inl > 0, inl, -np.inf), cfg.k, distance=1.0 / (1.0 + inl))
             best = float(inl.max()) if len(inl) else 0.0
             # Confidence: inliers / (inliers + min_inliers): 0.5 at the acceptance threshold.
             det = Detection(index=i, name=UNKNOWN, distance=1.0 / (1.0 + best),
