@@ -30,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, RESULTS, median_p90, need_shared, write_section  # noqa: E402
 
+from kinrec.features._color import hs_histogram  # noqa: E402
 from kinrec.features._color_hist import HIGHER_IS_BETTER, compare_hist_many  # noqa: E402
 from kinrec.features._color_spectrum import color_fitness, color_spectrum  # noqa: E402
 from kinrec.features._hough import (  # noqa: E402
@@ -44,7 +45,6 @@ from kinrec.features._hough import (  # noqa: E402
     spectrum_fitness,
 )
 from kinrec.features._keypoints import detect_keypoints, homography_inliers, ratio_matches  # noqa: E402
-from kinrec.features.color import hs_histogram  # noqa: E402
 from kinrec.io.groundtruth import gt_objects, load_groundtruth  # noqa: E402
 from kinrec.io.pcd import read_pcd  # noqa: E402
 from kinrec.recognize.image_object import image_object  # noqa: E402

@@ -1,7 +1,7 @@
 """Colour-histogram matching of the 2D image pipeline (Neves et al.): one query histogram against every
 database view at once, with ``cv2.compareHist``'s four classic comparisons.
 
-The histogram itself is kinrec's H-S histogram (``kinrec.features.color.hs_histogram``, database key
+The histogram itself is kinrec's H-S histogram (``kinrec.features.hs_histogram``, database key
 ``hs_hist``: 30 hue x 32 saturation bins, OpenCV's ``calcHist`` over 8-bit HSV, normalised to sum 1)
 of the object's masked ROI pixels, ``hs_histogram(image[mask])`` - the same numbers as ``calcHist``
 with the mask, so no second histogram is needed. What ``cv2.compareHist`` lacks is a batch form: it
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinrec.features.color import CompareMethod
+from kinrec.features._color import CompareMethod
 
 #: True where a larger score means more alike (OpenCV's correlation and intersection).
 HIGHER_IS_BETTER: dict[str, bool] = {"correlation": True, "chisqr": False, "intersection": True,

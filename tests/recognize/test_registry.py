@@ -29,8 +29,8 @@ def test_built_in_methods_default_first() -> None:
     assert method_names()[:2] == ("vfh", "fpfh-hue")
     vfh = get_method("vfh")
     assert vfh.config is VfhConfig and vfh.table == "vfh" and {"vfh", "crh"} <= set(vfh.descriptors)
-    with pytest.raises(InputError, match="unknown method 'hough'; choose one of vfh, fpfh-hue"):
-        get_method("hough")
+    with pytest.raises(InputError, match="unknown method 'no-such'; choose one of vfh, fpfh-hue, "):
+        get_method("no-such")
 
 
 def test_verification_sits_inside_the_vfh_config(tmp_path: Path) -> None:
@@ -76,11 +76,11 @@ def test_register_a_method_and_check_its_needs(samples_dir: Path) -> None:
 
     jobs, _ = jobs_from_folders(samples_dir / "train")
     models = build_models(describe_jobs(jobs[:3]).records)
-    register(Method(name="echo", pipeline=_Echo, config=VfhConfig, table="echo", descriptors=("sift",),
+    register(Method(name="echo", pipeline=_Echo, config=VfhConfig, table="echo", descriptors=("not_stored",),
                     calibrate=None, summary="test"))
     try:
         assert "echo" in method_names()
-        with pytest.raises(InputError, match="no sift descriptors"):
+        with pytest.raises(InputError, match="no not_stored descriptors"):
             make_recognizer("echo", models)
         register(Method(name="echo", pipeline=_Echo, config=VfhConfig, table="echo", descriptors=(),
                         calibrate=None, summary="test"))
