@@ -1,0 +1,1 @@
+"""Kinect-like renders of meshes and synthetic table scenes with exact ground truth (``kinrec render``)."""

@@ -1,0 +1,153 @@
+"""The Kinect v1 sensor model applied to an exact rendering (``--noise kinect``).
+
+Formulas and sources (also in ``docs/render.md``):
+
+- **Disparity quantisation** (Khoshelham & Elberink, Sensors 2012; Smisek et al., ICCV-W 2011): the
+  Kinect measures disparity d = f b / z in 1/8-pixel steps (f ~ 580 px for the IR camera, baseline
+  b ~ 7.5 cm), so z is reported as f b / (round(8 f b / z) / 8) and the step is
+  dz = z^2 / (8 f b) ~ 2.9e-3 z^2 m (0.7 mm at 0.5 m, 2.9 mm at 1 m, 6.5 mm at 1.5 m).
+- **Axial noise** (Nguyen, Izadi & Lovell, 3DIMPVT 2012, eq. 4): Gaussian with
+  sigma_z(z, theta) = 0.0012 + 0.0019 (z - 0.4)^2 + 0.0001 / sqrt(z) * theta^2 / (pi/2 - theta)^2 m
+  (z in m, theta the incidence angle; the last term is theirs for theta > 60 degrees, kept for all).
+- **Lateral noise** (Nguyen et al. 2012, eq. 3): the depth edge wanders by a Gaussian offset with
+  sigma_L = 0.8 + 0.035 theta / (pi/2 - theta) pixels: each pixel takes the depth of the pixel at
+  its offset (nearest), which frays object outlines the way the Kinect's do.
+- **Missing depth**: surfaces beyond ``max_incidence_deg`` from the ray (no speckle comes back;
+  Nguyen et al. report unusable depth past ~70-80 degrees) have none, partly from
+  ``grazing_start_deg`` (linear ramp of the drop probability); pixels at a depth discontinuity of
+  more than ``edge_jump`` drop with ``edge_drop`` probability (the correlation window straddles two
+  depths), the far side of the edge only; and the Kinect's 0.5 m near limit (``min_depth``).
+- **Colour**: a Gaussian blur of ``color_blur_sigma`` px (the Bayer demosaic and JPEG-like softness
+  of the Kinect's RGB camera) and Gaussian sensor noise of ``color_noise`` grey levels.
+
+All randomness comes from one ``numpy.random.Generator`` seeded by the caller: a seed gives the same
+noisy frame on every run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class KinectNoise:
+    """Parameters of the Kinect v1 sensor model (defaults: the papers' values for a Kinect v1)."""
+
+    focal_ir: float = 580.0
+    """IR camera focal length (px) in the disparity equation (Khoshelham & Elberink 2012: ~580)."""
+    baseline: float = 0.075
+    """IR projector-camera baseline (m): 7.5 cm in every Kinect v1 calibration."""
+    disparity_step: float = 1.0 / 8.0
+    """Disparity resolution (px): the Kinect interpolates disparity to 1/8 pixel."""
+    axial: bool = True
+    """Add Nguyen et al.'s axial Gaussian noise before quantising."""
+    lateral: bool = True
+    """Resample depth at Nguyen et al.'s lateral Gaussian pixel offsets."""
+    max_incidence_deg: float = 80.0
+    """No depth past this incidence angle (Nguyen et al.: unusable past ~70-80 degrees)."""
+    grazing_start_deg: float = 70.0
+    """The drop probability ramps linearly from 0 here to 1 at ``max_incidence_deg``."""
+    edge_jump: float = 0.02
+    """A depth step (m) to a neighbour larger than this marks an object edge."""
+    edge_drop: float = 0.5
+    """Probability that the far-side pixel of an object edge has no depth (Kinect's edge holes)."""
+    min_depth: float = 0.5
+    """The Kinect v1 returns nothing nearer than ~0.5 m (its specification's near limit)."""
+    max_depth: float = 4.0
+    """... nor farther than ~4 m in default mode."""
+    color_blur_sigma: float = 0.7
+    """Gaussian blur (px) of the RGB image: the Kinect's colour camera is soft at VGA."""
+    color_noise: float = 2.0
+    """Standard deviation (grey levels) of the colour sensor's noise."""
+
+    @property
+    def quantisation_step_coefficient(self) -> float:
+        """c in dz = c z^2 (1/m): disparity_step / (f b); ~2.9e-3 for the Kinect v1."""
+        return self.disparity_step / (self.focal_ir * self.baseline)
+
+
+def quantise_depth(depth: np.ndarray, noise: KinectNoise | None = None) -> np.ndarray:
+    """Depth as the Kinect reports it from 1/8-pixel disparity steps.
+
+    depth: (H, W) float metres, 0 = no reading. Returns (H, W) float32, 0 kept:
+    z_q = f b / (round(d / s) s) with d = f b / z and s the disparity step.
+    """
+    p = noise or KinectNoise()
+    z = np.asarray(depth, dtype=np.float64)
+    fb = p.focal_ir * p.baseline
+    out = np.zeros_like(z)
+    valid = z > 0
+    disparity = np.round(fb / z[valid] / p.disparity_step) * p.disparity_step
+    out[valid] = np.where(disparity > 0, fb / np.maximum(disparity, 1e-12), 0.0)
+    return out.astype(np.float32)
+
+
+def axial_sigma(z: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Nguyen et al. (2012) eq. 4: axial noise sigma (m) at depth z (m), incidence theta (rad)."""
+    theta = np.minimum(theta, np.deg2rad(89.0))
+    grazing = 0.0001 / np.sqrt(np.maximum(z, 1e-6)) * theta**2 / (np.pi / 2 - theta) ** 2
+    return 0.0012 + 0.0019 * (z - 0.4) ** 2 + grazing
+
+
+def lateral_sigma_px(theta: np.ndarray) -> np.ndarray:
+    """Nguyen et al. (2012) eq. 3: lateral noise sigma (pixels) at incidence theta (rad)."""
+    theta = np.minimum(theta, np.deg2rad(89.0))
+    return 0.8 + 0.035 * theta / (np.pi / 2 - theta)
+
+
+def _edge_far_side(depth: np.ndarray, jump: float) -> np.ndarray:
+    """(H, W) bool: valid pixels with a 4-neighbour nearer by more than ``jump`` (or no reading)."""
+    z = np.where(depth > 0, depth, np.inf)
+    edge = np.zeros(depth.shape, dtype=bool)
+    with np.errstate(invalid="ignore"):  # inf - inf where neither pixel has a reading
+        for axis in (0, 1):
+            for shift in (1, -1):
+                edge |= (z - np.roll(z, shift, axis=axis)) > jump
+    edge &= depth > 0
+    return edge
+
+
+def apply_kinect_noise(depth: np.ndarray, rgb: np.ndarray, cos_incidence: np.ndarray,
+                       rng: np.random.Generator, noise: KinectNoise | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """The Kinect v1 model (module doc) applied to an exact rendering.
+
+    Args:
+        depth: (H, W) float32 metres, 0 = nothing hit.
+        rgb: (H, W, 3) uint8.
+        cos_incidence: (H, W) |cos| of the incidence angle per pixel.
+        rng: the random generator (seeded by the caller).
+
+    Returns (depth (H, W) float32 metres with 0 = no reading, rgb (H, W, 3) uint8).
+    """
+    p = noise or KinectNoise()
+    z = np.asarray(depth, dtype=np.float32).copy()
+    h, w = z.shape
+    theta = np.arccos(np.clip(cos_incidence, 0.0, 1.0)).astype(np.float32)
+    if p.lateral:
+        sigma = lateral_sigma_px(theta)
+        du = np.rint(rng.standard_normal((h, w)) * sigma).astype(np.int64)
+        dv = np.rint(rng.standard_normal((h, w)) * sigma).astype(np.int64)
+        vv, uu = np.mgrid[0:h, 0:w]
+        src_v, src_u = np.clip(vv + dv, 0, h - 1), np.clip(uu + du, 0, w - 1)
+        z, theta = z[src_v, src_u], theta[src_v, src_u]
+    valid = z > 0
+    drop = np.zeros((h, w), dtype=bool)
+    lo, hi = np.deg2rad(p.grazing_start_deg), np.deg2rad(p.max_incidence_deg)
+    p_graze = np.clip((theta - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+    drop |= rng.random((h, w)) < p_graze
+    drop |= _edge_far_side(z, p.edge_jump) & (rng.random((h, w)) < p.edge_drop)
+    if p.axial:
+        z = z + (rng.standard_normal((h, w)) * axial_sigma(z, theta)).astype(np.float32) * valid
+    z = quantise_depth(np.where(valid & ~drop, z, 0.0), p)
+    z[(z < p.min_depth) | (z > p.max_depth)] = 0.0
+
+    img = rgb.astype(np.float32)
+    if p.color_blur_sigma > 0:
+        img = cv2.GaussianBlur(img, (0, 0), p.color_blur_sigma)
+    if p.color_noise > 0:
+        img = img + rng.standard_normal(img.shape).astype(np.float32) * p.color_noise
+    return z, np.clip(img + 0.5, 0, 255).astype(np.uint8)

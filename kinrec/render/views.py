@@ -1,0 +1,160 @@
+"""Training views of one object: a turntable (rings of cameras at given elevations) or a viewing sphere.
+
+``render_views(mesh, out)`` writes a folder that ``kinrec train`` reads as one object's views::
+
+    out/<name>/view_000_rgb.png     colour (8-bit RGB)
+    out/<name>/view_000_depth.png   depth (16-bit, millimetres, 0 = no reading), registered to colour
+    out/<name>/view_000_mask.png    the object's pixels (8-bit, 255 = object)
+    out/<name>/view_000_pose.json   the object's pose in this camera (BOP cam_R_m2c / cam_t_m2c, 4x4 pose)
+    out/<name>/camera.json          the intrinsics (kinrec.io.rgbd format)
+    out/<name>/object.json          name, category, colour (kinrec.io.datasets format)
+
+By default the object stands on a textured table plane ("turntable"), so that ``kinrec train``'s
+table-top segmentation finds it in each view exactly as in a real capture; ``table=False`` renders
+it floating (depth only on the object).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from kinrec.errors import InputError
+from kinrec.frame import Intrinsics
+from kinrec.geometry import rigid_inverse
+from kinrec.render.mesh import MeshModel
+from kinrec.render.models import table_plane
+from kinrec.render.noise import KinectNoise, apply_kinect_noise
+from kinrec.render.output import bop_pose, write_camera, write_json, write_rgbd_view
+from kinrec.render.raycast import MeshScene, PlacedMesh, look_at
+
+
+@dataclass(frozen=True)
+class Viewpoint:
+    """One camera of a view set: angles about the object (degrees), distance (m), camera -> world pose."""
+
+    azimuth_deg: float
+    elevation_deg: float
+    distance: float
+    cam_pose: np.ndarray = field(compare=False)
+
+
+def ring_viewpoints(n_views: int, elevations_deg: tuple[float, ...] = (30.0, 45.0, 60.0),
+                    distance: float = 0.8, target: np.ndarray = (0.0, 0.0, 0.0)) -> list[Viewpoint]:
+    """Turntable rings: ``n_views`` cameras split evenly over the elevations (the first rings get
+    the remainder), evenly spaced in azimuth on each ring, each ring offset by half a step from the
+    previous one; all at ``distance`` from ``target`` and looking at it."""
+    if n_views < 1 or not elevations_deg:
+        raise ValueError("need at least one view and one elevation")
+    target = np.asarray(target, dtype=np.float64)
+    k = len(elevations_deg)
+    counts = [n_views // k + (1 if i < n_views % k else 0) for i in range(k)]
+    out = []
+    for ring, (elev, count) in enumerate(zip(elevations_deg, counts)):
+        for j in range(count):
+            az = (360.0 * (j + 0.5 * (ring % 2)) / count) % 360.0 if count else 0.0
+            a, e = np.deg2rad(az), np.deg2rad(elev)
+            eye = target + distance * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+            out.append(Viewpoint(az, float(elev), distance, look_at(eye, target)))
+    return out
+
+
+def sphere_viewpoints(n_views: int, distance: float = 0.8, target: np.ndarray = (0.0, 0.0, 0.0)
+                      ) -> list[Viewpoint]:
+    """``n_views`` cameras spread evenly over the whole sphere (Fibonacci lattice), as PCL's
+    ``RenderViewsTesselatedSphere`` spreads them over an icosphere."""
+    target = np.asarray(target, dtype=np.float64)
+    out = []
+    golden = np.pi * (3.0 - np.sqrt(5.0))
+    for i in range(n_views):
+        zc = 1.0 - 2.0 * (i + 0.5) / n_views
+        a = (golden * i) % (2 * np.pi)
+        e = np.arcsin(zc)
+        eye = target + distance * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), zc])
+        out.append(Viewpoint(float(np.rad2deg(a)), float(np.rad2deg(e)), distance, look_at(eye, target)))
+    return out
+
+
+@dataclass
+class ViewSet:
+    """What ``render_views`` wrote: the object folder, one stem per view, the seconds spent rendering."""
+
+    folder: Path
+    stems: list[str]
+    render_seconds: float
+    write_seconds: float
+
+
+def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
+                 elevations: tuple[float, ...] | str = (30.0, 45.0, 60.0), distance: float = 0.8,
+                 intrinsics: Intrinsics | None = None, noise: str = "kinect", seed: int = 0,
+                 table: bool = True, noise_model: KinectNoise | None = None,
+                 progress: Callable[[int], None] | None = None) -> ViewSet:
+    """Render a mesh's views into ``out/<mesh.name>/`` (layout: module doc), a ``kinrec train`` dataset.
+
+    Args:
+        mesh: the object (model frame: +z up, standing on z = 0).
+        out: the dataset folder; the object's folder is created in it.
+        views: number of views.
+        elevations: ring elevations in degrees, or ``"sphere"`` for a whole viewing sphere (no table).
+        distance: camera distance from the object's centre (m).
+        intrinsics: the camera (default Kinect v1, 640 x 480).
+        noise: ``"kinect"`` (``kinrec.render.noise``) or ``"none"`` (exact depth, rounded to mm).
+        seed: the noise's random seed (view i uses seed + i): the same files on every run.
+        table: stand the object on a textured table plane.
+        progress: called with 1 after each view.
+
+    Raises ``InputError`` for an unknown noise name or bad counts.
+    """
+    import time
+
+    if noise not in ("kinect", "none"):
+        raise InputError(f"--noise must be kinect or none, not {noise!r}")
+    if views < 1:
+        raise InputError(f"--views must be at least 1, got {views}")
+    if not distance > 0:
+        raise InputError(f"--distance must be positive, got {distance}")
+    intr = intrinsics or Intrinsics()
+    center = np.array([0.0, 0.0, mesh.height / 2])
+    if isinstance(elevations, str):
+        if elevations != "sphere":
+            raise InputError(f"elevations must be degrees or 'sphere', not {elevations!r}")
+        cams, table = sphere_viewpoints(views, distance, center), False
+    else:
+        cams = ring_viewpoints(views, tuple(elevations), distance, center)
+    placed = [PlacedMesh(mesh, np.eye(4))]
+    if table:
+        placed.append(PlacedMesh(table_plane((4.0, 4.0)), np.eye(4)))
+    scene = MeshScene(placed)
+    folder = Path(out) / mesh.name
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create folder ({exc.strerror or exc})", folder) from None
+    write_camera(folder, intr)
+    write_json(folder / "object.json", {"category": mesh.category or mesh.name, "color": mesh.color,
+                                        "meta": {"rendered": "kinrec render", "noise": noise}})
+    stems, t_render, t_write = [], 0.0, 0.0
+    for i, cam in enumerate(cams):
+        t0 = time.perf_counter()
+        r = scene.render(cam.cam_pose, intr)
+        depth, rgb = r.depth, r.rgb
+        if noise == "kinect":
+            rng = np.random.default_rng([seed, i])
+            depth, rgb = apply_kinect_noise(depth, rgb, r.cos_incidence, rng, noise_model)
+        t1 = time.perf_counter()
+        stem = f"view_{i:03d}"
+        write_rgbd_view(folder / stem, rgb, depth, r.instance == 1)
+        pose = bop_pose(rigid_inverse(cam.cam_pose))
+        pose.update(azimuth_deg=round(cam.azimuth_deg, 6), elevation_deg=cam.elevation_deg,
+                    distance=cam.distance)
+        write_json(folder / f"{stem}_pose.json", pose)
+        stems.append(stem)
+        t_render += t1 - t0
+        t_write += time.perf_counter() - t1
+        if progress:
+            progress(1)
+    return ViewSet(folder=folder, stems=stems, render_seconds=t_render, write_seconds=t_write)
