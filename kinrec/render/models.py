@@ -305,3 +305,12 @@ def table_plane(size: tuple[float, float] = (1.6, 1.2), *, tile: float = 0.4,
     uv = vertices[:, :2] / tile
     return MeshModel(name, vertices, triangles, triangle_uvs=uv[triangles],
                      texture=wood_texture() if texture is None else texture, category="table")
+
+
+def turntable(radius: float = 0.3, color: str = "8c8f94", name: str = "turntable") -> MeshModel:
+    """A flat grey disc of ``radius`` (m) in the plane z = 0: the support the training views stand on,
+    large enough for table-top segmentation to find it, with no depth beyond (a far background)."""
+    rgb = _rgb(color)
+    v, t, c = lathe([(0.0, 0.0), (radius, 0.0)], lambda th, z, r: np.tile(rgb, (len(th), 1)),
+                    segments=96, max_step=radius)
+    return MeshModel(name, v, t, c, category="table")

@@ -10,8 +10,9 @@ Formulas and sources (also in ``docs/render.md``):
   sigma_z(z, theta) = 0.0012 + 0.0019 (z - 0.4)^2 + 0.0001 / sqrt(z) * theta^2 / (pi/2 - theta)^2 m
   (z in m, theta the incidence angle; the last term is theirs for theta > 60 degrees, kept for all).
 - **Lateral noise** (Nguyen et al. 2012, eq. 3): the depth edge wanders by a Gaussian offset with
-  sigma_L = 0.8 + 0.035 theta / (pi/2 - theta) pixels: each pixel takes the depth of the pixel at
-  its offset (nearest), which frays object outlines the way the Kinect's do.
+  sigma_L = 0.8 + 0.035 theta / (pi/2 - theta) pixels: each pixel within 3 px of a depth step takes
+  the depth of the pixel at its offset (nearest), which frays object outlines the way the Kinect's
+  do (elsewhere such a shift is far below the axial noise, so it is not drawn).
 - **Missing depth**: surfaces beyond ``max_incidence_deg`` from the ray (no speckle comes back;
   Nguyen et al. report unusable depth past ~70-80 degrees) have none, partly from
   ``grazing_start_deg`` (linear ramp of the drop probability); pixels at a depth discontinuity of
@@ -76,13 +77,13 @@ def quantise_depth(depth: np.ndarray, noise: KinectNoise | None = None) -> np.nd
     z_q = f b / (round(d / s) s) with d = f b / z and s the disparity step.
     """
     p = noise or KinectNoise()
-    z = np.asarray(depth, dtype=np.float64)
-    fb = p.focal_ir * p.baseline
+    z = np.asarray(depth, dtype=np.float32)
+    fb = np.float32(p.focal_ir * p.baseline)
     out = np.zeros_like(z)
     valid = z > 0
-    disparity = np.round(fb / z[valid] / p.disparity_step) * p.disparity_step
-    out[valid] = np.where(disparity > 0, fb / np.maximum(disparity, 1e-12), 0.0)
-    return out.astype(np.float32)
+    disparity = np.round(fb / z[valid] / np.float32(p.disparity_step)) * np.float32(p.disparity_step)
+    out[valid] = np.where(disparity > 0, fb / np.maximum(disparity, np.float32(1e-12)), 0.0)
+    return out
 
 
 def axial_sigma(z: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -124,30 +125,42 @@ def apply_kinect_noise(depth: np.ndarray, rgb: np.ndarray, cos_incidence: np.nda
     Returns (depth (H, W) float32 metres with 0 = no reading, rgb (H, W, 3) uint8).
     """
     p = noise or KinectNoise()
-    z = np.asarray(depth, dtype=np.float32).copy()
-    h, w = z.shape
-    theta = np.arccos(np.clip(cos_incidence, 0.0, 1.0)).astype(np.float32)
+    z0 = np.asarray(depth, dtype=np.float32)
+    h, w = z0.shape
+    theta0 = np.arccos(np.clip(cos_incidence, 0.0, 1.0)).astype(np.float32)
+    z, theta = z0.copy(), theta0.copy()
+    edges = _edge_far_side(z0, p.edge_jump) | _edge_far_side(np.where(z0 > 0, 0.0, 1e3), p.edge_jump)
     if p.lateral:
-        sigma = lateral_sigma_px(theta)
-        du = np.rint(rng.standard_normal((h, w)) * sigma).astype(np.int64)
-        dv = np.rint(rng.standard_normal((h, w)) * sigma).astype(np.int64)
-        vv, uu = np.mgrid[0:h, 0:w]
-        src_v, src_u = np.clip(vv + dv, 0, h - 1), np.clip(uu + du, 0, w - 1)
-        z, theta = z[src_v, src_u], theta[src_v, src_u]
-    valid = z > 0
-    drop = np.zeros((h, w), dtype=bool)
+        # Only where a pixel's neighbourhood holds a depth step does the offset change anything
+        # visible; on smooth surfaces a (mostly sub-pixel) shift is far below the axial noise.
+        near = np.flatnonzero(cv2.dilate(edges.astype(np.uint8), np.ones((7, 7), np.uint8)))
+        sigma = lateral_sigma_px(theta0.ravel()[near])
+        off = np.rint(rng.standard_normal((2, len(near)), dtype=np.float32) * sigma).astype(np.int64)
+        src_v = np.clip(near // w + off[1], 0, h - 1)
+        src_u = np.clip(near % w + off[0], 0, w - 1)
+        z.ravel()[near] = z0[src_v, src_u]
+        theta.ravel()[near] = theta0[src_v, src_u]
+    flat_z, flat_t = z.ravel(), theta.ravel()
+    valid = np.flatnonzero(flat_z > 0)
+    keep = np.ones(len(valid), dtype=bool)
     lo, hi = np.deg2rad(p.grazing_start_deg), np.deg2rad(p.max_incidence_deg)
-    p_graze = np.clip((theta - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
-    drop |= rng.random((h, w)) < p_graze
-    drop |= _edge_far_side(z, p.edge_jump) & (rng.random((h, w)) < p.edge_drop)
+    t_valid = flat_t[valid]
+    graze = np.flatnonzero(t_valid > lo)
+    p_graze = np.clip((t_valid[graze] - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+    keep[graze[rng.random(len(graze)) < p_graze]] = False
+    edge_valid = np.flatnonzero(_edge_far_side(z, p.edge_jump).ravel()[valid])
+    keep[edge_valid[rng.random(len(edge_valid)) < p.edge_drop]] = False
+    zv = flat_z[valid]
     if p.axial:
-        z = z + (rng.standard_normal((h, w)) * axial_sigma(z, theta)).astype(np.float32) * valid
-    z = quantise_depth(np.where(valid & ~drop, z, 0.0), p)
-    z[(z < p.min_depth) | (z > p.max_depth)] = 0.0
+        zv = zv + rng.standard_normal(len(zv), dtype=np.float32) * axial_sigma(zv, t_valid).astype(np.float32)
+    zv = quantise_depth(np.where(keep, zv, 0.0), p)
+    zv[(zv < p.min_depth) | (zv > p.max_depth)] = 0.0
+    out = np.zeros(h * w, dtype=np.float32)
+    out[valid] = zv
 
     img = rgb.astype(np.float32)
     if p.color_blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), p.color_blur_sigma)
     if p.color_noise > 0:
-        img = img + rng.standard_normal(img.shape).astype(np.float32) * p.color_noise
-    return z, np.clip(img + 0.5, 0, 255).astype(np.uint8)
+        img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(p.color_noise)
+    return out.reshape(h, w), np.clip(img + 0.5, 0, 255).astype(np.uint8)

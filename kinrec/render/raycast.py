@@ -122,6 +122,10 @@ class MeshScene:
         self.corner_colors = np.concatenate(corner_colors).astype(np.float32)
         self.corner_uvs = np.concatenate(corner_uvs).astype(np.float32)
         self.texture_of = np.concatenate(tex_id)
+        # Triangles whose three corners share one colour need no interpolation (source -3).
+        uniform = (self.texture_of < 0) & (np.ptp(self.corner_colors, axis=1).max(axis=1) == 0)
+        self.texture_of[uniform] = -3
+        self.flat_colors = np.ascontiguousarray(self.corner_colors[:, 0])
         self._scene = None
 
     def _raycasting_scene(self):  # noqa: ANN202 - open3d.t.geometry.RaycastingScene
@@ -152,39 +156,42 @@ class MeshScene:
         rays_t = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
             o3d.core.Tensor(k), o3d.core.Tensor(rigid_inverse(cam_pose)), w, h)
         ans = self._raycasting_scene().cast_rays(rays_t)
-        dirs = rays_t.numpy().reshape(-1, 6)[:, 3:]
-        t_hit = ans["t_hit"].numpy().reshape(-1)
-        hit_idx = np.flatnonzero(np.isfinite(t_hit))
-        prim = ans["primitive_ids"].numpy().reshape(-1)[hit_idx].astype(np.int64)
-        bary_uv = ans["primitive_uvs"].numpy().reshape(-1, 2)[hit_idx]
-        normals = ans["primitive_normals"].numpy().reshape(-1, 3)[hit_idx]
-
-        depth = np.zeros(h * w, dtype=np.float32)
-        depth[hit_idx] = t_hit[hit_idx]
-        instance = np.zeros(h * w, dtype=np.int32)
-        instance[hit_idx] = self.owner[prim] + 1
-        # Embree's (u, v): hit = (1 - u - v) v0 + u v1 + v v2
-        b1, b2 = bary_uv[:, 0:1], bary_uv[:, 1:2]
-        b0 = 1.0 - b1 - b2
-        color = np.empty((len(prim), 3), dtype=np.float32)
-        tex = self.texture_of[prim]
-        plain = tex < 0
-        if plain.any():
-            cc = self.corner_colors[prim[plain]]
-            color[plain] = cc[:, 0] * b0[plain] + cc[:, 1] * b1[plain] + cc[:, 2] * b2[plain]
+        n = h * w
+        t_hit = ans["t_hit"].numpy().reshape(n)
+        hit = np.isfinite(t_hit)
+        # Full-image arrays (misses point at triangle 0 and are masked at the end): views and table
+        # scenes hit on most pixels, and gathers by a hit index would cost more than they save.
+        prim = ans["primitive_ids"].numpy().reshape(n).astype(np.int64)
+        prim[~hit] = 0
+        bary = ans["primitive_uvs"].numpy().reshape(n, 2)
+        b1, b2 = bary[:, 0:1], bary[:, 1:2]
+        b0 = 1.0 - b1 - b2  # Embree's (u, v): hit = (1 - u - v) v0 + u v1 + v v2
+        depth = np.where(hit, t_hit, np.float32(0.0))
+        instance = np.where(hit, self.owner[prim] + 1, 0).astype(np.int32)
+        source = self.texture_of[prim]
+        source[~hit] = -2
+        color = np.zeros((n, 3), dtype=np.float32)
+        idx = np.flatnonzero(source == -3)
+        if len(idx):
+            color[idx] = self.flat_colors[prim[idx]]
+        idx = np.flatnonzero(source == -1)
+        if len(idx):
+            cc = self.corner_colors[prim[idx]]
+            color[idx] = cc[:, 0] * b0[idx] + cc[:, 1] * b1[idx] + cc[:, 2] * b2[idx]
         for k, image in enumerate(self.textures):
-            sel = tex == k
-            if sel.any():
-                uv = self.corner_uvs[prim[sel]]
-                uv = uv[:, 0] * b0[sel] + uv[:, 1] * b1[sel] + uv[:, 2] * b2[sel]
-                color[sel] = _sample_texture(image, uv)
-        inv_len = _inverse_ray_lengths(intr).reshape(-1)[hit_idx]
-        cos_inc = np.abs(np.einsum("nc,nc->n", normals, dirs[hit_idx])) * inv_len
+            idx = np.flatnonzero(source == k)
+            if len(idx):
+                uv = self.corner_uvs[prim[idx]]
+                uv = uv[:, 0] * b0[idx] + uv[:, 1] * b1[idx] + uv[:, 2] * b2[idx]
+                color[idx] = _sample_texture(image, uv)
+        normals = ans["primitive_normals"].numpy().reshape(n, 3)
+        dirs = rays_t.numpy().reshape(n, 6)[:, 3:]
+        cos_inc = np.abs((normals * dirs).sum(axis=1)) * _inverse_ray_lengths(intr).reshape(n)
+        cos_inc[~hit] = 0.0
         shade = (AMBIENT * 255.0) + ((1.0 - AMBIENT) * 255.0) * cos_inc
-        rgb = np.zeros((h * w, 3), dtype=np.uint8)
-        rgb[hit_idx] = np.clip(color * shade[:, None] + 0.5, 0, 255).astype(np.uint8)
-        cos_img = np.zeros(h * w, dtype=np.float32)
-        cos_img[hit_idx] = cos_inc
+        rgb = np.clip(color * shade[:, None] + 0.5, 0, 255).astype(np.uint8)
+        rgb[~hit] = 0
+        cos_img = cos_inc
         return RenderResult(depth=depth.reshape(h, w), rgb=rgb.reshape(h, w, 3),
                             instance=instance.reshape(h, w), cos_incidence=cos_img.reshape(h, w),
                             intrinsics=intr)

@@ -9,9 +9,9 @@
     out/<name>/camera.json          the intrinsics (kinrec.io.rgbd format)
     out/<name>/object.json          name, category, colour (kinrec.io.datasets format)
 
-By default the object stands on a textured table plane ("turntable"), so that ``kinrec train``'s
-table-top segmentation finds it in each view exactly as in a real capture; ``table=False`` renders
-it floating (depth only on the object).
+By default the object stands on a grey turntable disc (0.3 m radius, nothing beyond it), so that
+``kinrec train``'s table-top segmentation finds it in each view as in a real turntable capture;
+``table=False`` renders it floating (depth only on the object).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from kinrec.errors import InputError
 from kinrec.frame import Intrinsics
 from kinrec.geometry import rigid_inverse
 from kinrec.render.mesh import MeshModel
-from kinrec.render.models import table_plane
+from kinrec.render.models import turntable
 from kinrec.render.noise import KinectNoise, apply_kinect_noise
 from kinrec.render.output import bop_pose, write_camera, write_json, write_rgbd_view
 from kinrec.render.raycast import MeshScene, PlacedMesh, look_at
@@ -104,7 +104,7 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
         intrinsics: the camera (default Kinect v1, 640 x 480).
         noise: ``"kinect"`` (``kinrec.render.noise``) or ``"none"`` (exact depth, rounded to mm).
         seed: the noise's random seed (view i uses seed + i): the same files on every run.
-        table: stand the object on a textured table plane.
+        table: stand the object on a turntable disc (``kinrec.render.models.turntable``).
         progress: called with 1 after each view.
 
     Raises ``InputError`` for an unknown noise name or bad counts.
@@ -127,7 +127,7 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
         cams = ring_viewpoints(views, tuple(elevations), distance, center)
     placed = [PlacedMesh(mesh, np.eye(4))]
     if table:
-        placed.append(PlacedMesh(table_plane((4.0, 4.0)), np.eye(4)))
+        placed.append(PlacedMesh(turntable(), np.eye(4)))
     scene = MeshScene(placed)
     folder = Path(out) / mesh.name
     try:
