@@ -52,7 +52,7 @@ class SceneConfig:
 
     clutter: str = "low"
     """``low`` (apart) or ``high`` (touching, stacked, occluding)."""
-    table_region: tuple[float, float] = (0.5, 0.35)
+    table_region: tuple[float, float] = (0.7, 0.5)
     """Width and depth (m) of the area object centres are drawn from: a table-top workspace."""
     gap: float = 0.03
     """Minimum gap (m) between footprints at low clutter: segmentation sees separate objects."""
@@ -121,7 +121,7 @@ def place_objects(meshes: list[MeshModel], rng: np.random.Generator, config: Sce
     half = np.array(config.table_region) / 2
     placed: list[tuple[np.ndarray, float]] = []  # (x, y centre, radius) of table-standing objects
     out: list[tuple[np.ndarray, str] | None] = [None] * len(meshes)
-    order = list(range(len(meshes)))
+    order = sorted(range(len(meshes)), key=lambda i: -meshes[i].footprint_radius)  # big ones first: they fit
     stack_on = stacked = None
     if config.clutter == "high":
         flats = [i for i in order if meshes[i].height < config.flat_height]
