@@ -1,0 +1,288 @@
+"""`kinrec render`: speed, geometric exactness, and recognition trained on renders only.
+
+1. Speed: 640x480 views of the parametric mug on its turntable (with and without the Kinect model),
+   and whole table scenes. Wall-clock views/s *and* CPU ms per view (the machine is shared).
+2. Exactness: a 10 cm cube, no noise: back-projection error, mask IoU with the projected silhouette.
+3. Recognition, synthetic only: train `vfh` on 40 noisy turntable views of each of the six built-in
+   models (through kinrec train's own path: table-top segmentation of each view), then recognise 20
+   noisy low-clutter scenes holding all six; identity F1 and pose recall (ADD-S < 10 % of the
+   model diameter). Nothing here was tuned: every parameter is a default (renderer, noise, vfh).
+4. Segmentation, synthetic high clutter (touching, stacked, occluding): `segment(..., "auto")`
+   scored with bench/_segment_score.score_scene, the mOSD protocol.
+
+Run: .venv/bin/python bench/bench_render.py [--quick]
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import write_section  # noqa: E402
+
+from kinrec.frame import Intrinsics  # noqa: E402
+from kinrec.geometry import rigid_inverse, transform_points  # noqa: E402
+from kinrec.io import depth_to_points, read_pcd  # noqa: E402
+from kinrec.render.models import PARAMETRIC_MODELS, parametric_model, turntable  # noqa: E402
+from kinrec.render.noise import apply_kinect_noise  # noqa: E402
+from kinrec.render.output import pose_from_bop  # noqa: E402
+from kinrec.render.raycast import MeshScene, PlacedMesh  # noqa: E402
+from kinrec.render.scenes import render_scenes  # noqa: E402
+from kinrec.render.views import render_views, ring_viewpoints  # noqa: E402
+
+QUICK = "--quick" in sys.argv  # a smoke run: fewer views and scenes, nothing written
+N_VIEWS = 12 if QUICK else 40
+N_SCENES = 3 if QUICK else 20
+
+
+def synthetic_segment_scenes(out: str | Path, count: int = N_SCENES, seed: int = 2, clutter: str = "high"
+                             ) -> tuple[Path, dict]:
+    """Render the synthetic segmentation set (all six built-in models, Kinect noise) into ``out``.
+
+    Returns (folder, ground truth dict). Each scene ``<folder>/scene_NNN.pcd`` has the mOSD label
+    field, so bench_segment can score it as it scores mOSD::
+
+        frame = read_pcd(folder / f"{stem}.pcd")
+        score_scene(pred, frame.labels, [o["mask_labels"] for o in gt["scenes"][stem]["objects"]])
+    """
+    meshes = [parametric_model(n) for n in PARAMETRIC_MODELS]
+    gt_path = render_scenes(meshes, out, count=count, clutter=clutter, seed=seed)
+    return Path(out), json.loads(gt_path.read_text())
+
+
+def _speed() -> tuple[list[str], dict]:
+    mug = parametric_model("mug")
+    scene = MeshScene([PlacedMesh(mug, np.eye(4)), PlacedMesh(turntable(), np.eye(4))])
+    cams = ring_viewpoints(20, (30.0, 45.0, 60.0), 0.8, (0, 0, mug.height / 2))
+    intr = Intrinsics()
+    scene.render(cams[0].cam_pose, intr)  # BVH build, first-call costs
+    rows, out = [], {}
+    for label, noisy in (("views, exact", False), ("views, Kinect noise", True)):
+        w0, c0 = time.perf_counter(), time.process_time()
+        for i, cam in enumerate(cams):
+            r = scene.render(cam.cam_pose, intr)
+            if noisy:
+                apply_kinect_noise(r.depth, r.rgb, r.cos_incidence, np.random.default_rng(i))
+        wall, cpu = (time.perf_counter() - w0) / len(cams), (time.process_time() - c0) / len(cams)
+        out[label] = 1 / wall
+        rows.append(f"| {label} | {1 / wall:.1f} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} |")
+    with tempfile.TemporaryDirectory() as tmp:
+        w0, c0 = time.perf_counter(), time.process_time()
+        render_views(mug, tmp, views=10)
+        wall, cpu = (time.perf_counter() - w0) / 10, (time.process_time() - c0) / 10
+        rows.append(f"| views + noise + PNG/JSON files (render_views) | {1 / wall:.1f} | {wall * 1e3:.0f} | "
+                    f"{cpu * 1e3:.0f} |")
+        meshes = [parametric_model(n) for n in PARAMETRIC_MODELS]
+        w0, c0 = time.perf_counter(), time.process_time()
+        render_scenes(meshes, tmp, count=3)
+        wall, cpu = (time.perf_counter() - w0) / 3, (time.process_time() - c0) / 3
+        rows.append(f"| table scene of 6 objects + ground truth + files (render_scenes) | {1 / wall:.1f} | "
+                    f"{wall * 1e3:.0f} | {cpu * 1e3:.0f} |")
+    return rows, out
+
+
+def _cube() -> tuple[float, float]:
+    from matplotlib.path import Path as MplPath
+    from scipy.spatial import ConvexHull
+
+    from kinrec.render.mesh import MeshModel
+    from kinrec.render.models import grid_box
+
+    side = 0.1
+    v, t, c = grid_box((side, side, side), lambda f, s, tt: np.full((len(s), 3), 0.5), step=0.05)
+    cube = MeshModel("cube", v, t, c)
+    errs, ious = [], []
+    rng = np.random.default_rng(0)
+    intr = Intrinsics()
+    vv, uu = np.mgrid[0:intr.height, 0:intr.width]
+    pix = np.stack([uu.ravel(), vv.ravel()], 1)
+    for _ in range(10):
+        import cv2
+
+        pose = np.eye(4)
+        pose[:3, :3] = cv2.Rodrigues(rng.uniform(-np.pi, np.pi, 3))[0]
+        pose[:3, 3] = [*rng.uniform(-0.1, 0.1, 2), rng.uniform(0.6, 1.4)]
+        r = MeshScene([PlacedMesh(cube, pose)]).render(np.eye(4), intr)
+        p = depth_to_points(np.where(r.depth > 0, r.depth, np.nan), intr)
+        p = p[np.isfinite(p[:, 2])]
+        q = np.abs(transform_points(rigid_inverse(pose), p).astype(np.float64) - [0, 0, side / 2])
+        errs.append(np.abs(q.max(axis=1) - side / 2).mean())
+        corners = np.array([[x, y, z] for x in (-side / 2, side / 2) for y in (-side / 2, side / 2) for z in (0, side)])
+        uv = intr.project(transform_points(pose, corners))
+        sil = MplPath(uv[ConvexHull(uv).vertices]).contains_points(pix).reshape(vv.shape)
+        mask = r.instance > 0
+        ious.append((mask & sil).sum() / (mask | sil).sum())
+    return float(np.mean(errs)), float(np.min(ious))
+
+
+def _match(det_masks: list[np.ndarray], gt_masks: list[np.ndarray]) -> dict[int, int]:
+    """detection index -> ground-truth index, one-to-one, pixel IoU >= 0.5 (greedy by IoU)."""
+    pairs = []
+    for i, d in enumerate(det_masks):
+        for j, g in enumerate(gt_masks):
+            inter = (d & g).sum()
+            if inter:
+                iou = inter / (d | g).sum()
+                if iou >= 0.5:
+                    pairs.append((iou, i, j))
+    out, used = {}, set()
+    for _, i, j in sorted(pairs, reverse=True):
+        if i not in out and j not in used:
+            out[i] = j
+            used.add(j)
+    return out
+
+
+def _recognition(tmp: Path) -> dict:
+    from kinrec.evaluate.pose_error import adds, diameter
+    from kinrec.recognize import make_recognizer
+    from kinrec.recognize.training import build_models, describe_jobs, jobs_from_folders
+
+    meshes = {n: parametric_model(n) for n in PARAMETRIC_MODELS}
+    t0 = time.perf_counter()
+    for i, m in enumerate(meshes.values()):
+        render_views(m, tmp / "views", views=N_VIEWS, seed=100 + i)
+    t_render = time.perf_counter() - t0
+    jobs, _ = jobs_from_folders(tmp / "views")
+    trained = describe_jobs(jobs, n_jobs=2)
+    for rec in trained.records:
+        src = Path(rec.source)
+        rec.pose = pose_from_bop(json.loads(src.with_name(src.name.replace("_rgb.png", "_pose.json")).read_text()))
+    models = build_models(trained.records)
+    per_object = {n: int((models.names == n).sum()) for n in meshes}
+    gt = json.loads(render_scenes(list(meshes.values()), tmp / "scenes", count=N_SCENES, clutter="low",
+                                  seed=1).read_text())
+    rec = make_recognizer("vfh", models)
+    points = {n: m.sample_points(1000) for n, m in meshes.items()}
+    diam = {n: diameter(m.vertices) for n, m in meshes.items()}
+    tp = fp = fn = 0
+    pose_ok, pose_n = [], []
+    by_name: dict[str, list[int]] = {n: [0, 0, 0] for n in meshes}  # named right, poses right, present
+    wrong: list[str] = []
+    for stem, scene in sorted(gt["scenes"].items()):
+        frame = read_pcd(tmp / "scenes" / f"{stem}.pcd")
+        labels = frame.labels.reshape(frame.shape)
+        objs = scene["objects"]
+        gt_masks = [np.isin(labels, o["mask_labels"]) for o in objs]
+        dets = [d for d in rec.recognize(frame).detections if d.index is not None]
+        det_masks = []
+        for d in dets:
+            m = np.zeros(frame.shape[0] * frame.shape[1], bool)
+            if d.indices is not None:
+                m[d.indices] = True
+            det_masks.append(m.reshape(frame.shape) if d.mask is None else d.mask)
+        match = _match(det_masks, gt_masks)
+        named_right = set()
+        for i, d in enumerate(dets):
+            if not d.known:
+                continue
+            j = match.get(i)
+            if j is not None and objs[j]["name"] == d.name:
+                tp += 1
+                named_right.add(j)
+                hyp = next((h for h in d.hypotheses if h.pose is not None and d.pose is not None
+                            and np.allclose(h.pose, d.pose)), None)
+                err = np.nan
+                if hyp is not None and np.isfinite(models.poses[hyp.view_id]).all():
+                    est = d.pose @ models.poses[hyp.view_id]
+                    err = adds(est, np.asarray(objs[j]["pose"]), points[d.name])
+                ok = bool(err < 0.1 * diam[d.name])
+                pose_ok.append(ok)
+                by_name[d.name][1] += ok
+            else:
+                fp += 1
+                wrong.append(f"{stem}: {d.name} on {objs[j]['name'] if j is not None else 'no object'}")
+        for j, o in enumerate(objs):
+            by_name[o["name"]][2] += 1
+            if j in named_right:
+                by_name[o["name"]][0] += 1
+            else:
+                fn += 1
+        pose_n.append(len(objs))
+    f1 = 2 * tp / max(2 * tp + fp + fn, 1)
+    return {"f1": f1, "tp": tp, "fp": fp, "fn": fn, "pose_recall_tp": float(np.mean(pose_ok)) if pose_ok else 0.0,
+            "pose_recall_all": float(np.sum(pose_ok) / max(sum(pose_n), 1)), "by_name": by_name,
+            "views": per_object, "skipped": len(trained.skipped), "render_s": t_render, "wrong": wrong[:8],
+            "diameters": diam}
+
+
+def _segmentation(tmp: Path) -> dict:
+    from _segment_score import Counts, score_scene
+
+    from kinrec.segment import segment
+
+    folder, gt = synthetic_segment_scenes(tmp / "seg_high")
+    total = Counts()
+    for stem, scene in sorted(gt["scenes"].items()):
+        frame = read_pcd(folder / f"{stem}.pcd")
+        seg = segment(frame)
+        pred = np.zeros(len(frame), np.int64)
+        for k, obj in enumerate(seg.objects):
+            pred[obj.indices] = k + 1
+        total += score_scene(pred, frame.labels, [o["mask_labels"] for o in scene["objects"]])
+    return {"f1": total.f1, "precision": total.precision, "recall": total.recall, "mean_iou": total.mean_iou,
+            "n_gt": total.n_gt}
+
+
+def main() -> None:
+    speed_rows, _ = _speed()
+    cube_err, cube_iou = _cube()
+    with tempfile.TemporaryDirectory() as tmp:
+        recog = _recognition(Path(tmp))
+        seg = _segmentation(Path(tmp))
+    names = list(PARAMETRIC_MODELS)
+    lines = [
+        "## Rendering (`kinrec render`, synthetic)",
+        "",
+        "Open3D CPU ray casting (`RaycastingScene`), 640x480, Kinect v1 intrinsics. Wall-clock figures are on",
+        "this shared 2-core machine while other jobs ran; CPU ms counts every thread (Embree uses both cores).",
+        "",
+        "| what | views/s (wall) | ms/view (wall) | CPU ms/view |",
+        "|---|---|---|---|",
+        *speed_rows,
+        "",
+        f"Exactness, 10 random poses of a 10 cm cube at 0.6-1.4 m, no noise: mean back-projection error "
+        f"{cube_err * 1e3:.4f} mm; worst mask IoU with the projected silhouette {cube_iou:.4f}.",
+        "",
+        "### Recognition trained on renders only (synthetic; nothing tuned, all defaults)",
+        "",
+        f"Training: {N_VIEWS} Kinect-noise turntable views (elevations 30/45/60 degrees, 0.8 m) of each built-in",
+        "model, read through `kinrec train`'s own path (table-top segmentation of each view): "
+        + ", ".join(f"{n} {recog['views'][n]}" for n in names) + f" views described ({recog['skipped']} skipped).",
+        f"Test: {N_SCENES} low-clutter noisy scenes, all six objects each, cameras 0.5-1.5 m, 20-50 degrees down;",
+        "`make_recognizer('vfh', models)` with its own segmentation; a detection matches a ground-truth object",
+        "at pixel IoU >= 0.5. Pose: estimated model pose = detection pose x the matched training view's",
+        "object pose; ADD-S < 10 % of the model diameter.",
+        "",
+        f"- `vfh` identity F1 **{recog['f1']:.3f}** (TP {recog['tp']}, FP {recog['fp']}, FN {recog['fn']});",
+        f"- pose recall (ADD-S < 0.1 d) **{recog['pose_recall_tp']:.3f}** of correctly named objects, "
+        f"{recog['pose_recall_all']:.3f} of all objects present.",
+        "",
+        "| object | diameter (m) | named right / present | pose right |",
+        "|---|---|---|---|",
+        *[f"| {n} | {recog['diameters'][n]:.3f} | {recog['by_name'][n][0]} / {recog['by_name'][n][2]} | "
+          f"{recog['by_name'][n][1]} |" for n in names],
+        "",
+        ("Wrong names (first few): " + "; ".join(recog["wrong"])) if recog["wrong"] else "No wrong names.",
+        "",
+        "### Segmentation, synthetic high clutter (touching, stacked, occluding)",
+        "",
+        f"{N_SCENES} scenes of the six built-in models, Kinect noise, `segment()` defaults (auto), the mOSD",
+        "protocol (bench/_segment_score.py): "
+        f"F1 {seg['f1']:.3f}, precision {seg['precision']:.3f}, recall {seg['recall']:.3f}, "
+        f"mean best IoU {seg['mean_iou']:.3f} over {seg['n_gt']} objects.",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    if not QUICK:
+        write_section("render", text)
+
+
+if __name__ == "__main__":
+    main()
