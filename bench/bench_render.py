@@ -33,7 +33,7 @@ from kinrec.render.models import PARAMETRIC_MODELS, parametric_model, turntable 
 from kinrec.render.noise import apply_kinect_noise  # noqa: E402
 from kinrec.render.output import pose_from_bop  # noqa: E402
 from kinrec.render.raycast import MeshScene, PlacedMesh  # noqa: E402
-from kinrec.render.scenes import render_scenes  # noqa: E402
+from kinrec.render.scenes import SceneConfig, render_scenes  # noqa: E402
 from kinrec.render.views import render_views, ring_viewpoints  # noqa: E402
 
 QUICK = "--quick" in sys.argv  # a smoke run: fewer views and scenes, nothing written
@@ -140,7 +140,7 @@ def _match(det_masks: list[np.ndarray], gt_masks: list[np.ndarray]) -> dict[int,
 
 
 def _recognition(tmp: Path) -> dict:
-    from kinrec.evaluate.pose_error import adds, diameter
+    from kinrec.evaluate.pose_error import diameter
     from kinrec.recognize import make_recognizer
     from kinrec.recognize.training import build_models, describe_jobs, jobs_from_folders
 
@@ -156,17 +156,32 @@ def _recognition(tmp: Path) -> dict:
         rec.pose = pose_from_bop(json.loads(src.with_name(src.name.replace("_rgb.png", "_pose.json")).read_text()))
     models = build_models(trained.records)
     per_object = {n: int((models.names == n).sum()) for n in meshes}
-    gt = json.loads(render_scenes(list(meshes.values()), tmp / "scenes", count=N_SCENES, clutter="low",
-                                  seed=1).read_text())
     rec = make_recognizer("vfh", models)
+    out = {}
+    for key, distance in (("spec", (0.5, 1.5)), ("near", (0.5, 1.0))):
+        config = SceneConfig(distance=distance)
+        folder = tmp / f"scenes_{key}"
+        gt = json.loads(render_scenes(list(meshes.values()), folder, count=N_SCENES, clutter="low", seed=1,
+                                      config=config).read_text())
+        out[key] = _score(rec, models, meshes, gt, folder)
+        out[key]["distance"] = distance
+    out["views"], out["skipped"], out["render_s"] = per_object, len(trained.skipped), t_render
+    out["diameters"] = {n: diameter(m.vertices) for n, m in meshes.items()}
+    return out
+
+
+def _score(rec, models, meshes, gt: dict, folder: Path) -> dict:  # noqa: ANN001
+    from kinrec.evaluate.pose_error import adds, diameter
+
     points = {n: m.sample_points(1000) for n, m in meshes.items()}
     diam = {n: diameter(m.vertices) for n, m in meshes.items()}
     tp = fp = fn = 0
     pose_ok, pose_n = [], []
     by_name: dict[str, list[int]] = {n: [0, 0, 0] for n in meshes}  # named right, poses right, present
     wrong: list[str] = []
+    missed = {"not segmented": 0, "called unknown": 0, "wrong name": 0}
     for stem, scene in sorted(gt["scenes"].items()):
-        frame = read_pcd(tmp / "scenes" / f"{stem}.pcd")
+        frame = read_pcd(folder / f"{stem}.pcd")
         labels = frame.labels.reshape(frame.shape)
         objs = scene["objects"]
         gt_masks = [np.isin(labels, o["mask_labels"]) for o in objs]
@@ -198,18 +213,20 @@ def _recognition(tmp: Path) -> dict:
             else:
                 fp += 1
                 wrong.append(f"{stem}: {d.name} on {objs[j]['name'] if j is not None else 'no object'}")
+        matched = {j: dets[i] for i, j in match.items()}
         for j, o in enumerate(objs):
             by_name[o["name"]][2] += 1
             if j in named_right:
                 by_name[o["name"]][0] += 1
             else:
                 fn += 1
+                d = matched.get(j)
+                missed["not segmented" if d is None else ("called unknown" if not d.known else "wrong name")] += 1
         pose_n.append(len(objs))
     f1 = 2 * tp / max(2 * tp + fp + fn, 1)
     return {"f1": f1, "tp": tp, "fp": fp, "fn": fn, "pose_recall_tp": float(np.mean(pose_ok)) if pose_ok else 0.0,
             "pose_recall_all": float(np.sum(pose_ok) / max(sum(pose_n), 1)), "by_name": by_name,
-            "views": per_object, "skipped": len(trained.skipped), "render_s": t_render, "wrong": wrong[:8],
-            "diameters": diam}
+            "wrong": wrong[:8], "missed": missed}
 
 
 def _segmentation(tmp: Path) -> dict:
@@ -228,6 +245,28 @@ def _segmentation(tmp: Path) -> dict:
         total += score_scene(pred, frame.labels, [o["mask_labels"] for o in scene["objects"]])
     return {"f1": total.f1, "precision": total.precision, "recall": total.recall, "mean_iou": total.mean_iou,
             "n_gt": total.n_gt}
+
+
+def _recognition_lines(recog: dict, names: list[str]) -> list[str]:
+    lines = []
+    for key, what in (("spec", "cameras 0.5-1.5 m (the issue's range)"),
+                      ("near", "cameras 0.5-1.0 m (every object inside segment()'s z <= 1.5 m pass-through)")):
+        r = recog[key]
+        miss = ", ".join(f"{k} {v}" for k, v in r["missed"].items())
+        lines += [
+            f"**{what}**: `vfh` identity F1 **{r['f1']:.3f}** (TP {r['tp']}, FP {r['fp']}, FN {r['fn']}: {miss}); "
+            f"pose recall (ADD-S < 0.1 d) **{r['pose_recall_tp']:.3f}** of correctly named objects, "
+            f"{r['pose_recall_all']:.3f} of all objects present.",
+            "",
+            "| object | diameter (m) | named right / present | pose right |",
+            "|---|---|---|---|",
+            *[f"| {n} | {recog['diameters'][n]:.3f} | {r['by_name'][n][0]} / {r['by_name'][n][2]} | "
+              f"{r['by_name'][n][1]} |" for n in names],
+            "",
+            ("Wrong names (first few): " + "; ".join(r["wrong"])) if r["wrong"] else "No wrong names.",
+            "",
+        ]
+    return lines
 
 
 def main() -> None:
@@ -255,22 +294,12 @@ def main() -> None:
         f"Training: {N_VIEWS} Kinect-noise turntable views (elevations 30/45/60 degrees, 0.8 m) of each built-in",
         "model, read through `kinrec train`'s own path (table-top segmentation of each view): "
         + ", ".join(f"{n} {recog['views'][n]}" for n in names) + f" views described ({recog['skipped']} skipped).",
-        f"Test: {N_SCENES} low-clutter noisy scenes, all six objects each, cameras 0.5-1.5 m, 20-50 degrees down;",
+        f"Test: {N_SCENES} low-clutter noisy scenes, all six objects each, cameras 20-50 degrees down (two ranges):",
         "`make_recognizer('vfh', models)` with its own segmentation; a detection matches a ground-truth object",
         "at pixel IoU >= 0.5. Pose: estimated model pose = detection pose x the matched training view's",
         "object pose; ADD-S < 10 % of the model diameter.",
         "",
-        f"- `vfh` identity F1 **{recog['f1']:.3f}** (TP {recog['tp']}, FP {recog['fp']}, FN {recog['fn']});",
-        f"- pose recall (ADD-S < 0.1 d) **{recog['pose_recall_tp']:.3f}** of correctly named objects, "
-        f"{recog['pose_recall_all']:.3f} of all objects present.",
-        "",
-        "| object | diameter (m) | named right / present | pose right |",
-        "|---|---|---|---|",
-        *[f"| {n} | {recog['diameters'][n]:.3f} | {recog['by_name'][n][0]} / {recog['by_name'][n][2]} | "
-          f"{recog['by_name'][n][1]} |" for n in names],
-        "",
-        ("Wrong names (first few): " + "; ".join(recog["wrong"])) if recog["wrong"] else "No wrong names.",
-        "",
+        *_recognition_lines(recog, names),
         "### Segmentation, synthetic high clutter (touching, stacked, occluding)",
         "",
         f"{N_SCENES} scenes of the six built-in models, Kinect noise, `segment()` defaults (auto), the mOSD",

@@ -57,6 +57,17 @@ def _elevations(text: str) -> tuple[float, ...] | str:
     return values
 
 
+def _distances(text: str, n: int) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n or not all(v > 0 for v in values) or list(values) != sorted(values):
+        want = "one positive distance" if n == 1 else "MIN,MAX (positive, MIN <= MAX)"
+        raise InputError(f"--distance must be {want} in metres, not {text!r}")
+    return values
+
+
 def _bar(label: str, quiet: bool) -> Progress:
     return Progress(TextColumn(f"[bold]{label}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                     console=console, transient=True, disable=quiet or not console.is_terminal)
@@ -67,7 +78,8 @@ def command(
     out: Path = typer.Option(..., "--out", help="Output folder."),
     views: int = typer.Option(80, "--views", help="Views of the mesh."),
     elevations: str = typer.Option("30,45,60", "--elevations", help="Ring elevations (degrees), or 'sphere'."),
-    distance: float = typer.Option(0.8, "--distance", help="Camera distance from the object (m)."),
+    distance: str | None = typer.Option(None, "--distance",
+                                        help="Camera distance (m): views 0.8; scene a range MIN,MAX (0.5,1.5)."),
     resolution: str = typer.Option("640x480", "--resolution", help="Image size WIDTHxHEIGHT."),
     intrinsics: str | None = typer.Option(None, "--intrinsics", help="fx,fy,cx,cy (default: Kinect v1 scaled)."),
     noise: str = typer.Option("kinect", "--noise", help="kinect or none."),
@@ -83,15 +95,16 @@ def command(
 
     intr = _intrinsics(resolution, intrinsics)
     if target == "scene":
-        from kinrec.render.scenes import render_scenes
+        from kinrec.render.scenes import SceneConfig, render_scenes
 
         if not objects:
             raise InputError("render scene needs --objects A,B,... (mesh files or built-in model names)")
         meshes = [model_or_mesh(s.strip(), scale=scale) for s in objects.split(",") if s.strip()]
+        config = SceneConfig(distance=_distances(distance or "0.5,1.5", 2))
         with _bar("rendering scenes", json_out) as bar:
             task = bar.add_task("scenes", total=count)
             gt = render_scenes(meshes, out, count=count, clutter=clutter, seed=seed, intrinsics=intr,
-                               noise=noise, progress=lambda k: bar.advance(task, k))
+                               noise=noise, config=config, progress=lambda k: bar.advance(task, k))
         summary = {"out": str(out), "scenes": count, "objects": [m.name for m in meshes], "clutter": clutter,
                    "groundtruth": str(gt)}
         if json_out:
@@ -108,8 +121,9 @@ def command(
     elev = _elevations(elevations)
     with _bar(f"rendering {mesh.name}", json_out) as bar:
         task = bar.add_task("views", total=views)
-        result = render_views(mesh, out, views=views, elevations=elev, distance=distance, intrinsics=intr,
-                              noise=noise, seed=seed, table=not no_table, progress=lambda k: bar.advance(task, k))
+        result = render_views(mesh, out, views=views, elevations=elev, distance=_distances(distance or "0.8", 1)[0],
+                              intrinsics=intr, noise=noise, seed=seed, table=not no_table,
+                              progress=lambda k: bar.advance(task, k))
     rate = len(result.stems) / max(result.render_seconds, 1e-9)
     summary = {"object": mesh.name, "folder": str(result.folder), "views": len(result.stems),
                "views_per_second": round(rate, 1), "noise": noise}

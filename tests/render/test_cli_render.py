@@ -28,7 +28,9 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
              ["render", "can", "--out", str(tmp_path), "--resolution", "big"],
              ["render", "can", "--out", str(tmp_path), "--noise", "gaussian"],
              ["render", "scene", "--out", str(tmp_path)],
-             ["render", "scene", "--objects", "can", "--clutter", "mid", "--out", str(tmp_path)]]
+             ["render", "scene", "--objects", "can", "--clutter", "mid", "--out", str(tmp_path)],
+             ["render", "scene", "--objects", "can", "--distance", "1.5,0.5", "--out", str(tmp_path)],
+             ["render", "can", "--distance", "far", "--out", str(tmp_path)]]
     for argv in cases:
         assert main(argv) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
