@@ -159,42 +159,50 @@ class MeshScene:
         n = h * w
         t_hit = ans["t_hit"].numpy().reshape(n)
         hit = np.isfinite(t_hit)
-        # Full-image arrays (misses point at triangle 0 and are masked at the end): views and table
-        # scenes hit on most pixels, and gathers by a hit index would cost more than they save.
-        prim = ans["primitive_ids"].numpy().reshape(n).astype(np.int64)
-        prim[~hit] = 0
+        miss = ~hit
+        # Full-image arrays (misses point at triangle 0 and are masked): views and table scenes hit
+        # on most pixels, so gathering by a hit index first would cost more than it saves.
+        prim = np.where(hit, ans["primitive_ids"].numpy().reshape(n), 0).astype(np.int64)
         bary = ans["primitive_uvs"].numpy().reshape(n, 2)
-        b1, b2 = bary[:, 0:1], bary[:, 1:2]
-        b0 = 1.0 - b1 - b2  # Embree's (u, v): hit = (1 - u - v) v0 + u v1 + v v2
         depth = np.where(hit, t_hit, np.float32(0.0))
-        instance = np.where(hit, self.owner[prim] + 1, 0).astype(np.int32)
+        instance = self.owner[prim] + 1
+        instance[miss] = 0
         source = self.texture_of[prim]
-        source[~hit] = -2
-        color = np.zeros((n, 3), dtype=np.float32)
+        source[miss] = -2
+        color = np.zeros((n, 3), dtype=np.float32)  # misses stay black
         idx = np.flatnonzero(source == -3)
         if len(idx):
             color[idx] = self.flat_colors[prim[idx]]
         idx = np.flatnonzero(source == -1)
         if len(idx):
-            cc = self.corner_colors[prim[idx]]
-            color[idx] = cc[:, 0] * b0[idx] + cc[:, 1] * b1[idx] + cc[:, 2] * b2[idx]
+            cc, b0, b1, b2 = self.corner_colors[prim[idx]], *_barycentric(bary[idx])
+            color[idx] = cc[:, 0] * b0 + cc[:, 1] * b1 + cc[:, 2] * b2
         for k, image in enumerate(self.textures):
             idx = np.flatnonzero(source == k)
             if len(idx):
-                uv = self.corner_uvs[prim[idx]]
-                uv = uv[:, 0] * b0[idx] + uv[:, 1] * b1[idx] + uv[:, 2] * b2[idx]
-                color[idx] = _sample_texture(image, uv)
+                uv, b0, b1, b2 = self.corner_uvs[prim[idx]], *_barycentric(bary[idx])
+                color[idx] = _sample_texture(image, uv[:, 0] * b0 + uv[:, 1] * b1 + uv[:, 2] * b2)
         normals = ans["primitive_normals"].numpy().reshape(n, 3)
         dirs = rays_t.numpy().reshape(n, 6)[:, 3:]
-        cos_inc = np.abs((normals * dirs).sum(axis=1)) * _inverse_ray_lengths(intr).reshape(n)
-        cos_inc[~hit] = 0.0
-        shade = (AMBIENT * 255.0) + ((1.0 - AMBIENT) * 255.0) * cos_inc
-        rgb = np.clip(color * shade[:, None] + 0.5, 0, 255).astype(np.uint8)
-        rgb[~hit] = 0
+        cos_inc = np.einsum("ij,ij->i", normals, dirs)
+        np.abs(cos_inc, out=cos_inc)
+        cos_inc *= _inverse_ray_lengths(intr).reshape(n)
+        cos_inc[miss] = 0.0
+        shade = cos_inc * np.float32((1.0 - AMBIENT) * 255.0)
+        shade += np.float32(AMBIENT * 255.0 + 0.5)  # + 0.5: round when truncating to uint8 below
+        color *= shade[:, None]
+        np.clip(color, 0, 255, out=color)
+        rgb = color.astype(np.uint8)
         cos_img = cos_inc
         return RenderResult(depth=depth.reshape(h, w), rgb=rgb.reshape(h, w, 3),
                             instance=instance.reshape(h, w), cos_incidence=cos_img.reshape(h, w),
                             intrinsics=intr)
+
+
+def _barycentric(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(b0, b1, b2), each (N, 1), from Embree's (u, v): hit = (1 - u - v) v0 + u v1 + v v2."""
+    b1, b2 = uv[:, 0:1], uv[:, 1:2]
+    return 1.0 - b1 - b2, b1, b2
 
 
 @lru_cache(maxsize=8)
