@@ -132,3 +132,21 @@ def test_scenes_ground_truth_is_read_by_evaluate(tmp_path):
         assert (tmp_path / "rgbd" / f"{stem}_rgb.png").is_file()
     with pytest.raises(InputError, match="clutter"):
         render_scenes(meshes, tmp_path, clutter="medium")
+
+
+def test_textured_obj_is_rendered_with_its_texture(tmp_path):
+    from kinrec.render.raycast import MeshScene, PlacedMesh, look_at
+
+    box = o3d.geometry.TriangleMesh.create_box(0.1, 0.1, 0.1, create_uv_map=True)
+    texture = np.zeros((64, 64, 3), np.uint8)
+    texture[:32], texture[32:] = (255, 0, 0), (0, 0, 255)
+    box.textures = [o3d.geometry.Image(texture)]
+    box.triangle_material_ids = o3d.utility.IntVector([0] * len(box.triangles))
+    o3d.io.write_triangle_mesh(str(tmp_path / "box.obj"), box)
+    mesh = load_mesh(tmp_path / "box.obj")
+    assert mesh.texture is not None and mesh.triangle_uvs is not None
+    r = MeshScene([PlacedMesh(mesh, np.eye(4))]).render(look_at([0.3, 0.25, 0.35], [0.05, 0.05, 0.05]), SMALL)
+    seen = r.rgb[r.instance > 0].astype(int)
+    red = (seen[:, 0] > 100) & (seen[:, 2] < 30)
+    blue = (seen[:, 2] > 100) & (seen[:, 0] < 30)
+    assert red.mean() > 0.1 and blue.mean() > 0.1 and (red | blue).mean() > 0.9
