@@ -158,7 +158,7 @@ def _recognition(tmp: Path) -> dict:
     per_object = {n: int((models.names == n).sum()) for n in meshes}
     rec = make_recognizer("vfh", models)
     out = {}
-    for key, distance in (("spec", (0.5, 1.5)), ("near", (0.5, 1.0))):
+    for key, distance in (("spec", (0.5, 1.5)), ("near", (0.6, 1.0))):
         config = SceneConfig(distance=distance)
         folder = tmp / f"scenes_{key}"
         gt = json.loads(render_scenes(list(meshes.values()), folder, count=N_SCENES, clutter="low", seed=1,
@@ -180,6 +180,7 @@ def _score(rec, models, meshes, gt: dict, folder: Path) -> dict:  # noqa: ANN001
     by_name: dict[str, list[int]] = {n: [0, 0, 0] for n in meshes}  # named right, poses right, present
     wrong: list[str] = []
     missed = {"not segmented": 0, "called unknown": 0, "wrong name": 0}
+    by_visibility: dict[str, list[int]] = {v: [0, 0] for v in ("full", "partial", "heavy")}  # named right, present
     for stem, scene in sorted(gt["scenes"].items()):
         frame = read_pcd(folder / f"{stem}.pcd")
         labels = frame.labels.reshape(frame.shape)
@@ -216,6 +217,8 @@ def _score(rec, models, meshes, gt: dict, folder: Path) -> dict:  # noqa: ANN001
         matched = {j: dets[i] for i, j in match.items()}
         for j, o in enumerate(objs):
             by_name[o["name"]][2] += 1
+            by_visibility[o["visibility"]][1] += 1
+            by_visibility[o["visibility"]][0] += j in named_right
             if j in named_right:
                 by_name[o["name"]][0] += 1
             else:
@@ -226,7 +229,7 @@ def _score(rec, models, meshes, gt: dict, folder: Path) -> dict:  # noqa: ANN001
     f1 = 2 * tp / max(2 * tp + fp + fn, 1)
     return {"f1": f1, "tp": tp, "fp": fp, "fn": fn, "pose_recall_tp": float(np.mean(pose_ok)) if pose_ok else 0.0,
             "pose_recall_all": float(np.sum(pose_ok) / max(sum(pose_n), 1)), "by_name": by_name,
-            "wrong": wrong[:8], "missed": missed}
+            "wrong": wrong[:8], "missed": missed, "by_visibility": by_visibility}
 
 
 def _segmentation(tmp: Path) -> dict:
@@ -250,7 +253,7 @@ def _segmentation(tmp: Path) -> dict:
 def _recognition_lines(recog: dict, names: list[str]) -> list[str]:
     lines = []
     for key, what in (("spec", "cameras 0.5-1.5 m (the issue's range)"),
-                      ("near", "cameras 0.5-1.0 m (every object inside segment()'s z <= 1.5 m pass-through)")):
+                      ("near", "cameras 0.6-1.0 m (objects inside segment()'s z <= 1.5 m pass-through)")):
         r = recog[key]
         miss = ", ".join(f"{k} {v}" for k, v in r["missed"].items())
         lines += [
@@ -262,6 +265,10 @@ def _recognition_lines(recog: dict, names: list[str]) -> list[str]:
             "|---|---|---|---|",
             *[f"| {n} | {recog['diameters'][n]:.3f} | {r['by_name'][n][0]} / {r['by_name'][n][2]} | "
               f"{r['by_name'][n][1]} |" for n in names],
+            "",
+            "Named right / present by visibility (share of the object's unoccluded pixels seen: full >= 90 %, "
+            "partial >= 50 %, heavy < 50 %): "
+            + ", ".join(f"{v} {a} / {b}" for v, (a, b) in r["by_visibility"].items()) + ".",
             "",
             ("Wrong names (first few): " + "; ".join(r["wrong"])) if r["wrong"] else "No wrong names.",
             "",

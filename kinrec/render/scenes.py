@@ -10,7 +10,8 @@ positions in a ``table_region`` around the origin. Clutter:
   stacked``), the flat one under it.
 
 Cameras look at the objects' centre from ``distance`` 0.5-1.5 m, ``elevation`` 20-50 degrees above
-the table (looking down), any azimuth. Each scene is written as::
+the table (looking down), any azimuth; a camera is redrawn until every object is inside the image
+and beyond the Kinect's 0.5 m near limit (``keep_in_view``). Each scene is written as::
 
     out/scene_000.pcd          organised cloud, x y z rgb label (table 1, object i: 20 + 10 i, as mOSD)
     out/rgbd/scene_000_rgb.png, _depth.png (16-bit mm), _mask.png (16-bit: the same labels), camera.json
@@ -30,7 +31,7 @@ import numpy as np
 
 from kinrec.errors import InputError
 from kinrec.frame import Intrinsics
-from kinrec.geometry import rigid_inverse
+from kinrec.geometry import rigid_inverse, transform_points
 from kinrec.render.mesh import MeshModel
 from kinrec.render.models import table_plane
 from kinrec.render.noise import KinectNoise, apply_kinect_noise
@@ -68,6 +69,13 @@ class SceneConfig:
     """Camera elevation above the table plane (degrees): looking down as a robot's head camera does."""
     table_size: tuple[float, float] = (1.6, 1.2)
     """The table top (m); beyond it the ray hits nothing (no depth), as a room too far for the Kinect."""
+    keep_in_view: bool = True
+    """Redraw the camera (up to ``camera_tries`` times) until every object lies inside the image and
+    beyond the Kinect's 0.5 m near limit, as a person framing a test scene would; else keep the best."""
+    camera_tries: int = 50
+    """Camera draws per scene when ``keep_in_view``."""
+    near_limit: float = 0.5
+    """Nearest depth (m) an object point may have for the camera to be kept (the Kinect v1 limit)."""
 
 
 @dataclass
@@ -171,6 +179,33 @@ def random_camera(target: np.ndarray, rng: np.random.Generator, config: SceneCon
     return look_at(eye, target)
 
 
+def frame_camera(objects: list[tuple[MeshModel, np.ndarray]], target: np.ndarray, rng: np.random.Generator,
+                 config: SceneConfig, intrinsics: Intrinsics) -> np.ndarray:
+    """A ``random_camera`` that sees every object whole (``config.keep_in_view``): the first draw
+    whose view holds every object's vertices inside the image, nearer than nothing the Kinect
+    cannot measure; after ``camera_tries`` draws the one holding the largest share of vertices."""
+    cam = random_camera(target, rng, config)
+    if not config.keep_in_view:
+        return cam
+    pts = np.concatenate([m.vertices[:: max(1, len(m.vertices) // 400)] @ p[:3, :3].T + p[:3, 3]
+                          for m, p in objects])
+    best, best_share = cam, -1.0
+    for _ in range(config.camera_tries):
+        local = transform_points(rigid_inverse(cam), pts).astype(np.float64)
+        z = local[:, 2]
+        ok = z > config.near_limit
+        uv = intrinsics.project(np.where(ok[:, None], local, [0.0, 0.0, 1.0]))
+        ok &= (uv[:, 0] >= 0) & (uv[:, 0] <= intrinsics.width - 1)
+        ok &= (uv[:, 1] >= 0) & (uv[:, 1] <= intrinsics.height - 1)
+        share = float(ok.mean())
+        if share > best_share:
+            best, best_share = cam, share
+        if share == 1.0:
+            break
+        cam = random_camera(target, rng, config)
+    return best
+
+
 def _bbox(mask: np.ndarray) -> tuple[int, int, int, int] | None:
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     if not len(rows):
@@ -189,7 +224,7 @@ def render_scene(meshes: list[MeshModel], stem: str, rng: np.random.Generator, *
     placed = [PlacedMesh(m, p) for m, (p, _) in zip(meshes, poses)] + [table]
     centre = np.mean([p[:3, 3] for p, _ in poses], axis=0)
     centre[2] = float(np.mean([p[2, 3] + m.height / 2 for m, (p, _) in zip(meshes, poses)]))
-    cam = random_camera(centre, rng, cfg)
+    cam = frame_camera([(m, p) for m, (p, _) in zip(meshes, poses)], centre, rng, cfg, intr)
     r = MeshScene(placed).render(cam, intr)
     depth, rgb = r.depth, r.rgb
     if noise == "kinect":
