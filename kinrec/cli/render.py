@@ -74,7 +74,8 @@ def _bar(label: str, quiet: bool) -> Progress:
 
 
 def command(
-    target: str = typer.Argument(..., help="A mesh file (PLY/OBJ/STL/GLB), a built-in model name, or 'scene'."),
+    target: str = typer.Argument(..., metavar="MESH|MODEL|scene",
+                                 help="A mesh file (PLY/OBJ/STL/GLB), a built-in model name, or 'scene'."),
     out: Path = typer.Option(..., "--out", help="Output folder."),
     views: int = typer.Option(80, "--views", help="Views of the mesh."),
     elevations: str = typer.Option("30,45,60", "--elevations", help="Ring elevations (degrees), or 'sphere'."),
