@@ -27,6 +27,12 @@ demo: $(STAMP)
 	$(BIN)/kinrec segment samples/milk_cartoon_all_small_clorox.pcd
 	$(BIN)/kinrec train samples/train --db models/demo.h5
 	$(BIN)/kinrec recognize samples/milk_cartoon_all_small_clorox.pcd --db models/demo.h5
+	@echo "== several objects in one scene, trained from rendered views of kinrec's built-in models"
+	rm -rf build/render_demo
+	for m in box can mug bowl bottle; do $(BIN)/kinrec render $$m --out build/render_demo/views --views 24 || exit 2; done
+	$(BIN)/kinrec train build/render_demo/views --db models/render_demo.h5
+	$(BIN)/kinrec render scene --objects box,can,mug,bowl,bottle --out build/render_demo/scene --count 1 --seed 4 --distance 0.6,0.9
+	$(BIN)/kinrec recognize build/render_demo/scene/scene_000.pcd --db models/render_demo.h5
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py

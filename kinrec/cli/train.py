@@ -17,7 +17,7 @@ from kinrec.errors import InputError
 
 
 def command(
-    dataset: Path = typer.Argument(..., help="Dataset folder."),
+    dataset: Path = typer.Argument(..., help="Dataset folder (with --mesh: where the rendered views go)."),
     db: Path = typer.Option(..., "--db", help="Model database (HDF5) to create or extend."),
     append: bool = typer.Option(False, "--append", help="Add to an existing database instead of replacing it."),
     groundtruth: Path | None = typer.Option(None, "--groundtruth", help="Ground-truth file of annotated scenes."),
@@ -26,6 +26,9 @@ def command(
     normals: str = typer.Option("estimate", "--normals", help="estimate, or file: use the PCDs' own normals."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
     config: Path | None = typer.Option(None, "--config", help="TOML file with a \\[describe] table."),
+    mesh: list[str] = typer.Option([], "--mesh", help="Render views of this mesh file or built-in model "
+                                   "(box, can, mug, bowl, bottle, book) into DATASET first; repeatable."),
+    mesh_views: int = typer.Option(80, "--mesh-views", help="Views rendered per --mesh (kinrec render --views)."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary line."),
 ) -> None:
     from kinrec.config import load_config
@@ -37,6 +40,11 @@ def command(
     if normals not in ("estimate", "file"):
         raise InputError(f"--normals must be estimate or file, not {normals!r}")
     cfg = load_config(DescribeConfig, config, "describe", {"binning": binning, "normal_radius": radius})
+    if mesh:
+        from kinrec.render import model_or_mesh, render_views
+
+        for spec in mesh:  # the same views `kinrec render SPEC --out DATASET` writes
+            render_views(model_or_mesh(spec), dataset, views=mesh_views)
     with Progress(TextColumn("[bold]describing"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                   console=console, transient=True, disable=json_out or not console.is_terminal) as bar:
         task = bar.add_task("views", total=None)

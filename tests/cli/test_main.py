@@ -1,4 +1,4 @@
-"""The `kinrec` entry point: subcommands listed, planned ones refusing, help texts rendered whole."""
+"""The `kinrec` entry point: subcommands listed, usage errors exit 2, help texts rendered whole."""
 
 from __future__ import annotations
 
@@ -9,20 +9,21 @@ import typer
 
 from kinrec.cli.main import app, main
 
-PLANNED = ("train", "recognize", "evaluate", "capture", "segment", "db", "render")
+COMMANDS = ("train", "recognize", "evaluate", "capture", "segment", "db", "render")
 
 
-def test_help_lists_every_planned_subcommand(capsys, monkeypatch) -> None:
+def test_help_lists_every_subcommand(capsys, monkeypatch) -> None:
     monkeypatch.setenv("COLUMNS", "200")
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
-    for name in PLANNED + ("describe",):
+    for name in COMMANDS + ("describe",):
         assert re.search(rf"^\W*{name}\b", out, re.M), name
 
 
-def test_a_planned_command_says_so_and_exits_2(capsys) -> None:
+def test_a_command_without_its_arguments_is_a_usage_error(capsys) -> None:
     assert main(["render"]) == 2
-    assert "planned" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "kinrec" in err and "Traceback" not in err
 
 
 def _commands(group, prefix=()):  # noqa: ANN001, ANN202
