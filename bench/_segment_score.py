@@ -3,6 +3,11 @@
 A ground-truth object (the union of its ``mask_labels`` in the PCD ``label`` field) and a predicted object
 match when their pixel IoU over the valid pixels (label != 0, i.e. finite points) is at least 0.5,
 one-to-one (greedy by IoU; with IoU >= 0.5 and disjoint predictions a match is unique anyway).
+
+An unmatched ground-truth object is **under-segmented** when one prediction holds at least half of its
+pixels (it was found, but merged into something bigger: with IoU < 0.5 that prediction is more than twice
+its size), **over-segmented** when its pixels are spread over two or more predictions, each holding at
+least 10% of it but none half, and **missed** otherwise.
 Kept here, not in kinrec, because kinrec.evaluate owns the library's matching code.
 """
 
@@ -12,8 +17,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-GROUPS = {"boxes": range(0, 17), "stacked": range(17, 25), "occluded": range(25, 33),
-          "cylindric": range(33, 45)}
+# Scene groups of mOSD: learn (learn0-44) and dev (test44-64, even numbers).
+LEARN_GROUPS = {"boxes": range(0, 17), "stacked": range(17, 25), "occluded": range(25, 33),
+                "cylindric": range(33, 45)}
+DEV_GROUPS = {"mixed": range(44, 55, 2), "complex": range(56, 65, 2)}
+GROUPS = LEARN_GROUPS  # the learn table's columns
+ALL_GROUPS = (*LEARN_GROUPS, *DEV_GROUPS)
+LEARN_SCENES = [f"learn{i}" for i in range(45)]
+DEV_SCENES = [f"test{i}" for i in range(44, 65, 2)]
 
 
 @dataclass
@@ -22,12 +33,16 @@ class Counts:
     n_pred: int = 0
     n_gt: int = 0
     best_iou: list[float] = field(default_factory=list)  # per ground-truth object, its best prediction
+    under: int = 0
+    over: int = 0
 
     def __iadd__(self, other: Counts) -> Counts:
         self.tp += other.tp
         self.n_pred += other.n_pred
         self.n_gt += other.n_gt
         self.best_iou += other.best_iou
+        self.under += other.under
+        self.over += other.over
         return self
 
     @property
@@ -82,8 +97,23 @@ def score_scene(pred: np.ndarray, gt_labels: np.ndarray, gt_objects: list[list[i
         used_p.add(i)
         used_g.add(j)
         tp += 1
-    return Counts(tp, n_pred, n_gt, iou.max(axis=0).tolist())
+    share = inter / np.maximum(area_g, 1)  # (P, G) fraction of each ground-truth object in each prediction
+    under = over = 0
+    for j in range(n_gt):
+        if j in used_g:
+            continue
+        if share[:, j].max() >= 0.5:
+            under += 1
+        elif np.count_nonzero(share[:, j] >= 0.1) >= 2:
+            over += 1
+    return Counts(tp, n_pred, n_gt, iou.max(axis=0).tolist(), under, over)
 
 
-def group_of(scene_index: int) -> str:
-    return next(name for name, r in GROUPS.items() if scene_index in r)
+def group_of(scene: int | str) -> str:
+    """Scene group of ``learn<i>`` / ``test<i>`` (or a learn index)."""
+    if isinstance(scene, str):
+        table = DEV_GROUPS if scene.startswith("test") else LEARN_GROUPS
+        i = int(scene.lstrip("learnst"))
+    else:
+        table, i = LEARN_GROUPS, scene
+    return next(name for name, r in table.items() if i in r)

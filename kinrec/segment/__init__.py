@@ -12,18 +12,20 @@ Methods:
   2-D clustering over each table).
 - ``"auto"``: kinrec's own for organised frames: the table removed, then region growing on the pixel
   grid that stops at depth jumps, creases and concave edges, with pieces of one object re-joined.
-  Unorganised frames fall back to ``"plane"``.
+  An unorganised frame is first put back on its pixel grid (stored pixels, known intrinsics or a
+  pinhole fit of the points, ``kinrec.segment.grid``; ``Segmentation.path`` = "projected"); when no
+  grid can be known it falls back to ``"plane"`` (``path`` = "unorganised").
 """
 
 from __future__ import annotations
 
 from kinrec.frame import Frame
 from kinrec.segment.config import SegmentConfig
-from kinrec.segment.types import SceneObject, Segmentation, TablePlane
+from kinrec.segment.types import Projection, SceneObject, Segmentation, TablePlane
 
 METHODS = ("auto", "plane", "tables")
 
-__all__ = ["METHODS", "SceneObject", "SegmentConfig", "Segmentation", "TablePlane", "segment"]
+__all__ = ["METHODS", "Projection", "SceneObject", "SegmentConfig", "Segmentation", "TablePlane", "segment"]
 
 
 def segment(frame: Frame, method: str = "auto", config: SegmentConfig | None = None) -> Segmentation:
@@ -34,22 +36,31 @@ def segment(frame: Frame, method: str = "auto", config: SegmentConfig | None = N
     Returns a ``Segmentation`` with objects largest first and ``ms`` per stage (plus ``total``).
     """
     cfg = SegmentConfig() if config is None else config
+    path = "organised" if frame.is_organized else "unorganised"
     if method == "plane":
         from kinrec.segment.plane import segment_plane
 
-        return segment_plane(frame, cfg)
-    if method == "tables":
+        seg = segment_plane(frame, cfg)
+    elif method == "tables":
         from kinrec.segment.tables import segment_tables
 
-        return segment_tables(frame, cfg)
-    if method == "auto":
-        if not frame.is_organized:  # the region growing needs the pixel grid
+        seg = segment_tables(frame, cfg)
+    elif method == "auto":
+        from kinrec.segment.region import segment_regions
+
+        if frame.is_organized:
+            seg = segment_regions(frame, cfg)
+        else:  # the region growing needs the pixel grid: put the points back on it if it can be known
+            from kinrec.segment.grid import project_to_grid, unproject_segmentation
+
+            projection = project_to_grid(frame)
+            if projection is not None:
+                return unproject_segmentation(frame, projection, cfg)
             from kinrec.segment.plane import segment_plane
 
             seg = segment_plane(frame, cfg)
             seg.method = "auto"
-            return seg
-        from kinrec.segment.region import segment_regions
-
-        return segment_regions(frame, cfg)
-    raise ValueError(f"unknown segmentation method {method!r}; choose from {', '.join(METHODS)}")
+    else:
+        raise ValueError(f"unknown segmentation method {method!r}; choose from {', '.join(METHODS)}")
+    seg.path = path
+    return seg

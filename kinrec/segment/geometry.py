@@ -44,26 +44,57 @@ def fit_plane(points: np.ndarray) -> np.ndarray:
 
 def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
                  refit: bool = True, probability: float = 0.99) -> tuple[np.ndarray, np.ndarray]:
-    """Dominant plane of (N, 3) points by RANSAC (Open3D ``segment_plane``, 3-point samples, seeded).
+    """Dominant plane of (N, 3) points by RANSAC (PCL ``RandomSampleConsensus`` + ``SACMODEL_PLANE``).
 
-    At most ``iterations`` samples; fewer once the best plane so far is found with ``probability``
-    (the adaptive stop of PCL's ``RandomSampleConsensus``). With ``refit`` the plane is refitted by
-    least squares to the inliers and the inliers selected again (PCL ``setOptimizeCoefficients(true)``).
-    Returns the oriented (4,) plane and the (N,) bool inlier mask.
+    3-point samples drawn by a NumPy generator seeded with ``seed`` and scored in fixed blocks, so the
+    result is the same on every run and any thread count (Open3D's ``segment_plane`` samples in
+    parallel threads and is not). At most ``iterations`` samples; fewer once the best plane so far is
+    found with ``probability`` (PCL's adaptive stop: k = log(1 - p) / log(1 - w^3), w the best inlier
+    share). With ``refit`` the plane is refitted by least squares to the inliers and the inliers
+    selected again (PCL ``setOptimizeCoefficients(true)``). Returns the oriented (4,) plane and the
+    (N,) bool inlier mask.
     """
     p = np.asarray(points, dtype=np.float64)
-    if len(p) < 3:
+    n = len(p)
+    if n < 3:
         raise ValueError("a plane needs at least 3 points")
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
-    o3d.utility.random.seed(int(seed))
-    model, _ = cloud.segment_plane(distance_threshold=distance, ransac_n=3, num_iterations=int(iterations),
-                                   probability=float(probability))
-    plane = orient_plane(np.asarray(model))
+    rng = np.random.default_rng(int(seed))
+    best_count, best_plane = -1, None
+    needed = float(iterations)
+    done = 0
+    pf = p.astype(np.float32)
+    while done < min(needed, iterations):
+        m = int(min(_RANSAC_BLOCK, iterations - done))
+        sample = rng.integers(0, n, size=(m, 3))
+        a, b, c = p[sample[:, 0]], p[sample[:, 1]], p[sample[:, 2]]
+        normal = np.cross(b - a, c - a)
+        norm = np.linalg.norm(normal, axis=1)
+        ok = norm > 1e-12  # repeated or collinear points give no plane
+        normal[ok] /= norm[ok, None]
+        offset = -np.einsum("ij,ij->i", normal, a)
+        counts = np.zeros(m, dtype=np.int64)
+        if ok.any():
+            dist = np.abs(pf @ normal[ok].T.astype(np.float32) + offset[ok].astype(np.float32))
+            counts[ok] = np.count_nonzero(dist <= distance, axis=0)
+        k = int(np.argmax(counts))  # the first of equals wins
+        if counts[k] > best_count:
+            best_count, best_plane = int(counts[k]), np.append(normal[k], offset[k])
+            w = best_count / n
+            miss = 1.0 - w ** 3
+            needed = iterations if miss >= 1.0 else (0.0 if miss <= 0.0 else
+                                                    math.log(1.0 - probability) / math.log(miss))
+        done += m
+    if best_plane is None or best_count < 3:
+        raise ValueError("no plane among degenerate points")
+    plane = orient_plane(best_plane)
     inliers = np.abs(dot3(p, plane[:3]) + plane[3]) <= distance
     if refit and inliers.sum() >= 3:
         plane = fit_plane(p[inliers])
         inliers = np.abs(dot3(p, plane[:3]) + plane[3]) <= distance
     return plane, inliers
+
+
+_RANSAC_BLOCK = 16  # hypotheses scored together: one (N, 16) distance matrix per block
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

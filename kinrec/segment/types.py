@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from kinrec.frame import Intrinsics
+
 
 @dataclass
 class TablePlane:
@@ -63,17 +65,59 @@ class SceneObject:
 
 
 @dataclass
+class Projection:
+    """How an unorganised frame was put on a pixel grid.
+
+    Attributes:
+        source: "pixels" (the frame's stored (u, v)), "intrinsics" (the frame's camera) or
+            "pinhole fit" (intrinsics recovered from the points).
+        intrinsics: the camera used (image size = the grid's).
+        pixel: (N,) int64 flat grid index (v * W + u) of each source point, -1 for a point that is not
+            on the grid (non-finite, behind the camera, outside the image, or hidden by a nearer point).
+    """
+
+    source: str
+    intrinsics: Intrinsics
+    pixel: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.intrinsics.height, self.intrinsics.width)
+
+
+@dataclass
 class Segmentation:
-    """The result of segmenting one frame: tables, objects (largest first) and stage timings (ms)."""
+    """The result of segmenting one frame: tables, objects (largest first) and stage timings (ms).
+
+    ``path`` says how the frame was read: "organised" (its own pixel grid), "projected" (an unorganised
+    cloud put on a pixel grid, see ``projection``) or "unorganised" (no grid could be known: the
+    dominant-plane method ran on the points).
+    """
 
     tables: list[TablePlane]
     objects: list[SceneObject]
     ms: dict[str, float] = field(default_factory=dict)
     method: str = ""
+    path: str = "organised"
+    projection: Projection | None = None
 
-    def label_image(self, shape: tuple[int, int]) -> np.ndarray:
-        """(H, W) uint16: 0 background, i + 1 for the object with index i."""
-        img = np.zeros(shape[0] * shape[1], dtype=np.uint16)
+    def point_labels(self, n_points: int) -> np.ndarray:
+        """(n_points,) uint16 per point of the source frame: 0 none, i + 1 for the object with index i."""
+        out = np.zeros(n_points, dtype=np.uint16)
         for obj in self.objects:
-            img[obj.indices] = obj.index + 1
-        return img.reshape(shape)
+            out[obj.indices] = obj.index + 1
+        return out
+
+    def label_image(self, shape: tuple[int, int] | None = None) -> np.ndarray:
+        """(H, W) uint16: 0 background, i + 1 for the object with index i, for an organised frame of that
+        shape; without a shape, the projected grid of an unorganised frame (``projection``)."""
+        if shape is None:
+            if self.projection is None:
+                raise ValueError("a label image needs the frame's shape or a projection")
+            shape = self.projection.shape
+            img = np.zeros(shape[0] * shape[1], dtype=np.uint16)
+            for obj in self.objects:
+                pix = self.projection.pixel[obj.indices]
+                img[pix[pix >= 0]] = obj.index + 1
+            return img.reshape(shape)
+        return self.point_labels(shape[0] * shape[1]).reshape(shape)

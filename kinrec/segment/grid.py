@@ -1,0 +1,190 @@
+"""Unorganised clouds back onto a pixel grid, so that the organised segmenter ("auto") can run on them.
+
+A cloud saved without its image layout (PCD ``HEIGHT 1``, a tool's export) still holds the depth
+camera's rays: point (x, y, z) came from pixel u = fx x / z + cx, v = fy y / z + cy. With the
+intrinsics known (``Frame.intrinsics``), or stored pixels (``Frame.pixels``), or intrinsics recovered
+from the points themselves by a pinhole fit (the ray slopes x / z of a depth image take the values
+(u - cx) / fx for whole u only), every point goes back to its pixel, the nearest one winning where two
+land on the same pixel (a z-buffer). What happened is reported in ``Projection.source``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from kinrec.frame import Frame, Intrinsics
+from kinrec.segment.config import SegmentConfig
+from kinrec.segment.geometry import groups_by_label, make_objects
+from kinrec.segment.timing import StageClock
+from kinrec.segment.types import Projection, Segmentation
+
+# A pinhole fit is accepted when this share of the points lies within FIT_TOLERANCE_PX of whole pixels.
+FIT_SHARE = 0.99
+FIT_TOLERANCE_PX = 0.05
+# A grid larger than this (pixels either way) is not a depth camera's image.
+MAX_SIDE = 4096
+
+
+def _fit_axis(slope: np.ndarray) -> tuple[float, float] | None:
+    """(f, c) with f * slope + c whole numbers for nearly all (N,) ray slopes (x/z or y/z), or None.
+
+    The spacing of neighbouring distinct slopes is 1/f (most columns of an image hold points), so the
+    median spacing gives f roughly; each slope's whole pixel index then follows, and a least-squares line
+    through (slope, index) gives f and c exactly.
+    """
+    s = np.unique(np.round(slope.astype(np.float64), 7))
+    if len(s) < 16:
+        return None
+    gaps = np.diff(s)
+    gaps = gaps[gaps > 1e-6]
+    if len(gaps) == 0:
+        return None
+    f0 = 1.0 / float(np.median(gaps))
+    k = np.rint((slope - slope.min()) * f0)
+    a = np.column_stack([slope, np.ones(len(slope))])
+    (f, c), *_ = np.linalg.lstsq(a, k, rcond=None)
+    if not np.isfinite(f) or f <= 0:
+        return None
+    resid = np.abs(f * slope + c - np.rint(f * slope + c))
+    if np.mean(resid <= FIT_TOLERANCE_PX) < FIT_SHARE:
+        return None
+    return float(f), float(c)
+
+
+def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
+    """Intrinsics under which (N, 3) camera-frame points fall on whole pixels (a depth image's grid), or
+    None when they do not (a merged, filtered or resampled cloud).
+
+    The principal point is placed so that the points' pixels start at 0 unless the Kinect v1 defaults
+    (fx = fy = 525, cx = 319.5, cy = 239.5) fit as well, which keeps mOSD clouds on their own pixels.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(p).all(axis=1) & (p[:, 2] > 0)
+    p = p[ok]
+    if len(p) < 100:
+        return None
+    a, b = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
+    fu, fv = _fit_axis(a), _fit_axis(b)
+    if fu is None or fv is None:
+        return None
+    (fx, cu), (fy, cv) = fu, fv
+    u, v = np.rint(fx * a + cu), np.rint(fy * b + cv)
+    kinect = Intrinsics()
+    if abs(fx - kinect.fx) < 0.5 and abs(fy - kinect.fy) < 0.5:
+        uk, vk = kinect.fx * a + kinect.cx, kinect.fy * b + kinect.cy
+        on_grid = np.mean((np.abs(uk - np.rint(uk)) <= FIT_TOLERANCE_PX)
+                          & (np.abs(vk - np.rint(vk)) <= FIT_TOLERANCE_PX))
+        if on_grid >= FIT_SHARE and uk.min() > -0.5 and vk.min() > -0.5 \
+                and uk.max() < kinect.width - 0.5 and vk.max() < kinect.height - 0.5:
+            return kinect
+    cx, cy = cu - u.min(), cv - v.min()
+    width, height = int(u.max() - u.min()) + 1, int(v.max() - v.min()) + 1
+    if width > MAX_SIDE or height > MAX_SIDE:
+        return None
+    return Intrinsics(fx, fy, cx, cy, width, height)
+
+
+def project_to_grid(frame: Frame) -> Projection | None:
+    """Where each point of an unorganised frame lies on a pixel grid, or None when that cannot be known.
+
+    Stored pixels are used first, then the frame's intrinsics, then a pinhole fit of the points.
+    """
+    p = frame.points
+    finite = frame.finite_mask
+    with np.errstate(invalid="ignore"):
+        finite &= p[:, 2] > 0
+    if frame.pixels is not None:
+        uv = frame.pixels.astype(np.int64)
+        ok = finite & (uv >= 0).all(axis=1)
+        if ok.any():
+            w, h = int(uv[ok, 0].max()) + 1, int(uv[ok, 1].max()) + 1
+            intr = frame.intrinsics or Intrinsics()
+            intr = Intrinsics(intr.fx, intr.fy, intr.cx, intr.cy, max(w, intr.width), max(h, intr.height))
+            return Projection("pixels", intr, _zbuffer(uv, p[:, 2], ok, intr))
+    source, intr = "intrinsics", frame.intrinsics
+    if intr is None:
+        source, intr = "pinhole fit", fit_pinhole(p[finite])
+        if intr is None:
+            return None
+    with np.errstate(invalid="ignore", divide="ignore"):
+        uv = np.rint(intr.project(np.where(finite[:, None], p, 1.0))).astype(np.int64)
+    ok = finite & (uv[:, 0] >= 0) & (uv[:, 0] < intr.width) & (uv[:, 1] >= 0) & (uv[:, 1] < intr.height)
+    return Projection(source, intr, _zbuffer(uv, p[:, 2], ok, intr))
+
+
+def _zbuffer(uv: np.ndarray, z: np.ndarray, ok: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """(N,) int64 flat pixel of each point with ``ok``, -1 where a nearer point took the pixel (or not ok);
+    equal depths: the first point wins."""
+    idx = np.flatnonzero(ok)
+    flat = uv[idx, 1] * intr.width + uv[idx, 0]
+    order = np.lexsort((idx, z[idx], flat))  # by pixel, then nearest, then input order
+    first = np.r_[True, flat[order][1:] != flat[order][:-1]]
+    pixel = np.full(len(z), -1, dtype=np.int64)
+    win = idx[order][first]
+    pixel[win] = flat[order][first]
+    return pixel
+
+
+def organised_frame(frame: Frame, projection: Projection) -> Frame:
+    """The frame's points on the grid of ``projection`` (NaN where no point landed), as an organised
+    frame with the projection's intrinsics; ``labels`` and ``normals`` are not carried over."""
+    h, w = projection.shape
+    on = np.flatnonzero(projection.pixel >= 0)
+    pts = np.full((h * w, 3), np.nan, dtype=np.float32)
+    pts[projection.pixel[on]] = frame.points[on]
+    colors = None
+    if frame.colors is not None:
+        colors = np.zeros((h * w, 3), dtype=np.uint8)
+        colors[projection.pixel[on]] = frame.colors[on]
+    return Frame(points=pts, colors=colors, shape=(h, w), intrinsics=projection.intrinsics,
+                 source=frame.source, meta=dict(frame.meta))
+
+
+def unproject_segmentation(frame: Frame, projection: Projection, config: SegmentConfig) -> Segmentation:
+    """Segment an unorganised frame with the organised segmenter on its projected grid ("auto"), and give
+    the objects back as indices into the frame. A point hidden on its pixel by a nearer one joins that
+    one's object when their depths are continuous (within ``depth_jump`` x z)."""
+    from kinrec.segment.region import segment_regions
+
+    clock = StageClock()
+    grid = organised_frame(frame, projection)
+    clock.lap("project")
+    seg = segment_regions(grid, config)
+    t0 = time.perf_counter()
+    labels = seg.point_labels(len(grid)).astype(np.int64)  # per grid pixel
+    pixel = projection.pixel
+    point_label = np.zeros(len(frame), dtype=np.int64)
+    on = np.flatnonzero(pixel >= 0)
+    point_label[on] = labels[pixel[on]]
+    hidden = _hidden_points(frame, projection)
+    if len(hidden[0]):
+        idx, pix = hidden
+        zg = grid.points[pix, 2]
+        with np.errstate(invalid="ignore"):
+            near = np.abs(frame.points[idx, 2] - zg) <= config.depth_jump * zg
+        point_label[idx[near]] = labels[pix[near]]
+    groups = groups_by_label(np.where(point_label > 0, point_label, -1))
+    objects = make_objects(frame, groups, seg.tables)
+    ms = {"project": clock.ms["project"], **seg.ms}
+    ms["unproject"] = (time.perf_counter() - t0) * 1e3
+    ms["total"] = sum(v for k, v in ms.items() if k != "total")
+    return Segmentation(seg.tables, objects, ms, "auto", path="projected", projection=projection)
+
+
+def _hidden_points(frame: Frame, projection: Projection) -> tuple[np.ndarray, np.ndarray]:
+    """(indices, flat pixels) of the finite points that fall on the grid but lost their pixel to a nearer
+    point."""
+    intr = projection.intrinsics
+    idx = np.flatnonzero((projection.pixel < 0) & frame.finite_mask)
+    if len(idx) == 0:
+        return idx, idx
+    if projection.source == "pixels" and frame.pixels is not None:
+        uv = frame.pixels[idx].astype(np.int64)
+    else:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            uv = np.rint(intr.project(frame.points[idx])).astype(np.int64)
+    ok = (uv[:, 0] >= 0) & (uv[:, 0] < intr.width) & (uv[:, 1] >= 0) & (uv[:, 1] < intr.height)
+    return idx[ok], uv[ok, 1] * intr.width + uv[ok, 0]
