@@ -105,9 +105,16 @@ class SegmentConfig:
     attach_distance: float = 0.04
     """A floating piece joins a piece within 4 cm whose height range holds it (the loop handle of a
     bottle leaves up to ~3 cm of hidden or missing depth between it and the body)."""
+    handle_max_area: float = 0.003
+    """A floating piece joins a body only if it covers at most 30 cm^2 (a mug's or a bottle's handle seen
+    from the side is 15-25 cm^2): an object stacked on others floats too, but is bigger."""
     join_top_tolerance: float = 0.01
     """Tops within 1 cm (the RANSAC tolerance) count as level when re-joining pieces; also the margin
     by which the inside of a container may reach past its outer wall's circle."""
+    colour_similarity: float = 0.3
+    """Two level-topped pieces re-join (across a gap, an occluder or a 2 cm seam) only if their colour
+    histograms intersect by at least this much: the two sides of one occluded box share their colours,
+    two touching boxes of the same height usually do not. Chosen on learn (see bench_segment)."""
     join_gap_px: int = 10
     """Pieces closer than 10 pixels in the image count as adjacent (a rim or crease between them)."""
     occluder_margin: float = 0.02

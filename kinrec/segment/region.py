@@ -14,7 +14,8 @@ concave boundaries; convex ones hold an object together):
    depths jump by more than ``depth_jump`` x z (scipy.sparse.csgraph).
 5. Re-joining (union-find over pieces), each rule a physical reason for one object in two pieces:
    - handle: pieces within ``join_distance`` in 3-D with level tops (a mug's handle), or a floating piece
-     within ``attach_distance`` of a piece whose height range holds it (a bottle's handle);
+     no bigger than a handle within ``attach_distance`` of a piece whose height range holds it (a
+     bottle's handle);
    - occluder: level-topped pieces with a nearer surface (or no depth) over the image gap between them;
    - container: a piece next to a nearer outer wall whose footprint is a circle arc curving away from
      the camera, and lying within that circle (the inside of a bowl, pot or mug seen over its rim);
@@ -177,8 +178,9 @@ class _Piece:
     """Statistics of one piece (crop pixels) needed by the re-joining rules."""
 
     def __init__(self, pix: np.ndarray, crop_w: int, to_frame: np.ndarray, frame: Frame,
-                 table: TablePlane, height: np.ndarray, boundary: np.ndarray) -> None:
+                 table: TablePlane, height: np.ndarray, boundary: np.ndarray, area: float) -> None:
         self.pix = pix  # flat crop indices
+        self.area = area  # m^2 of visible surface
         self.frame_ix = to_frame[pix]
         hgt = height[self.frame_ix]
         self.bottom, self.top = (float(v) for v in np.percentile(hgt, [2, 98]))
@@ -188,6 +190,7 @@ class _Piece:
         self.bpx = np.stack([bpix % crop_w, bpix // crop_w], axis=1).astype(np.float64)
         self.bxyz = frame.points[to_frame[bpix]].astype(np.float64)
         self.z = float(np.median(frame.points[sub, 2]))
+        self.hist = colour_histogram(None if frame.colors is None else frame.colors[sub])
         self.centre_px = np.array([np.mean(pix % crop_w), np.mean(pix // crop_w)])
         self._tree3: cKDTree | None = None
 
@@ -197,6 +200,29 @@ class _Piece:
         if self._tree3 is None:
             self._tree3 = cKDTree(self.bxyz)
         return self._tree3
+
+
+def colour_histogram(colors: np.ndarray | None) -> np.ndarray | None:
+    """(16,) float64 colour histogram summing to 1 of (N, 3) uint8 RGB colours: 12 hue bins for the
+    saturated, lit colours, 4 brightness bins for the rest (greys, black, white); None without colours.
+
+    Hue is what stays the same across the faces of one object under one light (Swain and Ballard's
+    colour indexing uses such histograms, compared by intersection)."""
+    if colors is None or len(colors) == 0:
+        return None
+    hsv = cv2.cvtColor(np.ascontiguousarray(colors, dtype=np.uint8).reshape(-1, 1, 3),
+                       cv2.COLOR_RGB2HSV).reshape(-1, 3).astype(np.int64)
+    chroma = (hsv[:, 1] >= 64) & (hsv[:, 2] >= 50)
+    bins = np.where(chroma, hsv[:, 0] * 12 // 180, 12 + hsv[:, 2] * 4 // 256)
+    hist = np.bincount(bins, minlength=16).astype(np.float64)
+    return hist / hist.sum()
+
+
+def colour_similarity(a: np.ndarray | None, b: np.ndarray | None) -> float:
+    """Histogram intersection of two ``colour_histogram`` results (1 = same colours; 1 without colour)."""
+    if a is None or b is None:
+        return 1.0
+    return float(np.minimum(a, b).sum())
 
 
 def circle_fit(uv: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -228,10 +254,13 @@ def _inside_container(inner: _Piece, outer: _Piece, config: SegmentConfig) -> bo
 
 
 def _hangs_on(small: _Piece, big: _Piece, config: SegmentConfig) -> bool:
-    """Is ``small`` an attached part of ``big`` (a handle, a spout)? It floats (its lowest point is well
-    above the table, so it stands on nothing), its height range lies within ``big``'s, and it is within
-    ``attach_distance`` of it in 3-D."""
+    """Is ``small`` an attached part of ``big`` (a handle, a spout)? It is no bigger than a handle, it
+    floats (its lowest point is well above the table, so it stands on nothing), its height range lies
+    within ``big``'s, and it is within ``attach_distance`` of it in 3-D. (An object stacked on others
+    floats too, but is bigger than a handle.)"""
     tol = config.join_top_tolerance
+    if small.area > config.handle_max_area:
+        return False
     if small.bottom < config.float_height or small.bottom < big.bottom or small.top > big.top + tol:
         return False
     gaps = big.tree3.query(small.bxyz, k=1, distance_upper_bound=config.attach_distance)[0]
@@ -280,6 +309,7 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             a, b = pieces[i], pieces[j]
             if trees[i] is None or trees[j] is None:
                 continue
+            alike = colour_similarity(a.hist, b.hist) >= config.colour_similarity
             if abs(a.top - b.top) > config.join_top_tolerance:
                 small, big = (a, b) if len(a.pix) < len(b.pix) else (b, a)
                 if _hangs_on(small, big, config):
@@ -291,7 +321,7 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             same = False
             if gap_px <= config.join_gap_px:
                 d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
-                same = d3 <= config.join_distance
+                same = alike and d3 <= config.join_distance
                 if not same:
                     near_p, far_p = (a, b) if a.z < b.z else (b, a)
                     same = _inside_container(far_p, near_p, config)
@@ -300,7 +330,7 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
                 z_near = min(a.z, b.z)
                 occluded = max(_occluded_gap(a.bpx[near[k]], b.bpx[k], z, fg, owner, (i, j), z_near, config),
                                _occluded_gap(a.centre_px, b.centre_px, z, fg, owner, (i, j), z_near, config))
-                same = occluded >= config.occluded_fraction
+                same = alike and occluded >= config.occluded_fraction
             if same:
                 parent[find(i)] = find(j)
     # Nested: a group whose footprint lies inside another's, not above its top, is inside it (the bottom
@@ -402,7 +432,7 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
         if areas[lab + 1] < config.piece_min_area:
             continue
         pix = order[bounds[lab]:bounds[lab + 1]]
-        pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary))
+        pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
     owner = np.full(fg.size, -1, dtype=np.int64)
     for k, p in enumerate(pieces):
         owner[p.pix] = k
