@@ -1,4 +1,6 @@
-"""Table-top segmentation on the 45 mOSD learn scenes: object F1 per method and time per frame, beside PCL.
+"""Table-top segmentation on mOSD learn (45 scenes) and dev (11 cluttered scenes): object F1 per method and
+time per frame, beside PCL, and a leave-one-group-out table of how the one colour parameter chosen on the
+other groups carries over to each group.
 
 Scoring (reference README section 6): a ground-truth object (its ``mask_labels`` in the PCD ``label``
 field) and a predicted object match at pixel IoU >= 0.5 over the valid pixels, one-to-one. PCL's two
@@ -26,15 +28,27 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, REFERENCE, median_p90, need_shared, write_section  # noqa: E402
-from _segment_score import GROUPS, Counts, group_of, score_scene  # noqa: E402
+from _segment_score import (  # noqa: E402
+    ALL_GROUPS,
+    DEV_GROUPS,
+    DEV_SCENES,
+    GROUPS,
+    Counts,
+    group_of,
+    score_scene,
+)
 
+from kinrec.frame import Intrinsics  # noqa: E402
 from kinrec.io.pcd import read_pcd  # noqa: E402
 from kinrec.segment import SegmentConfig, segment  # noqa: E402
 
 METHODS = ("auto", "plane", "tables")
 PCL = {"PCL dominant plane (section 2)": "mosd_segment",
        "PCL supervoxels + LCCP (section 6)": "mosd_segment_best"}
-REPEATS = 5
+REPEATS = 3
+# The colour rule's threshold (SegmentConfig.colour_similarity), the parameter added for clutter: chosen
+# on learn alone, on learn + dev, and group by group in the leave-one-group-out table.
+COLOUR_GRID = (0.0, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5)
 ABLATIONS = {
     "no crease cuts (crease_angle 179)": {"crease_angle": 179.0},
     "no occluder re-joining": {"occluded_fraction": 1.01},
@@ -47,6 +61,7 @@ ABLATIONS = {
     "depth_jump 0.018": {"depth_jump": 0.018},
     "occluded_fraction 0.6": {"occluded_fraction": 0.6},
     "join_top_tolerance 0.02": {"join_top_tolerance": 0.02},
+    "no colour test when re-joining (colour_similarity 0)": {"colour_similarity": 0.0},
 }
 N_SCENES = 45
 
@@ -119,11 +134,139 @@ def main() -> None:
     lines += ["", "PCL times are one run per scene in a fresh process (first-call costs included) on a "
               f"2-core Xeon VM; kinrec's are the median of {REPEATS} runs per scene after one warm-up "
               "call, in one process with one thread. The `auto` parameters were chosen on these same "
-              "learn scenes (as PCL's LCCP settings were); no test scenes are available here to check how "
-              "well they carry over."]
+              "learn scenes (as PCL's LCCP settings were), except `colour_similarity` (see the dev section)."]
+    lines += dev_section(frames, labels, gt)
     markdown = "\n".join(lines)
     print(markdown)
     write_section("segment", markdown)
+
+
+def _timed(frame, method: str, cfg: SegmentConfig | None = None):
+    """(segmentation, median ms of REPEATS runs)."""
+    runs = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        seg = segment(frame, method, cfg)
+        runs.append((time.perf_counter() - t0) * 1e3)
+    return seg, float(np.median(runs))
+
+
+def _pcl_dev_labels(folder: str, scene: str, frame) -> np.ndarray:
+    """(N,) PCL's object id per point of a dev scene, from its label PNG; an unorganised scene's points
+    are put on the Kinect grid the reference run re-organised them by (fx = fy = 525, cx = 319.5,
+    cy = 239.5)."""
+    png = cv2.imread(str(REFERENCE / folder / f"{scene}_labels.png"), cv2.IMREAD_UNCHANGED).ravel()
+    if frame.shape is not None:
+        return png
+    out = np.zeros(len(frame), dtype=np.int64)
+    ok = frame.finite_mask
+    uv = np.rint(Intrinsics().project(frame.points[ok])).astype(np.int64)
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < 640) & (uv[:, 1] >= 0) & (uv[:, 1] < 480)
+    idx = np.flatnonzero(ok)[inside]
+    out[idx] = png[uv[inside, 1] * 640 + uv[inside, 0]]
+    return out
+
+
+def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[str]:
+    """The dev table (before and after the dev-driven choice) and the leave-one-group-out table."""
+    gt = json.loads((DATA / "mosd" / "groundtruth_dev.json").read_text())["scenes"]
+    frames, labels = {}, {}
+    for s in DEV_SCENES:
+        frame = read_pcd(DATA / "mosd" / "dev" / f"{s}.pcd")
+        labels[s], frame.labels = frame.labels, None
+        frames[s] = frame
+    # Every scene of learn and dev by name, for the parameter grid.
+    all_frames = {**{f"learn{i}": f for i, f in learn_frames.items()}, **frames}
+    all_labels = {**{f"learn{i}": v for i, v in learn_labels.items()}, **labels}
+    all_gt = {**learn_gt, **gt}
+
+    def score(s: str, point_labels: np.ndarray) -> Counts:
+        return score_scene(point_labels, all_labels[s], [o["mask_labels"] for o in all_gt[s]["objects"]])
+
+    # Per scene and grid value, the scores (the grid is the only parameter chosen for clutter).
+    grid_counts = {}
+    for v in COLOUR_GRID:
+        cfg = dataclasses.replace(SegmentConfig(), colour_similarity=v)
+        for s, f in all_frames.items():
+            grid_counts[v, s] = score(s, segment(f, "auto", cfg).point_labels(len(f)))
+        print(f"colour_similarity {v}: scored", flush=True)
+
+    def pooled(v: float, scenes) -> Counts:
+        total = Counts()
+        for s in scenes:
+            total += grid_counts[v, s]
+        return total
+
+    learn_names = [f"learn{i}" for i in learn_frames]
+    on_learn = max(COLOUR_GRID, key=lambda v: (pooled(v, learn_names).f1, v))  # ties: the stricter value
+    default = SegmentConfig().colour_similarity
+
+    rows = []
+    for name, folder in PCL.items():
+        total, groups = Counts(), {g: Counts() for g in DEV_GROUPS}
+        for s, f in frames.items():
+            c = score(s, _pcl_dev_labels(folder, s, f))
+            total += c
+            groups[group_of(s)] += c
+        ref = "anchor_segment_lccp_dev.json" if "LCCP" in name else "anchor_segment_plane_dev.json"
+        ms = json.loads((REFERENCE / "mosd_dev" / ref).read_text())["overall"]["ms_total"]
+        rows.append((name, total, groups, ms["median"], ms["p90"], ""))
+    load = os.getloadavg()[0]
+    variants = [(f"kinrec `auto`, colour_similarity {on_learn} (chosen on learn)",
+                 dataclasses.replace(SegmentConfig(), colour_similarity=on_learn)),
+                (f"kinrec `auto`, colour_similarity {default} (default; chosen on learn + dev)", SegmentConfig())]
+    for name, cfg in [*variants, ("kinrec `plane`", None), ("kinrec `tables`", None)]:
+        method = "auto" if cfg is not None else name.split("`")[1]
+        segment(frames[DEV_SCENES[0]], method, cfg)  # warm-up
+        total, groups, ms, paths = Counts(), {g: Counts() for g in DEV_GROUPS}, [], set()
+        for s, f in frames.items():
+            seg, t = _timed(f, method, cfg)
+            c = score(s, seg.point_labels(len(f)))
+            total += c
+            groups[group_of(s)] += c
+            ms.append(t)
+            if f.shape is None:
+                paths.add(seg.path if seg.projection is None else f"{seg.path} ({seg.projection.source})")
+        rows.append((name, total, groups, *median_p90(ms), ", ".join(sorted(paths))))
+        print(f"dev {name}: F1 {total.f1:.3f}", flush=True)
+
+    lines = ["", "## Table-top segmentation on cluttered scenes (mOSD dev, 11 scenes, 113 objects)", "",
+             "The dev scenes are of the two groups learn lacks (mixed: test44-54, complex: test56-64); test56 "
+             "and test58 are stored unorganised. Same scoring as above; *under* counts ground-truth objects "
+             "merged into a bigger prediction (one prediction holds at least half of the object), *over* "
+             "those split over several predictions. Load average "
+             f"{load:.1f} on {os.cpu_count()} cores when the dev timing started (other jobs shared the "
+             "machine: kinrec's times are inflated by it; PCL's were measured on the idle machine).", "",
+             "| method | F1 | precision | recall | mixed | complex | under | over | median ms | p90 ms "
+             "| unorganised scenes read as |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, total, groups, med, p90, paths in rows:
+        lines.append(f"| {name} | {total.f1:.3f} | {total.precision:.3f} | {total.recall:.3f} | "
+                     + " | ".join(f"{groups[g].f1:.3f}" for g in DEV_GROUPS)
+                     + f" | {total.under} | {total.over} | {med:.1f} | {p90:.1f} | {paths} |")
+    lines += ["", "`colour_similarity` (the one parameter added for clutter: two level-topped pieces re-join "
+              "across a seam or an occluder only if their hue histograms intersect this much), learn F1 / "
+              "dev F1 / dev under-segmented per value:", ""]
+    for v in COLOUR_GRID:
+        lv, dv = pooled(v, learn_names), pooled(v, DEV_SCENES)
+        lines.append(f"- {v}: {lv.f1:.3f} / {dv.f1:.3f} / {dv.under}")
+    lines += ["", f"Chosen on learn alone: {on_learn} (the strictest value with the best learn F1). The "
+              f"default {default} was chosen after looking at dev (a dev-driven change): it trades learn F1 "
+              "for dev F1 as the list shows.", "",
+              "Leave one group out (6 groups of learn + dev): `colour_similarity` chosen by pooled F1 on the "
+              "other 5 groups (ties: the stricter value), scored on the held-out group; every other parameter "
+              "is the learn-chosen default.", "",
+              "| held-out group | chosen on the other 5 | F1 on it | F1 with the default |", "|---|---|---|---|"]
+    by_group = {g: [s for s in all_frames if group_of(s) == g] for g in ALL_GROUPS}
+    held = Counts()
+    for g in ALL_GROUPS:
+        rest = [s for h in ALL_GROUPS if h != g for s in by_group[h]]
+        v = max(COLOUR_GRID, key=lambda v: (pooled(v, rest).f1, v))
+        c = pooled(v, by_group[g])
+        held += c
+        lines.append(f"| {g} | {v} | {c.f1:.3f} | {pooled(default, by_group[g]).f1:.3f} |")
+    lines.append(f"| all (pooled) | | {held.f1:.3f} | {pooled(default, list(all_frames)).f1:.3f} |")
+    return lines
 
 
 if __name__ == "__main__":

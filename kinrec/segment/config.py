@@ -115,6 +115,12 @@ class SegmentConfig:
     """Two level-topped pieces re-join (across a gap, an occluder or a 2 cm seam) only if their colour
     histograms intersect by at least this much: the two sides of one occluded box share their colours,
     two touching boxes of the same height usually do not. Chosen on learn (see bench_segment)."""
+    colour_split_distance: float = 70.0
+    """A piece splits in two by colour only if the two colours are more than 70 apart in CIELAB (delta
+    E; ~ red against blue is 170, two shades of one cardboard 10-20); 0 switches the split off."""
+    colour_split_cover: float = 0.95
+    """... and the two largest single-coloured regions hold 95% of the piece (a printed box breaks into
+    many small regions instead)."""
     join_gap_px: int = 10
     """Pieces closer than 10 pixels in the image count as adjacent (a rim or crease between them)."""
     occluder_margin: float = 0.02

@@ -225,6 +225,61 @@ def colour_similarity(a: np.ndarray | None, b: np.ndarray | None) -> float:
     return float(np.minimum(a, b).sum())
 
 
+def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_area: np.ndarray,
+                    config: SegmentConfig) -> tuple[int, np.ndarray]:
+    """Split pieces that are two differently coloured surfaces meeting without a depth cue (two boxes of
+    one height side by side): (count, (H, W) int64 labels), the new pieces numbered from ``count`` on.
+
+    Per piece of at least twice ``object_min_area``: 2-means of its CIELAB colours (OpenCV, seeded);
+    the cluster map is median-filtered (5 px) so that print and texture do not count; the piece is
+    split when the largest connected region of each cluster covers at least ``object_min_area`` and
+    together they hold ``colour_split_cover`` of the piece, their mean colours are more than
+    ``colour_split_distance`` apart (CIE76 delta E), and their hue histograms intersect less than
+    ``colour_similarity``. A textured box breaks into many small regions, two boxes into two big ones.
+    """
+    lab_img = cv2.cvtColor(np.ascontiguousarray(colours, dtype=np.uint8), cv2.COLOR_RGB2LAB)
+    flat = labels.ravel()
+    area = np.bincount(flat + 1, weights=pixel_area.ravel(), minlength=count + 1)[1:]
+    out = labels.copy()
+    new = count
+    for lab in np.flatnonzero(area >= 2 * config.object_min_area):
+        rows, cols = np.nonzero(labels == lab)
+        r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+        mask = labels[r0:r1, c0:c1] == lab
+        pix = lab_img[r0:r1, c0:c1][mask].astype(np.float32)
+        cv2.setRNGSeed(int(config.seed))
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 1.0)
+        _, assign, centres = cv2.kmeans(pix, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
+        if np.linalg.norm(centres[0] - centres[1]) <= config.colour_split_distance:
+            continue
+        cluster = np.zeros(mask.shape, dtype=np.uint8)
+        cluster[mask] = assign.ravel() + 1
+        cluster = cv2.medianBlur(cluster, 5)
+        cluster[~mask] = 0
+        parea = pixel_area[r0:r1, c0:c1]
+        regions = []
+        for k in (1, 2):
+            n_cc, cc = cv2.connectedComponents((cluster == k).astype(np.uint8), connectivity=4)
+            if n_cc < 2:
+                break
+            sizes = np.bincount(cc.ravel(), weights=parea.ravel(), minlength=n_cc)[1:]
+            regions.append(cc == 1 + int(np.argmax(sizes)))
+        if len(regions) < 2:
+            continue
+        ra = [float(parea[r].sum()) for r in regions]
+        if min(ra) < config.object_min_area or sum(ra) < config.colour_split_cover * area[lab]:
+            continue
+        rgb = colours[r0:r1, c0:c1]
+        if colour_similarity(colour_histogram(rgb[regions[0]]), colour_histogram(rgb[regions[1]])) \
+                >= config.colour_similarity:
+            continue
+        sub = out[r0:r1, c0:c1]
+        sub[mask & ~regions[0] & ~regions[1]] = -1  # mixed border pixels: filled from the nearest later
+        sub[regions[1]] = new
+        new += 1
+    return new, out
+
+
 def circle_fit(uv: np.ndarray) -> tuple[np.ndarray, float, float]:
     """Algebraic (Kasa) least-squares circle through (N, 2) points: centre, radius, median |residual|."""
     a = np.column_stack([2 * uv, np.ones(len(uv))])
@@ -413,6 +468,9 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     crease = concave_creases(inv, fg, config.crease_offset_px, config.crease_angle, fx)
     clock.lap("creases")
     count, labels = grid_components(fg & ~crease, z, config.depth_jump)
+    if frame.colors is not None and config.colour_split_distance > 0:
+        colours = frame.colors.reshape(h, w, 3)[r0:r1, c0:c1]
+        count, labels = split_by_colour(labels, count, colours, (z / fx) ** 2, config)
     clock.lap("grow")
 
     cw = c1 - c0

@@ -84,3 +84,19 @@ def kinect_noise(frame: Frame, seed: int = 0) -> Frame:
         q = p * ((1 / w) / z)[:, None]
     return Frame(points=q.astype(np.float32), colors=frame.colors, shape=frame.shape,
                  intrinsics=frame.intrinsics)
+
+
+def warp_table(frame: Frame, label: np.ndarray, rise: float) -> Frame:
+    """The frame with its table top bent up towards the far edge (world y = +0.5 m) by ``rise`` metres
+    there, quadratically (a warped top, or a sensor's depth distortion growing with distance): each table
+    pixel's ray now meets the bent surface."""
+    axes = _camera_axes()
+    p = frame.points.astype(np.float64).copy()
+    table = label == 1
+    world = p[table] @ axes + CAM_POS
+    lift = rise * np.clip((world[:, 1] + 0.5) / 1.0, 0, 1) ** 2
+    rays = world - CAM_POS
+    t = (lift - CAM_POS[2]) / rays[:, 2]  # along each ray to the lifted height
+    p[table] = (t[:, None] * rays) @ axes.T
+    return Frame(points=p.astype(np.float32), colors=frame.colors, shape=frame.shape,
+                 intrinsics=frame.intrinsics)

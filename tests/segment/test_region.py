@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from segment_scoring import gt_ids, match_objects
-from segment_synthetic import kinect_noise, render
+from segment_synthetic import kinect_noise, render, warp_table
 
 from kinrec.segment import SegmentConfig, segment
 from kinrec.segment.region import (
@@ -103,11 +103,12 @@ def test_segment_is_deterministic():
     np.testing.assert_array_equal(a.tables[0].coefficients, b.tables[0].coefficients)
 
 
-def test_unorganised_frame_falls_back_to_plane():
+def test_unorganised_frame_with_pixels_is_put_back_on_its_grid():
     frame, _ = render(APART, width=320, height=240)
-    seg = segment(frame.dropna(), "auto")
-    assert seg.method == "auto" and len(seg.objects) == 2
-    assert seg.objects[0].mask is None and seg.objects[0].bbox is None
+    seg = segment(frame.dropna(), "auto")  # dropna keeps each point's (u, v)
+    assert seg.method == "auto" and seg.path == "projected" and seg.projection.source == "pixels"
+    assert len(seg.objects) == 2
+    assert seg.objects[0].mask is None and seg.objects[0].bbox is None  # masks are of organised frames
 
 
 def test_frame_labels_are_not_used():
@@ -190,3 +191,42 @@ def test_floating_handle_joins_its_body():
     # Above the body's top it is not a handle (something held over it): two objects.
     frame, _ = render([body, ((0.08, -0.05, 0.18), (0.13, -0.03, 0.28))], width=640, height=480)
     assert len(segment(frame, "auto").objects) == 2
+
+
+TOUCHING = [((-0.1, -0.05, 0), (0.0, 0.05, 0.10)), ((0.0, -0.05, 0), (0.1, 0.05, 0.10))]
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+def test_touching_boxes_of_different_colours_split(noisy):
+    """Two boxes of one height side by side: no depth jump, no crease, only the colour changes."""
+    frame, label = render(TOUCHING, width=640, height=480, colors=[(200, 30, 30), (30, 30, 200)])
+    if noisy:
+        frame = kinect_noise(frame)
+    seg = segment(frame, "auto")
+    assert len(seg.objects) == 2
+    assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+    # Of one colour they are one object as far as anything can tell.
+    frame, _ = render(TOUCHING, width=640, height=480, colors=[(200, 30, 30), (200, 30, 30)])
+    assert len(segment(frame, "auto").objects) == 1
+
+
+def test_warped_table_joins_no_objects():
+    """The far end of the table rises 3 cm (a warped top / depth distortion), past height_min."""
+    far_boxes = [((-0.25, 0.2, 0), (-0.05, 0.3, 0.06)), ((0.05, 0.2, 0), (0.25, 0.3, 0.06))]
+    frame, label = render(far_boxes, width=640, height=480)
+    seg = segment(warp_table(frame, label, 0.03), "auto")
+    pred = seg.point_labels(len(label))
+    assert len(seg.objects) == 2
+    assert not ((pred > 0) & (label == 1)).any()  # no table point in any object
+    assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+
+
+def test_repeated_runs_give_the_same_points(load_scene):
+    """Point for point on a real scene (RANSAC, k-means and every other random step are seeded)."""
+    frame, _ = load_scene(28)
+    runs = [segment(frame, "auto") for _ in range(3)]
+    for other in runs[1:]:
+        assert len(other.objects) == len(runs[0].objects)
+        for a, b in zip(runs[0].objects, other.objects):
+            np.testing.assert_array_equal(a.indices, b.indices)
+        np.testing.assert_array_equal(other.tables[0].coefficients, runs[0].tables[0].coefficients)
