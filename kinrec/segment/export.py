@@ -1,7 +1,10 @@
-"""Writing a ``Segmentation`` out: JSON records, per-object PCDs, 16-bit label images, overlays."""
+"""Writing a ``Segmentation`` out: JSON records, per-object PCDs, 16-bit label images, overlays, and the
+labelled cloud of an unorganised scene; outputs are named by the scene's stem (``scene_stem``)."""
 
 from __future__ import annotations
 
+import re
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -11,11 +14,22 @@ from kinrec.errors import InputError
 from kinrec.frame import Frame
 from kinrec.segment.types import Segmentation
 
+# Suffixes of the colour / depth image of an RGB-D pair (kinrec.io's pair naming): not part of its name.
+_PAIR_SUFFIX = re.compile(r"[-_](rgb|color|colour|depth)$", re.IGNORECASE)
+
+
+def scene_stem(path: str | Path) -> str:
+    """The name outputs of a scene are called by: the file stem without an RGB-D pair's ``_rgb`` /
+    ``-color`` / ``_depth`` ... suffix (``000004-color.png`` -> ``000004``, ``scene.pcd`` -> ``scene``)."""
+    stem = Path(path).stem
+    return _PAIR_SUFFIX.sub("", stem) or stem
+
 
 def segmentation_record(seg: Segmentation, scene: str) -> dict:
     """One JSON-ready dict per scene: ``scene``, ``method``, ``tables`` (``plane``, ``inliers``,
-    ``hull``), ``objects`` (``index``, ``n_points``, ``centroid``, ``size``, ``bbox``, ``table``) and
-    ``ms`` per stage."""
+    ``hull``), ``objects`` (``index``, ``n_points``, ``centroid``, ``size``, ``bbox``, ``table``),
+    ``path`` (how the frame was read: organised, projected (with how), unorganised) and ``ms`` per
+    stage."""
     return {
         "scene": scene,
         "method": seg.method,
@@ -26,6 +40,7 @@ def segmentation_record(seg: Segmentation, scene: str) -> dict:
                      "size": [round(float(v), 4) for v in o.size],
                      "bbox": None if o.bbox is None else list(o.bbox), "table": o.table}
                     for o in seg.objects],
+        "path": seg.path if seg.projection is None else f"{seg.path} ({seg.projection.source})",
         "ms": {k: round(float(v), 2) for k, v in seg.ms.items()},
     }
 
@@ -87,9 +102,56 @@ def _palette(n: int) -> np.ndarray:
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB).reshape(-1, 3)
 
 
+def labelled_cloud(frame: Frame, seg: Segmentation) -> Frame:
+    """The scene's points with a ``label`` per point (0 none, i + 1 = object i), for ``<stem>_labels.pcd``."""
+    return replace(frame, labels=seg.point_labels(len(frame)).astype(np.int32))
+
+
+def scene_images(frame: Frame, seg: Segmentation,
+                 texts: dict[int, str] | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+    """(labels (H, W) uint16, overlay (H, W, 3) uint8 RGB) of a scene: on its own grid when organised,
+    by projection when an unorganised frame was put on a grid (``seg.projection``), else None."""
+    if frame.shape is not None:
+        return seg.label_image(frame.shape), overlay_image(frame, seg, texts)
+    if seg.projection is None:
+        return None
+    from kinrec.segment.grid import organised_frame
+
+    grid = organised_frame(frame, seg.projection)
+    pixel = seg.projection.pixel
+    on_grid = [replace(o, indices=pixel[o.indices][pixel[o.indices] >= 0]) for o in seg.objects]
+    grid_seg = replace(seg, objects=on_grid)
+    return seg.label_image(), overlay_image(grid, grid_seg, texts)
+
+
+def write_scene_images(frame: Frame, seg: Segmentation, out_dir: Path, stem: str,
+                       texts: dict[int, str] | None = None) -> list[Path]:
+    """Write ``<stem>_labels.png`` (16-bit) and ``<stem>_overlay.png`` when ``scene_images`` has them, and
+    ``<stem>_labels.pcd`` for an unorganised frame. Returns the paths written."""
+    from kinrec.io.pcd import write_pcd
+
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output folder ({exc.strerror})", out_dir) from None
+    written = []
+    if frame.shape is None:
+        written.append(write_pcd(out_dir / f"{stem}_labels.pcd", labelled_cloud(frame, seg)))
+    images = scene_images(frame, seg, texts)
+    if images is not None:
+        labels, overlay = images
+        for name, image in ((f"{stem}_labels.png", labels),
+                            (f"{stem}_overlay.png", cv2.cvtColor(overlay, cv2.COLOR_RGB2BGR))):
+            path = out_dir / name
+            if not cv2.imwrite(str(path), image):
+                raise InputError("cannot write image", path)
+            written.append(path)
+    return written
+
+
 def write_outputs(frame: Frame, seg: Segmentation, out_dir: Path, stem: str) -> list[Path]:
-    """Write ``<stem>_object<i>.pcd`` per object and, for organised frames, ``<stem>_labels.png``
-    (16-bit) and ``<stem>_overlay.png``. Returns the paths written."""
+    """Write ``<stem>_object<i>.pcd`` per object and ``write_scene_images``' files. Returns the paths
+    written."""
     from kinrec.io.pcd import write_pcd
 
     try:
@@ -101,12 +163,4 @@ def write_outputs(frame: Frame, seg: Segmentation, out_dir: Path, stem: str) -> 
         path = out_dir / f"{stem}_object{obj.index}.pcd"
         write_pcd(path, frame.select(obj.indices))
         written.append(path)
-    if frame.shape is not None:
-        overlay_bgr = cv2.cvtColor(overlay_image(frame, seg), cv2.COLOR_RGB2BGR)
-        for name, image in ((f"{stem}_labels.png", seg.label_image(frame.shape)),
-                            (f"{stem}_overlay.png", overlay_bgr)):
-            path = out_dir / name
-            if not cv2.imwrite(str(path), image):
-                raise InputError("cannot write image", path)
-            written.append(path)
-    return written
+    return written + write_scene_images(frame, seg, out_dir, stem)

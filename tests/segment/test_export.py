@@ -4,12 +4,21 @@ from __future__ import annotations
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 from segment_synthetic import render
 
+from kinrec.frame import Frame
+from kinrec.io.pcd import read_pcd
 from kinrec.segment import segment
-from kinrec.segment.export import overlay_image, segmentation_record, write_outputs
+from kinrec.segment.export import (
+    overlay_image,
+    scene_stem,
+    segmentation_record,
+    write_outputs,
+    write_scene_images,
+)
 
 BOXES = [((-0.15, -0.05, 0), (-0.05, 0.05, 0.1)), ((0.05, -0.05, 0), (0.15, 0.06, 0.15))]
 
@@ -40,7 +49,37 @@ def test_overlay_outlines_and_labels():
 
 def test_write_outputs_unorganised_frame(tmp_path):
     frame, _ = render(BOXES, width=320, height=240)
-    cloud = frame.dropna()
+    cloud = Frame(points=frame.dropna().points, colors=frame.dropna().colors)  # no pixels, no camera
     seg = segment(cloud, "plane")
     written = write_outputs(cloud, seg, tmp_path, "scene")
-    assert sorted(p.name for p in written) == ["scene_object0.pcd", "scene_object1.pcd"]  # no PNGs
+    # No grid known: no PNGs, but the scene's points with their object labels.
+    assert sorted(p.name for p in written) == ["scene_labels.pcd", "scene_object0.pcd", "scene_object1.pcd"]
+    labelled = read_pcd(tmp_path / "scene_labels.pcd")
+    np.testing.assert_array_equal(labelled.labels, seg.point_labels(len(cloud)))
+    assert set(np.unique(labelled.labels)) == {0, 1, 2}
+
+
+def test_unorganised_frame_images_by_projection(tmp_path):
+    frame, _ = render(BOXES, width=320, height=240)
+    organised = segment(frame)
+    truth = organised.label_image(frame.shape)
+    # With the camera known, the projection is the organised frame's own image.
+    cloud = Frame(points=frame.dropna().points, colors=frame.dropna().colors, intrinsics=frame.intrinsics)
+    seg = segment(cloud)
+    names = sorted(p.name for p in write_scene_images(cloud, seg, tmp_path, "scene"))
+    assert names == ["scene_labels.pcd", "scene_labels.png", "scene_overlay.png"]
+    labels = cv2.imread(str(tmp_path / "scene_labels.png"), cv2.IMREAD_UNCHANGED)
+    np.testing.assert_array_equal(labels, truth)
+    # Without it, a pinhole fit: the grid starts at the cloud's first column and row.
+    seg = segment(Frame(points=cloud.points, colors=cloud.colors))
+    assert seg.projection.source == "pinhole fit"
+    rows, cols = np.nonzero(np.isfinite(frame.image(frame.points[:, 2])))
+    h, w = seg.projection.shape
+    np.testing.assert_array_equal(seg.label_image(), truth[rows.min():rows.min() + h, cols.min():cols.min() + w])
+
+
+@pytest.mark.parametrize(("name", "stem"), [("000004-color.png", "000004"), ("000004_rgb.png", "000004"),
+                                            ("a_depth.png", "a"), ("scene.pcd", "scene"),
+                                            ("rgb.png", "rgb"), ("my_scene-2.pcd", "my_scene-2")])
+def test_scene_stem(name, stem):
+    assert scene_stem(name) == stem
