@@ -162,11 +162,20 @@ def in_prism(points: np.ndarray, table: TablePlane, height_min: float, height_ma
     return keep
 
 
-def points_in_hull_2d(uv: np.ndarray, hull_uv: np.ndarray) -> np.ndarray:
-    """(N,) bool: 2-D points inside the convex polygon with vertices ``hull_uv`` (M, 2), any winding."""
+def hull_equations(uv: np.ndarray) -> np.ndarray | None:
+    """(F, 3) float64 facets (a, b, c) of the 2-D convex hull of (M, 2) points, a u + b v + c <= 0
+    inside (Qhull), or None for a degenerate set."""
     try:
-        eq = ConvexHull(hull_uv).equations  # (F, 3): n·x + c <= 0 inside
+        return ConvexHull(hull_candidates(np.asarray(uv, dtype=np.float64))).equations
     except (QhullError, ValueError):
+        return None
+
+
+def points_in_hull_2d(uv: np.ndarray, hull_uv: np.ndarray, equations: np.ndarray | None = None) -> np.ndarray:
+    """(N,) bool: 2-D points inside the convex polygon with vertices ``hull_uv`` (M, 2), any winding
+    (or, given, of the hull's ``hull_equations``)."""
+    eq = hull_equations(hull_uv) if equations is None else equations
+    if eq is None:
         return np.zeros(len(uv), dtype=bool)
     u, v = np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1])
     inside = np.ones(len(uv), dtype=bool)

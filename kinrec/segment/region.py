@@ -32,6 +32,7 @@ import math
 
 import cv2
 import numpy as np
+from scipy.ndimage import find_objects
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -41,6 +42,7 @@ from kinrec.segment.config import SegmentConfig
 from kinrec.segment.geometry import (
     convex_hull_on_plane,
     dot3,
+    hull_equations,
     make_objects,
     plane_coordinates,
     points_in_hull_2d,
@@ -242,18 +244,22 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
     area = np.bincount(flat + 1, weights=pixel_area.ravel(), minlength=count + 1)[1:]
     out = labels.copy()
     new = count
+    boxes = find_objects(labels + 1)  # the pixel box of each piece (label + 1 >= 1)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 1.0)
     for lab in np.flatnonzero(area >= 2 * config.object_min_area):
-        rows, cols = np.nonzero(labels == lab)
-        r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+        box = boxes[lab]  # find_objects lists value k at k - 1: piece lab has value lab + 1
+        r0, r1, c0, c1 = box[0].start, box[0].stop, box[1].start, box[1].stop
         mask = labels[r0:r1, c0:c1] == lab
         pix = lab_img[r0:r1, c0:c1][mask].astype(np.float32)
+        # 2-means on at most ~2000 of the pixels (seeded), then every pixel to its nearer centre.
         cv2.setRNGSeed(int(config.seed))
-        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 1.0)
-        _, assign, centres = cv2.kmeans(pix, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
+        _, _, centres = cv2.kmeans(np.ascontiguousarray(pix[:: max(1, len(pix) // 2000)]), 2, None,
+                                   criteria, 2, cv2.KMEANS_PP_CENTERS)
+        assign = (((pix - centres[1]) ** 2).sum(axis=1) < ((pix - centres[0]) ** 2).sum(axis=1)).astype(np.uint8)
         if np.linalg.norm(centres[0] - centres[1]) <= config.colour_split_distance:
             continue
         cluster = np.zeros(mask.shape, dtype=np.uint8)
-        cluster[mask] = assign.ravel() + 1
+        cluster[mask] = assign + 1
         cluster = cv2.medianBlur(cluster, 5)
         cluster[~mask] = 0
         parea = pixel_area[r0:r1, c0:c1]
@@ -346,6 +352,14 @@ def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, o
     return float(hidden[counted].mean())
 
 
+def _box_gap(a: _Piece, b: _Piece) -> float:
+    """Pixel gap between the boundary boxes of two pieces (0 when they overlap): a lower bound of the gap
+    between their pixels."""
+    lo_a, hi_a, lo_b, hi_b = a.bpx.min(axis=0), a.bpx.max(axis=0), b.bpx.min(axis=0), b.bpx.max(axis=0)
+    gap = np.maximum(0.0, np.maximum(lo_a - hi_b, lo_b - hi_a))
+    return float(math.hypot(gap[0], gap[1]))
+
+
 def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarray,
            config: SegmentConfig) -> np.ndarray:
     """(P,) int root piece of each piece after the re-joining rules (see the module docstring)."""
@@ -370,26 +384,32 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
                 if _hangs_on(small, big, config):
                     parent[find(i)] = find(j)
                 continue
+            if not alike and _box_gap(a, b) > config.join_gap_px:
+                continue  # only the seam and occluder rules could join them, and both need alike colours
             dist, near = trees[i].query(b.bpx, k=1)
             k = int(np.argmin(dist))
             gap_px = float(dist[k])
             same = False
             if gap_px <= config.join_gap_px:
-                d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
-                same = alike and d3 <= config.join_distance
+                if alike:
+                    d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
+                    same = d3 <= config.join_distance
                 if not same:
                     near_p, far_p = (a, b) if a.z < b.z else (b, a)
                     same = _inside_container(far_p, near_p, config)
-            else:
+            elif alike:
                 # The gap along the closest pixels and along the line between the centroids.
                 z_near = min(a.z, b.z)
                 occluded = max(_occluded_gap(a.bpx[near[k]], b.bpx[k], z, fg, owner, (i, j), z_near, config),
                                _occluded_gap(a.centre_px, b.centre_px, z, fg, owner, (i, j), z_near, config))
-                same = alike and occluded >= config.occluded_fraction
+                same = occluded >= config.occluded_fraction
             if same:
                 parent[find(i)] = find(j)
     # Nested: a group whose footprint lies inside another's, not above its top, is inside it (the bottom
     # of a bowl or pot seen over the rim). A stacked object is inside the footprint too, but above the top.
+    # Hull facets per group, kept until the group changes; a pair is tried only when the inner group's
+    # centroid is inside the outer one's box (needed, bar a far-off tenth, for 90% inside its hull).
+    hull_eq: dict[tuple[int, ...], np.ndarray | None] = {}
     changed = True
     while changed:
         changed = False
@@ -397,13 +417,23 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
         groups = {r: [i for i in range(n) if find(i) == r] for r in roots}
         uv = {r: np.concatenate([pieces[i].uv for i in g]) for r, g in groups.items()}
         top = {r: max(pieces[i].top for i in g) for r, g in groups.items()}
+        centre = {r: uv[r].mean(axis=0) for r in roots}
+        lo = {r: uv[r].min(axis=0) for r in roots}
+        hi = {r: uv[r].max(axis=0) for r in roots}
         for r_in in roots:
             for r_out in roots:
                 if r_in == r_out or top[r_in] > top[r_out] + config.join_top_tolerance:
                     continue
                 if len(uv[r_out]) < 3 or len(uv[r_in]) > len(uv[r_out]):
                     continue
-                inside = points_in_hull_2d(uv[r_in], uv[r_out]).mean()
+                if (centre[r_in] < lo[r_out]).any() or (centre[r_in] > hi[r_out]).any():
+                    continue
+                key = tuple(groups[r_out])
+                if key not in hull_eq:
+                    hull_eq[key] = hull_equations(uv[r_out])
+                if hull_eq[key] is None:
+                    continue
+                inside = points_in_hull_2d(uv[r_in], uv[r_out], hull_eq[key]).mean()
                 if inside >= config.nested_fraction:
                     parent[r_in] = r_out
                     changed = True
