@@ -46,9 +46,10 @@ METHODS = ("auto", "plane", "tables")
 PCL = {"PCL dominant plane (section 2)": "mosd_segment",
        "PCL supervoxels + LCCP (section 6)": "mosd_segment_best"}
 REPEATS = 3
-# The colour rule's threshold (SegmentConfig.colour_similarity), the parameter added for clutter: chosen
-# on learn alone, on learn + dev, and group by group in the leave-one-group-out table.
-COLOUR_GRID = (0.0, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5)
+# The two parameters set for clutter (SegmentConfig.colour_similarity, handle_max_area): chosen on learn
+# alone, on learn + dev, and group by group in the leave-one-group-out table.
+GRID = [{"colour_similarity": c, "handle_max_area": a} for c in (0.0, 0.2, 0.3, 0.4)
+        for a in (0.0008, 0.0015, 0.003)]
 ABLATIONS = {
     "no crease cuts (crease_angle 179)": {"crease_angle": 179.0},
     "no occluder re-joining": {"occluded_fraction": 1.01},
@@ -62,6 +63,8 @@ ABLATIONS = {
     "occluded_fraction 0.6": {"occluded_fraction": 0.6},
     "join_top_tolerance 0.02": {"join_top_tolerance": 0.02},
     "no colour test when re-joining (colour_similarity 0)": {"colour_similarity": 0.0},
+    "no colour split (colour_split_distance 0)": {"colour_split_distance": 0.0},
+    "colour split at delta E 40, cover 0.85": {"colour_split_distance": 40.0, "colour_split_cover": 0.85},
 }
 N_SCENES = 45
 
@@ -134,7 +137,10 @@ def main() -> None:
     lines += ["", "PCL times are one run per scene in a fresh process (first-call costs included) on a "
               f"2-core Xeon VM; kinrec's are the median of {REPEATS} runs per scene after one warm-up "
               "call, in one process with one thread. The `auto` parameters were chosen on these same "
-              "learn scenes (as PCL's LCCP settings were), except `colour_similarity` (see the dev section)."]
+              "learn scenes (as PCL's LCCP settings were), except `colour_similarity` and `handle_max_area` (chosen "
+              "on learn + dev, see the dev section). The colour split's two thresholds were chosen on learn "
+              "among four settings (delta E 40 or 70, cover 0.85 or 0.95: learn F1 0.949, 0.966, 0.982, "
+              "0.987); dev was looked at too (0.929 to 0.950)."]
     lines += dev_section(frames, labels, gt)
     markdown = "\n".join(lines)
     print(markdown)
@@ -183,23 +189,32 @@ def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[
     def score(s: str, point_labels: np.ndarray) -> Counts:
         return score_scene(point_labels, all_labels[s], [o["mask_labels"] for o in all_gt[s]["objects"]])
 
-    # Per scene and grid value, the scores (the grid is the only parameter chosen for clutter).
+    # Per scene and grid point, the scores.
     grid_counts = {}
-    for v in COLOUR_GRID:
-        cfg = dataclasses.replace(SegmentConfig(), colour_similarity=v)
+    for k, change in enumerate(GRID):
+        cfg = dataclasses.replace(SegmentConfig(), **change)
         for s, f in all_frames.items():
-            grid_counts[v, s] = score(s, segment(f, "auto", cfg).point_labels(len(f)))
-        print(f"colour_similarity {v}: scored", flush=True)
+            grid_counts[k, s] = score(s, segment(f, "auto", cfg).point_labels(len(f)))
+        print(f"{change}: scored", flush=True)
 
-    def pooled(v: float, scenes) -> Counts:
+    def pooled(k: int, scenes) -> Counts:
         total = Counts()
         for s in scenes:
-            total += grid_counts[v, s]
+            total += grid_counts[k, s]
         return total
 
+    def best(scenes) -> int:
+        # Ties: the stricter colour test, then the smaller handle.
+        return max(range(len(GRID)), key=lambda k: (pooled(k, scenes).f1, GRID[k]["colour_similarity"],
+                                                    -GRID[k]["handle_max_area"]))
+
+    def show(k: int) -> str:
+        return ", ".join(f"{n} {v}" for n, v in GRID[k].items())
+
     learn_names = [f"learn{i}" for i in learn_frames]
-    on_learn = max(COLOUR_GRID, key=lambda v: (pooled(v, learn_names).f1, v))  # ties: the stricter value
-    default = SegmentConfig().colour_similarity
+    on_learn = best(learn_names)
+    defaults = SegmentConfig()
+    default = next(k for k, g in enumerate(GRID) if all(getattr(defaults, n) == v for n, v in g.items()))
 
     rows = []
     for name, folder in PCL.items():
@@ -212,9 +227,11 @@ def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[
         ms = json.loads((REFERENCE / "mosd_dev" / ref).read_text())["overall"]["ms_total"]
         rows.append((name, total, groups, ms["median"], ms["p90"], ""))
     load = os.getloadavg()[0]
-    variants = [(f"kinrec `auto`, colour_similarity {on_learn} (chosen on learn)",
-                 dataclasses.replace(SegmentConfig(), colour_similarity=on_learn)),
-                (f"kinrec `auto`, colour_similarity {default} (default; chosen on learn + dev)", SegmentConfig())]
+    variants = [(f"kinrec `auto`, {show(on_learn)} (chosen on learn)",
+                 dataclasses.replace(SegmentConfig(), **GRID[on_learn])),
+                (f"kinrec `auto`, {show(default)} (default; chosen on learn + dev)", SegmentConfig()),
+                ("kinrec `auto`, default without the colour split",
+                 dataclasses.replace(SegmentConfig(), colour_split_distance=0.0))]
     for name, cfg in [*variants, ("kinrec `plane`", None), ("kinrec `tables`", None)]:
         method = "auto" if cfg is not None else name.split("`")[1]
         segment(frames[DEV_SCENES[0]], method, cfg)  # warm-up
@@ -244,27 +261,28 @@ def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[
         lines.append(f"| {name} | {total.f1:.3f} | {total.precision:.3f} | {total.recall:.3f} | "
                      + " | ".join(f"{groups[g].f1:.3f}" for g in DEV_GROUPS)
                      + f" | {total.under} | {total.over} | {med:.1f} | {p90:.1f} | {paths} |")
-    lines += ["", "`colour_similarity` (the one parameter added for clutter: two level-topped pieces re-join "
-              "across a seam or an occluder only if their hue histograms intersect this much), learn F1 / "
-              "dev F1 / dev under-segmented per value:", ""]
-    for v in COLOUR_GRID:
-        lv, dv = pooled(v, learn_names), pooled(v, DEV_SCENES)
-        lines.append(f"- {v}: {lv.f1:.3f} / {dv.f1:.3f} / {dv.under}")
-    lines += ["", f"Chosen on learn alone: {on_learn} (the strictest value with the best learn F1). The "
-              f"default {default} was chosen after looking at dev (a dev-driven change): it trades learn F1 "
-              "for dev F1 as the list shows.", "",
-              "Leave one group out (6 groups of learn + dev): `colour_similarity` chosen by pooled F1 on the "
-              "other 5 groups (ties: the stricter value), scored on the held-out group; every other parameter "
-              "is the learn-chosen default.", "",
+    lines += ["", "The two parameters set for clutter: `colour_similarity` (two level-topped pieces re-join "
+              "across a seam or an occluder only if their hue histograms intersect this much) and "
+              "`handle_max_area` (the largest floating piece that joins a body as its handle). Learn F1 / "
+              "dev F1 / dev under-segmented per grid point:", ""]
+    for k in range(len(GRID)):
+        lv, dv = pooled(k, learn_names), pooled(k, DEV_SCENES)
+        lines.append(f"- {show(k)}: {lv.f1:.3f} / {dv.f1:.3f} / {dv.under}")
+    lines += ["", f"Chosen on learn alone: {show(on_learn)} (best learn F1; ties: the stricter colour test, "
+              f"the smaller handle). The default, {show(default)}, was chosen after looking at dev (a "
+              "dev-driven change); the list shows what it costs on learn.", "",
+              "Leave one group out (6 groups of learn + dev): the grid point with the best pooled F1 on the "
+              "other 5 groups (same ties), scored on the held-out group; every other parameter is the "
+              "learn-chosen default.", "",
               "| held-out group | chosen on the other 5 | F1 on it | F1 with the default |", "|---|---|---|---|"]
     by_group = {g: [s for s in all_frames if group_of(s) == g] for g in ALL_GROUPS}
     held = Counts()
     for g in ALL_GROUPS:
         rest = [s for h in ALL_GROUPS if h != g for s in by_group[h]]
-        v = max(COLOUR_GRID, key=lambda v: (pooled(v, rest).f1, v))
-        c = pooled(v, by_group[g])
+        k = best(rest)
+        c = pooled(k, by_group[g])
         held += c
-        lines.append(f"| {g} | {v} | {c.f1:.3f} | {pooled(default, by_group[g]).f1:.3f} |")
+        lines.append(f"| {g} | {show(k)} | {c.f1:.3f} | {pooled(default, by_group[g]).f1:.3f} |")
     lines.append(f"| all (pooled) | | {held.f1:.3f} | {pooled(default, list(all_frames)).f1:.3f} |")
     return lines
 

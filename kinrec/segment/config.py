@@ -105,16 +105,18 @@ class SegmentConfig:
     attach_distance: float = 0.04
     """A floating piece joins a piece within 4 cm whose height range holds it (the loop handle of a
     bottle leaves up to ~3 cm of hidden or missing depth between it and the body)."""
-    handle_max_area: float = 0.003
-    """A floating piece joins a body only if it covers at most 30 cm^2 (a mug's or a bottle's handle seen
-    from the side is 15-25 cm^2): an object stacked on others floats too, but is bigger."""
+    handle_max_area: float = 0.0015
+    """A floating piece joins a body only if it covers at most 15 cm^2 (a mug's handle seen from the side,
+    the visible part of a bottle's loop handle): an object stacked on others floats too, but is bigger.
+    Learn scores the same from 8 to 30 cm^2; 15 was chosen on dev (small stacked boxes), see bench."""
     join_top_tolerance: float = 0.01
     """Tops within 1 cm (the RANSAC tolerance) count as level when re-joining pieces; also the margin
     by which the inside of a container may reach past its outer wall's circle."""
     colour_similarity: float = 0.3
     """Two level-topped pieces re-join (across a gap, an occluder or a 2 cm seam) only if their colour
     histograms intersect by at least this much: the two sides of one occluded box share their colours,
-    two touching boxes of the same height usually do not. Chosen on learn (see bench_segment)."""
+    two touching boxes of the same height usually do not. Learn alone picks 0.2; 0.3 was chosen on learn
+    + dev (bench_segment's grid and leave-one-group-out table)."""
     colour_split_distance: float = 70.0
     """A piece splits in two by colour only if the two colours are more than 70 apart in CIELAB (delta
     E; ~ red against blue is 170, two shades of one cardboard 10-20); 0 switches the split off."""
