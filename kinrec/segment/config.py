@@ -76,6 +76,14 @@ class SegmentConfig:
     plane_subsample: int = 6
     """Every 6th pixel both ways feeds the table RANSAC (~5k points, 9 mm apart at 0.8 m: the table still
     dominates, 36x less work); the plane is then refitted to those inliers."""
+    support_min_tilt: float = 15.0
+    """A support's normal points at least 15 degrees towards the image's top (a table or shelf floor seen by
+    a camera held level or tilted down); a wall facing the camera (along the optical axis) is never the
+    table. When no plane passes, the dominant one is used (a camera looking straight down at a tote)."""
+    support_candidates: int = 3
+    """Planes tried one after the other for the support (table, wall, floor are the usual three)."""
+    support_min_share: float = 0.1
+    """A support candidate holds at least 10% of the sampled points: smaller planes are box faces."""
     depth_jump: float = 0.012
     """Neighbouring pixels whose depths differ by more than 1.2% of the depth lie on different surfaces:
     a continuous surface steps z*tan(a)/f per pixel, which reaches 1.2% of z only beyond a = 81 degrees."""

@@ -4,15 +4,21 @@ kinrec's own segmenter for organised frames (mOSD, Kinect), built from the ideas
 connected-component segmentation (depth-continuity edges between 4-neighbours) and LCCP (cut only at
 concave boundaries; convex ones hold an object together):
 
-1. Table: RANSAC on a sub-grid of pixels, refitted to its inliers; their convex hull.
+1. Table: RANSAC on a sub-grid of pixels, refitted to its inliers; their convex hull. The largest plane
+   that can be a support (its normal tilted towards the image's top, so never a wall facing the camera)
+   wins (``support_plane``).
 2. Foreground: pixels 1-50 cm above the table, inside its hull (the polygonal prism).
 3. Creases: a pixel is a concave crease when its inverse depth lies behind the chord of its neighbours
    ``crease_offset_px`` away (in any of 4 directions) by more than a ``crease_angle`` bend would put it.
    In inverse depth w = 1/z a plane is linear in (u, v), so the three-point second difference is exactly
    zero on planes and its sign tells concave (> 0) from convex.
 4. Pieces: connected components of the non-crease foreground pixels, 4-neighbours joined unless their
-   depths jump by more than ``depth_jump`` x z (scipy.sparse.csgraph).
-5. Re-joining (union-find over pieces), each rule a physical reason for one object in two pieces:
+   depths jump by more than ``depth_jump`` x z (scipy.sparse.csgraph). A piece that is two single-coloured
+   surfaces meeting without a depth cue (two boxes of one height side by side) is split in two by a
+   2-means of its colours (``split_by_colour``).
+5. Re-joining (union-find over pieces), each rule a physical reason for one object in two pieces; the
+   seam and occluder rules only for pieces of matching colours (hue histogram intersection, as in
+   Swain and Ballard's colour indexing), since touching objects of one height meet at seams too:
    - handle: pieces within ``join_distance`` in 3-D with level tops (a mug's handle), or a floating piece
      no bigger than a handle within ``attach_distance`` of a piece whose height range holds it (a
      bottle's handle);
@@ -80,14 +86,49 @@ def table_from_grid(frame: Frame, config: SegmentConfig,
         sub = pts[work & np.isfinite(pts).all(axis=1)]
     if len(sub) < 3:
         raise ValueError("no plane in an empty work space")
-    plane, inliers = ransac_plane(sub, config.plane_distance, config.plane_iterations, config.seed,
-                                  probability=config.plane_probability)
+    plane, inliers = support_plane(sub, config)
     height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
     with np.errstate(invalid="ignore"):
         on_plane = (np.abs(height) <= config.plane_distance) & work
     n_inliers = int(np.count_nonzero(on_plane))
     hull = convex_hull_on_plane(project_to_plane(sub[inliers], plane), plane)
     return TablePlane(coefficients=plane, hull=hull, n_inliers=n_inliers), height
+
+
+def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The plane objects stand on among (N, 3) points: the largest RANSAC plane that can be a support.
+
+    A support (table top, shelf or bin floor) faces up, and a camera held level or tilted down sees an
+    upward normal point towards the image's top (-y) by at least ``support_min_tilt``; a wall facing the
+    camera points along the optical axis instead. Up to ``support_candidates`` planes are taken out one
+    after the other (each of at least ``support_min_share`` of the points); the first that can be a
+    support wins, else the dominant plane (e.g. a camera looking straight down at a tote). With
+    ``table_normal`` given, a support must lie within ``table_normal_angle`` of it instead. Returns the
+    oriented (4,) plane and the (N,) bool inlier mask.
+    """
+    if config.table_normal is not None:
+        up = np.asarray(config.table_normal, dtype=np.float64)
+        up /= np.linalg.norm(up)
+        min_cos = math.cos(math.radians(config.table_normal_angle))
+    else:
+        up, min_cos = np.array([0.0, -1.0, 0.0]), math.sin(math.radians(config.support_min_tilt))
+    left = np.arange(len(points))
+    first = None
+    for k in range(max(1, int(config.support_candidates))):
+        if len(left) < max(3, config.support_min_share * len(points)):
+            break
+        plane, inl = ransac_plane(points[left], config.plane_distance, config.plane_iterations,
+                                  config.seed + k, probability=config.plane_probability)
+        if k > 0 and inl.sum() < config.support_min_share * len(points):
+            break
+        inliers = np.zeros(len(points), dtype=bool)
+        inliers[left[inl]] = True
+        if first is None:
+            first = (plane, inliers)
+        if plane[:3] @ up >= min_cos:
+            return plane, inliers
+        left = left[~inl]
+    return first
 
 
 def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config: SegmentConfig,

@@ -100,3 +100,31 @@ def warp_table(frame: Frame, label: np.ndarray, rise: float) -> Frame:
     p[table] = (t[:, None] * rays) @ axes.T
     return Frame(points=p.astype(np.float32), colors=frame.colors, shape=frame.shape,
                  intrinsics=frame.intrinsics)
+
+
+def render_level_camera(box: tuple[tuple[float, float, float], tuple[float, float, float]],
+                        table_y: float = 0.3, wall_z: float = 1.2, width: int = 640,
+                        height: int = 480) -> tuple[Frame, np.ndarray]:
+    """A camera held level (axes as the camera's: x right, y down, z forward) before a wall (z = wall_z,
+    most of the image) and a table top (y = table_y below the camera, the bottom rows) with one box (min,
+    max corners in camera coordinates) on it. Returns the frame and the (N,) label: 1 table, 2 box, 3 wall."""
+    intr = Intrinsics().scaled(width, height)
+    u, v = np.meshgrid(np.arange(width), np.arange(height))
+    rays = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u, dtype=float)],
+                    axis=-1).reshape(-1, 3)
+    best = np.full(len(rays), wall_z)  # ray parameter t = z, since the rays have z = 1
+    label = np.full(len(rays), 3, dtype=np.int64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_table = table_y / rays[:, 1]
+        on = (t_table > 0) & (t_table < best)
+        best[on], label[on] = t_table[on], 1
+        lo, hi = np.asarray(box[0], float), np.asarray(box[1], float)
+        t1, t2 = lo / rays, hi / rays
+        t_near = np.nanmax(np.minimum(t1, t2), axis=1)
+        t_far = np.nanmin(np.maximum(t1, t2), axis=1)
+        hit = (t_near <= t_far) & (t_near > 0) & (t_near < best)
+        best[hit], label[hit] = t_near[hit], 2
+    rgb = np.array([[0, 0, 0], [150, 120, 90], [200, 40, 40], [220, 220, 210]], dtype=np.uint8)[label]
+    frame = Frame(points=(best[:, None] * rays).astype(np.float32), colors=rgb, shape=(height, width),
+                  intrinsics=intr)
+    return frame, label

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from segment_scoring import gt_ids, match_objects
-from segment_synthetic import kinect_noise, render, warp_table
+from segment_synthetic import kinect_noise, render, render_level_camera, warp_table
 
 from kinrec.segment import SegmentConfig, segment
 from kinrec.segment.region import (
@@ -230,3 +230,13 @@ def test_repeated_runs_give_the_same_points(load_scene):
         for a, b in zip(runs[0].objects, other.objects):
             np.testing.assert_array_equal(a.indices, b.indices)
         np.testing.assert_array_equal(other.tables[0].coefficients, runs[0].tables[0].coefficients)
+
+
+def test_a_wall_is_never_the_table():
+    """A level camera sees mostly wall (the dominant plane) and a strip of table with a box on it."""
+    frame, label = render_level_camera(((-0.05, 0.2, 0.85), (0.05, 0.3, 0.95)))
+    assert np.count_nonzero(label == 3) > 2 * np.count_nonzero(label == 1)
+    seg = segment(frame, "auto")
+    assert seg.tables[0].normal @ np.array([0.0, -1.0, 0.0]) > 0.99  # the table top, facing up
+    assert len(seg.objects) == 1
+    assert _iou_matches(seg, np.where(label == 2, 1, 0), 1) == 1
