@@ -126,8 +126,9 @@ class SegmentConfig:
     two touching boxes of the same height usually do not. Learn alone picks 0.2; 0.3 was chosen on learn
     + dev (bench_segment's grid and leave-one-group-out table)."""
     colour_split_distance: float = 70.0
-    """A piece splits in two by colour only if the two colours are more than 70 apart in CIELAB (delta
-    E; ~ red against blue is 170, two shades of one cardboard 10-20); 0 switches the split off."""
+    """A piece splits in two by colour only if the two mean colours are more than 70 apart in OpenCV's
+    8-bit CIELAB (L* x 2.55, a*, b*; a red against a blue box is ~135, two shades of cardboard ~20);
+    0 switches the split off."""
     colour_split_cover: float = 0.95
     """... and the two largest single-coloured regions hold 95% of the piece (a printed box breaks into
     many small regions instead)."""

@@ -277,7 +277,8 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
     the cluster map is median-filtered (5 px) so that print and texture do not count; the piece is
     split when the largest connected region of each cluster covers at least ``object_min_area`` and
     together they hold ``colour_split_cover`` of the piece, their mean colours are more than
-    ``colour_split_distance`` apart (CIE76 delta E), and their hue histograms intersect less than
+    ``colour_split_distance`` apart (Euclidean, in OpenCV's 8-bit CIELAB: L* scaled to 0-255, a* and b*
+    offset by 128), and their hue histograms intersect less than
     ``colour_similarity``. A textured box breaks into many small regions, two boxes into two big ones.
     """
     lab_img = cv2.cvtColor(np.ascontiguousarray(colours, dtype=np.uint8), cv2.COLOR_RGB2LAB)
