@@ -19,6 +19,8 @@ Methods:
 
 from __future__ import annotations
 
+import time
+
 from kinrec.frame import Frame
 from kinrec.segment.config import SegmentConfig
 from kinrec.segment.types import Projection, SceneObject, Segmentation, TablePlane
@@ -53,13 +55,21 @@ def segment(frame: Frame, method: str = "auto", config: SegmentConfig | None = N
         else:  # the region growing needs the pixel grid: put the points back on it if it can be known
             from kinrec.segment.grid import project_to_grid, unproject_segmentation
 
+            t0 = time.perf_counter()
             projection = project_to_grid(frame)
+            fit_ms = (time.perf_counter() - t0) * 1e3
             if projection is not None:
-                return unproject_segmentation(frame, projection, cfg)
-            from kinrec.segment.plane import segment_plane
+                seg = unproject_segmentation(frame, projection, cfg)
+            else:
+                from kinrec.segment.plane import segment_plane
 
-            seg = segment_plane(frame, cfg)
-            seg.method = "auto"
+                seg = segment_plane(frame, cfg)
+                seg.method = "auto"
+            # The grid search (pinhole fit, z-buffer) is part of the frame's time.
+            seg.ms["project"] = seg.ms.get("project", 0.0) + fit_ms
+            seg.ms["total"] = seg.ms.get("total", 0.0) + fit_ms
+            if projection is not None:
+                return seg
     else:
         raise ValueError(f"unknown segmentation method {method!r}; choose from {', '.join(METHODS)}")
     seg.path = path

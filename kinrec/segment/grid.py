@@ -23,6 +23,7 @@ from kinrec.segment.types import Projection, Segmentation
 # A pinhole fit is accepted when this share of the points lies within FIT_TOLERANCE_PX of whole pixels.
 FIT_SHARE = 0.99
 FIT_TOLERANCE_PX = 0.05
+_FIT_SAMPLE = 20000  # points the spacing and the line are estimated from (all are checked)
 # A grid larger than this (pixels either way) is not a depth camera's image.
 MAX_SIDE = 4096
 
@@ -34,7 +35,8 @@ def _fit_axis(slope: np.ndarray) -> tuple[float, float] | None:
     median spacing gives f roughly; each slope's whole pixel index then follows, and a least-squares line
     through (slope, index) gives f and c exactly.
     """
-    s = np.unique(np.round(slope.astype(np.float64), 7))
+    sample = slope[:: max(1, len(slope) // _FIT_SAMPLE)]  # ~20k points still hit every column
+    s = np.unique(np.round(sample, 7))
     if len(s) < 16:
         return None
     gaps = np.diff(s)
@@ -42,8 +44,8 @@ def _fit_axis(slope: np.ndarray) -> tuple[float, float] | None:
     if len(gaps) == 0:
         return None
     f0 = 1.0 / float(np.median(gaps))
-    k = np.rint((slope - slope.min()) * f0)
-    a = np.column_stack([slope, np.ones(len(slope))])
+    k = np.rint((sample - sample.min()) * f0)
+    a = np.column_stack([sample, np.ones(len(sample))])
     (f, c), *_ = np.linalg.lstsq(a, k, rcond=None)
     if not np.isfinite(f) or f <= 0:
         return None
@@ -120,9 +122,12 @@ def _zbuffer(uv: np.ndarray, z: np.ndarray, ok: np.ndarray, intr: Intrinsics) ->
     equal depths: the first point wins."""
     idx = np.flatnonzero(ok)
     flat = uv[idx, 1] * intr.width + uv[idx, 0]
+    pixel = np.full(len(z), -1, dtype=np.int64)
+    if len(flat) == 0 or np.bincount(flat, minlength=1).max() == 1:  # one point per pixel: nothing hidden
+        pixel[idx] = flat
+        return pixel
     order = np.lexsort((idx, z[idx], flat))  # by pixel, then nearest, then input order
     first = np.r_[True, flat[order][1:] != flat[order][:-1]]
-    pixel = np.full(len(z), -1, dtype=np.int64)
     win = idx[order][first]
     pixel[win] = flat[order][first]
     return pixel
