@@ -16,13 +16,17 @@ from kinrec.segment.types import Segmentation
 
 # Suffixes of the colour / depth image of an RGB-D pair (kinrec.io's pair naming): not part of its name.
 _PAIR_SUFFIX = re.compile(r"[-_](rgb|color|colour|depth)$", re.IGNORECASE)
+_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
 def scene_stem(path: str | Path) -> str:
     """The name outputs of a scene are called by: the file stem without an RGB-D pair's ``_rgb`` /
-    ``-color`` / ``_depth`` ... suffix (``000004-color.png`` -> ``000004``, ``scene.pcd`` -> ``scene``)."""
-    stem = Path(path).stem
-    return _PAIR_SUFFIX.sub("", stem) or stem
+    ``-color`` / ``_depth`` ... suffix (``000004-color.png`` -> ``000004``); a point cloud file's stem as it
+    is (``scene_rgb.pcd`` -> ``scene_rgb``)."""
+    path = Path(path)
+    if path.suffix.lower() not in _IMAGE_SUFFIXES:  # a point cloud file keeps its whole name
+        return path.stem
+    return _PAIR_SUFFIX.sub("", path.stem) or path.stem
 
 
 def segmentation_record(seg: Segmentation, scene: str) -> dict:

@@ -80,6 +80,7 @@ def test_unorganised_frame_images_by_projection(tmp_path):
 
 @pytest.mark.parametrize(("name", "stem"), [("000004-color.png", "000004"), ("000004_rgb.png", "000004"),
                                             ("a_depth.png", "a"), ("scene.pcd", "scene"),
-                                            ("rgb.png", "rgb"), ("my_scene-2.pcd", "my_scene-2")])
+                                            ("rgb.png", "rgb"), ("my_scene-2.pcd", "my_scene-2"),
+                                            ("cloud_rgb.pcd", "cloud_rgb")])
 def test_scene_stem(name, stem):
     assert scene_stem(name) == stem
