@@ -10,11 +10,11 @@ import open3d as o3d
 import pytest
 
 from kinrec.errors import InputError
-from kinrec.evaluate.groundtruth import gt_objects, load_groundtruth
 from kinrec.frame import Intrinsics
 from kinrec.geometry import rigid_inverse, transform_points
 from kinrec.io import read_pcd, read_rgbd
 from kinrec.io.datasets import iter_view_sources
+from kinrec.io.groundtruth import gt_objects, load_groundtruth
 from kinrec.render.mesh import load_mesh
 from kinrec.render.models import PARAMETRIC_MODELS, parametric_model
 from kinrec.render.output import bop_pose, pose_from_bop
