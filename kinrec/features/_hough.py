@@ -17,8 +17,8 @@ kinrec's choices where the paper leaves room (all keep the invariances exact for
   theta at 180 degrees, where the line normal flips, keeps the spectrum circular);
 - the correlation is the plain normalised one, sum a b / (|a| |b|) at the best shift, as the
   paper's; every spectrum is positive, so it scores unrelated shapes high (about 0.9), and a zero-mean
-  (Pearson) variant spreads them over [-1, 1], but it named fewer mosd/learn objects (0.34 vs 0.47,
-  leave one scene out: it amplifies the noise of nearly flat spectra, e.g. round objects') and
+  (Pearson) variant spreads them over [-1, 1], but it named fewer mosd/learn objects (0.35 vs 0.49,
+  leave one scene out, HS alone, bench_hough2d: it amplifies the noise of nearly flat spectra, e.g. round objects') and
   scores a real view against itself rotated by 30 degrees at only 0.6-0.99.
 
 Angles follow the image: x to the right, y down, theta from +x towards +y. A rotation of the points
