@@ -11,7 +11,7 @@ itself lives as pure functions in ``kinrec.features``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
@@ -71,15 +71,34 @@ class DescriptorInput:
 
 DescriptorFunction = Callable[[DescriptorInput], np.ndarray]
 _DESCRIPTORS: dict[str, DescriptorFunction] = {}
+_NEEDS: dict[str, tuple[str, ...]] = {}
 
 
-def register_descriptor(key: str, function: DescriptorFunction) -> None:
-    """Compute ``function`` for every described object and store it as database key ``key``."""
+def register_descriptor(key: str, function: DescriptorFunction, *, needs: tuple[str, ...] = ()) -> None:
+    """Compute ``function`` for every described object and store it as database key ``key``.
+
+    ``needs``: keys (registered earlier) that ``function`` reads from ``DescriptorInput.computed``, so
+    that a query asking only for ``key`` computes them too.
+    """
     _DESCRIPTORS[key] = function
+    _NEEDS[key] = tuple(needs)
 
 
 def unregister_descriptor(key: str) -> None:
     _DESCRIPTORS.pop(key, None)
+    _NEEDS.pop(key, None)
+
+
+def _with_needs(keys: Iterable[str]) -> set[str]:
+    """``keys`` and, transitively, the keys their functions read."""
+    wanted: set[str] = set()
+    todo = list(keys)
+    while todo:
+        key = todo.pop()
+        if key not in wanted:
+            wanted.add(key)
+            todo.extend(_NEEDS.get(key, ()))
+    return wanted
 
 
 def descriptor_keys() -> tuple[str, ...]:
@@ -108,8 +127,8 @@ def _hs_hist(d: DescriptorInput) -> np.ndarray:
 
 register_descriptor("vfh", _vfh)
 register_descriptor("crh", lambda d: crh(d.points, d.normals))
-register_descriptor("vfh_pcl", _vfh_pcl)
-register_descriptor("fpfh_hue", _fpfh_hue)
+register_descriptor("vfh_pcl", _vfh_pcl, needs=("vfh",))
+register_descriptor("fpfh_hue", _fpfh_hue, needs=("vfh",))
 register_descriptor("hs_hist", _hs_hist)
 
 
@@ -150,14 +169,15 @@ def voxel_downsample(points: np.ndarray, normals: np.ndarray, voxel: float) -> t
 def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: np.ndarray | None = None,
                     table: np.ndarray | None = None, config: DescribeConfig | None = None,
                     source: str = "", frame: Frame | None = None,
-                    mask: np.ndarray | None = None) -> ObjectDescription:
+                    mask: np.ndarray | None = None, keys: Iterable[str] | None = None) -> ObjectDescription:
     """Describe an object given as (N, 3) float32 points (NaN-free) and optional (N, 3) uint8 colours.
 
     ``normals``: use these (N, 3) instead of estimating them (e.g. a PCD's own normals).
     ``table``: the supporting plane [a, b, c, d] (4,), for the oriented size; None: a level table
     under the lowest point (camera -y up), as for turntable training views.
     ``frame``, ``mask``: the whole frame and the object's (H, W) pixels, for image descriptors.
-    Every registered descriptor (``register_descriptor``) is computed.
+    ``keys``: compute only these descriptors (and those they need), e.g. a method's
+    ``Method.descriptors`` for a query; None (training): every registered descriptor.
     """
     cfg = config or DescribeConfig()
     points = np.ascontiguousarray(points, dtype=np.float32)
@@ -183,8 +203,10 @@ def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: n
     desc: dict[str, np.ndarray] = {}
     view = DescriptorInput(points=points, normals=normals, colors=colors, config=cfg, frame=frame,
                            mask=mask, computed=desc)
+    wanted = None if keys is None else _with_needs(keys)
     for key, function in _DESCRIPTORS.items():
-        desc[key] = function(view)
+        if wanted is None or key in wanted:
+            desc[key] = function(view)
     cloud, cloud_normals = voxel_downsample(points, normals, cfg.voxel)
     colors = None if colors is None or len(colors) != len(points) else colors
     on_table = table is not None

@@ -42,6 +42,7 @@ class Recognizer:
         spec.check_models(models)
         self.method = method
         self.describe_cfg = describe or DescribeConfig()
+        self.descriptor_keys = spec.descriptors  # a query computes only what this method reads
         self.pipeline: Pipeline = spec.pipeline(models, config or spec.config(), self.describe_cfg)
         self.segment_method = segment_method
         self.segment_config = segment_config
@@ -78,7 +79,7 @@ class Recognizer:
         for obj, table in zip(objects, tables):
             try:
                 d = describe_points(obj.points, obj.colors, table=table, config=self.describe_cfg,
-                                    frame=frame, mask=obj.mask)
+                                    frame=frame, mask=obj.mask, keys=self.descriptor_keys)
             except InputError:
                 continue  # too few points to describe: not an object we can name
             d.object = obj

@@ -57,3 +57,16 @@ def test_size_is_translation_invariant(dx: float, dy: float) -> None:
     a = describe_view(Frame(points=pts), name="b").size
     b = describe_view(Frame(points=pts + np.float32([dx, dy, 0])), name="b").size
     np.testing.assert_allclose(a, b, atol=0.006)
+
+
+def test_a_query_computes_only_the_keys_asked_for_and_what_they_need() -> None:
+    from kinrec.recognize.description import describe_points, descriptor_keys
+
+    pts = _box_points(np.random.default_rng(3))
+    cols = np.full((len(pts), 3), (200, 40, 40), np.uint8)
+    everything = describe_points(pts, cols)
+    assert set(everything.descriptors) == set(descriptor_keys())
+    only = describe_points(pts, cols, keys=("fpfh_hue",))
+    assert set(only.descriptors) == {"fpfh_hue", "vfh"}  # fpfh_hue reads the VFH's shape bins
+    np.testing.assert_array_equal(only.descriptors["fpfh_hue"], everything.descriptors["fpfh_hue"])
+    assert describe_points(pts, cols, keys=()).descriptors == {}
