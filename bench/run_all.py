@@ -9,8 +9,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, ROOT, machine, now  # noqa: E402
 
-ORDER = ["io", "segment", "features", "db", "train", "recognize_views", "recognize_scenes", "evaluate",
-         "capture"]
+ORDER = ["cli", "io", "segment", "render", "features", "db", "scale", "train", "recognize_views",
+         "recognize_scenes", "hough2d", "fused", "evaluate", "memory", "capture"]
 
 
 def main() -> None:
