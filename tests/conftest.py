@@ -12,6 +12,9 @@ SHARED = Path(os.environ.get("KINREC_SHARED", ROOT.parent / "shared"))
 DATA = SHARED / "data"
 REFERENCE = SHARED / "reference"
 SAMPLES = ROOT / "samples"
+# A few PCL views and PCL 1.13's outputs on them, laid out as ../shared (see tests/data/README.md):
+# the descriptor-exactness tests run on these in a clone without ../shared.
+CLONE_DATA = ROOT / "tests" / "data"
 
 
 def _need(path: Path) -> Path:
@@ -36,3 +39,13 @@ def reference_dir() -> Path:
 @pytest.fixture(scope="session")
 def samples_dir() -> Path:
     return SAMPLES
+
+
+@pytest.fixture(scope="session")
+def exactness_dirs() -> tuple[Path, Path]:
+    """(data, reference) folders for the PCL-exactness tests: ../shared's when present (every view),
+    else the subset kept in tests/data (same layout, same files), so exactness is checked in any clone."""
+    if (DATA / "vfh_views").is_dir() and (REFERENCE / "vfh_views").is_dir():
+        return DATA, REFERENCE
+    return CLONE_DATA / "data", CLONE_DATA / "reference"
+

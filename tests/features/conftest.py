@@ -38,8 +38,9 @@ def _load(reference_dir: Path, source: Path, record: dict, name: str) -> RefView
 
 
 @pytest.fixture(scope="session")
-def ref_views(reference_dir: Path, data_dir: Path) -> list[RefView]:
-    """The 134 ``vfh_views`` views with PCL's descriptors."""
+def ref_views(exactness_dirs: tuple[Path, Path]) -> list[RefView]:
+    """The ``vfh_views`` views with PCL's descriptors: all 134 from ../shared, or tests/data's 4."""
+    data_dir, reference_dir = exactness_dirs
     views = []
     for jsonl in sorted((reference_dir / "vfh_views").glob("*.jsonl")):
         obj = jsonl.stem
@@ -51,8 +52,9 @@ def ref_views(reference_dir: Path, data_dir: Path) -> list[RefView]:
 
 
 @pytest.fixture(scope="session")
-def ref_samples(reference_dir: Path, data_dir: Path) -> list[RefView]:
-    """``milk.pcd`` and ``bun0.pcd`` with PCL's descriptors."""
+def ref_samples(exactness_dirs: tuple[Path, Path]) -> list[RefView]:
+    """``milk.pcd`` and ``bun0.pcd`` with PCL's descriptors (only ``bun0.pcd`` from tests/data)."""
+    data_dir, reference_dir = exactness_dirs
     lines = (reference_dir / "pcl_samples.jsonl").read_text().splitlines()
     return [_load(reference_dir, data_dir / "pcl_samples" / rec["file"], rec, rec["file"])
             for rec in map(json.loads, lines)]
@@ -60,5 +62,5 @@ def ref_samples(reference_dir: Path, data_dir: Path) -> list[RefView]:
 
 @pytest.fixture(scope="session")
 def one_view(ref_views: list[RefView]) -> RefView:
-    """A typical view (about 3.5k points at 1 m)."""
+    """A typical view (about 3.5k points at 1 m; the first view in both data sets)."""
     return ref_views[0]

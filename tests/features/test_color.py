@@ -9,10 +9,10 @@ from kinrec.features import compare_hs, hs_histogram
 
 
 @pytest.fixture(scope="module")
-def milk_colors(data_dir):
+def milk_colors(exactness_dirs):
     from kinrec.io.pcd import read_pcd
 
-    return read_pcd(data_dir / "pcl_samples" / "milk_color.pcd", drop_nan=True).colors
+    return read_pcd(exactness_dirs[0] / "pcl_samples" / "milk_color.pcd", drop_nan=True).colors
 
 
 def test_hs_histogram_shape_and_normalisation(milk_colors):

@@ -35,12 +35,14 @@ def test_chi_square_many_matches_pairwise(ref_views):
     from kinrec.features import vfh
 
     descs = np.stack([vfh(*v.normal_set("file_normals")) for v in ref_views[:40]])
-    d = chi_square_many(descs[3], descs)
-    assert d.shape == (40,) and d.dtype == np.float64 and d[3] == 0.0
-    expect = np.array([chi_square(descs[3], row) for row in descs])
+    q = len(descs) // 2
+    d = chi_square_many(descs[q], descs)
+    assert d.shape == (len(descs),) and d.dtype == np.float64 and d[q] == 0.0
+    assert (np.delete(d, q) > 0).all()  # distinct views
+    expect = np.array([chi_square(descs[q], row) for row in descs])
     np.testing.assert_allclose(d, expect, rtol=1e-5, atol=1e-4)
     with pytest.raises(ValueError):
-        chi_square_many(descs[3][:-1], descs)
+        chi_square_many(descs[q][:-1], descs)
 
 
 @settings(max_examples=30, deadline=None, derandomize=True)

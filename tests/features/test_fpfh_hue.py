@@ -11,10 +11,10 @@ from kinrec.features import FPFH_HUE_SIZE, fpfh_hue, hue_histogram, vfh
 
 
 @pytest.fixture(scope="module")
-def milk_colors(data_dir):
+def milk_colors(exactness_dirs):
     from kinrec.io.pcd import read_pcd
 
-    frame = read_pcd(data_dir / "pcl_samples" / "milk_color.pcd", drop_nan=True)
+    frame = read_pcd(exactness_dirs[0] / "pcl_samples" / "milk_color.pcd", drop_nan=True)
     assert frame.colors is not None
     return frame.colors
 
