@@ -1,47 +1,13 @@
-"""Live RGB-D frames from an OpenNI2 device or ``.oni`` recording, as ``kinrec.frame.Frame``.
-
-Uses the real OpenNI2 runtime (Debian ``libopenni2-0``: the PrimeSense, ONI-file and ``Dummy``
-drivers; a Kinect v1 needs libfreenect's OpenNI2 driver, see the README (With a Kinect)) through the ``openni``
-Python bindings::
-
-    with OpenNISource(uri="Dummy") as src:          # or OpenNISource(oni="take.oni"), or no argument
-        for frame in src.frames(100):
-            ...                                     # organised (H*W, 3) float32 metres, NaN = no reading
-
-Runtime notes (each found on Debian's OpenNI2 2.2.0.33, and each handled here):
-
-* The bindings look for ``libOpenNI2.so`` but Debian ships only ``libOpenNI2.so.0``, and the runtime
-  loads drivers from ``<directory of the library as loaded>/OpenNI2/Drivers/lib*.so.0`` (the ini file
-  is read from ``/etc/openni2/OpenNI.ini`` whatever the directory). ``runtime_dir()`` therefore builds
-  a private directory of symlinks (the library, the system drivers, and any libfreenect driver found,
-  renamed to the ``.so.0`` pattern) in the user cache and initialises the bindings from it.
-* ``Dummy`` is never enumerated; it opens only by its URI. It streams 320x240 depth (mm) and RGB at
-  30 fps, frame indices from 1, timestamps in steps of 33 000 us, no field of view, no registration.
-* Its streams stop their thread asynchronously: destroying a stream less than one frame period after
-  stopping it, or stopping it before its thread has started, crashes the process (SIGSEGV) at
-  shutdown. ``close()`` waits accordingly, and closes recorder -> streams -> device -> runtime in that
-  order on every path; an ``atexit`` hook closes sources left open, before the bindings' own
-  ``atexit`` unload (which would crash on them).
-* The ONI-file driver drops every frame of a stream whose recording has no cropping property, which
-  the recorder writes only for devices that support cropping (Dummy does not). ``record`` /
-  ``record_oni`` add a "cropping off" property to such files (``make_oni_playable``) so they play.
-* The ONI-file driver's seek command never returns on such recordings, so ``start=N`` skips N frames
-  by reading them at full speed instead.
-"""
+"""The OpenNI2 frame source: devices and their modes, ``OpenNISource`` (raw frames -> ``Frame``),
+recording helpers."""
 
 from __future__ import annotations
 
-import atexit
 import ctypes.util
-import hashlib
 import math
-import os
 import re
-import struct
-import tempfile
 import threading
 import time
-import weakref
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -52,170 +18,23 @@ import numpy as np
 
 from kinrec.errors import InputError
 from kinrec.frame import Frame, Intrinsics
+from kinrec.io.openni._oni import make_oni_playable
+from kinrec.io.openni._runtime import (
+    DEFAULT_MODE_SIZE,
+    DEPTH_SCALE,
+    DUMMY_URI,
+    DeviceNotFound,
+    StreamStopped,
+    _acquire_runtime,
+    _open_sources,
+    _release_runtime,
+    _text,
+)
 
-DUMMY_URI = "Dummy"
-DEFAULT_MODE_SIZE = (640, 480, 30)
-DEPTH_SCALE = 0.001  # metres per unit of OpenNI's DEPTH_1_MM format
-
-# Where Debian (and a typical source install) put the runtime and drivers.
-_LIB_DIRS = ("/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib", "/usr/local/lib")
-_EXTRA_DRIVER_DIRS = ("/usr/local/lib/OpenNI2-FreenectDriver", "/usr/local/lib64/OpenNI2-FreenectDriver",
-                      "/usr/lib/OpenNI2-FreenectDriver", "/usr/local/lib/OpenNI2/Drivers")
 _DUMMY_STOP_WAIT = 0.07  # s after stop before destroy: > one 30 fps frame (the Dummy thread's sleep)
 _DUMMY_START_WAIT = 0.05  # s after start before stop may be called (the thread sets its run flag)
 _RECORDER_DRAIN = 0.1  # s between stopping and destroying a recorder (see stop_recording)
 _POLL = 0.1  # s per wait slice, so Ctrl-C is seen promptly
-
-
-class OpenNIUnavailable(InputError):
-    """The OpenNI2 runtime or the ``openni`` Python bindings are not installed."""
-
-
-class DeviceNotFound(InputError):
-    """No device at the URI (or none at all); the message lists what was found."""
-
-
-class StreamStopped(InputError):
-    """A stream stopped delivering frames (device unplugged, or the stream stalled)."""
-
-
-# ----------------------------------------------------------------------------- runtime
-
-_atexit_ordered = False
-
-
-def _bindings():
-    global _atexit_ordered
-    try:
-        from openni import openni2
-    except ImportError as exc:
-        raise OpenNIUnavailable(f"the 'openni' Python bindings are not installed ({exc}); "
-                                "pip install openni") from None
-    if not _atexit_ordered:
-        # atexit runs last-in first-out: closing our sources must come before the bindings' unload.
-        atexit.unregister(_close_open_sources)
-        atexit.register(_close_open_sources)
-        _atexit_ordered = True
-    return openni2
-
-
-def _find_library() -> Path | None:
-    for env in ("OPENNI2_REDIST64", "OPENNI2_REDIST"):
-        folder = os.environ.get(env)
-        if folder and (Path(folder) / "libOpenNI2.so").is_file():
-            return Path(folder) / "libOpenNI2.so"
-    for folder in _LIB_DIRS:
-        for name in ("libOpenNI2.so.0", "libOpenNI2.so"):
-            if (Path(folder) / name).is_file():
-                return Path(folder) / name
-    found = ctypes.util.find_library("OpenNI2")
-    if found:
-        for folder in _LIB_DIRS:
-            if (Path(folder) / found).exists():
-                return Path(folder) / found
-    return None
-
-
-def _driver_files(lib: Path) -> list[tuple[str, Path]]:
-    """(name in the private Drivers dir, real file) for every driver to load."""
-    drivers: dict[str, Path] = {}
-    system = lib.parent / "OpenNI2" / "Drivers"
-    if system.is_dir():
-        for f in sorted(system.iterdir()):
-            if f.name.startswith("lib") and ".so" in f.name:
-                drivers[f.name.split(".so")[0] + ".so.0"] = f.resolve()
-    extra = [d for d in os.environ.get("KINREC_OPENNI2_DRIVERS", "").split(os.pathsep) if d]
-    for folder in (*_EXTRA_DRIVER_DIRS, *extra):
-        p = Path(folder)
-        if p.is_dir():
-            for f in sorted(p.iterdir()):
-                if f.name.startswith("lib") and ".so" in f.name:
-                    drivers.setdefault(f.name.split(".so")[0] + ".so.0", f.resolve())
-    return sorted(drivers.items())
-
-
-def _cache_root() -> Path:
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "kinrec" / "openni2"
-    try:
-        base.mkdir(parents=True, exist_ok=True)
-        if os.access(base, os.W_OK):
-            return base
-    except OSError:
-        pass
-    base = Path(tempfile.gettempdir()) / f"kinrec-openni2-{os.getuid()}"
-    base.mkdir(parents=True, exist_ok=True)
-    return base
-
-
-def runtime_dir() -> Path:
-    """The directory to initialise the bindings from (holds ``libOpenNI2.so`` and ``OpenNI2/Drivers``).
-
-    A vendor redistributable named by ``$OPENNI2_REDIST64`` / ``$OPENNI2_REDIST`` is used as it is;
-    otherwise a private directory of symlinks to the system runtime is built (once per set of
-    drivers) in the user cache. Raises ``OpenNIUnavailable`` when no runtime is installed.
-    """
-    lib = _find_library()
-    if lib is None:
-        raise OpenNIUnavailable("the OpenNI2 runtime (libOpenNI2) is not installed; "
-                                "apt-get install libopenni2-0")
-    if lib.name == "libOpenNI2.so" and (lib.parent / "OpenNI2" / "Drivers").is_dir() and \
-            lib.parent not in {Path(d) for d in _LIB_DIRS}:
-        return lib.parent
-    drivers = _driver_files(lib)
-    if not drivers:
-        raise OpenNIUnavailable(f"no OpenNI2 drivers found beside {lib} (expected "
-                                f"{lib.parent / 'OpenNI2' / 'Drivers'})")
-    key = hashlib.sha1(repr((str(lib.resolve()), drivers)).encode()).hexdigest()[:12]
-    target = _cache_root() / f"rt-{key}"
-    if (target / "libOpenNI2.so").exists():
-        return target
-    staging = Path(tempfile.mkdtemp(prefix=".rt-", dir=target.parent))
-    (staging / "libOpenNI2.so").symlink_to(lib.resolve())
-    (staging / "OpenNI2" / "Drivers").mkdir(parents=True)
-    for name, real in drivers:
-        (staging / "OpenNI2" / "Drivers" / name).symlink_to(real)
-    try:
-        staging.rename(target)
-    except OSError:  # another process built it first
-        for p in sorted(staging.rglob("*"), reverse=True):
-            p.unlink() if p.is_symlink() or p.is_file() else p.rmdir()
-        staging.rmdir()
-    return target
-
-
-_runtime_lock = threading.RLock()
-_runtime_users = 0
-
-
-def _acquire_runtime():
-    """Initialise OpenNI2 (reference counted); returns the bindings module."""
-    global _runtime_users
-    openni2 = _bindings()
-    with _runtime_lock:
-        if not openni2.is_initialized():
-            directory = runtime_dir()
-            try:
-                openni2.initialize([str(directory)])
-            except Exception as exc:  # InitializationError, OSError from ctypes
-                raise OpenNIUnavailable(f"OpenNI2 could not be initialised from {directory}: "
-                                        f"{' '.join(str(exc).split())}") from None
-        _runtime_users += 1
-    return openni2
-
-
-def _release_runtime() -> None:
-    """One user fewer. The runtime itself stays initialised until the process exits (the bindings'
-    own ``atexit`` unloads it, after ours has closed every source): initialising OpenNI2 a second
-    time in one process, after the ONI-file driver has played a recording, crashes in
-    ``oniInitialize`` (it signals a thread of the first session that no longer exists) when the
-    second session starts in another thread."""
-    global _runtime_users
-    with _runtime_lock:
-        _runtime_users -= 1
-
-
-def _text(value: Any) -> str:
-    return value.decode(errors="replace") if isinstance(value, bytes) else str(value)
 
 
 # ----------------------------------------------------------------------------- modes and devices
@@ -297,55 +116,6 @@ def list_modes(uri: str | None = None, *, oni: str | Path | None = None) -> dict
         return src.available_modes()
 
 
-# ----------------------------------------------------------------------------- ONI files
-
-_ONI_HEADER = 24  # "NI10", version, max timestamp, max node id
-_RECORD_HEADER = 28  # "NIR\0", type, node id, fields size, payload size, undo position
-_RECORD_INT_PROPERTY, _RECORD_GENERAL_PROPERTY, _RECORD_END = 3, 6, 11
-
-
-def make_oni_playable(path: str | Path) -> bool:
-    """Add a "cropping off" property to each stream of an ``.oni`` file that lacks one.
-
-    Debian's ONI-file driver (OpenNI2 2.2.0.33) delivers no frame of a stream without the property;
-    the recorder writes it only for devices that support cropping. The property overwrites, in
-    place and at the same size, the stream's ``xnSupportedPixelFormats`` record (an OpenNI 1 field
-    the OpenNI2 player ignores), so no offset in the file moves. Returns whether the file changed.
-    """
-    path = Path(path)
-    with open(path, "r+b") as fh:
-        data = fh.read()
-        if data[:4] != b"NI10":
-            raise InputError("not an ONI recording (no NI10 header)", path)
-        pos = _ONI_HEADER
-        props: dict[int, dict[bytes, tuple[int, int]]] = {}
-        while pos + _RECORD_HEADER <= len(data):
-            magic, rtype, node, fields, payload = struct.unpack_from("<4sIIII", data, pos)
-            if magic != b"NIR\0" or rtype == _RECORD_END:
-                break
-            if rtype in (_RECORD_INT_PROPERTY, _RECORD_GENERAL_PROPERTY):
-                (name_len,) = struct.unpack_from("<I", data, pos + _RECORD_HEADER)
-                name = data[pos + _RECORD_HEADER + 4:pos + _RECORD_HEADER + 4 + name_len].split(b"\0")[0]
-                props.setdefault(node, {}).setdefault(name, (pos, fields + payload))
-            pos += fields + payload
-        changed = False
-        # XnCropping: XnBool enabled, uint16 x offset, y offset, x size, y size (12 bytes).
-        value = struct.pack("<iHHHH", 0, 0, 0, 0, 0)
-        for node_props in props.values():
-            if b"xnCropping" in node_props or b"xnSupportedPixelFormats" not in node_props:
-                continue
-            where, size = node_props[b"xnSupportedPixelFormats"]
-            name_len = size - _RECORD_HEADER - 4 - 4 - len(value)
-            if name_len < len(b"xnCropping") + 1:
-                continue
-            body = struct.pack("<I", name_len) + b"xnCropping".ljust(name_len, b"\0")
-            body += struct.pack("<I", len(value)) + value
-            fh.seek(where + _RECORD_HEADER)
-            fh.write(body)
-            changed = True
-    return changed
-
-
 # ----------------------------------------------------------------------------- frames
 
 @dataclass
@@ -422,9 +192,6 @@ def raw_to_frame(raw: RawFrame, intrinsics: Intrinsics, *, depth_scale: float = 
         meta["color_index"] = raw.color_index
     return Frame(points=points.reshape(-1, 3), colors=colors, shape=(h, w), intrinsics=intrinsics,
                  source=source, timestamp=raw.timestamp_us / 1e6, frame_index=raw.frame_index, meta=meta)
-
-
-_open_sources: weakref.WeakSet[OpenNISource] = weakref.WeakSet()
 
 
 class OpenNISource:
@@ -889,14 +656,6 @@ def _oni_error(exc: BaseException) -> str:
         return repr(args[0]).rsplit(".", 1)[-1]
     return " ".join(str(exc).split()) or type(exc).__name__
 
-
-def _close_open_sources() -> None:
-    """Close the sources a program left open, properly, before the bindings unload the runtime."""
-    for src in list(_open_sources):
-        try:
-            src.close()
-        except Exception:
-            pass
 
 
 # ----------------------------------------------------------------------------- helpers
