@@ -11,14 +11,57 @@ device cannot be opened or stops delivering frames (the frames saved so far are 
 
 from __future__ import annotations
 
+import contextlib
+import gc
+import signal
+import threading
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from kinrec.cli.console import console, emit_json, err_console, note, warn
-from kinrec.io.capture import FORMATS, CaptureResult, capture
+from kinrec.io.capture import FORMATS, CaptureResult, StopRequest, capture
 from kinrec.io.openni import DUMMY_URI, OpenNISource, StreamMode, list_devices, list_modes
+
+
+@contextlib.contextmanager
+def streaming(stop: StopRequest) -> Iterator[None]:
+    """The command's settings while a capture streams: Ctrl-C and the garbage collector.
+
+    The first Ctrl-C calls ``stop`` (the reader ends between frames, so a frame is never read and
+    then lost half-way); a second one interrupts at once (``KeyboardInterrupt``, which ``capture``
+    also ends on, writing what it has). ``gc.freeze()``: later collections skip everything loaded
+    so far, since a full collection of the CLI's objects holds the GIL 16-80 ms, over two frame
+    periods. Both are undone on leaving.
+    """
+    def on_sigint(signum: int, frame: object) -> None:
+        if stop.requested:
+            raise KeyboardInterrupt
+        stop()
+
+    previous = _install_sigint(on_sigint)
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _install_sigint(handler: Any) -> Any:
+    """Install ``handler`` for SIGINT when it can be (main thread) and Ctrl-C is not ignored; the
+    previous handler, or None when nothing was installed."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    previous = signal.getsignal(signal.SIGINT)
+    if previous in (signal.SIG_IGN, None):
+        return None
+    signal.signal(signal.SIGINT, handler)
+    return previous
 
 
 def _mode(value: str | None, flag: str) -> StreamMode | None:
@@ -138,6 +181,9 @@ def command(
                 progress.update(task, completed=r.delivered,
                                 status=f"{r.fps:.1f} fps, {r.saved} saved, {r.dropped} dropped")
 
-            result = capture(src, out, frames=frames, seconds=seconds, every=every, fmt=fmt,  # type: ignore[arg-type]
-                             record=record, on_frame=on_frame)
+            stop = StopRequest(src)
+            with streaming(stop):
+                result = capture(src, out, frames=frames, seconds=seconds, every=every,
+                                 fmt=fmt,  # type: ignore[arg-type]
+                                 record=record, on_frame=on_frame, stop=stop)
     _summary(result, as_json)

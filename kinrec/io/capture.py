@@ -16,15 +16,13 @@ Files, for the ``k``-th frame of the stream (``k`` counts every frame delivered,
 
 from __future__ import annotations
 
-import gc
 import queue
-import signal
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 from kinrec.errors import InputError
 from kinrec.io.openni import OpenNISource, RawFrame, StreamStopped
@@ -116,14 +114,30 @@ class _Writer:
                 self.error = exc
 
 
+class StopRequest:
+    """Asks a running ``capture`` of ``source`` to end between two frames; call it from a signal
+    handler or another thread (it only sets a flag and ``source.request_stop()``)."""
+
+    def __init__(self, source: OpenNISource) -> None:
+        self.source = source
+        self.requested = False
+
+    def __call__(self) -> None:
+        self.requested = True
+        self.source.request_stop()
+
+
 def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None,
             seconds: float | None = None, every: int = 1, fmt: CaptureFormat = "pcd",
             record: Path | None = None,
-            on_frame: Callable[[CaptureResult], None] | None = None) -> CaptureResult:
+            on_frame: Callable[[CaptureResult], None] | None = None,
+            stop: StopRequest | None = None) -> CaptureResult:
     """Read frames from an open source and save every ``every``-th one under ``out``.
 
-    Stops after ``frames`` delivered frames, ``seconds`` s, at the end of a recording, or on Ctrl-C
-    (``stopped_by = "interrupted"``; everything already read is still written). ``record`` also
+    Stops after ``frames`` delivered frames, ``seconds`` s, at the end of a recording, when ``stop``
+    is called (between two frames) or on ``KeyboardInterrupt`` (both ``stopped_by = "interrupted"``;
+    everything already read is still written). Signal handling and GC tuning belong to the caller
+    (``kinrec capture``). ``record`` also
     writes the stream to an ``.oni`` file. ``out`` None saves nothing (e.g. only ``record``).
     A stream that stops delivering raises ``StreamStopped`` - after the frames already read are
     written - with the count kept in its message.
@@ -143,19 +157,6 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
     writer = _Writer(source, out, fmt) if out is not None else None
     t0 = time.perf_counter()
     failure: BaseException | None = None
-    interrupted = False
-
-    def on_sigint(signum: int, frame: object) -> None:
-        # The first Ctrl-C asks the reader to stop between frames (so a frame is never read and then
-        # lost half-way); a second one interrupts at once.
-        nonlocal interrupted
-        if interrupted:
-            raise KeyboardInterrupt
-        interrupted = True
-        source.request_stop()
-
-    previous = _install_sigint(on_sigint)
-    gc.freeze()  # later collections skip everything loaded so far: no full-GC pause while streaming
     try:
         if record is not None:
             result.recording = source.start_recording(record)
@@ -171,7 +172,7 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
             if on_frame is not None:
                 result.saved = writer.saved if writer else 0
                 on_frame(result)
-        if interrupted:
+        if stop is not None and stop.requested:
             result.stopped_by = "interrupted"
         elif source.oni is not None and (frames is None or result.delivered < frames) and seconds is None:
             result.stopped_by = "end of recording"
@@ -181,9 +182,6 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
         result.stopped_by = "error"
         failure = exc
     finally:
-        gc.unfreeze()
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
         result.seconds = time.perf_counter() - t0
         if record is not None:
             try:
@@ -201,15 +199,3 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
             raise StreamStopped(failure.message + kept, failure.path) from None
         raise failure
     return result
-
-
-def _install_sigint(handler: Callable[[int, object], None]) -> Any:
-    """Install ``handler`` for SIGINT when it can be (main thread) and Ctrl-C is not ignored; the
-    previous handler, or None when nothing was installed."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    previous = signal.getsignal(signal.SIGINT)
-    if previous in (signal.SIG_IGN, None):
-        return None
-    signal.signal(signal.SIGINT, handler)
-    return previous

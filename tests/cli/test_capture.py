@@ -11,7 +11,7 @@ import pytest
 
 from kinrec.cli.main import main
 from kinrec.io import load_frame
-from kinrec.io.capture import capture, frame_stem
+from kinrec.io.capture import StopRequest, capture, frame_stem
 from kinrec.io.openni import DUMMY_URI, OpenNISource, OpenNIUnavailable, StreamStopped, runtime_dir
 from kinrec.io.pcd import read_pcd
 
@@ -174,3 +174,40 @@ def test_ctrl_c_stops_the_cli_cleanly(tmp_path):
     files = sorted(out.glob("*.pcd"))
     assert len(files) == summary["saved"] == summary["delivered"]
     assert read_pcd(files[-1]).shape == (240, 320)
+
+
+def test_stop_request_ends_capture_between_frames(tmp_path):
+    out = tmp_path / "stopped"
+    with OpenNISource(uri=DUMMY_URI) as src:
+        stop = StopRequest(src)
+
+        def on_frame(result) -> None:
+            if result.delivered == 3:
+                stop()  # what the command's Ctrl-C handler does
+
+        result = capture(src, out, on_frame=on_frame, stop=stop)
+    assert result.stopped_by == "interrupted" and stop.requested
+    assert result.delivered == result.saved == 3 == len(list(out.glob("*.pcd")))
+
+
+def test_streaming_freezes_the_collector_and_takes_ctrl_c(tmp_path):
+    # A full collection of the CLI's objects holds the GIL for 16-80 ms (over two frame periods):
+    # the command keeps what exists out of the collector while it reads, and gives it back at the end.
+    import gc
+    import signal
+
+    from kinrec.cli.capture import streaming
+
+    before, handler = gc.get_freeze_count(), signal.getsignal(signal.SIGINT)
+    during: list[int] = []
+    with OpenNISource(uri=DUMMY_URI) as src:
+        stop = StopRequest(src)
+        with streaming(stop):
+            if handler not in (signal.SIG_IGN, None):
+                assert signal.getsignal(signal.SIGINT) is not handler
+            result = capture(src, tmp_path, frames=5, stop=stop,
+                             on_frame=lambda r: during.append(gc.get_freeze_count()))
+    assert result.saved == 5 and len(during) == 5 and not stop.requested
+    assert min(during) > before
+    assert gc.get_freeze_count() == before and signal.getsignal(signal.SIGINT) is handler
+

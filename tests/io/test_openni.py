@@ -229,22 +229,6 @@ def test_request_stop_ends_the_stream_between_frames(openni_runtime):
         assert list(src.raw_frames(5)) == []
 
 
-def test_capture_freezes_the_garbage_collector_while_streaming(openni_runtime, tmp_path):
-    # A full collection of the CLI's objects holds the GIL for 16-80 ms (over two frame periods):
-    # capture keeps what exists out of the collector while it reads, and gives it back at the end.
-    import gc
-
-    from kinrec.io.capture import capture
-
-    before = gc.get_freeze_count()
-    during: list[int] = []
-    with OpenNISource(uri=DUMMY_URI) as src:
-        result = capture(src, tmp_path, frames=5, on_frame=lambda r: during.append(gc.get_freeze_count()))
-    assert result.saved == 5 and len(during) == 5
-    assert min(during) > before
-    assert gc.get_freeze_count() == before
-
-
 def test_missing_recording_is_an_input_error(openni_runtime, tmp_path):
     with pytest.raises(InputError, match="not found"):
         with OpenNISource(oni=tmp_path / "absent.oni"):
