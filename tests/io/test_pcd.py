@@ -202,8 +202,8 @@ def test_vfh_descriptor_file_is_not_a_point_cloud(data_dir):
     assert path.name in str(info.value) and "\n" not in str(info.value)
 
 
-def test_milk_color(data_dir):
-    frame = read_pcd(data_dir / "pcl_samples" / "milk_color.pcd")
+def test_milk_color(exactness_dirs):
+    frame = read_pcd(exactness_dirs[0] / "pcl_samples" / "milk_color.pcd")
     assert frame.shape is None and len(frame) == 13704
     assert frame.colors is not None and len(np.unique(frame.colors, axis=0)) > 100
 
@@ -258,8 +258,8 @@ def test_corrupt_binary_compressed_sizes(tmp_path):
     _expect_error(bad, "corrupt")
 
 
-def test_truncated_ascii_rows_and_partial_row(tmp_path, data_dir):
-    lines = (data_dir / "pcl_samples" / "bun0.pcd").read_text().splitlines()
+def test_truncated_ascii_rows_and_partial_row(tmp_path, exactness_dirs):
+    lines = (exactness_dirs[0] / "pcl_samples" / "bun0.pcd").read_text().splitlines()
     bad = tmp_path / "bun_cut.pcd"
     bad.write_text("\n".join(lines[:-10]) + "\n")
     _expect_error(bad, "truncated", "397")
