@@ -161,8 +161,10 @@ class ModelDB:
     Nothing is held open between calls: every read opens the file, every write goes through an
     atomic copy-modify-rename (see the module docstring), so readers never see a half-written file.
 
-    Raises:
-        DatabaseError: missing, not HDF5, truncated/corrupt, foreign HDF5, or a newer schema.
+    Raises
+    ------
+    DatabaseError
+        missing, not HDF5, truncated/corrupt, foreign HDF5, or a newer schema.
     """
 
     _lock_depth = 0  # > 0 while this object holds the write lock (writes nest inside remove)
@@ -178,8 +180,10 @@ class ModelDB:
     def create(cls, path: str | os.PathLike[str], overwrite: bool = False) -> ModelDB:
         """Create an empty database (atomically; parent directories are made).
 
-        Raises:
-            DatabaseError: the file exists and ``overwrite`` is False, or it exists and is not a kinrec
+        Raises
+        ------
+        DatabaseError
+            the file exists and ``overwrite`` is False, or it exists and is not a kinrec
             database (any schema; an empty file counts as none), or it cannot be written.
         """
         path = Path(path)
@@ -331,9 +335,12 @@ class ModelDB:
         have yet gets a new dataset, NaN for the views already stored; a stored key a record lacks
         is NaN in that record's row.
 
-        Raises:
-            ValueError: a malformed record (wrong shapes; a caller bug).
-            DatabaseError: an object already stored with another category or colour, or a write error.
+        Raises
+        ------
+        ValueError
+            a malformed record (wrong shapes; a caller bug).
+        DatabaseError
+            an object already stored with another category or colour, or a write error.
         """
         records = list(records)
         for i, r in enumerate(records):

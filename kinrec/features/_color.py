@@ -21,13 +21,18 @@ def hs_histogram(colors: np.ndarray, *, h_bins: int = H_BINS, s_bins: int = S_BI
                  value_threshold: int = 0) -> np.ndarray:
     """Normalised 2-D hue-saturation histogram of a view's points.
 
-    Args:
-        colors: (N, 3) uint8 RGB.
-        h_bins, s_bins: bins over hue 0..179 (OpenCV's 8-bit HSV) and saturation 0..255.
-        value_threshold: points with V (0..255) below it are left out (dark pixels have no colour).
+    Parameters
+    ----------
+    colors
+        (N, 3) uint8 RGB.
+    h_bins, s_bins
+        bins over hue 0..179 (OpenCV's 8-bit HSV) and saturation 0..255.
+    value_threshold
+        points with V (0..255) below it are left out (dark pixels have no colour).
 
-    Returns:
-        (h_bins, s_bins) float32 summing to 1 (all zero when no point is counted).
+    Returns
+    -------
+    (h_bins, s_bins) float32 summing to 1 (all zero when no point is counted).
     """
     import cv2
 

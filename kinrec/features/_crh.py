@@ -47,13 +47,18 @@ def camera_axis_rotation(centroid: np.ndarray) -> np.ndarray:
 def crh(points: np.ndarray, normals: np.ndarray, *, centroid: np.ndarray | None = None) -> np.ndarray:
     """CRH of one view, as ``pcl::CRHEstimation<PointXYZ, Normal, Histogram<90>>`` (camera at origin).
 
-    Args:
-        points: (N, 3) float32 points of the view (only used for the centroid).
-        normals: (N, 3) float32 finite normals.
-        centroid: (3,) view centroid; default ``compute3DCentroid`` of the points.
+    Parameters
+    ----------
+    points
+        (N, 3) float32 points of the view (only used for the centroid).
+    normals
+        (N, 3) float32 finite normals.
+    centroid
+        (3,) view centroid; default ``compute3DCentroid`` of the points.
 
-    Returns:
-        (90,) float32: the real FFT of the 90-bin weighted roll histogram, divided by Re F0:
+    Returns
+    -------
+    (90,) float32: the real FFT of the 90-bin weighted roll histogram, divided by Re F0:
         [0] = 1, then Re F_k, Im F_k for k = 1..44, and [89] = Re F_45. A view without any
         normal across the line of sight (PCL would divide by zero) gives [1, 0, ..., 0].
     """
@@ -119,11 +124,14 @@ def crh_roll_candidates(crh_scene: np.ndarray, crh_model: np.ndarray, *, thresho
     kept if its value is at least ``threshold`` times the maximum and it lies at least
     ``min_separation_bins`` (2-degree bins, circularly) from every roll already kept.
 
-    Args:
-        crh_scene, crh_model: (90,) CRHs (``crh``) of the scene object and of a model view.
+    Parameters
+    ----------
+    crh_scene, crh_model
+        (90,) CRHs (``crh``) of the scene object and of a model view.
 
-    Returns:
-        Up to ``max_candidates`` ``(roll_rad, peak_value)``, best first; roll in [0, 2 pi). Rotating
+    Returns
+    -------
+    Up to ``max_candidates`` ``(roll_rad, peak_value)``, best first; roll in [0, 2 pi). Rotating
         the model view by roll about its line of sight matches the scene (see ``roll_transform``).
     """
     corr = roll_correlation(crh_scene, crh_model)

@@ -57,12 +57,16 @@ def spfh(points: np.ndarray, normals: np.ndarray, *, radius: float = 0.03,
          tree: cKDTree | None = None, _pairs: tuple | None = None) -> np.ndarray:
     """Simplified Point Feature Histograms of every point (PCL's ``computePointSPFHSignature``).
 
-    Args:
-        points: (N, 3) float32; normals: (N, 3) float32 finite normals.
-        radius: neighbourhood radius (m); tree: a ``cKDTree`` over ``points`` to reuse.
+    Parameters
+    ----------
+    points
+        (N, 3) float32; normals: (N, 3) float32 finite normals.
+    radius
+        neighbourhood radius (m); tree: a ``cKDTree`` over ``points`` to reuse.
 
-    Returns:
-        (N, 33) float32: f1, f2, f3 blocks of 11 bins, each pair adding 100/(k-1).
+    Returns
+    -------
+    (N, 33) float32: f1, f2, f3 blocks of 11 bins, each pair adding 100/(k-1).
     """
     pts = as_xyz(points)
     nrm = as_xyz(normals, "normals")
@@ -110,14 +114,20 @@ def fpfh(points: np.ndarray, normals: np.ndarray, *, radius: float = 0.03,
          tree: cKDTree | None = None) -> np.ndarray:
     """FPFH of every point, as ``pcl::FPFHEstimation`` with ``setRadiusSearch(radius)``.
 
-    Args:
-        points: (N, 3) float32 finite points.
-        normals: (N, 3) float32 finite unit normals.
-        radius: neighbourhood radius (m); PCL's pipelines use twice the normal radius (0.03).
-        tree: a ``scipy.spatial.cKDTree`` over ``points`` to reuse.
+    Parameters
+    ----------
+    points
+        (N, 3) float32 finite points.
+    normals
+        (N, 3) float32 finite unit normals.
+    radius
+        neighbourhood radius (m); PCL's pipelines use twice the normal radius (0.03).
+    tree
+        a ``scipy.spatial.cKDTree`` over ``points`` to reuse.
 
-    Returns:
-        (N, 33) float32; each 11-bin block sums to 100 (or is all zero for a point without
+    Returns
+    -------
+    (N, 33) float32; each 11-bin block sums to 100 (or is all zero for a point without
         neighbours at a non-zero distance).
     """
     pts = as_xyz(points)

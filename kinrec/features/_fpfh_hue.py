@@ -37,14 +37,20 @@ def hue_histogram(colors: np.ndarray, *, bins: int = HUE_BINS, value_threshold: 
                   normalize_to: float = 100.0) -> np.ndarray:
     """Saturation-weighted hue histogram of a view's points (RoboCup thesis).
 
-    Args:
-        colors: (N, 3) uint8 RGB of the points.
-        bins: number of hue bins over 360 degrees (120: 3 degrees each).
-        value_threshold: points with V = max(R, G, B)/255 below it are skipped (dark = noise).
-        normalize_to: the histogram's sum (100 weighs it like one VFH block); 0 keeps raw weights.
+    Parameters
+    ----------
+    colors
+        (N, 3) uint8 RGB of the points.
+    bins
+        number of hue bins over 360 degrees (120: 3 degrees each).
+    value_threshold
+        points with V = max(R, G, B)/255 below it are skipped (dark = noise).
+    normalize_to
+        the histogram's sum (100 weighs it like one VFH block); 0 keeps raw weights.
 
-    Returns:
-        (bins,) float32; all zero when no point has a non-zero weight.
+    Returns
+    -------
+    (bins,) float32; all zero when no point has a non-zero weight.
     """
     hsv = rgb_to_hsv(colors)
     keep = hsv[:, 2] >= value_threshold
@@ -60,10 +66,14 @@ def hue_histogram(colors: np.ndarray, *, bins: int = HUE_BINS, value_threshold: 
 def fpfh_hue(vfh_308: np.ndarray, colors: np.ndarray, **hue_options) -> np.ndarray:
     """(255,) float32 FPFH+hue descriptor: VFH bins 0-134 then ``hue_histogram(colors)``.
 
-    Args:
-        vfh_308: (308,) VFH of the view (``kinrec.features.vfh``; either binning).
-        colors: (N, 3) uint8 RGB of the view's points.
-        hue_options: passed to ``hue_histogram`` (``value_threshold``, ...; ``bins`` must stay 120).
+    Parameters
+    ----------
+    vfh_308
+        (308,) VFH of the view (``kinrec.features.vfh``; either binning).
+    colors
+        (N, 3) uint8 RGB of the view's points.
+    hue_options
+        passed to ``hue_histogram`` (``value_threshold``, ...; ``bins`` must stay 120).
     """
     v = np.asarray(vfh_308, dtype=np.float32).ravel()
     if v.size != 308:

@@ -76,11 +76,14 @@ def radius_pairs(points: np.ndarray, radius: float, *, tree: cKDTree | None = No
     ``(dx^2 + dy^2) + dz^2`` is below ``float(radius^2)``; the SciPy tree is queried a hair wider,
     then that test is applied, so the neighbourhoods are PCL's exactly.
 
-    Args:
-        points: (N, 3) float32. tree: a ``cKDTree`` over them to reuse.
+    Parameters
+    ----------
+    points
+        (N, 3) float32. tree: a ``cKDTree`` over them to reuse.
 
-    Returns:
-        ``(i, j, d2)``: (P,) int64, (P,) int64 and (P,) float32 squared distances.
+    Returns
+    -------
+    ``(i, j, d2)``: (P,) int64, (P,) int64 and (P,) float32 squared distances.
     """
     pts32 = as_xyz(points)
     tree = cKDTree(pts32) if tree is None else tree
@@ -102,16 +105,23 @@ def estimate_normals(points: np.ndarray, *, radius: float | None = None, k: int 
                      tree: cKDTree | None = None) -> np.ndarray:
     """Normals of an unorganised cloud, as ``pcl::NormalEstimation`` (one thread, ``setViewPoint``).
 
-    Args:
-        points: (N, 3) float32 finite points.
-        radius: neighbourhood radius (m), neighbours closer than it, the point itself included
-            (``setRadiusSearch``). Exactly one of ``radius`` and ``k`` must be given.
-        k: number of nearest neighbours instead (``setKSearch``), the point itself included.
-        viewpoint: (3,) sensor position; each normal is flipped to face it.
-        tree: a ``scipy.spatial.cKDTree`` over ``points`` to reuse (e.g. shared with FPFH).
+    Parameters
+    ----------
+    points
+        (N, 3) float32 finite points.
+    radius
+        neighbourhood radius (m), neighbours closer than it, the point itself included
+        (``setRadiusSearch``). Exactly one of ``radius`` and ``k`` must be given.
+    k
+        number of nearest neighbours instead (``setKSearch``), the point itself included.
+    viewpoint
+        (3,) sensor position; each normal is flipped to face it.
+    tree
+        a ``scipy.spatial.cKDTree`` over ``points`` to reuse (e.g. shared with FPFH).
 
-    Returns:
-        (N, 3) float32 unit normals; NaN rows where the neighbourhood has fewer than 3 points
+    Returns
+    -------
+    (N, 3) float32 unit normals; NaN rows where the neighbourhood has fewer than 3 points
         (PCL's rule) or is degenerate.
     """
     if (radius is None) == (k is None):
@@ -159,16 +169,24 @@ def organized_normals(points: np.ndarray, shape: tuple[int, int] | None = None, 
     the sums come from box filters (OpenCV, constant time per pixel); only pixels near a
     discontinuity gather their window explicitly. A 640x480 frame takes tens of milliseconds.
 
-    Args:
-        points: (H, W, 3) or (H*W, 3) float32, NaN where there is no depth.
-        shape: (H, W) when ``points`` is flat.
-        window: odd window size in pixels (9 px is about 1.7 cm at 1 m).
-        max_depth_change: allowed depth difference to the centre, as a fraction of its depth.
-        min_valid: fewer neighbourhood points than this gives a NaN normal.
-        viewpoint: (3,) the normals are flipped to face it (the camera).
+    Parameters
+    ----------
+    points
+        (H, W, 3) or (H*W, 3) float32, NaN where there is no depth.
+    shape
+        (H, W) when ``points`` is flat.
+    window
+        odd window size in pixels (9 px is about 1.7 cm at 1 m).
+    max_depth_change
+        allowed depth difference to the centre, as a fraction of its depth.
+    min_valid
+        fewer neighbourhood points than this gives a NaN normal.
+    viewpoint
+        (3,) the normals are flipped to face it (the camera).
 
-    Returns:
-        (H*W, 3) float32 unit normals in pixel order (row-major), NaN where invalid.
+    Returns
+    -------
+    (H*W, 3) float32 unit normals in pixel order (row-major), NaN where invalid.
     """
     import cv2
 

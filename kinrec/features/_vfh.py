@@ -61,17 +61,25 @@ def vfh(points: np.ndarray, normals: np.ndarray, *,
         centroid: np.ndarray | None = None) -> np.ndarray:
     """VFH of one view (``pcl::VFHEstimation``, normalised bins, no distance normalisation).
 
-    Args:
-        points: (N, 3) float32 finite points of the view.
-        normals: (N, 3) float32 finite unit normals (oriented towards the viewpoint).
-        viewpoint: (3,) sensor position, in the points' frame.
-        binning: "paper" (VFH paper) or "pcl" (PCL >= 1.10.1); see the module docstring.
-        size_component: fill bins 135-179 with the pair distances (PCL's ``setFillSizeComponent``:
-            bin = round(100 * |p - c|), in metres * 100, clamped to 0..44).
-        centroid: (3,) centroid to use instead of the points' mean (``setCentroidToUse``).
+    Parameters
+    ----------
+    points
+        (N, 3) float32 finite points of the view.
+    normals
+        (N, 3) float32 finite unit normals (oriented towards the viewpoint).
+    viewpoint
+        (3,) sensor position, in the points' frame.
+    binning
+        "paper" (VFH paper) or "pcl" (PCL >= 1.10.1); see the module docstring.
+    size_component
+        fill bins 135-179 with the pair distances (PCL's ``setFillSizeComponent``:
+        bin = round(100 * |p - c|), in metres * 100, clamped to 0..44).
+    centroid
+        (3,) centroid to use instead of the points' mean (``setCentroidToUse``).
 
-    Returns:
-        (308,) float32 histogram.
+    Returns
+    -------
+    (308,) float32 histogram.
     """
     if binning not in ("paper", "pcl"):
         raise ValueError(f"binning must be 'paper' or 'pcl', not {binning!r}")

@@ -370,10 +370,13 @@ def read_pcd(path: str | Path, *, drop_nan: bool = False) -> Frame:
 
     ``frame.meta`` holds ``pcd_fields``, ``pcd_data`` (encoding) and ``viewpoint``.
 
-    Raises:
-        NotAPointCloudError: the file is a valid PCD without ``x y z`` (a descriptor file).
-        InputError: missing/unreadable file, malformed header, POINTS != WIDTH*HEIGHT, unknown DATA
-            kind, truncated or corrupt data, an empty cloud, or a cloud with no finite point.
+    Raises
+    ------
+    NotAPointCloudError
+        the file is a valid PCD without ``x y z`` (a descriptor file).
+    InputError
+        missing/unreadable file, malformed header, POINTS != WIDTH*HEIGHT, unknown DATA
+        kind, truncated or corrupt data, an empty cloud, or a cloud with no finite point.
     """
     path = Path(path)
     raw = _read_bytes(path)

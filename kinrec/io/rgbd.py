@@ -353,11 +353,16 @@ def read_rgbd(path: str | Path, *, depth_scale: float | None = None,
               camera: CameraParams | None = None, drop_nan: bool = False) -> Frame:
     """Read an RGB-D pair (given either file) into an organised ``Frame``.
 
-    Args:
-        path: the colour or the depth PNG of the pair.
-        depth_scale: metres per depth unit; overrides the camera file's (default 0.001).
-        camera: intrinsics to use instead of looking for a camera file.
-        drop_nan: return only pixels with a depth reading (unorganised, pixel order kept).
+    Parameters
+    ----------
+    path
+        the colour or the depth PNG of the pair.
+    depth_scale
+        metres per depth unit; overrides the camera file's (default 0.001).
+    camera
+        intrinsics to use instead of looking for a camera file.
+    drop_nan
+        return only pixels with a depth reading (unorganised, pixel order kept).
 
     Returns an organised frame (``shape`` = image size) with NaN points where depth is 0, colours
     for every pixel, ``intrinsics`` the camera the points are in, ``source`` the colour file and
@@ -424,14 +429,19 @@ def write_rgbd(stem_path: str | Path, frame: Frame, *, depth_scale: float = DEFA
                camera_file: bool = True) -> RgbdFiles:
     """Write an organised frame as ``<stem>_rgb.png`` + 16-bit ``<stem>_depth.png`` (+ ``camera.json``).
 
-    Args:
-        stem_path: e.g. ``out/frame_0001`` -> ``out/frame_0001_rgb.png``, ``out/frame_0001_depth.png``.
-        frame: organised (``shape`` set), with ``colors``. Only each point's z is stored; ``read_rgbd``
-            recomputes x, y from the intrinsics, so the frame should be a depth image's back-projection.
-        depth_scale: metres per depth unit (0.001 = millimetres). z is rounded to the nearest unit;
-            NaN, z <= 0 and z beyond 65535 units are written as 0 (no reading).
-        camera_file: also write ``camera.json`` in the same folder (``frame.intrinsics``, or the Kinect
-            v1 defaults at the frame's size, plus ``depth_scale``), replacing one already there.
+    Parameters
+    ----------
+    stem_path
+        e.g. ``out/frame_0001`` -> ``out/frame_0001_rgb.png``, ``out/frame_0001_depth.png``.
+    frame
+        organised (``shape`` set), with ``colors``. Only each point's z is stored; ``read_rgbd``
+        recomputes x, y from the intrinsics, so the frame should be a depth image's back-projection.
+    depth_scale
+        metres per depth unit (0.001 = millimetres). z is rounded to the nearest unit;
+        NaN, z <= 0 and z beyond 65535 units are written as 0 (no reading).
+    camera_file
+        also write ``camera.json`` in the same folder (``frame.intrinsics``, or the Kinect
+        v1 defaults at the frame's size, plus ``depth_scale``), replacing one already there.
 
     The files are written under temporary names and renamed, so a reader never sees a partial file.
     Returns the paths written. Raises ``ValueError`` for an unorganised or colourless frame,

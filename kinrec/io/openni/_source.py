@@ -197,21 +197,33 @@ def raw_to_frame(raw: RawFrame, intrinsics: Intrinsics, *, depth_scale: float = 
 class OpenNISource:
     """Depth + colour frames from one OpenNI2 device or ``.oni`` file; a context manager.
 
-    Args:
-        uri: device URI (``Dummy`` for the test device); None with ``oni`` None = the first device found.
-        oni: a recording to play back through OpenNI2's ONI-file driver instead of a device.
-        depth_mode, color_mode: ``StreamMode`` or ``"640x480@30"``. None = 640x480@30 when offered,
-            else the sensor's current mode (e.g. 320x240 on Dummy); a mode asked for and not offered
-            raises ``InputError`` listing the modes there are.
-        color: open the colour stream too (when the device has one).
-        registration: depth-to-colour registration when the device supports it.
-        sync: depth/colour frame sync when the device supports it.
-        mirror: mirroring (off by default: kinrec works in the camera frame).
-        speed: playback speed for ``oni`` (1.0 = real time, may drop frames a slow reader misses);
-            None or <= 0 = as fast as the reader takes frames (no frame lost).
-        start: skip this many frames of the recording first.
-        read_timeout: seconds without a frame before ``StreamStopped`` is raised.
-        start_streams: False opens the device only (``available_modes``, ``list_modes``).
+    Parameters
+    ----------
+    uri
+        device URI (``Dummy`` for the test device); None with ``oni`` None = the first device found.
+    oni
+        a recording to play back through OpenNI2's ONI-file driver instead of a device.
+    depth_mode, color_mode
+        ``StreamMode`` or ``"640x480@30"``. None = 640x480@30 when offered,
+        else the sensor's current mode (e.g. 320x240 on Dummy); a mode asked for and not offered
+        raises ``InputError`` listing the modes there are.
+    color
+        open the colour stream too (when the device has one).
+    registration
+        depth-to-colour registration when the device supports it.
+    sync
+        depth/colour frame sync when the device supports it.
+    mirror
+        mirroring (off by default: kinrec works in the camera frame).
+    speed
+        playback speed for ``oni`` (1.0 = real time, may drop frames a slow reader misses);
+        None or <= 0 = as fast as the reader takes frames (no frame lost).
+    start
+        skip this many frames of the recording first.
+    read_timeout
+        seconds without a frame before ``StreamStopped`` is raised.
+    start_streams
+        False opens the device only (``available_modes``, ``list_modes``).
     """
 
     def __init__(self, uri: str | None = None, *, oni: str | Path | None = None,
