@@ -187,7 +187,9 @@ def test_stop_request_ends_capture_between_frames(tmp_path):
 
         result = capture(src, out, on_frame=on_frame, stop=stop)
     assert result.stopped_by == "interrupted" and stop.requested
-    assert result.delivered == result.saved == 3 == len(list(out.glob("*.pcd")))
+    # the reader ends at its next check (a frame it had already taken is still handed out and saved)
+    assert 3 <= result.delivered <= 5
+    assert result.saved == result.delivered == len(list(out.glob("*.pcd")))
 
 
 def test_streaming_freezes_the_collector_and_takes_ctrl_c(tmp_path):
