@@ -1,20 +1,12 @@
 """RGB + 16-bit depth PNG pairs to and from ``Frame``.
 
-A pair is found from either of its files:
-
-================================  ======================================  ==========================
-colour                            depth                                   e.g.
-================================  ======================================  ==========================
-``<stem>_rgb.png``                ``<stem>_depth.png``                    kinrec's own ``write_rgbd``
-``<stem>-color.png``              ``<stem>-depth.png``                    SceneNN / 7-Scenes style
-``<stem>.png``                    ``<stem>_depth.png``                    Washington RGB-D Scenes
-``rgb/<name>.png``                ``depth/<name>.png``                    folder layout
-================================  ======================================  ==========================
-
-Depth is a single-channel 16-bit PNG, 0 = no reading, ``depth_scale`` metres per unit (default
-0.001: millimetres, as OpenNI writes). Intrinsics come from a camera file beside the images
-(``camera.json``, ``camera_params.json`` or ``intrinsics.json``, in that order; for the folder
-layout also the folder holding ``rgb/`` and ``depth/``)::
+A pair is found from either of its files by the names of ``kinrec.io.naming.PAIR_PATTERNS``
+(``<stem>_rgb.png`` + ``<stem>_depth.png`` as kinrec writes them, ``<stem>-color.png``,
+``<stem>.color.png``, ``color.png`` + ``depth.png``, ``<stem>.png`` + ``<stem>_depth.png``, ``rgb/`` +
+``depth/`` folders). Depth is a single-channel 16-bit PNG, 0 = no reading, ``depth_scale`` metres per
+unit (default 0.001: millimetres, as OpenNI writes; ``kinrec.io.depth_check`` warns when the depth
+looks like another unit). Intrinsics come from a camera file of any form ``kinrec.io.camera`` reads,
+searched beside the images and up the dataset's folders; kinrec's own form is::
 
     {"fx": 525.0, "fy": 525.0, "cx": 319.5, "cy": 239.5,        # or "K": [[fx,0,cx],[0,fy,cy],[0,0,1]]
      "width": 640, "height": 480,                              # optional: the size they are for
@@ -24,17 +16,15 @@ layout also the folder holding ``rgb/`` and ``depth/``)::
 
 When ``depth_to_color`` is given the depth is registered to the colour camera by projecting each
 depth point into it (nearest pixel, nearest point wins), so the frame lies on the colour image's
-grid, in the colour camera's frame. Without a camera file the Kinect v1 defaults (fx = fy = 525,
-cx = 319.5, cy = 239.5, scaled to the image size) are used and a ``DefaultIntrinsicsWarning``
-(a Python ``warnings`` category, subclass of ``UserWarning``) says so.
+grid, in the colour camera's frame. Without a camera file square-pixel Kinect v1 defaults at the
+image's size (``kinrec.io.camera.default_intrinsics``) are used and a ``DefaultIntrinsicsWarning``
+(a Python ``warnings`` category, subclass of ``UserWarning``) says which.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
-import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -43,13 +33,16 @@ import numpy as np
 
 from kinrec.errors import InputError
 from kinrec.frame import Frame, Intrinsics
+from kinrec.io import camera as camera_module
+from kinrec.io import depth_check, masks, naming
+from kinrec.io.camera import (  # noqa: F401 - DefaultIntrinsicsWarning re-exported where it lived
+    CAMERA_FILE_NAMES,
+    CameraParams,
+    DefaultIntrinsicsWarning,
+    read_camera_file,
+)
 
-CAMERA_FILE_NAMES = ("camera.json", "camera_params.json", "intrinsics.json")
 DEFAULT_DEPTH_SCALE = 0.001  # metres per unit: OpenNI / Kinect millimetres
-
-
-class DefaultIntrinsicsWarning(UserWarning):
-    """No camera file was found beside an RGB-D pair; the Kinect v1 defaults were used."""
 
 
 @dataclass(frozen=True)
@@ -70,91 +63,25 @@ class RgbdFiles:
     camera: Path | None
 
 
-@dataclass(frozen=True)
-class CameraParams:
-    """A camera file's contents.
-
-    Attributes:
-        depth: intrinsics of the depth camera (width/height 0 when the file does not say).
-        depth_scale: metres per depth unit, or None when the file does not say.
-        color: intrinsics of the colour camera, or None (same as ``depth``).
-        depth_to_color: (4, 4) float64 rigid transform from depth to colour camera, or None.
-        source: the file read.
-    """
-
-    depth: Intrinsics
-    depth_scale: float | None = None
-    color: Intrinsics | None = None
-    depth_to_color: np.ndarray | None = None
-    source: Path | None = None
-
-
 # ----------------------------------------------------------------------------- finding pairs
 
-def _is_png(path: Path) -> bool:
-    return path.suffix.lower() == ".png"
-
-
-def _folder_partner(path: Path) -> Path | None:
-    """For ``rgb/<name>`` the ``depth/<name>`` sibling and vice versa, when the other folder exists."""
-    parent = path.parent
-    other = {"rgb": "depth", "depth": "rgb"}.get(parent.name)
-    if other is None or not (parent.parent / other).is_dir():
-        return None
-    return parent.parent / other / path.name
-
-
 def is_depth_image_name(path: str | Path) -> bool:
-    """True for the depth half of a pair by its name (``*_depth.png``, ``*-depth.png``, ``depth/*.png``)."""
-    path = Path(path)
-    if not _is_png(path):
-        return False
-    stem = path.stem
-    if stem.endswith(("_depth", "-depth")):
-        return True
-    return path.parent.name == "depth" and (path.parent.parent / "rgb").is_dir()
+    """True for the depth half of a pair by its name (``kinrec.io.naming.PAIR_PATTERNS``, ``depth/*.png``)."""
+    return naming.is_depth_name(path)
 
 
 def find_rgbd_pair(path: str | Path) -> RgbdPair:
-    """The colour and depth files of the pair ``path`` (either file) belongs to.
+    """The colour and depth files of the pair ``path`` (either file) belongs to (``naming.match_pair``).
 
-    Raises ``InputError`` naming ``path`` when it is not a PNG or its partner file is missing.
+    Raises ``InputError`` naming ``path`` when it is not an image of a pair or its partner file is missing.
     """
     path = Path(path)
-    if not _is_png(path):
+    if path.suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise InputError("not a PNG image (an RGB-D pair is two .png files)", path)
     if not path.is_file():
         raise InputError("file not found", path)
-    d, stem = path.parent, path.stem
-    suffix = path.suffix
-    folder_partner = _folder_partner(path)
-    if folder_partner is not None:
-        color, depth = (path, folder_partner) if path.parent.name == "rgb" else (folder_partner, path)
-        wanted, name = folder_partner, stem
-    elif stem.endswith("_rgb"):
-        name = stem[:-4]
-        color, depth = path, d / f"{name}_depth{suffix}"
-        wanted = depth
-    elif stem.endswith("-color"):
-        name = stem[:-6]
-        color, depth = path, d / f"{name}-depth{suffix}"
-        wanted = depth
-    elif stem.endswith("-depth"):
-        name = stem[:-6]
-        color, depth = d / f"{name}-color{suffix}", path
-        wanted = color
-    elif stem.endswith("_depth"):
-        name = stem[:-6]
-        candidates = [d / f"{name}_rgb{suffix}", d / f"{name}{suffix}"]
-        color = next((c for c in candidates if c.is_file()), candidates[0])
-        depth, wanted = path, color
-        if not color.is_file():
-            raise InputError(f"no colour image for this depth image (looked for {candidates[0].name} "
-                             f"and {candidates[1].name})", path)
-    else:
-        name = stem
-        color, depth = path, d / f"{stem}_depth{suffix}"
-        wanted = depth
+    color, depth, name = naming.match_pair(path)
+    wanted = depth if path == color else color
     if not wanted.is_file():
         role = "depth" if wanted == depth else "colour"
         raise InputError(f"no {role} image for this RGB-D frame (looked for {wanted})", path)
@@ -163,91 +90,12 @@ def find_rgbd_pair(path: str | Path) -> RgbdPair:
 
 # ----------------------------------------------------------------------------- camera files
 
-def _number(obj: dict, key: str, path: Path, where: str) -> float:
-    value = obj.get(key)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"camera file: {where}{key} must be a finite number, got {value!r}", path)
-    return float(value)
-
-
-def _intrinsics_from(obj: dict, path: Path, where: str = "") -> Intrinsics:
-    if "K" in obj:
-        try:
-            k = np.asarray(obj["K"], dtype=np.float64).reshape(3, 3)
-        except (TypeError, ValueError):
-            raise InputError(f"camera file: {where}K must be a 3x3 matrix", path) from None
-        if not np.isfinite(k).all():
-            raise InputError(f"camera file: {where}K has non-finite entries", path)
-        fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
-    elif all(key in obj for key in ("fx", "fy", "cx", "cy")):
-        fx, fy, cx, cy = (_number(obj, key, path, where) for key in ("fx", "fy", "cx", "cy"))
-    else:
-        raise InputError(f"camera file: {where or 'top level '}needs fx, fy, cx, cy or a 3x3 K", path)
-    if fx <= 0 or fy <= 0:
-        raise InputError(f"camera file: {where}focal lengths must be positive (fx={fx}, fy={fy})", path)
-    width = height = 0
-    if "width" in obj or "height" in obj:
-        width, height = (obj.get(key) for key in ("width", "height"))
-        if not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in (width, height)):
-            raise InputError(f"camera file: {where}width and height must be positive integers", path)
-    return Intrinsics(float(fx), float(fy), float(cx), float(cy), width, height)
-
-
-def read_camera_file(path: str | Path) -> CameraParams:
-    """Read a ``camera.json`` / ``camera_params.json`` / ``intrinsics.json`` (format: module doc).
-
-    Raises ``InputError`` naming the file when it is unreadable, not JSON or lacks the intrinsics.
-    """
-    path = Path(path)
-    try:
-        obj = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("camera file not found", path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read camera file ({exc})", path) from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"camera file is not valid JSON ({exc.msg} at line {exc.lineno})", path) from None
-    if not isinstance(obj, dict):
-        raise InputError("camera file must hold a JSON object", path)
-    if "K" not in obj and "fx" not in obj and isinstance(obj.get("depth"), dict):
-        depth = _intrinsics_from(obj["depth"], path, "depth.")
-    else:
-        depth = _intrinsics_from(obj, path)
-    depth_scale = None
-    if "depth_scale" in obj:
-        depth_scale = _number(obj, "depth_scale", path, "")
-        if depth_scale <= 0:
-            raise InputError(f"camera file: depth_scale must be positive, got {depth_scale}", path)
-    color = None
-    if "color" in obj:
-        if not isinstance(obj["color"], dict):
-            raise InputError("camera file: color must be an object with fx, fy, cx, cy", path)
-        color = _intrinsics_from(obj["color"], path, "color.")
-    depth_to_color = None
-    if obj.get("depth_to_color") is not None:
-        try:
-            depth_to_color = np.asarray(obj["depth_to_color"], dtype=np.float64).reshape(4, 4)
-        except (TypeError, ValueError):
-            raise InputError("camera file: depth_to_color must be a 4x4 matrix", path) from None
-        if not np.isfinite(depth_to_color).all() or not np.allclose(depth_to_color[3], [0, 0, 0, 1]):
-            raise InputError("camera file: depth_to_color must be a finite 4x4 rigid transform with "
-                             "last row 0 0 0 1", path)
-    return CameraParams(depth=depth, depth_scale=depth_scale, color=color, depth_to_color=depth_to_color,
-                        source=path)
-
-
 def find_camera_file(*folders: str | Path) -> Path | None:
-    """The first camera file (``CAMERA_FILE_NAMES`` order) in the first folder that has one."""
-    seen: set[Path] = set()
-    for folder in folders:
-        folder = Path(folder)
-        if folder in seen:
-            continue
-        seen.add(folder)
+    """The first of ``CAMERA_FILE_NAMES`` in the first folder that has one (``kinrec.io.camera``)."""
+    for folder in dict.fromkeys(Path(f) for f in folders):
         for name in CAMERA_FILE_NAMES:
-            candidate = folder / name
-            if candidate.is_file():
-                return candidate
+            if (folder / name).is_file():
+                return folder / name
     return None
 
 
@@ -342,27 +190,31 @@ def read_color_png(path: str | Path) -> np.ndarray:
 
 
 def camera_for(pair: RgbdPair) -> CameraParams | None:
-    """The camera file beside a pair (depth folder, colour folder, then their common parent)."""
-    folders = [pair.depth.parent, pair.color.parent]
-    if pair.depth.parent.name == "depth":
-        folders.append(pair.depth.parent.parent)
-    found = find_camera_file(*folders)
-    return None if found is None else read_camera_file(found)
+    """The camera file of a pair, searched as ``kinrec.io.camera.find_camera_file`` does, or None."""
+    hit = camera_module.find_camera_file(pair.color, pair.depth, pair.stem)
+    return None if hit is None else read_camera_file(hit[0], frame_id=hit[1])
 
 
 def read_rgbd(path: str | Path, *, depth_scale: float | None = None,
-              camera: CameraParams | None = None, drop_nan: bool = False) -> Frame:
+              camera: CameraParams | str | Path | None = None, drop_nan: bool = False,
+              intrinsics: Intrinsics | str | None = None, strict: bool = False,
+              root: str | Path | None = None) -> Frame:
     """Read an RGB-D pair (given either file) into an organised ``Frame``.
 
     Args:
         path: the colour or the depth PNG of the pair.
         depth_scale: metres per depth unit; overrides the camera file's (default 0.001).
-        camera: intrinsics to use instead of looking for a camera file.
+        camera: a ``CameraParams`` or a camera file (any form of ``kinrec.io.camera``) to use instead
+            of looking for one beside the frame and up to ``root``.
         drop_nan: return only pixels with a depth reading (unorganised, pixel order kept).
+        intrinsics: ``Intrinsics`` or ``"fx,fy,cx,cy"`` overriding any camera file's.
+        strict: a depth unit that looks wrong (``kinrec.io.depth_check``) is an ``InputError``, not a warning.
+        root: the dataset folder the camera-file search stops at.
 
     Returns an organised frame (``shape`` = image size) with NaN points where depth is 0, colours
     for every pixel, ``intrinsics`` the camera the points are in, ``source`` the colour file and
-    ``meta`` with ``color_path``, ``depth_path``, ``depth_scale``, ``camera_file``.
+    ``meta`` with ``color_path``, ``depth_path``, ``depth_scale``, ``camera_file``, ``camera_form``,
+    ``label_path``. ``labels`` are the frame's instance-label PNG (``kinrec.io.masks``) when it has one.
 
     Raises ``InputError`` naming the offending file for a missing partner, an 8-bit or multi-channel
     depth PNG, depth/colour size mismatch (without ``depth_to_color``), a malformed camera file or a
@@ -372,16 +224,12 @@ def read_rgbd(path: str | Path, *, depth_scale: float | None = None,
     depth = read_depth_png(pair.depth)
     color = read_color_png(pair.color)
     h, w = depth.shape
-    if camera is None:
-        camera = camera_for(pair)
-    if camera is None:
-        warnings.warn(f"{pair.depth.parent}: no {' / '.join(CAMERA_FILE_NAMES)} beside {pair.depth.name}; "
-                      "using Kinect v1 intrinsics fx=fy=525, cx=319.5, cy=239.5", DefaultIntrinsicsWarning,
-                      stacklevel=2)
-        camera = CameraParams(depth=Intrinsics())
+    camera = camera_module.resolve_camera(pair.color, pair.depth, pair.stem, (w, h), camera=camera,
+                                          intrinsics=intrinsics, root=root)
     scale = depth_scale if depth_scale is not None else (camera.depth_scale or DEFAULT_DEPTH_SCALE)
     if not scale > 0:
         raise ValueError(f"depth_scale must be positive, got {scale}")
+    depth_check.check_depth_units(depth, scale, pair.depth, strict=strict)
     depth_intr = _sized(camera.depth, w, h)
     z = depth.astype(np.float32) * np.float32(scale)
     z[depth == 0] = np.nan
@@ -399,10 +247,13 @@ def read_rgbd(path: str | Path, *, depth_scale: float | None = None,
     points = depth_to_points(z, intrinsics)
     if not np.isfinite(points[:, 2]).any():
         raise InputError("depth image has no reading (every pixel is 0)", pair.depth)
+    label_path = masks.find_label_image(pair.color, pair.stem)
+    labels = (masks.read_label_image(label_path, z.shape) if label_path is not None
+              else masks.bop_label_image(pair.depth, pair.stem, z.shape))
     meta = {"color_path": pair.color, "depth_path": pair.depth, "depth_scale": scale,
-            "camera_file": camera.source}
+            "camera_file": camera.source, "camera_form": camera.form, "label_path": label_path}
     frame = Frame(points=points, colors=color.reshape(-1, 3), shape=z.shape, intrinsics=intrinsics,
-                  source=pair.color, meta=meta)
+                  source=pair.color, meta=meta, labels=None if labels is None else labels.reshape(-1))
     return frame.dropna() if drop_nan else frame
 
 
