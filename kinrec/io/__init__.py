@@ -11,6 +11,7 @@ from pathlib import Path
 from kinrec.errors import InputError
 from kinrec.frame import Frame, Intrinsics
 from kinrec.io._scan import SkippedFile, canonical_frame_file, frame_kind, scan_folder
+from kinrec.io.naming import is_pair_or_aux_folder
 from kinrec.io.pcd import NotAPointCloudError, PcdHeader, read_pcd, read_pcd_header, write_pcd
 from kinrec.io.rgbd import (
     CameraParams,
@@ -33,7 +34,9 @@ __all__ = [
 ]
 
 
-def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: bool = False) -> Frame:
+def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: bool = False,
+               intrinsics: Intrinsics | str | None = None, camera: CameraParams | str | Path | None = None,
+               strict: bool = False, root: str | Path | None = None) -> Frame:
     """Read one frame, choosing the reader by the file's name.
 
     - ``*.pcd``: ``read_pcd`` (``depth_scale`` does not apply);
@@ -41,8 +44,12 @@ def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: 
       Object view, ``read_washington`` (unorganised, masked points only);
     - any other ``*.png``: either image of an RGB-D pair, ``read_rgbd``.
 
-    drop_nan: return only finite points (unorganised, order kept). Raises ``InputError`` naming the
-    file for a missing file, a folder, an unsupported type, or anything the reader rejects.
+    drop_nan: return only finite points (unorganised, order kept). For RGB-D pairs (``read_rgbd``):
+    ``intrinsics`` (``Intrinsics`` or ``"fx,fy,cx,cy"``) and ``camera`` (a camera file of any form of
+    ``kinrec.io.camera``) replace the camera file searched beside the frame and up to ``root``;
+    ``strict`` makes a depth unit that looks wrong an error instead of a warning. Raises
+    ``InputError`` naming the file for a missing file, a folder, an unsupported type, or anything the
+    reader rejects.
     """
     path = Path(path)
     if path.is_dir():
@@ -55,7 +62,8 @@ def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: 
     if kind == "washington":
         return read_washington(path, depth_scale=depth_scale)
     if kind == "rgbd":
-        return read_rgbd(path, depth_scale=depth_scale, drop_nan=drop_nan)
+        return read_rgbd(path, depth_scale=depth_scale, drop_nan=drop_nan, intrinsics=intrinsics, camera=camera,
+                         strict=strict, root=root)
     raise InputError(f"unsupported file type {path.suffix or '(no extension)'!r}: expected a .pcd file, "
                      "an RGB-D .png pair or a Washington RGB-D crop", path)
 
@@ -87,7 +95,7 @@ def find_scenes(paths: str | Path | list[str | Path] | tuple[str | Path, ...], *
             add(entry)
         if recursive:
             for sub in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(".")):
-                if sub.name in ("rgb", "depth") and (folder / "rgb").is_dir() and (folder / "depth").is_dir():
+                if is_pair_or_aux_folder(sub):
                     continue
                 expand(sub)
 

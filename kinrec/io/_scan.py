@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Literal
 
 from kinrec.errors import InputError
+from kinrec.io.naming import FOLDER_PAIRS, is_auxiliary_image
 from kinrec.io.pcd import read_pcd_header
 from kinrec.io.rgbd import find_rgbd_pair, is_depth_image_name
 from kinrec.io.washington import find_washington_files, washington_stem
@@ -29,8 +30,8 @@ def frame_kind(path: Path) -> FrameKind | None:
         return "pcd"
     if washington_stem(path) is not None:
         return "washington"
-    if suffix == ".png":
-        return "rgbd"
+    if suffix == ".png" or (suffix in (".jpg", ".jpeg") and path.parent.name in ("rgb", "color")):
+        return "rgbd"  # BOP keeps some colour images as rgb/*.jpg
     return None
 
 
@@ -53,7 +54,8 @@ def _visible_files(folder: Path) -> list[Path]:
 
 
 def scan_folder(folder: Path) -> tuple[list[tuple[Path, FrameKind]], list[SkippedFile]]:
-    """The frames directly in ``folder`` (plus its ``rgb/`` + ``depth/`` pairs), sorted by file name.
+    """The frames directly in ``folder`` (plus its ``rgb/`` + ``depth/`` pairs, listed through their depth
+    images so a BOP ``.jpg`` colour image is found too), sorted by file name.
 
     Returns (entries, skipped): entries are (canonical file, kind), one per frame; skipped are PCDs
     without x y z (descriptor files) and images whose partner files are missing. Files of other
@@ -62,12 +64,13 @@ def scan_folder(folder: Path) -> tuple[list[tuple[Path, FrameKind]], list[Skippe
     found: dict[Path, FrameKind] = {}
     skipped: list[SkippedFile] = []
     files = _visible_files(folder)
-    if (folder / "rgb").is_dir() and (folder / "depth").is_dir():
-        files += [p for p in _visible_files(folder / "rgb") if p.suffix.lower() == ".png"]
+    for color_dir, depth_dir in FOLDER_PAIRS:
+        if (folder / color_dir).is_dir() and (folder / depth_dir).is_dir():
+            files += [p for p in _visible_files(folder / depth_dir) if p.suffix.lower() == ".png"]
     for path in files:
         kind = frame_kind(path)
-        if kind is None:
-            continue
+        if kind is None or (kind == "rgbd" and is_auxiliary_image(path)):
+            continue  # label and mask images beside frames are not frames
         if kind == "pcd":
             try:
                 header = read_pcd_header(path)
@@ -85,10 +88,10 @@ def scan_folder(folder: Path) -> tuple[list[tuple[Path, FrameKind]], list[Skippe
             continue  # the view is listed (or skipped) once, through its *_crop.png
         if kind == "rgbd" and is_depth_image_name(path):
             try:
-                find_rgbd_pair(path)
+                found[find_rgbd_pair(path).color] = kind  # the colour image stands for the frame
             except InputError as exc:
                 skipped.append(SkippedFile(path, exc.message))
-            continue  # listed through its colour image
+            continue
         try:
             found[canonical_frame_file(path)] = kind
         except InputError as exc:

@@ -21,10 +21,12 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from kinrec.errors import InputError
 from kinrec.frame import Frame
 from kinrec.io._scan import FrameKind, SkippedFile, scan_folder
+from kinrec.io.naming import FOLDER_PAIRS, is_pair_or_aux_folder
 
 META_FILE_NAMES = ("object.json", "meta.json")
 
@@ -54,11 +56,11 @@ class ViewSource:
     index: int = 0
     meta: dict = field(default_factory=dict, compare=False)
 
-    def load(self, *, depth_scale: float | None = None, drop_nan: bool = False) -> Frame:
-        """Read the view (``kinrec.io.load_frame``)."""
+    def load(self, *, depth_scale: float | None = None, drop_nan: bool = False, **options: Any) -> Frame:
+        """Read the view (``kinrec.io.load_frame``; ``options``: its ``intrinsics``, ``camera``, ``strict``)."""
         from kinrec.io import load_frame
 
-        return load_frame(self.path, depth_scale=depth_scale, drop_nan=drop_nan)
+        return load_frame(self.path, depth_scale=depth_scale, drop_nan=drop_nan, **options)
 
 
 class ViewSourceList(list[ViewSource]):
@@ -110,14 +112,13 @@ def read_object_meta(folder: str | Path) -> ObjectMeta:
 
 def _subfolders(folder: Path) -> list[Path]:
     """Visible subfolders, without the ``rgb/`` + ``depth/`` pair folders (they belong to ``folder``)."""
-    pair_folders = {"rgb", "depth"} if (folder / "rgb").is_dir() and (folder / "depth").is_dir() else set()
     return sorted(p for p in folder.iterdir()
-                  if p.is_dir() and not p.name.startswith(".") and p.name not in pair_folders)
+                  if p.is_dir() and not p.name.startswith(".") and not is_pair_or_aux_folder(p))
 
 
 def _holds_views(folder: Path) -> bool:
     """Whether ``folder`` directly holds frame files (by extension: cheap, no file is opened)."""
-    if (folder / "rgb").is_dir() and (folder / "depth").is_dir():
+    if any(all((folder / f).is_dir() for f in pair) for pair in FOLDER_PAIRS):
         return True
     return any(p.suffix.lower() in (".pcd", ".png") for p in folder.iterdir() if p.is_file())
 

@@ -3,14 +3,13 @@ silently: every point lands 10x too far, outside the work space, and segmentatio
 
 ``check_depth_units`` looks at the median valid depth under the assumed scale. Outside the working
 range it warns (``DepthUnitWarning``, one line: median seen, unit assumed, likely fix) or, in strict
-mode, raises ``InputError``. The likely unit is the one of ``UNIT_CANDIDATES`` that puts the median
-nearest 1 m (a table top seen by an RGB-D camera); depth whose values are all multiples of 8 is
-bit-shifted (OpenNI's raw depth << 3) and gets 1/8 mm.
+mode, raises ``InputError``. The likely unit is the first (most common) of ``UNIT_CANDIDATES`` that
+puts the median where table tops are recorded (``DepthCheckConfig.plausible``); depth whose values are
+all multiples of 8 is bit-shifted (OpenNI's raw depth << 3) and gets 1/8 mm.
 """
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +18,8 @@ import numpy as np
 
 from kinrec.errors import InputError
 
-__all__ = ["UNIT_CANDIDATES", "DepthCheckConfig", "DepthUnitWarning", "check_depth_units", "likely_scale"]
+__all__ = ["SHIFTED_SCALE", "UNIT_CANDIDATES", "DepthCheckConfig", "DepthUnitWarning", "check_depth_units",
+           "likely_scale"]
 
 
 class DepthUnitWarning(UserWarning):
@@ -40,30 +40,25 @@ class DepthCheckConfig:
     """Metres. A suggested unit must put the median here: where table-top scenes are recorded."""
 
 
-# (metres per unit, name) tried when the assumed unit fails; ordered by how common they are.
+# (metres per unit, name) tried when the assumed unit fails, most common first: OpenNI/RealSense/
+# Azure Kinect/GraspNet millimetres, YCB-Video/T-LESS/BOP 0.1 mm, RealSense L515 0.25 mm, centimetres.
 UNIT_CANDIDATES: tuple[tuple[float, str], ...] = (
     (0.001, "1 mm"),
     (0.0001, "0.1 mm"),
     (0.00025, "0.25 mm"),
     (0.01, "1 cm"),
-    (0.000125, "1/8 mm (depth shifted left by 3 bits)"),
-    (1e-5, "10 micrometre"),
 )
+SHIFTED_SCALE = 0.000125  # OpenNI's raw depth: millimetres shifted left by 3 bits
 
 
 def likely_scale(median_units: float, *, shifted: bool = False,
                  config: DepthCheckConfig = DepthCheckConfig()) -> tuple[float, str] | None:
-    """The candidate unit (metres per unit, name) that puts ``median_units`` nearest 1 m within
-    ``config.plausible``, or None. ``shifted``: the values are all multiples of 8 (bit-shifted depth)."""
+    """The most common unit (metres per unit, name) of ``UNIT_CANDIDATES`` that puts ``median_units``
+    within ``config.plausible``, or None. ``shifted``: the values are all multiples of 8 (bit-shifted)."""
     lo, hi = config.plausible
-    if shifted and lo <= median_units * 0.000125 <= hi:
-        return UNIT_CANDIDATES[4]
-    fits = [(abs(math.log(median_units * s)), s, n) for s, n in UNIT_CANDIDATES
-            if lo <= median_units * s <= hi]
-    if not fits:
-        return None
-    _, scale, name = min(fits)
-    return scale, name
+    if shifted and lo <= median_units * SHIFTED_SCALE <= hi:
+        return SHIFTED_SCALE, "1/8 mm (depth shifted left by 3 bits)"
+    return next(((s, n) for s, n in UNIT_CANDIDATES if lo <= median_units * s <= hi), None)
 
 
 def _unit_name(scale: float) -> str:

@@ -20,8 +20,8 @@ from pathlib import Path
 from kinrec.errors import InputError
 
 __all__ = ["AUX_FOLDERS", "FOLDER_PAIRS", "OUTPUT_PATTERN", "PAIR_PATTERNS", "PairPattern", "accepted_names",
-           "frame_stem", "is_auxiliary_image", "is_depth_name", "match_pair", "no_scenes_error",
-           "output_stems", "remove_stale_outputs"]
+           "frame_stem", "is_auxiliary_image", "is_depth_name", "is_pair_or_aux_folder", "match_pair",
+           "no_scenes_error", "output_stems", "remove_stale_outputs"]
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,15 @@ def no_scenes_error(paths: Iterable[str | Path]) -> InputError:
     """The ``InputError`` for inputs that hold no frame, listing every accepted name."""
     where = ", ".join(str(p) for p in paths) or "(no input)"
     return InputError(f"no scenes found; looked for {'; '.join(accepted_names())}", where)
+
+
+def is_pair_or_aux_folder(folder: str | Path) -> bool:
+    """True for a subfolder that belongs to its parent's frames rather than holding frames of its own:
+    the ``rgb/`` or ``depth/`` of a folder pair, or a label/mask folder (``AUX_FOLDERS``)."""
+    folder = Path(folder)
+    if folder.name.lower() in AUX_FOLDERS:
+        return True
+    return any(folder.name in pair and all((folder.parent / f).is_dir() for f in pair) for pair in FOLDER_PAIRS)
 
 
 def is_auxiliary_image(path: str | Path) -> bool:

@@ -89,13 +89,16 @@ def _palette(n: int) -> np.ndarray:
 
 def write_outputs(frame: Frame, seg: Segmentation, out_dir: Path, stem: str) -> list[Path]:
     """Write ``<stem>_object<i>.pcd`` per object and, for organised frames, ``<stem>_labels.png``
-    (16-bit) and ``<stem>_overlay.png``. Returns the paths written."""
+    (16-bit) and ``<stem>_overlay.png``, after removing this stem's outputs of an earlier run
+    (``kinrec.io.naming.remove_stale_outputs``). Returns the paths written."""
+    from kinrec.io.naming import remove_stale_outputs
     from kinrec.io.pcd import write_pcd
 
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create output folder ({exc.strerror})", out_dir) from None
+    remove_stale_outputs(out_dir, stem)
     written = []
     for obj in seg.objects:
         path = out_dir / f"{stem}_object{obj.index}.pcd"
