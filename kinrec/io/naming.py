@@ -178,25 +178,27 @@ def output_stems(paths: Sequence[str | Path]) -> list[tuple[str, bool]]:
     Inputs whose frame stems (``frame_stem``) are equal get their parent folders' names prefixed,
     one more folder at a time until the stems differ (``a/000002-color.png`` and
     ``b/000002-color.png`` -> ``a_000002`` and ``b_000002``); ``prefixed`` says it was done, so the
-    caller can say so. Inputs equal after that (one file given twice) keep a numbered suffix.
+    caller can say so. One file given twice keeps its stem the first time and ``_2`` after.
     """
     paths = [Path(p) for p in paths]
     base = [frame_stem(p) for p in paths]
     stems = list(base)
-    depth = 0
-    while True:
-        counts: dict[str, int] = {}
-        for s in stems:
-            counts[s] = counts.get(s, 0) + 1
-        clash = [i for i, s in enumerate(stems) if counts[s] > 1]
-        if not clash or depth >= 8:
-            break
-        depth += 1
-        for i in clash:
-            parents = [q.name for q in paths[i].resolve().parents][:depth]
-            # Folders named rgb/ or depth/ say nothing about which scene a frame is.
-            parents = [q for q in parents if q and q.lower() not in ("rgb", "color", "depth")] or parents
-            stems[i] = "_".join([*reversed(parents), base[i]])
+    groups: dict[str, list[int]] = {}
+    for i, s in enumerate(base):
+        groups.setdefault(s, []).append(i)
+    for members in groups.values():
+        distinct = {paths[i].resolve() for i in members}
+        if len(distinct) < 2:
+            continue  # one file given twice: numbered below
+        for depth in range(1, 9):
+            prefixed = {i: _prefixed(paths[i], base[i], depth) for i in members}
+            stems_of = {}
+            for i in members:
+                stems_of.setdefault(prefixed[i], set()).add(paths[i].resolve())
+            if all(len(v) == 1 for v in stems_of.values()):
+                break
+        for i in members:
+            stems[i] = prefixed[i]
     seen: dict[str, int] = {}
     out = []
     for s, b in zip(stems, base):
@@ -204,6 +206,14 @@ def output_stems(paths: Sequence[str | Path]) -> list[tuple[str, bool]]:
         unique = s if seen[s] == 1 else f"{s}_{seen[s]}"
         out.append((unique, unique != b))
     return out
+
+
+def _prefixed(path: Path, stem: str, depth: int) -> str:
+    """``stem`` with the names of ``depth`` parent folders before it (``rgb/``-like ones left out)."""
+    parents = [q.name for q in path.resolve().parents][:depth]
+    # Folders named rgb/ or depth/ say nothing about which scene a frame is.
+    parents = [q for q in parents if q and q.lower() not in ("rgb", "color", "depth")] or parents
+    return "_".join([*reversed(parents), stem])
 
 
 def remove_stale_outputs(out_dir: str | Path, stem: str) -> list[Path]:
