@@ -64,6 +64,8 @@ FOCAL_RANGE = (1.0, 1e5)
 """Focal lengths (pixels) outside this are no camera: 1e5 px is a 0.5 degree field of view at 1000 px."""
 CENTER_LIMIT = 1e5
 SIZE_LIMIT = 100_000
+MAX_NESTING = 32
+"""Bracket depth: a camera file nests 3 deep (a 3x3 matrix in an object); 100,000 deep is an attack on the parser."""
 SCALE_RANGE = (1e-7, 1.0)
 """Metres per depth unit: 0.1 micrometre to 1 metre covers every integer depth encoding in use."""
 
@@ -251,13 +253,20 @@ def _read_text(path: Path) -> str:
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
             raise InputError(f"camera file is {size} bytes; camera files are small (limit {MAX_FILE_BYTES})", path)
-        return path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError("camera file not found", path) from None
     except IsADirectoryError:
         raise InputError("camera file is a folder", path) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read camera file ({exc})", path) from None
+    # Count bracket depth before parsing (YAML's parser takes seconds on 100,000 levels); brackets
+    # inside strings count too, which only a file no camera wrote would notice.
+    codes = np.frombuffer(text.encode("utf-8", "replace"), dtype=np.uint8)
+    step = np.isin(codes, (ord("["), ord("{"))).astype(np.int32) - np.isin(codes, (ord("]"), ord("}")))
+    if len(step) and int(np.cumsum(step).max()) > MAX_NESTING:
+        raise InputError(f"camera file is nested too deeply to be a camera file (over {MAX_NESTING} levels)", path)
+    return text
 
 
 def _parse_json(path: Path) -> Any:
