@@ -3,17 +3,19 @@
 The format (documented in ``docs/groundtruth.md``) is one JSON file per dataset::
 
     {"scenes": {"<scene file stem>": {
-        "objects": [{"name": str, "category": str?, "mask_labels": [int]?, "bbox": [x0, y0, x1, y1]?,
+        "objects": [{"name": str, "category": str?, "mask_labels": [int]?, "mask": "file.png"?,
+                     "bbox": [x0, y0, x1, y1]?,
                      "centroid": [x, y, z]?, "pose": 4x4?, "visibility": "full|partial|heavy"?,
                      "support": str?}],
         "unknown": [<objects in the same form that no model should know>]?,
         "table_labels": [int]?}}}
 
 ``mask_labels`` are values of the scene PCD's ``label`` field that together form the object (the
-mOSD convention: label // 10 is the object, 1-9 the table). ``load_groundtruth`` validates the whole
-file and raises ``InputError`` naming the file and the JSON path of the first problem;
-``gt_objects`` turns one scene's annotations into point indices, pixel masks and centroids of a
-loaded ``Frame``.
+mOSD convention: label // 10 is the object, 1-9 the table), or of an RGB-D frame's instance-label
+PNG (``kinrec.io.masks``); ``mask`` is a mask PNG of the object, relative to the file.
+``load_groundtruth`` validates the whole file and raises ``InputError`` naming the file and the JSON
+path of the first problem; ``gt_objects`` turns one scene's annotations into point indices, pixel
+masks and centroids of a loaded ``Frame``.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from kinrec.frame import Frame
 VISIBILITIES = ("full", "partial", "heavy")
 GROUNDTRUTH_NAME = "groundtruth.json"
 _OBJECT_KEYS = {"name", "category", "mask_labels", "bbox", "centroid", "pose", "visibility", "support",
-                "color"}
+                "color", "mask"}
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,7 @@ class ObjectAnnotation:
         pose: (4, 4) float64 model -> camera transform, or None.
         visibility: "full", "partial", "heavy" or "" (not given); support: e.g. "table", "stacked".
         extra: any other keys of the object, kept as read.
+        mask_file: a mask PNG of the object (``mask``, relative to the ground-truth file), or None.
     """
 
     name: str
@@ -60,6 +63,7 @@ class ObjectAnnotation:
     visibility: str = ""
     support: str = ""
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
+    mask_file: Path | None = None
 
 
 @dataclass
@@ -234,6 +238,11 @@ class _Checker:
             if bbox[2] < bbox[0] or bbox[3] < bbox[1]:
                 raise self.fail(f"{where}.bbox", f"expected [x0, y0, x1, y1] with x0 <= x1, y0 <= y1, "
                                                  f"got {list(bbox)}")
+        mask_file = None
+        if value.get("mask") is not None:
+            mask_file = self.path.parent / self.string(value["mask"], f"{where}.mask", empty_ok=False)
+            if not mask_file.is_file():
+                raise self.fail(f"{where}.mask", f"mask image {mask_file} not found")
         if value.get("centroid") is not None:
             centroid = self.numbers(value["centroid"], f"{where}.centroid", 3)
         if value.get("pose") is not None:
@@ -247,7 +256,7 @@ class _Checker:
         return ObjectAnnotation(
             name=name, category=text.get("category", ""), color=text.get("color", ""),
             mask_labels=mask_labels, bbox=bbox, centroid=centroid, pose=pose, visibility=visibility,
-            support=text.get("support", ""),
+            support=text.get("support", ""), mask_file=mask_file,
             extra={k: v for k, v in value.items() if k not in _OBJECT_KEYS})
 
     def scene(self, stem: str, value: Any, where: str) -> SceneGroundTruth:
@@ -420,11 +429,31 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
                 bbox = (int(uv[:, 0].min()), int(uv[:, 1].min()), int(uv[:, 0].max()), int(uv[:, 1].max()))
             if centroid is None and len(indices):
                 centroid = frame.points[indices].astype(np.float64).mean(axis=0)
+        elif ann.mask_file is not None:
+            indices, mask, bbox, centroid = _from_mask_file(frame, ann, finite, bbox, centroid)
         out.append(GTObject(
             name=ann.name, category=ann.category, color=ann.color, visibility=ann.visibility,
             support=ann.support, indices=indices, mask=mask, bbox=bbox, centroid=centroid,
             pose=ann.pose, listed_unknown=listed_unknown, annotation=ann))
     return out
+
+
+def _from_mask_file(frame: Frame, ann: ObjectAnnotation, finite: np.ndarray, bbox: Any, centroid: Any
+                    ) -> tuple[np.ndarray, np.ndarray, Any, Any]:
+    """Indices, pixel mask, bbox and centroid of an object given as a mask PNG (``kinrec.io.masks``)."""
+    from kinrec.io.masks import mask_bbox, read_mask_image
+
+    if frame.shape is None:
+        raise InputError(f"ground truth gives a mask image for {ann.name!r} but the scene is not an image "
+                         "(organised) frame", frame.source)
+    pixels = read_mask_image(ann.mask_file, frame.shape).reshape(-1) & finite
+    indices = np.flatnonzero(pixels).astype(np.int64)
+    mask = pixels.reshape(frame.shape)
+    if bbox is None:
+        bbox = mask_bbox(mask)
+    if centroid is None and len(indices):
+        centroid = frame.points[indices].astype(np.float64).mean(axis=0)
+    return indices, mask, bbox, centroid
 
 
 def table_plane(frame: Frame, scene_gt: SceneGroundTruth) -> np.ndarray | None:
