@@ -186,17 +186,21 @@ class _Checker:
         return value
 
     def number(self, value: Any, where: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise self.fail(where, f"expected a finite number, got {value!r}")
-        return float(value)
+        try:  # float() of an integer like 10**400 overflows
+            number = float(value) if isinstance(value, int | float) and not isinstance(value, bool) else math.nan
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number):
+            raise self.fail(where, f"expected a finite number, got {_short(value)}")
+        return number
 
     def int_list(self, value: Any, where: str) -> tuple[int, ...]:
         if not isinstance(value, list):
             raise self.fail(where, f"expected a list of integers, got {_kind(value)}")
         out = []
         for i, v in enumerate(value):
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise self.fail(f"{where}[{i}]", f"expected an integer, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or not -2**31 <= v < 2**31:
+                raise self.fail(f"{where}[{i}]", f"expected a 32-bit integer, got {_short(v)}")
             out.append(int(v))
         return tuple(out)
 
@@ -328,20 +332,10 @@ def load_groundtruth(path: str | Path) -> GroundTruth:
     problem: missing file, invalid JSON, wrong types, a bbox with x1 < x0, a pose that is not rigid,
     an unknown visibility, a label value claimed by two objects.
     """
+    from kinrec.io.textfiles import parse_json, read_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("ground-truth file not found", path) from None
-    except IsADirectoryError:
-        raise InputError("ground truth must be a JSON file, not a folder", path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read ground truth ({exc})", path) from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"ground truth is not valid JSON: {exc.msg} at line {exc.lineno} "
-                         f"column {exc.colno}", path) from None
+    data = parse_json(read_text(path, "ground-truth file", 256 << 20), path, "ground truth")
     return parse_groundtruth(data, path)
 
 
@@ -381,11 +375,9 @@ def find_groundtruth(dataset_dir: str | Path, explicit: str | Path | None = None
 
 
 def _bbox_of_mask(mask: np.ndarray) -> tuple[int, int, int, int] | None:
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
-    if not len(rows):
-        return None
-    return int(cols[0]), int(rows[0]), int(cols[-1]), int(rows[-1])
+    from kinrec.io.masks import mask_bbox
+
+    return mask_bbox(mask)
 
 
 def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: bool = True) -> list[GTObject]:
@@ -441,7 +433,7 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
 def _from_mask_file(frame: Frame, ann: ObjectAnnotation, finite: np.ndarray, bbox: Any, centroid: Any
                     ) -> tuple[np.ndarray, np.ndarray, Any, Any]:
     """Indices, pixel mask, bbox and centroid of an object given as a mask PNG (``kinrec.io.masks``)."""
-    from kinrec.io.masks import mask_bbox, read_mask_image
+    from kinrec.io.masks import read_mask_image
 
     if frame.shape is None:
         raise InputError(f"ground truth gives a mask image for {ann.name!r} but the scene is not an image "
@@ -450,7 +442,7 @@ def _from_mask_file(frame: Frame, ann: ObjectAnnotation, finite: np.ndarray, bbo
     indices = np.flatnonzero(pixels).astype(np.int64)
     mask = pixels.reshape(frame.shape)
     if bbox is None:
-        bbox = mask_bbox(mask)
+        bbox = _bbox_of_mask(mask)
     if centroid is None and len(indices):
         centroid = frame.points[indices].astype(np.float64).mean(axis=0)
     return indices, mask, bbox, centroid

@@ -35,7 +35,6 @@ Every number is checked (finite, in a plausible range), files are size-limited a
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from collections.abc import Mapping
@@ -47,6 +46,7 @@ import numpy as np
 
 from kinrec.errors import InputError
 from kinrec.frame import KINECT_FX, Intrinsics
+from kinrec.io.textfiles import parse_json, read_text
 
 __all__ = ["ACCEPTED_FORMS", "BOP_SCENE_CAMERA", "CAMERA_FILE_NAMES", "CameraParams", "DefaultIntrinsicsWarning",
            "PER_FRAME_CAMERA_FILES", "SEARCH_LEVELS", "camera_from_mapping", "check_depth_scale",
@@ -64,8 +64,6 @@ FOCAL_RANGE = (1.0, 1e5)
 """Focal lengths (pixels) outside this are no camera: 1e5 px is a 0.5 degree field of view at 1000 px."""
 CENTER_LIMIT = 1e5
 SIZE_LIMIT = 100_000
-MAX_NESTING = 32
-"""Bracket depth: a camera file nests 3 deep (a 3x3 matrix in an object); 100,000 deep is an attack on the parser."""
 SCALE_RANGE = (1e-7, 1.0)
 """Metres per depth unit: 0.1 micrometre to 1 metre covers every integer depth encoding in use."""
 
@@ -248,43 +246,14 @@ def camera_from_mapping(obj: Any, path: Path | None = None, *, frame_id: int | N
 
 # ----------------------------------------------------------------------------- reading files
 
-def _read_text(path: Path) -> str:
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise InputError(f"camera file is {size} bytes; camera files are small (limit {MAX_FILE_BYTES})", path)
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("camera file not found", path) from None
-    except IsADirectoryError:
-        raise InputError("camera file is a folder", path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read camera file ({exc})", path) from None
-    # Count bracket depth before parsing (YAML's parser takes seconds on 100,000 levels); brackets
-    # inside strings count too, which only a file no camera wrote would notice.
-    codes = np.frombuffer(text.encode("utf-8", "replace"), dtype=np.uint8)
-    step = np.isin(codes, (ord("["), ord("{"))).astype(np.int32) - np.isin(codes, (ord("]"), ord("}")))
-    if len(step) and int(np.cumsum(step).max()) > MAX_NESTING:
-        raise InputError(f"camera file is nested too deeply to be a camera file (over {MAX_NESTING} levels)", path)
-    return text
-
-
 def _parse_json(path: Path) -> Any:
-    text = _read_text(path)
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"camera file is not valid JSON ({exc.msg} at line {exc.lineno})", path) from None
-    except RecursionError:
-        raise InputError("camera file is nested too deeply to be a camera file", path) from None
-    except ValueError as exc:  # e.g. an integer literal longer than Python converts
-        raise InputError(f"camera file holds an unreadable number ({str(exc)[:60]})", path) from None
+    return parse_json(read_text(path, "camera file", MAX_FILE_BYTES), path, "camera file")
 
 
 def _parse_yaml(path: Path) -> Any:
     import yaml
 
-    text = _read_text(path)
+    text = read_text(path, "camera file", MAX_FILE_BYTES)
     try:
         # ROS writes "---" after a message: take the first document that holds something.
         docs = [d for d in yaml.safe_load_all(text) if d is not None]
