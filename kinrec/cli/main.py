@@ -5,21 +5,127 @@ Exit codes: 0 ok; 1 nothing recognised / evaluation below a requested bar; 2 usa
 
 from __future__ import annotations
 
+import importlib
 import sys
 import warnings
 
 import typer
 from typer import _click as click
+from typer.core import TyperCommand, TyperGroup
 
-from kinrec import __version__
-from kinrec.cli.options import refresh_method_help
 from kinrec.errors import KinrecError
+
+# name -> (module in kinrec.cli, one-line help). Commands are imported only when run or asked for
+# their own --help, so `kinrec --help` and `--version` load neither Open3D nor any command
+# (tests/cli/test_lazy_main.py checks these lines against each module's docstring).
+COMMANDS: dict[str, tuple[str, str]] = {
+    "segment": ("segment", "Segment scenes into tables and the objects standing on them."),
+    "describe": ("describe", "Print a descriptor of whole object views (PCD files)."),
+    "train": ("train", "Learn objects from views into an HDF5 model database."),
+    "recognize": ("recognize", "Find and name objects in scenes against a model database."),
+    "evaluate": ("evaluate", "Score recognition on a dataset against ground truth, with the papers' figures."),
+    "capture": ("capture", "Capture frames from an OpenNI2 device (or convert an .oni recording) to PCD files "
+                           "and/or RGB-D PNGs."),
+    "db": ("db", "Inspect and edit a model database: info, list, show, remove, export."),
+    "render": ("render", "Render a model view or scene to a PNG (planned with the Hough and 2D pipelines)."),
+}
+
+
+def _help(doc: str | None) -> str:
+    """A module docstring as help text: paragraphs kept, the lines inside each joined (rich re-wraps)."""
+    paras = [" ".join(line.strip() for line in p.splitlines()) for p in (doc or "").strip().split("\n\n")]
+    return "\n\n".join(paras)
+
+
+def _build(name: str) -> click.Command:
+    """Import one command's module and turn it into a click command."""
+    module = importlib.import_module(f"kinrec.cli.{COMMANDS[name][0]}")
+    if "kinrec.cli.options" in sys.modules:  # list pipelines registered since the options were made
+        sys.modules["kinrec.cli.options"].refresh_method_help()
+    if name == "db":
+        command = typer.main.get_command(module.app)
+        command.help = _help(module.__doc__)
+    else:
+        single = typer.Typer(add_completion=False, context_settings={"help_option_names": ["-h", "--help"]})
+        single.command(name, help=_help(module.__doc__))(module.command)
+        command = typer.main.get_command(single)
+    command.name = name
+    return command
+
+
+class _LazyCommands(dict):
+    """The group's command table: every name listed at once, each module imported on first use."""
+
+    def __init__(self, eager: dict) -> None:
+        super().__init__(eager)
+        self.order = [*COMMANDS, *(n for n in eager if n not in COMMANDS)]
+
+    def loaded(self, name: str) -> bool:
+        return super().__contains__(name)
+
+    def _load(self, name: str) -> None:
+        if name in COMMANDS and not super().__contains__(name):
+            super().__setitem__(name, _build(name))
+
+    def get(self, name, default=None):  # noqa: ANN001, ANN201
+        self._load(name)
+        return super().get(name, default)
+
+    def __getitem__(self, name: str) -> click.Command:
+        self._load(name)
+        return super().__getitem__(name)
+
+    def __contains__(self, name: object) -> bool:
+        return name in COMMANDS or super().__contains__(name)
+
+    def __iter__(self):  # noqa: ANN204
+        return iter(self.order)
+
+    def __len__(self) -> int:
+        return len(self.order)
+
+    def keys(self):  # noqa: ANN201
+        return list(self.order)
+
+    def items(self):  # noqa: ANN201
+        return [(n, self[n]) for n in self.order]
+
+    def values(self):  # noqa: ANN201
+        return [self[n] for n in self.order]
+
+
+class LazyGroup(TyperGroup):
+    """The root group: lists the commands from ``COMMANDS`` and imports one only when it runs."""
+
+    def __init__(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003
+        super().__init__(*args, **kwargs)
+        self.commands = _LazyCommands(self.commands)
+        self._listing = False
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(self.commands.order)  # TyperGroup's sorts by panel, which would import every command
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        table = self.commands
+        if self._listing and cmd_name in COMMANDS and not table.loaded(cmd_name):
+            short = COMMANDS[cmd_name][1]
+            return TyperCommand(cmd_name, help=short, short_help=short)  # for the listing only
+        return super().get_command(ctx, cmd_name)
+
+    def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        self._listing = True
+        try:
+            super().format_help(ctx, formatter)
+        finally:
+            self._listing = False
+
 
 app = typer.Typer(
     name="kinrec",
     help="Learn household objects from RGB-D views, then find and name them on a table.",
     no_args_is_help=True,
-    add_completion=False,
+    cls=LazyGroup,
+    add_completion=True,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
@@ -29,6 +135,8 @@ _debug = False
 
 def _version(value: bool) -> None:
     if value:
+        from kinrec import __version__
+
         typer.echo(f"kinrec {__version__}")
         raise typer.Exit()
 
@@ -43,29 +151,6 @@ def _root(
     _debug = debug
 
 
-def _help(doc: str | None) -> str:
-    """A module docstring as help text: paragraphs kept, the lines inside each joined (rich re-wraps)."""
-    paras = [" ".join(line.strip() for line in p.splitlines()) for p in (doc or "").strip().split("\n\n")]
-    return "\n\n".join(paras)
-
-
-def _register() -> None:
-    # Imported here so `kinrec --help` stays fast and each command owns its module.
-    from kinrec.cli import capture, db, describe, evaluate, recognize, render, segment, train
-
-    app.command("segment", help=_help(segment.__doc__))(segment.command)
-    app.command("describe", help=_help(describe.__doc__))(describe.command)
-    app.command("train", help=_help(train.__doc__))(train.command)
-    app.command("recognize", help=_help(recognize.__doc__))(recognize.command)
-    app.command("evaluate", help=_help(evaluate.__doc__))(evaluate.command)
-    app.command("capture", help=_help(capture.__doc__))(capture.command)
-    app.add_typer(db.app, name="db", help=_help(db.__doc__))
-    app.command("render", help=_help(render.__doc__))(render.command)
-
-
-_register()
-
-
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
     from kinrec.cli.console import warn
 
@@ -76,7 +161,6 @@ def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns (and, as a script, exits with) the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     warnings.showwarning = _show_warning  # library warnings (e.g. default intrinsics) as one line
-    refresh_method_help()
     try:
         rc = app(args=argv, prog_name="kinrec", standalone_mode=False)
     except KinrecError as exc:
