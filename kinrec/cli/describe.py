@@ -20,6 +20,13 @@ import numpy as np
 import typer
 
 from kinrec.cli.console import console, emit_json
+from kinrec.cli.input_options import (
+    apply_read_options,
+    camera_option,
+    depth_scale_option,
+    intrinsics_option,
+    strict_option,
+)
 from kinrec.errors import InputError
 
 DESCRIPTORS = ("vfh", "vfh-pcl", "crh", "fpfh-hue", "hs-hist")
@@ -28,9 +35,9 @@ NORMAL_SOURCES = ("auto", "file", "estimate")
 
 def _describe(path: Path, descriptor: str, normals_from: str, radius: float) -> dict:
     from kinrec.features import crh, estimate_normals, fpfh_hue, hs_histogram, vfh
-    from kinrec.io.pcd import read_pcd
+    from kinrec.io import load_frame
 
-    frame = read_pcd(path, drop_nan=True)
+    frame = load_frame(path, drop_nan=True)
     points = frame.points
     if normals_from == "file" and frame.normals is None:
         raise InputError("has no normal_x normal_y normal_z fields (use --normals estimate)", path)
@@ -66,7 +73,12 @@ def command(
                                 help="file, estimate, or auto (the file's when it has them)."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
     json_lines: bool = typer.Option(False, "--json", help="One JSON line per view instead of a table."),
+    depth_scale: float | None = depth_scale_option(),
+    intrinsics: str | None = intrinsics_option(),
+    camera: Path | None = camera_option(),
+    strict: bool = strict_option(),
 ) -> None:
+    apply_read_options(depth_scale, intrinsics, camera, strict)
     if descriptor not in DESCRIPTORS:
         raise typer.BadParameter(f"{descriptor!r} is not one of {', '.join(DESCRIPTORS)}",
                                  param_hint="--descriptor")

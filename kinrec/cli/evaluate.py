@@ -16,6 +16,13 @@ from pathlib import Path
 import typer
 
 from kinrec.cli.console import console, emit_json, err_console, note, plain_table
+from kinrec.cli.input_options import (
+    apply_read_options,
+    camera_option,
+    depth_scale_option,
+    intrinsics_option,
+    strict_option,
+)
 from kinrec.cli.options import method_option
 from kinrec.errors import InputError
 from kinrec.evaluate.report import format_figure as fmt
@@ -46,7 +53,12 @@ def command(
     no_plots: bool = typer.Option(False, "--no-plots", help="Skip the PNG plots."),
     jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes for scene datasets (0: one per "
                              "core, at most 4; 1: none)."),
+    depth_scale: float | None = depth_scale_option(),
+    intrinsics: str | None = intrinsics_option(),
+    camera: Path | None = camera_option(),
+    strict: bool = strict_option(),
 ) -> None:
+    apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions
     from kinrec.evaluate.splits import parse_split
@@ -76,6 +88,9 @@ def command(
                           n_jobs=jobs if jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
     out_dir = out if out is not None else Path.cwd() / f"evaluate_{dataset.resolve().name}"
     run = _run_with_progress(dataset, models, options, quiet=json_out)
+    if not run.n_frames:  # an empty report would look like a result
+        why = "; ".join(run.notes[:3])
+        raise InputError(f"no frame could be scored{f' ({why})' if why else ''}", dataset)
     report = write_report(run, out_dir, plots=not no_plots)
     s = report["summary"]
     if json_out:

@@ -12,6 +12,13 @@ from pathlib import Path
 import typer
 
 from kinrec.cli.console import console, emit_json, plain_table
+from kinrec.cli.input_options import (
+    apply_read_options,
+    camera_option,
+    depth_scale_option,
+    intrinsics_option,
+    strict_option,
+)
 from kinrec.cli.options import method_option
 from kinrec.errors import InputError
 from kinrec.recognize import RecognitionResult
@@ -37,7 +44,12 @@ def command(
     oni: Path | None = typer.Option(None, "--oni", help="OpenNI2 recording (.oni) to play back."),
     frames: int | None = typer.Option(None, "--frames", help="Stop a stream after this many frames."),
     vote: int = typer.Option(1, "--vote", help="Multi-frame voting window for streams."),
+    depth_scale: float | None = depth_scale_option(),
+    intrinsics: str | None = intrinsics_option(),
+    camera: Path | None = camera_option(),
+    strict: bool = strict_option(),
 ) -> None:
+    apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.db import ModelDB
     from kinrec.recognize import get_method, load_method_configs, make_recognizer
 
@@ -59,18 +71,22 @@ def command(
     from kinrec.recognize.output import write_recognition_images
 
     any_known = False
-    for path in find_scenes(scenes):
+    from kinrec.io.naming import no_scenes_error, output_stems
+
+    files = find_scenes(scenes)
+    if not files:
+        raise no_scenes_error(scenes)
+    for path, (stem, _) in zip(files, output_stems(files)):
         frame = load_frame(path)
         result = recognizer.recognize(frame, segment=not no_segment)
-        stem = Path(path).stem
         any_known |= any(d.known for d in result.detections)
         if out is not None:
             write_recognition_images(out, stem, frame, result)
-        if json_out:
+        if json_out:  # "scene" is the input path, as segment's
             if not result.detections:
-                emit_json({"scene": stem, "index": None, "ms": result.ms})
+                emit_json({"scene": str(path), "index": None, "ms": result.ms})
             for det in result.detections:
-                rec = det.to_json(stem)
+                rec = det.to_json(str(path))
                 rec["ms"] = {**rec["ms"], **{f"frame_{k}": round(v, 3) for k, v in result.ms.items()}}
                 emit_json(rec)
         else:

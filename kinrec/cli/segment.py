@@ -6,7 +6,9 @@ RoboCup thesis' multi-table detector). Parameters come from SegmentConfig, overr
 FILE.toml (its "segment" table, or top-level keys) and the options below.
 
 With --out DIR: <stem>_object<i>.pcd per object, <stem>_labels.png (16-bit, 0 background, i + 1 =
-object i) and <stem>_overlay.png (objects outlined and numbered). With --json: one line per scene.
+object i) and <stem>_overlay.png (objects outlined and numbered); an earlier run's <stem>_* outputs are
+replaced, and inputs of one name from different folders get the folder prefixed. With --json: one line
+per scene ("scene" is the input path).
 """
 
 from __future__ import annotations
@@ -16,9 +18,15 @@ from pathlib import Path
 
 import typer
 
-from kinrec.cli.console import console, emit_json
+from kinrec.cli.console import console, emit_json, note
+from kinrec.cli.input_options import (
+    apply_read_options,
+    camera_option,
+    depth_scale_option,
+    intrinsics_option,
+    strict_option,
+)
 from kinrec.config import load_config
-from kinrec.errors import InputError
 from kinrec.segment import METHODS, SegmentConfig, segment
 from kinrec.segment.export import segmentation_record, write_outputs
 
@@ -61,18 +69,27 @@ def command(
                                                 help="Table inlier distance (m) [0.01]."),
     height_min: float | None = typer.Option(None, "--height-min", help="Objects start this high (m) [0.01]."),
     height_max: float | None = typer.Option(None, "--height-max", help="Objects end this high (m) [0.5]."),
+    depth_scale: float | None = depth_scale_option(),
+    intrinsics: str | None = intrinsics_option(),
+    camera: Path | None = camera_option(),
+    strict: bool = strict_option(),
 ) -> None:
+    apply_read_options(depth_scale, intrinsics, camera, strict)
     if method not in METHODS:
         raise typer.BadParameter(f"{method!r} is not one of {', '.join(METHODS)}", param_hint="--method")
     cfg = _config(config, {"z_max": z_max, "plane_distance": plane_distance, "height_min": height_min,
                            "height_max": height_max})
+    from kinrec.io.naming import no_scenes_error, output_stems
+
     files = _scenes(scenes)
     if not files:
-        raise InputError("no scenes found", ", ".join(str(s) for s in scenes))
-    for path in files:
+        raise no_scenes_error(scenes)
+    for path, (stem, renamed) in zip(files, output_stems(files)):
         frame = _load(path)
         seg = segment(frame, method, cfg)
-        written = write_outputs(frame, seg, out, path.stem) if out is not None else []
+        written = write_outputs(frame, seg, out, stem) if out is not None else []
+        if renamed and out is not None:
+            note(f"{path}: outputs named {stem}_* (another input has the same name)")
         if json_lines:
             record = segmentation_record(seg, str(path))
             if written:

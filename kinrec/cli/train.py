@@ -15,6 +15,13 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from kinrec.cli.console import console, emit_json, note
+from kinrec.cli.input_options import (
+    apply_read_options,
+    camera_option,
+    depth_scale_option,
+    intrinsics_option,
+    strict_option,
+)
 from kinrec.errors import InputError
 
 
@@ -29,7 +36,12 @@ def command(
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
     config: Path | None = typer.Option(None, "--config", help="TOML file with a \\[describe] table."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary line."),
+    depth_scale: float | None = depth_scale_option(),
+    intrinsics: str | None = intrinsics_option(),
+    camera: Path | None = camera_option(),
+    strict: bool = strict_option(),
 ) -> None:
+    apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.config import load_config
     from kinrec.db import ModelDB, ModelViews
     from kinrec.recognize.calibration import calibrate_arrays

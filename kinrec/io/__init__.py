@@ -13,6 +13,7 @@ from kinrec.frame import Frame, Intrinsics
 from kinrec.io._scan import SkippedFile, canonical_frame_file, frame_kind, scan_folder
 from kinrec.io.naming import is_pair_or_aux_folder
 from kinrec.io.pcd import NotAPointCloudError, PcdHeader, read_pcd, read_pcd_header, write_pcd
+from kinrec.io.read_options import current_read_options
 from kinrec.io.rgbd import (
     CameraParams,
     DefaultIntrinsicsWarning,
@@ -36,7 +37,7 @@ __all__ = [
 
 def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: bool = False,
                intrinsics: Intrinsics | str | None = None, camera: CameraParams | str | Path | None = None,
-               strict: bool = False, root: str | Path | None = None) -> Frame:
+               strict: bool | None = None, root: str | Path | None = None) -> Frame:
     """Read one frame, choosing the reader by the file's name.
 
     - ``*.pcd``: ``read_pcd`` (``depth_scale`` does not apply);
@@ -47,7 +48,8 @@ def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: 
     drop_nan: return only finite points (unorganised, order kept). For RGB-D pairs (``read_rgbd``):
     ``intrinsics`` (``Intrinsics`` or ``"fx,fy,cx,cy"``) and ``camera`` (a camera file of any form of
     ``kinrec.io.camera``) replace the camera file searched beside the frame and up to ``root``;
-    ``strict`` makes a depth unit that looks wrong an error instead of a warning. Raises
+    ``strict`` makes a depth unit that looks wrong an error instead of a warning. Arguments left None
+    take ``kinrec.io.read_options.current_read_options()`` (the CLI's options). Raises
     ``InputError`` naming the file for a missing file, a folder, an unsupported type, or anything the
     reader rejects.
     """
@@ -56,6 +58,11 @@ def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: 
         raise InputError("is a folder; give a frame file (.pcd or .png)", path)
     if not path.exists():
         raise InputError("file not found", path)
+    defaults = current_read_options()
+    depth_scale = defaults.depth_scale if depth_scale is None else depth_scale
+    intrinsics = defaults.intrinsics if intrinsics is None else intrinsics
+    camera = defaults.camera if camera is None else camera
+    strict = defaults.strict if strict is None else strict
     kind = frame_kind(path)
     if kind == "pcd":
         return read_pcd(path, drop_nan=drop_nan)
