@@ -172,16 +172,18 @@ def frame_stem(path: str | Path) -> str:
     return path.stem
 
 
-def output_stems(paths: Sequence[str | Path]) -> list[tuple[str, bool]]:
+def output_stems(paths: Sequence[str | Path], *, by_frame: bool = False) -> list[tuple[str, bool]]:
     """A distinct output stem per input, in order: (stem, prefixed).
 
-    Inputs whose frame stems (``frame_stem``) are equal get their parent folders' names prefixed,
+    The stem is the file's (``scene_rgb`` for ``scene_rgb.png``, what ``segment --out`` has always
+    used), or with ``by_frame`` the frame's (``frame_stem``: ``scene``). Inputs whose stems are
+    equal get their parent folders' names prefixed,
     one more folder at a time until the stems differ (``a/000002-color.png`` and
     ``b/000002-color.png`` -> ``a_000002`` and ``b_000002``); ``prefixed`` says it was done, so the
     caller can say so. One file given twice keeps its stem the first time and ``_2`` after.
     """
     paths = [Path(p) for p in paths]
-    base = [frame_stem(p) for p in paths]
+    base = [frame_stem(p) if by_frame else p.stem for p in paths]
     stems = list(base)
     groups: dict[str, list[int]] = {}
     for i, s in enumerate(base):

@@ -91,10 +91,11 @@ def test_no_scenes_message_lists_every_pattern(tmp_path):
 
 def test_colliding_stems_get_their_folders(tmp_path):
     paths = [tmp_path / "a" / "000002-color.png", tmp_path / "b" / "000002-color.png", tmp_path / "c" / "x.pcd"]
-    assert output_stems(paths) == [("a_000002", True), ("b_000002", True), ("x", False)]
+    assert output_stems(paths, by_frame=True) == [("a_000002", True), ("b_000002", True), ("x", False)]
+    assert output_stems(paths)[:2] == [("a_000002-color", True), ("b_000002-color", True)]
     # Same parent name one level up: the next folder tells them apart; rgb/ says nothing.
     deep = [tmp_path / "s1" / "rgb" / "000001.png", tmp_path / "s2" / "rgb" / "000001.png"]
-    assert [s for s, _ in output_stems(deep)] == ["s1_000001", "s2_000001"]
+    assert [s for s, _ in output_stems(deep, by_frame=True)] == ["s1_000001", "s2_000001"]
     assert output_stems([paths[2], paths[2]]) == [("x", False), ("x_2", True)]
 
 
@@ -117,7 +118,7 @@ def test_colliding_stems_keep_both_outputs(tmp_path):
                                  depth, color))
         write_json(tmp_path / folder / "camera.json", kinrec_camera())
     out = tmp_path / "out"
-    for path, (stem, _) in zip(scenes, output_stems(scenes)):
+    for path, (stem, _) in zip(scenes, output_stems(scenes, by_frame=True)):
         frame = load_frame(path)
         write_outputs(frame, _one_object(frame, np.flatnonzero(frame.finite_mask)[:50]), out, stem)
     names = sorted(p.name for p in out.iterdir())
