@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, ROOT, machine, now  # noqa: E402
 
 ORDER = ["io", "segment", "features", "db", "train", "recognize_views", "recognize_scenes", "evaluate",
-         "capture"]
+         "capture", "cli"]
 
 
 def main() -> None:
