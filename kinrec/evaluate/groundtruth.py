@@ -12,7 +12,8 @@ The format (documented in ``docs/groundtruth.md``) is one JSON file per dataset:
 
 ``mask_labels`` are values of the scene PCD's ``label`` field that together form the object (the
 mOSD convention: label // 10 is the object, 1-9 the table), or of an RGB-D frame's instance-label
-PNG (``kinrec.io.masks``); ``mask`` is a mask PNG of the object, relative to the file.
+PNG (``kinrec.io.masks``); ``mask`` is a mask PNG of the object, relative to the file; an object with
+only a ``bbox`` (in an image frame) is the table-top segmentation's object inside the box.
 ``load_groundtruth`` validates the whole file and raises ``InputError`` naming the file and the JSON
 path of the first problem; ``gt_objects`` turns one scene's annotations into point indices, pixel
 masks and centroids of a loaded ``Frame``.
@@ -391,15 +392,18 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
 
     Returns:
         One ``GTObject`` per annotation, file order. ``indices`` are the finite points whose label is
-        in ``mask_labels`` (so ``frame.select(obj.indices)`` is a NaN-free view of the object; it may
-        be empty when the object has no valid point); ``mask`` their (H, W) pixel mask when the frame
-        is organised; ``bbox`` and ``centroid`` from the annotation when given, else from the mask.
+        in ``mask_labels``, or that the ``mask`` image covers, or (an image frame, ``bbox`` only) of
+        the segmented table-top object with most pixels in the box, cut to it (so
+        ``frame.select(obj.indices)`` is a NaN-free view of the object; it may be empty when the
+        object has no valid point); ``mask`` their (H, W) pixel mask when the frame is organised;
+        ``bbox`` and ``centroid`` from the annotation when given, else from the mask.
 
     Raises:
         InputError: an object has ``mask_labels`` but the frame has no label field.
     """
     annotated = scene_gt.all_objects if include_unknown else [(o, False) for o in scene_gt.objects]
     finite = frame.finite_mask if annotated else None
+    segmented: list[np.ndarray] | None = None  # table-top objects' pixel masks, for box-only annotations
     out: list[GTObject] = []
     for ann, listed_unknown in annotated:
         indices = mask = None
@@ -423,11 +427,47 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
                 centroid = frame.points[indices].astype(np.float64).mean(axis=0)
         elif ann.mask_file is not None:
             indices, mask, bbox, centroid = _from_mask_file(frame, ann, finite, bbox, centroid)
+        elif ann.bbox is not None and frame.shape is not None:
+            if segmented is None:
+                segmented = _segmented_objects(frame)
+            indices, mask = _box_object(frame.shape, segmented, ann.bbox)
+            if centroid is None and indices is not None:
+                centroid = frame.points[indices].astype(np.float64).mean(axis=0)
         out.append(GTObject(
             name=ann.name, category=ann.category, color=ann.color, visibility=ann.visibility,
             support=ann.support, indices=indices, mask=mask, bbox=bbox, centroid=centroid,
             pose=ann.pose, listed_unknown=listed_unknown, annotation=ann))
     return out
+
+
+def _segmented_objects(frame: Frame) -> list[np.ndarray]:
+    """(H, W) bool pixel masks of the objects kinrec's table-top segmentation finds in ``frame``."""
+    from kinrec.segment import segment
+
+    masks = []
+    for obj in segment(frame).objects:
+        mask = np.zeros(frame.shape, dtype=bool)
+        mask.flat[obj.indices] = True
+        masks.append(mask)
+    return masks
+
+
+def _box_object(shape: tuple[int, int], segmented: list[np.ndarray], bbox: tuple[float, ...]
+                ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """An object given by its box only: the segmented object with the most pixels inside the box,
+    cut to the box. Returns (indices (K,) int64, (H, W) bool mask), or (None, None) when no segmented
+    object lies in the box (the object is then located by its box alone)."""
+    h, w = shape
+    u0, v0 = max(0, int(np.floor(bbox[0]))), max(0, int(np.floor(bbox[1])))
+    u1, v1 = min(w - 1, int(np.ceil(bbox[2]))), min(h - 1, int(np.ceil(bbox[3])))
+    box = np.zeros(shape, dtype=bool)
+    box[v0:v1 + 1, u0:u1 + 1] = True
+    inside = [(int((m & box).sum()), k) for k, m in enumerate(segmented)]
+    best = max(inside, default=(0, -1))
+    if best[0] == 0:
+        return None, None
+    mask = segmented[best[1]] & box
+    return np.flatnonzero(mask).astype(np.int64), mask
 
 
 def _from_mask_file(frame: Frame, ann: ObjectAnnotation, finite: np.ndarray, bbox: Any, centroid: Any

@@ -149,3 +149,30 @@ def test_annotated_rgbd_dataset_with_label_pngs_trains_and_evaluates(tmp_path):
     found = [t for t in run.truths if t.detection is not None]
     assert len(found) == 8, json.dumps(run.notes)  # each object segmented and matched to its mask
     assert sum(t.correct for t in found) >= 6, [(t.name, t.predicted) for t in found]
+
+
+def test_box_only_ground_truth_is_the_segmented_object_in_the_box(tmp_path):
+    from kinrec.evaluate.groundtruth import gt_objects, load_groundtruth
+    from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
+    from kinrec.evaluate.splits import parse_split
+    from kinrec.io.masks import mask_bbox
+
+    root = _annotated_dataset(tmp_path / "ds")
+    gt = json.loads((root / "groundtruth.json").read_text())
+    truth_masks = {}
+    for stem, scene in gt["scenes"].items():
+        labels = read_label_image(root / f"{stem}_label.png")
+        for obj in scene["objects"]:
+            value = obj.pop("mask_labels")[0]
+            truth_masks[stem, obj["name"]] = labels == value
+            obj["bbox"] = list(mask_bbox(labels == value))
+    write_json(root / "groundtruth.json", gt)
+
+    loaded = load_groundtruth(root / "groundtruth.json")
+    frame = load_frame(root / "scene00.png")
+    for obj in gt_objects(frame, loaded.scene("scene00")):
+        truth = truth_masks["scene00", obj.name] & frame.image(frame.finite_mask)
+        iou = (obj.mask & truth).sum() / (obj.mask | truth).sum()
+        assert iou > 0.9, (obj.name, iou)
+    run = evaluate_dataset(root, options=EvalOptions(split=parse_split("leave-one-scene-out")))
+    assert run.n_frames == 4 and sum(t.detection is not None for t in run.truths) == 8
