@@ -106,11 +106,19 @@ class GroundTruth:
         return len(self.scenes)
 
     def scene(self, stem_or_path: str | Path) -> SceneGroundTruth | None:
-        """The scene whose key is the stem of ``stem_or_path`` (a stem or a file path), or None."""
+        """The scene whose key is ``stem_or_path``, its file stem, or its RGB-D frame stem
+        (``kinrec.io.naming.frame_stem``: ``000002`` for ``000002-color.png``), or None."""
         key = str(stem_or_path)
         if key in self.scenes:
             return self.scenes[key]
-        return self.scenes.get(Path(key).stem)
+        if Path(key).stem in self.scenes:
+            return self.scenes[Path(key).stem]
+        # An RGB-D frame's name: "000002-color.png" (or the stem "000002-color") is frame "000002".
+        from kinrec.io.naming import frame_stem
+
+        path = Path(key)
+        image = path if path.suffix.lower() == ".png" else path.with_name(path.name + ".png")
+        return self.scenes.get(frame_stem(image))
 
     @property
     def names(self) -> list[str]:

@@ -176,3 +176,12 @@ def test_box_only_ground_truth_is_the_segmented_object_in_the_box(tmp_path):
         assert iou > 0.9, (obj.name, iou)
     run = evaluate_dataset(root, options=EvalOptions(split=parse_split("leave-one-scene-out")))
     assert run.n_frames == 4 and sum(t.detection is not None for t in run.truths) == 8
+
+
+def test_ground_truth_scenes_are_found_by_frame_stem():
+    from kinrec.evaluate.groundtruth import parse_groundtruth
+
+    gt = parse_groundtruth({"scenes": {"000002": {"objects": []}, "learn3": {"objects": []}}})
+    for key in ("000002", "000002-color", "000002-color.png", "000002_rgb", "000002.color.png", "d/000002-depth.png"):
+        assert gt.scene(key) is gt.scenes["000002"], key
+    assert gt.scene("learn3.pcd") is gt.scenes["learn3"] and gt.scene("other") is None
