@@ -162,3 +162,14 @@ def test_every_frame_reading_command_has_the_options(capsys, monkeypatch):
         out = capsys.readouterr().out
         for option in ("--depth-scale", "--intrinsics", "--camera", "--strict"):
             assert option in out, (name, option)
+
+
+def test_shell_completion_is_on_and_completes_command_names():
+    import os
+
+    kinrec = str(Path(sys.executable).with_name("kinrec"))
+    script = subprocess.run([kinrec, "--show-completion", "bash"], capture_output=True, text=True, timeout=120)
+    assert script.returncode == 0 and "_kinrec_completion" in script.stdout
+    env = {**os.environ, "_KINREC_COMPLETE": "complete_bash", "COMP_WORDS": "kinrec eva", "COMP_CWORD": "1"}
+    done = subprocess.run([kinrec], capture_output=True, text=True, timeout=120, env=env)
+    assert done.stdout.split() == ["evaluate"]
