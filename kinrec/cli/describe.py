@@ -27,48 +27,20 @@ from kinrec.cli.input_options import (
     intrinsics_option,
     strict_option,
 )
-from kinrec.errors import InputError
-
-DESCRIPTORS = ("vfh", "vfh-pcl", "crh", "fpfh-hue", "hs-hist")
-NORMAL_SOURCES = ("auto", "file", "estimate")
 
 
 def _describe(path: Path, descriptor: str, normals_from: str, radius: float) -> dict:
-    from kinrec.features import crh, estimate_normals, fpfh_hue, hs_histogram, vfh
     from kinrec.io import load_frame
+    from kinrec.recognize.description import describe_whole_view
 
-    frame = load_frame(path, drop_nan=True)
-    points = frame.points
-    if normals_from == "file" and frame.normals is None:
-        raise InputError("has no normal_x normal_y normal_z fields (use --normals estimate)", path)
-    use_file = frame.normals is not None and normals_from in ("auto", "file")
-    colors = frame.colors
-    if descriptor in ("fpfh-hue", "hs-hist") and colors is None:
-        raise InputError(f"has no colour (rgb/rgba field), needed for {descriptor}", path)
-    if descriptor == "hs-hist":
-        values = hs_histogram(colors).ravel()
-        return {"file": str(path), "descriptor": descriptor, "n_points": len(points), "normals": None,
-                "values": values}
-    if len(points) < 3:
-        raise InputError(f"has {len(points)} finite points; a descriptor needs at least 3", path)
-    normals = (np.asarray(frame.normals, dtype=np.float32) if use_file
-               else estimate_normals(points, radius=radius))
-    ok = np.isfinite(normals).all(axis=1)
-    points, normals = points[ok], normals[ok]
-    if len(points) < 3:
-        raise InputError(f"only {len(points)} points have a finite normal (try a larger --radius)", path)
-    if descriptor == "crh":
-        values = crh(points, normals)
-    else:
-        h = vfh(points, normals, binning="pcl" if descriptor == "vfh-pcl" else "paper")
-        values = fpfh_hue(h, colors[ok]) if descriptor == "fpfh-hue" else h
-    return {"file": str(path), "descriptor": descriptor, "n_points": int(len(points)),
-            "normals": "file" if use_file else f"r={radius:g}", "values": values}
+    d = describe_whole_view(load_frame(path), descriptor, normals_from, radius)
+    return {"file": str(path), "descriptor": descriptor, "n_points": d.n_points, "normals": d.normals,
+            "values": d.values}
 
 
 def command(
     views: list[Path] = typer.Argument(..., metavar="VIEW...", help="Object views (PCD files)."),
-    descriptor: str = typer.Option("vfh", "--descriptor", "-d", help=f"One of {', '.join(DESCRIPTORS)}."),
+    descriptor: str = typer.Option("vfh", "--descriptor", "-d", help="One of the descriptors above."),
     normals: str = typer.Option("auto", "--normals",
                                 help="file, estimate, or auto (the file's when it has them)."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
@@ -79,6 +51,9 @@ def command(
     strict: bool = strict_option(),
 ) -> None:
     apply_read_options(depth_scale, intrinsics, camera, strict)
+    from kinrec.recognize.description import NORMAL_SOURCES
+    from kinrec.recognize.description import VIEW_DESCRIPTORS as DESCRIPTORS
+
     if descriptor not in DESCRIPTORS:
         raise typer.BadParameter(f"{descriptor!r} is not one of {', '.join(DESCRIPTORS)}",
                                  param_hint="--descriptor")

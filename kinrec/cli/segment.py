@@ -27,6 +27,7 @@ from kinrec.cli.input_options import (
     strict_option,
 )
 from kinrec.config import load_config
+from kinrec.io import find_scenes, load_frame
 from kinrec.segment import METHODS, SegmentConfig, segment
 from kinrec.segment.export import segmentation_record, write_outputs
 
@@ -39,22 +40,6 @@ def _config(path: Path | None, overrides: dict) -> SegmentConfig:
         except (tomllib.TOMLDecodeError, UnicodeDecodeError):
             section = None  # load_config reports it
     return load_config(SegmentConfig, path, section=section, overrides=overrides)
-
-
-def _load(path: Path):
-    try:
-        from kinrec.io import load_frame
-    except ImportError:  # pragma: no cover - older io package
-        from kinrec.io.pcd import read_pcd as load_frame
-    return load_frame(path)
-
-
-def _scenes(paths: list[Path]) -> list[Path]:
-    try:
-        from kinrec.io import find_scenes
-    except ImportError:  # pragma: no cover - older io package
-        return paths
-    return find_scenes(paths)
 
 
 def command(
@@ -81,11 +66,11 @@ def command(
                            "height_max": height_max})
     from kinrec.io.naming import no_scenes_error, output_stems
 
-    files = _scenes(scenes)
+    files = find_scenes(scenes)
     if not files:
         raise no_scenes_error(scenes)
     for path, (stem, renamed) in zip(files, output_stems(files)):
-        frame = _load(path)
+        frame = load_frame(path)
         seg = segment(frame, method, cfg)
         written = write_outputs(frame, seg, out, stem) if out is not None else []
         if renamed and out is not None:

@@ -78,7 +78,7 @@ def test_mask_images_and_boxes(tmp_path):
 
 
 def test_groundtruth_object_with_a_mask_file(tmp_path):
-    from kinrec.evaluate.groundtruth import gt_objects, load_groundtruth
+    from kinrec.io.groundtruth import gt_objects, load_groundtruth
 
     depth, color = images()
     write_pair(tmp_path / "s1.png", tmp_path / "s1_depth.png", depth, color)
@@ -151,35 +151,43 @@ def test_annotated_rgbd_dataset_with_label_pngs_trains_and_evaluates(tmp_path):
     assert sum(t.correct for t in found) >= 6, [(t.name, t.predicted) for t in found]
 
 
+def _segmented_masks(frame):  # noqa: ANN001, ANN202 - kinrec's table-top segmentation as pixel masks
+    from kinrec.segment import segment
+
+    masks = []
+    for obj in segment(frame).objects:
+        mask = np.zeros(frame.shape, dtype=bool)
+        mask.flat[obj.indices] = True
+        masks.append(mask)
+    return masks
+
+
 def test_box_only_ground_truth_is_the_segmented_object_in_the_box(tmp_path):
-    from kinrec.evaluate.groundtruth import gt_objects, load_groundtruth
-    from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
-    from kinrec.evaluate.splits import parse_split
+    from kinrec.io.groundtruth import gt_objects, load_groundtruth
     from kinrec.io.masks import mask_bbox
 
-    root = _annotated_dataset(tmp_path / "ds")
+    root = _annotated_dataset(tmp_path / "ds", n_scenes=1)
     gt = json.loads((root / "groundtruth.json").read_text())
+    labels = read_label_image(root / "scene00_label.png")
     truth_masks = {}
-    for stem, scene in gt["scenes"].items():
-        labels = read_label_image(root / f"{stem}_label.png")
-        for obj in scene["objects"]:
-            value = obj.pop("mask_labels")[0]
-            truth_masks[stem, obj["name"]] = labels == value
-            obj["bbox"] = list(mask_bbox(labels == value))
+    for obj in gt["scenes"]["scene00"]["objects"]:
+        value = obj.pop("mask_labels")[0]
+        truth_masks[obj["name"]] = labels == value
+        obj["bbox"] = list(mask_bbox(labels == value))
     write_json(root / "groundtruth.json", gt)
 
     loaded = load_groundtruth(root / "groundtruth.json")
     frame = load_frame(root / "scene00.png")
-    for obj in gt_objects(frame, loaded.scene("scene00")):
-        truth = truth_masks["scene00", obj.name] & frame.image(frame.finite_mask)
+    assert all(o.indices is None for o in gt_objects(frame, loaded.scene("scene00")))  # the box alone
+    for obj in gt_objects(frame, loaded.scene("scene00"), object_masks=_segmented_masks):
+        truth = truth_masks[obj.name] & frame.image(frame.finite_mask)
         iou = (obj.mask & truth).sum() / (obj.mask | truth).sum()
         assert iou > 0.9, (obj.name, iou)
-    run = evaluate_dataset(root, options=EvalOptions(split=parse_split("leave-one-scene-out")))
-    assert run.n_frames == 4 and sum(t.detection is not None for t in run.truths) == 8
+        assert len(obj.indices) == obj.mask.sum() and obj.centroid is not None
 
 
 def test_ground_truth_scenes_are_found_by_frame_stem():
-    from kinrec.evaluate.groundtruth import parse_groundtruth
+    from kinrec.io.groundtruth import parse_groundtruth
 
     gt = parse_groundtruth({"scenes": {"000002": {"objects": []}, "learn3": {"objects": []}}})
     for key in ("000002", "000002-color", "000002-color.png", "000002_rgb", "000002.color.png", "d/000002-depth.png"):

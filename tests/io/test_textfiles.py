@@ -23,7 +23,7 @@ HOSTILE_GT = {
 
 @pytest.mark.parametrize("case", HOSTILE_GT)
 def test_hostile_ground_truth_gives_one_line(tmp_path, case):
-    from kinrec.evaluate.groundtruth import load_groundtruth
+    from kinrec.io.groundtruth import load_groundtruth
 
     text, words = HOSTILE_GT[case]
     path = tmp_path / "groundtruth.json"

@@ -13,7 +13,8 @@ The format (documented in ``docs/groundtruth.md``) is one JSON file per dataset:
 ``mask_labels`` are values of the scene PCD's ``label`` field that together form the object (the
 mOSD convention: label // 10 is the object, 1-9 the table), or of an RGB-D frame's instance-label
 PNG (``kinrec.io.masks``); ``mask`` is a mask PNG of the object, relative to the file; an object with
-only a ``bbox`` (in an image frame) is the table-top segmentation's object inside the box.
+only a ``bbox`` is located by it, or, when ``gt_objects`` is given a segmentation, is the segmented
+object inside the box.
 ``load_groundtruth`` validates the whole file and raises ``InputError`` naming the file and the JSON
 path of the first problem; ``gt_objects`` turns one scene's annotations into point indices, pixel
 masks and centroids of a loaded ``Frame``.
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -389,7 +391,8 @@ def _bbox_of_mask(mask: np.ndarray) -> tuple[int, int, int, int] | None:
     return mask_bbox(mask)
 
 
-def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: bool = True) -> list[GTObject]:
+def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: bool = True,
+               object_masks: Callable[[Frame], list[np.ndarray]] | None = None) -> list[GTObject]:
     """Locate a scene's annotated objects in its frame.
 
     Args:
@@ -397,11 +400,14 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
             scene has ``mask_labels``.
         scene_gt: the scene's annotations.
         include_unknown: also return the objects listed under ``unknown`` (after ``objects``).
+        object_masks: a table-top segmentation, frame -> (H, W) bool masks of the objects found (a
+            later stage's, e.g. ``kinrec.segment``), to give objects annotated by a ``bbox`` only
+            their points; None leaves them located by the box alone (``indices`` None).
 
     Returns:
         One ``GTObject`` per annotation, file order. ``indices`` are the finite points whose label is
-        in ``mask_labels``, or that the ``mask`` image covers, or (an image frame, ``bbox`` only) of
-        the segmented table-top object with most pixels in the box, cut to it (so
+        in ``mask_labels``, or that the ``mask`` image covers, or (``bbox`` only, with ``object_masks``)
+        of the segmented object with most pixels in the box, cut to it (so
         ``frame.select(obj.indices)`` is a NaN-free view of the object; it may be empty when the
         object has no valid point); ``mask`` their (H, W) pixel mask when the frame is organised;
         ``bbox`` and ``centroid`` from the annotation when given, else from the mask.
@@ -435,9 +441,9 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
                 centroid = frame.points[indices].astype(np.float64).mean(axis=0)
         elif ann.mask_file is not None:
             indices, mask, bbox, centroid = _from_mask_file(frame, ann, finite, bbox, centroid)
-        elif ann.bbox is not None and frame.shape is not None:
+        elif ann.bbox is not None and frame.shape is not None and object_masks is not None:
             if segmented is None:
-                segmented = _segmented_objects(frame)
+                segmented = object_masks(frame)
             indices, mask = _box_object(frame.shape, segmented, ann.bbox)
             if centroid is None and indices is not None:
                 centroid = frame.points[indices].astype(np.float64).mean(axis=0)
@@ -446,18 +452,6 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
             support=ann.support, indices=indices, mask=mask, bbox=bbox, centroid=centroid,
             pose=ann.pose, listed_unknown=listed_unknown, annotation=ann))
     return out
-
-
-def _segmented_objects(frame: Frame) -> list[np.ndarray]:
-    """(H, W) bool pixel masks of the objects kinrec's table-top segmentation finds in ``frame``."""
-    from kinrec.segment import segment
-
-    masks = []
-    for obj in segment(frame).objects:
-        mask = np.zeros(frame.shape, dtype=bool)
-        mask.flat[obj.indices] = True
-        masks.append(mask)
-    return masks
 
 
 def _box_object(shape: tuple[int, int], segmented: list[np.ndarray], bbox: tuple[float, ...]
@@ -494,17 +488,3 @@ def _from_mask_file(frame: Frame, ann: ObjectAnnotation, finite: np.ndarray, bbo
     if centroid is None and len(indices):
         centroid = frame.points[indices].astype(np.float64).mean(axis=0)
     return indices, mask, bbox, centroid
-
-
-def table_plane(frame: Frame, scene_gt: SceneGroundTruth) -> np.ndarray | None:
-    """(4,) float64 [a, b, c, d] least-squares plane of the scene's ``table_labels`` points (unit
-    normal, d > 0: the camera above it), or None without table labels or with fewer than 3 points."""
-    if not scene_gt.table_labels or frame.labels is None:
-        return None
-    sel = np.isin(frame.labels, np.asarray(scene_gt.table_labels, dtype=frame.labels.dtype))
-    sel &= frame.finite_mask
-    if sel.sum() < 3:
-        return None
-    from kinrec.segment.geometry import fit_plane
-
-    return fit_plane(frame.points[sel].astype(np.float64))
