@@ -17,7 +17,6 @@ not views: they are returned in ``skipped`` with the reason, so ``train`` can sa
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +26,7 @@ from kinrec.errors import InputError
 from kinrec.frame import Frame
 from kinrec.io._scan import FrameKind, SkippedFile, scan_folder
 from kinrec.io.naming import FOLDER_PAIRS, is_pair_or_aux_folder
+from kinrec.io.textfiles import parse_json, read_text
 
 META_FILE_NAMES = ("object.json", "meta.json")
 
@@ -91,13 +91,7 @@ def read_object_meta(folder: str | Path) -> ObjectMeta:
     path = next((folder / n for n in META_FILE_NAMES if (folder / n).is_file()), None)
     if path is None:
         return ObjectMeta()
-    try:
-        obj = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read object meta file ({exc})", path) from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"object meta file is not valid JSON ({exc.msg} at line {exc.lineno})",
-                         path) from None
+    obj = parse_json(read_text(path, "object meta file", 1 << 20), path, "object meta file")
     if not isinstance(obj, dict):
         raise InputError("object meta file must hold a JSON object", path)
     for key in ("category", "color"):

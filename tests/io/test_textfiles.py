@@ -47,3 +47,13 @@ def test_limits_and_folders(tmp_path):
     inside = tmp_path / "ok.json"
     inside.write_text("[" * MAX_NESTING + "]" * MAX_NESTING)
     assert read_text(inside, "x", 1000)
+
+
+@pytest.mark.parametrize("case", ["deep", "long_int", "syntax"])
+def test_hostile_object_meta_gives_one_line(tmp_path, case):
+    from kinrec.io.datasets import read_object_meta
+
+    (tmp_path / "object.json").write_text(HOSTILE_GT[case][0])
+    with pytest.raises(InputError) as info:
+        read_object_meta(tmp_path)
+    assert "object.json" in str(info.value) and "\n" not in str(info.value)
