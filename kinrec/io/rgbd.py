@@ -24,7 +24,6 @@ image's size (``kinrec.io.camera.default_intrinsics``) are used and a ``DefaultI
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -33,8 +32,8 @@ import numpy as np
 
 from kinrec.errors import InputError
 from kinrec.frame import Frame, Intrinsics
+from kinrec.io import atomic, depth_check, masks, naming
 from kinrec.io import camera as camera_module
-from kinrec.io import depth_check, masks, naming
 from kinrec.io.camera import (  # noqa: F401 - DefaultIntrinsicsWarning re-exported where it lived
     CAMERA_FILE_NAMES,
     CameraParams,
@@ -259,12 +258,9 @@ def read_rgbd(path: str | Path, *, depth_scale: float | None = None,
 # ----------------------------------------------------------------------------- writing
 
 def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
+        atomic.write_bytes(path, data, durable=False)  # as write_pcd: captures write many files
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise InputError(f"cannot write file ({exc.strerror or exc})", path) from None
 
 

@@ -44,26 +44,57 @@ def fit_plane(points: np.ndarray) -> np.ndarray:
 
 def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
                  refit: bool = True, probability: float = 0.99) -> tuple[np.ndarray, np.ndarray]:
-    """Dominant plane of (N, 3) points by RANSAC (Open3D ``segment_plane``, 3-point samples, seeded).
+    """Dominant plane of (N, 3) points by RANSAC (PCL ``RandomSampleConsensus`` + ``SACMODEL_PLANE``).
 
-    At most ``iterations`` samples; fewer once the best plane so far is found with ``probability``
-    (the adaptive stop of PCL's ``RandomSampleConsensus``). With ``refit`` the plane is refitted by
-    least squares to the inliers and the inliers selected again (PCL ``setOptimizeCoefficients(true)``).
-    Returns the oriented (4,) plane and the (N,) bool inlier mask.
+    3-point samples drawn by a NumPy generator seeded with ``seed`` and scored in fixed blocks, so the
+    result is the same on every run and any thread count (Open3D's ``segment_plane`` samples in
+    parallel threads and is not). At most ``iterations`` samples; fewer once the best plane so far is
+    found with ``probability`` (PCL's adaptive stop: k = log(1 - p) / log(1 - w^3), w the best inlier
+    share). With ``refit`` the plane is refitted by least squares to the inliers and the inliers
+    selected again (PCL ``setOptimizeCoefficients(true)``). Returns the oriented (4,) plane and the
+    (N,) bool inlier mask.
     """
     p = np.asarray(points, dtype=np.float64)
-    if len(p) < 3:
+    n = len(p)
+    if n < 3:
         raise ValueError("a plane needs at least 3 points")
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
-    o3d.utility.random.seed(int(seed))
-    model, _ = cloud.segment_plane(distance_threshold=distance, ransac_n=3, num_iterations=int(iterations),
-                                   probability=float(probability))
-    plane = orient_plane(np.asarray(model))
+    rng = np.random.default_rng(int(seed))
+    best_count, best_plane = -1, None
+    needed = float(iterations)
+    done = 0
+    pf = p.astype(np.float32)
+    while done < min(needed, iterations):
+        m = int(min(_RANSAC_BLOCK, iterations - done))
+        sample = rng.integers(0, n, size=(m, 3))
+        a, b, c = p[sample[:, 0]], p[sample[:, 1]], p[sample[:, 2]]
+        normal = np.cross(b - a, c - a)
+        norm = np.linalg.norm(normal, axis=1)
+        ok = norm > 1e-12  # repeated or collinear points give no plane
+        normal[ok] /= norm[ok, None]
+        offset = -np.einsum("ij,ij->i", normal, a)
+        counts = np.zeros(m, dtype=np.int64)
+        if ok.any():
+            dist = np.abs(pf @ normal[ok].T.astype(np.float32) + offset[ok].astype(np.float32))
+            counts[ok] = np.count_nonzero(dist <= distance, axis=0)
+        k = int(np.argmax(counts))  # the first of equals wins
+        if counts[k] > best_count:
+            best_count, best_plane = int(counts[k]), np.append(normal[k], offset[k])
+            w = best_count / n
+            miss = 1.0 - w ** 3
+            needed = iterations if miss >= 1.0 else (0.0 if miss <= 0.0 else
+                                                    math.log(1.0 - probability) / math.log(miss))
+        done += m
+    if best_plane is None or best_count < 3:
+        raise ValueError("no plane among degenerate points")
+    plane = orient_plane(best_plane)
     inliers = np.abs(dot3(p, plane[:3]) + plane[3]) <= distance
     if refit and inliers.sum() >= 3:
         plane = fit_plane(p[inliers])
         inliers = np.abs(dot3(p, plane[:3]) + plane[3]) <= distance
     return plane, inliers
+
+
+_RANSAC_BLOCK = 16  # hypotheses scored together: one (N, 16) distance matrix per block
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -131,11 +162,20 @@ def in_prism(points: np.ndarray, table: TablePlane, height_min: float, height_ma
     return keep
 
 
-def points_in_hull_2d(uv: np.ndarray, hull_uv: np.ndarray) -> np.ndarray:
-    """(N,) bool: 2-D points inside the convex polygon with vertices ``hull_uv`` (M, 2), any winding."""
+def hull_equations(uv: np.ndarray) -> np.ndarray | None:
+    """(F, 3) float64 facets (a, b, c) of the 2-D convex hull of (M, 2) points, a u + b v + c <= 0
+    inside (Qhull), or None for a degenerate set."""
     try:
-        eq = ConvexHull(hull_uv).equations  # (F, 3): n·x + c <= 0 inside
+        return ConvexHull(hull_candidates(np.asarray(uv, dtype=np.float64))).equations
     except (QhullError, ValueError):
+        return None
+
+
+def points_in_hull_2d(uv: np.ndarray, hull_uv: np.ndarray, equations: np.ndarray | None = None) -> np.ndarray:
+    """(N,) bool: 2-D points inside the convex polygon with vertices ``hull_uv`` (M, 2), any winding
+    (or, given, of the hull's ``hull_equations``)."""
+    eq = hull_equations(hull_uv) if equations is None else equations
+    if eq is None:
         return np.zeros(len(uv), dtype=bool)
     u, v = np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1])
     inside = np.ones(len(uv), dtype=bool)
