@@ -27,7 +27,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "capture": ("capture", "Capture frames from an OpenNI2 device (or convert an .oni recording) to PCD files "
                            "and/or RGB-D PNGs."),
     "db": ("db", "Inspect and edit a model database: info, list, show, remove, export."),
-    "render": ("render", "Render a model view or scene to a PNG (planned with the Hough and 2D pipelines)."),
+    "render": ("render", "Render Kinect-like RGB-D views of a mesh, or synthetic table scenes with exact "
+                         "ground truth."),
 }
 
 
