@@ -20,13 +20,20 @@ import numpy as np
 import typer
 
 from kinrec.cli.console import console, emit_json
+from kinrec.cli.input_options import (
+    apply_read_options,
+    camera_option,
+    depth_scale_option,
+    intrinsics_option,
+    strict_option,
+)
 
 
 def _describe(path: Path, descriptor: str, normals_from: str, radius: float) -> dict:
-    from kinrec.io.pcd import read_pcd
+    from kinrec.io import load_frame
     from kinrec.recognize.description import describe_whole_view
 
-    d = describe_whole_view(read_pcd(path), descriptor, normals_from, radius)
+    d = describe_whole_view(load_frame(path), descriptor, normals_from, radius)
     return {"file": str(path), "descriptor": descriptor, "n_points": d.n_points, "normals": d.normals,
             "values": d.values}
 
@@ -38,7 +45,12 @@ def command(
                                 help="file, estimate, or auto (the file's when it has them)."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
     json_lines: bool = typer.Option(False, "--json", help="One JSON line per view instead of a table."),
+    depth_scale: float | None = depth_scale_option(),
+    intrinsics: str | None = intrinsics_option(),
+    camera: Path | None = camera_option(),
+    strict: bool = strict_option(),
 ) -> None:
+    apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.recognize.description import NORMAL_SOURCES
     from kinrec.recognize.description import VIEW_DESCRIPTORS as DESCRIPTORS
 

@@ -13,6 +13,13 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from kinrec.cli.console import console, emit_json, note
+from kinrec.cli.input_options import (
+    apply_read_options,
+    camera_option,
+    depth_scale_option,
+    intrinsics_option,
+    strict_option,
+)
 from kinrec.errors import InputError
 
 
@@ -30,7 +37,12 @@ def command(
                                    "(box, can, mug, bowl, bottle, book) into DATASET first; repeatable."),
     mesh_views: int = typer.Option(80, "--mesh-views", help="Views rendered per --mesh (kinrec render --views)."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary line."),
+    depth_scale: float | None = depth_scale_option(),
+    intrinsics: str | None = intrinsics_option(),
+    camera: Path | None = camera_option(),
+    strict: bool = strict_option(),
 ) -> None:
+    apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.config import load_config
     from kinrec.recognize.config import DescribeConfig
     from kinrec.recognize.training import train_database

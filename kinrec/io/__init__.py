@@ -11,7 +11,9 @@ from pathlib import Path
 from kinrec.errors import InputError
 from kinrec.frame import Frame, Intrinsics
 from kinrec.io._scan import SkippedFile, canonical_frame_file, frame_kind, scan_folder
+from kinrec.io.naming import is_pair_or_aux_folder
 from kinrec.io.pcd import NotAPointCloudError, PcdHeader, read_pcd, read_pcd_header, write_pcd
+from kinrec.io.read_options import current_read_options
 from kinrec.io.rgbd import (
     CameraParams,
     DefaultIntrinsicsWarning,
@@ -33,7 +35,9 @@ __all__ = [
 ]
 
 
-def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: bool = False) -> Frame:
+def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: bool = False,
+               intrinsics: Intrinsics | str | None = None, camera: CameraParams | str | Path | None = None,
+               strict: bool | None = None, root: str | Path | None = None) -> Frame:
     """Read one frame, choosing the reader by the file's name.
 
     - ``*.pcd``: ``read_pcd`` (``depth_scale`` does not apply);
@@ -41,21 +45,32 @@ def load_frame(path: str | Path, *, depth_scale: float | None = None, drop_nan: 
       Object view, ``read_washington`` (unorganised, masked points only);
     - any other ``*.png``: either image of an RGB-D pair, ``read_rgbd``.
 
-    drop_nan: return only finite points (unorganised, order kept). Raises ``InputError`` naming the
-    file for a missing file, a folder, an unsupported type, or anything the reader rejects.
+    drop_nan: return only finite points (unorganised, order kept). For RGB-D pairs (``read_rgbd``):
+    ``intrinsics`` (``Intrinsics`` or ``"fx,fy,cx,cy"``) and ``camera`` (a camera file of any form of
+    ``kinrec.io.camera``) replace the camera file searched beside the frame and up to ``root``;
+    ``strict`` makes a depth unit that looks wrong an error instead of a warning. Arguments left None
+    take ``kinrec.io.read_options.current_read_options()`` (the CLI's options). Raises
+    ``InputError`` naming the file for a missing file, a folder, an unsupported type, or anything the
+    reader rejects.
     """
     path = Path(path)
     if path.is_dir():
         raise InputError("is a folder; give a frame file (.pcd or .png)", path)
     if not path.exists():
         raise InputError("file not found", path)
+    defaults = current_read_options()
+    depth_scale = defaults.depth_scale if depth_scale is None else depth_scale
+    intrinsics = defaults.intrinsics if intrinsics is None else intrinsics
+    camera = defaults.camera if camera is None else camera
+    strict = defaults.strict if strict is None else strict
     kind = frame_kind(path)
     if kind == "pcd":
         return read_pcd(path, drop_nan=drop_nan)
     if kind == "washington":
         return read_washington(path, depth_scale=depth_scale)
     if kind == "rgbd":
-        return read_rgbd(path, depth_scale=depth_scale, drop_nan=drop_nan)
+        return read_rgbd(path, depth_scale=depth_scale, drop_nan=drop_nan, intrinsics=intrinsics, camera=camera,
+                         strict=strict, root=root)
     raise InputError(f"unsupported file type {path.suffix or '(no extension)'!r}: expected a .pcd file, "
                      "an RGB-D .png pair or a Washington RGB-D crop", path)
 
@@ -87,7 +102,7 @@ def find_scenes(paths: str | Path | list[str | Path] | tuple[str | Path, ...], *
             add(entry)
         if recursive:
             for sub in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(".")):
-                if sub.name in ("rgb", "depth") and (folder / "rgb").is_dir() and (folder / "depth").is_dir():
+                if is_pair_or_aux_folder(sub):
                     continue
                 expand(sub)
 
