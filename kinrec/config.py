@@ -9,6 +9,7 @@ knows how to layer overrides onto any of them::
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import types
 import typing
@@ -33,20 +34,45 @@ def _coerce(value: Any, hint: Any, name: str, source: str) -> Any:
             if isinstance(value, str):
                 return value.lower() in ("1", "true", "yes", "on")
             return bool(value)
-        if hint in (int, float, str):
+        if hint is float:
+            number = float(value)
+            if not math.isfinite(number):
+                raise ValueError("not a finite number")
+            return number
+        if hint in (int, str):
             return hint(value)
         if origin is tuple:
+            if args[-1] is not Ellipsis and len(value) != len(args):
+                raise ValueError(f"needs {len(args)} values, got {len(value)}")
             return tuple(_coerce(v, args[0] if args[-1] is Ellipsis else a, name, source)
                          for v, a in zip(value, args if args[-1] is not Ellipsis else [args[0]] * len(value)))
         if isinstance(hint, type) and dataclasses.is_dataclass(hint) and isinstance(value, dict):
             return apply_overrides(hint(), value, source)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"option {name!r}: cannot use {value!r} ({exc})", source) from None
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InputError(f"option {name!r}: cannot use {_short(value)} ({exc})", _where(name, source)) from None
     return value
 
 
-def apply_overrides(cfg: C, overrides: dict[str, Any], source: str = "command line") -> C:
-    """A copy of ``cfg`` with ``overrides`` (keys = field names, dashes allowed) applied."""
+def _where(name: str, source: str) -> str:
+    """What an error names: the TOML file, or the ``--option`` when the value came from the command line."""
+    return f"--{name.replace('_', '-')}" if source == "command line" else source
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def apply_overrides(cfg: C, overrides: dict[str, Any], source: str = "command line",
+                    positive: tuple[str, ...] = ()) -> C:
+    """A copy of ``cfg`` with ``overrides`` (keys = field names, dashes allowed) applied.
+
+    ``positive``: fields that must be > 0 (a length or radius); an override <= 0 raises ``InputError``
+    naming ``source`` (the TOML file, or the ``--option`` on the command line).
+    """
+    if not isinstance(overrides, dict):
+        raise InputError(f"expected a table of options, got {type(overrides).__name__} {_short(overrides)}",
+                         source)
     hints = typing.get_type_hints(type(cfg))
     names = {f.name for f in dataclasses.fields(cfg)}  # type: ignore[arg-type]
     changes = {}
@@ -58,25 +84,39 @@ def apply_overrides(cfg: C, overrides: dict[str, Any], source: str = "command li
             raise InputError(f"unknown option {key!r} for {type(cfg).__name__}; "
                              f"known: {', '.join(sorted(names))}", source)
         changes[field_name] = _coerce(value, hints[field_name], key, source)
+        if field_name in positive and not changes[field_name] > 0:
+            raise InputError(f"{field_name} must be > 0, got {value!r}", _where(field_name, source))
     return dataclasses.replace(cfg, **changes)  # type: ignore[type-var]
 
 
 def load_config(cls: type[C], path: Path | None = None, section: str | None = None,
-                overrides: dict[str, Any] | None = None) -> C:
-    """``cls()`` with the TOML file's ``[section]`` table (or top level) and then ``overrides``."""
+                overrides: dict[str, Any] | None = None, positive: tuple[str, ...] = ()) -> C:
+    """``cls()`` with the TOML file's ``[section]`` table (or top level) and then ``overrides``.
+
+    ``positive`` names fields that must be > 0 (see ``apply_overrides``); every float must be finite.
+    """
     cfg = cls()
     if path is not None:
         try:
-            data = tomllib.loads(Path(path).read_text())
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise InputError("config file not found", path) from None
+        except IsADirectoryError:
+            raise InputError("is a folder, not a TOML config file", path) from None
+        except UnicodeDecodeError:
+            raise InputError("not a TOML config file (not UTF-8 text)", path) from None
+        except OSError as exc:
+            raise InputError(f"cannot read config file ({exc.strerror or exc})", path) from None
         except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"not valid TOML: {exc}", path) from None
+            raise InputError(f"not valid TOML: {' '.join(str(exc).split())}", path) from None
         if section is not None:
             data = data.get(section, {})
-        cfg = apply_overrides(cfg, data, str(path))
+            if not isinstance(data, dict):
+                raise InputError(f"[{section}] must be a table of options, got {type(data).__name__} "
+                                 f"{_short(data)}", path)
+        cfg = apply_overrides(cfg, data, str(path), positive)
     if overrides:
-        cfg = apply_overrides(cfg, overrides)
+        cfg = apply_overrides(cfg, overrides, positive=positive)
     return cfg
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from typing import Any
 
@@ -22,9 +23,29 @@ def _default(obj: Any) -> Any:
     return str(obj)
 
 
+def _finite(obj: Any) -> Any:
+    """``obj`` with every NaN / infinite float (also inside arrays) replaced by None."""
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.ndarray):
+        return _finite(obj.tolist())
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
 def emit_json(record: dict) -> None:
-    """Print one JSON Lines record to stdout (flushed, so pipes see it at once)."""
-    sys.stdout.write(json.dumps(record, default=_default, allow_nan=False) + "\n")
+    """Print one JSON Lines record to stdout (flushed, so pipes see it at once).
+
+    JSON has no NaN or infinity: a non-finite number (an unknown value) is written as ``null``.
+    """
+    try:
+        text = json.dumps(record, default=_default, allow_nan=False)
+    except ValueError:  # a NaN somewhere: the slow path replaces them
+        text = json.dumps(_finite(record), default=_default, allow_nan=False)
+    sys.stdout.write(text + "\n")
     sys.stdout.flush()
 
 

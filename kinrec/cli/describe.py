@@ -14,6 +14,7 @@ descriptor, n_points (the points used), normals and values.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -73,8 +74,8 @@ def command(
     if normals not in NORMAL_SOURCES:
         raise typer.BadParameter(f"{normals!r} is not one of {', '.join(NORMAL_SOURCES)}",
                                  param_hint="--normals")
-    if not radius > 0:
-        raise typer.BadParameter("must be > 0", param_hint="--radius")
+    if not (math.isfinite(radius) and radius > 0):
+        raise typer.BadParameter(f"must be a finite number > 0, got {radius}", param_hint="--radius")
     records = []
     for path in views:
         record = _describe(path, descriptor, normals, radius)

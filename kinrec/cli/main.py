@@ -1,10 +1,14 @@
 """``kinrec`` entry point: wires the sub-commands (one module each) and maps errors to exit codes.
 
-Exit codes: 0 ok; 1 nothing recognised / evaluation below a requested bar; 2 usage or input error.
+Exit codes: 0 ok; 1 nothing recognised / evaluation below a requested bar; 2 usage or input error;
+3 internal error (a bug: one line, ``--debug`` shows the traceback); 130 interrupted. A crash is
+never exit 1, so that scripts can tell it from "nothing recognised". Every error is one stderr line.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
 import warnings
 
@@ -65,32 +69,58 @@ def _register() -> None:
 _register()
 
 
+INTERNAL_ERROR = 3  # exit code of an unexpected exception: a bug, not the user's input
+
+
+def _one_line(text: object) -> str:
+    """A message on one line: a newline (e.g. inside a file name) is shown escaped, as ``\\n``."""
+    return str(text).replace("\r", "\\r").replace("\n", "\\n")
+
+
+def _usage_line(exc: click.exceptions.UsageError) -> str:
+    """click's usage error as one line (its own output is a multi-line box)."""
+    where = f" (see `{exc.ctx.command_path} --help`)" if exc.ctx is not None else ""
+    return f"kinrec: error: {_one_line(exc.format_message())}{where}"
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
     from kinrec.cli.console import warn
 
-    warn(str(message))
+    warn(_one_line(message))
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns (and, as a script, exits with) the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     warnings.showwarning = _show_warning  # library warnings (e.g. default intrinsics) as one line
+    debug = "--debug" in argv
     try:
         rc = app(args=argv, prog_name="kinrec", standalone_mode=False)
     except KinrecError as exc:
-        if _debug or "--debug" in argv:
+        if _debug or debug:
             raise
-        typer.echo(f"kinrec: error: {exc}", err=True)
+        typer.echo(f"kinrec: error: {_one_line(exc)}", err=True)
         rc = exc.exit_code
     except click.exceptions.UsageError as exc:
-        exc.show()
+        typer.echo(_usage_line(exc), err=True)
         rc = 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, click.exceptions.Abort):
         typer.echo("kinrec: interrupted", err=True)
         rc = 130
     except click.exceptions.ClickException as exc:
-        exc.show()
+        typer.echo(f"kinrec: error: {_one_line(exc.format_message())}", err=True)
         rc = exc.exit_code
+    except BrokenPipeError:  # `kinrec ... | head`: the reader left; say nothing more
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - the interpreter's final flush must not fail
+        rc = 141
+    except Exception as exc:  # a bug: one line and its own exit code, never 1 ("nothing recognised")
+        if _debug or debug:
+            raise
+        kind = "out of memory" if isinstance(exc, MemoryError) else f"{type(exc).__name__}: {exc}"
+        typer.echo(f"kinrec: internal error: {_one_line(kind)[:300]} (rerun with --debug for the traceback, "
+                   "and please report it)", err=True)
+        rc = INTERNAL_ERROR
     return 0 if rc is None else int(rc)
 
 

@@ -30,7 +30,9 @@ def _config(path: Path | None, overrides: dict) -> SegmentConfig:
             section = "segment" if "segment" in tomllib.loads(path.read_text()) else None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError):
             section = None  # load_config reports it
-    return load_config(SegmentConfig, path, section=section, overrides=overrides)
+    # Lengths that must be > 0 (a 0 or negative inlier distance gives a NaN plane, not an error).
+    positive = ("z_max", "plane_distance", "height_max", "voxel_leaf", "cluster_tolerance")
+    return load_config(SegmentConfig, path, section=section, overrides=overrides, positive=positive)
 
 
 def _load(path: Path):

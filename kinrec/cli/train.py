@@ -7,6 +7,7 @@ object nearest the camera), the Washington RGB-D layout (category/instance/...),
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -47,7 +48,10 @@ def command(
         raise InputError(f"--binning must be paper or pcl, not {binning!r}")
     if normals not in ("estimate", "file"):
         raise InputError(f"--normals must be estimate or file, not {normals!r}")
-    cfg = load_config(DescribeConfig, config, "describe", {"binning": binning, "normal_radius": radius})
+    if not (math.isfinite(radius) and radius > 0):  # scipy takes |r|: -1 would train at 1 m
+        raise typer.BadParameter(f"must be a finite number > 0, got {radius}", param_hint="--radius")
+    cfg = load_config(DescribeConfig, config, "describe", {"binning": binning, "normal_radius": radius},
+                      positive=("normal_radius",))
     t0 = time.perf_counter()
     gt = groundtruth
     if gt is None and dataset.is_dir():

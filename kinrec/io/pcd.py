@@ -22,6 +22,7 @@ from __future__ import annotations
 import io
 import os
 import re
+import stat
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +44,11 @@ _VALID_SIZES = {"F": (4, 8), "U": (1, 2, 4, 8), "I": (1, 2, 4, 8)}
 _IDENTITY_VIEWPOINT = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 # A header is a few hundred bytes; a file with no DATA line in this many bytes is not a PCD.
 _MAX_HEADER_BYTES = 1 << 16
+# The fields read into a Frame hold one value per point (COUNT 1); pypcd4 renames a counted x to x__0000.
+_SCALAR_FIELDS = ("x", "y", "z", "rgb", "rgba", "r", "g", "b", "normal_x", "normal_y", "normal_z", "label",
+                  "u", "v")
+# LZF turns at most 3 bytes into 264 (a longest back-reference): a larger claimed ratio is a lie.
+_LZF_MAX_RATIO = 88
 
 
 class NotAPointCloudError(InputError):
@@ -170,6 +176,9 @@ def _parse_header(raw: bytes, path: Path) -> PcdHeader:
             raise InputError(f"unsupported PCD field {name!r}: TYPE {t} SIZE {s}", path)
         if c < 1:
             raise InputError(f"malformed PCD header: field {name!r} has COUNT {c}", path)
+        if c != 1 and name in _SCALAR_FIELDS:
+            raise InputError(f"malformed PCD header: field {name!r} has COUNT {c}; it holds one value per "
+                             "point (COUNT 1)", path)
     named = [f for f in fields if f != "_"]  # '_' marks padding, which may repeat
     if len(set(named)) != len(named):
         raise InputError(f"malformed PCD header: repeated field names in FIELDS {' '.join(fields)}", path)
@@ -217,6 +226,12 @@ def _parse_header(raw: bytes, path: Path) -> PcdHeader:
 
 def _read_bytes(path: Path, limit: int | None = None) -> bytes:
     try:
+        # Only regular files: a FIFO or a device (a link to /dev/zero) would hang or never end.
+        mode = os.stat(path).st_mode
+        if stat.S_ISDIR(mode):
+            raise IsADirectoryError
+        if not stat.S_ISREG(mode):
+            raise InputError("not a regular file (a FIFO, device or socket); give a PCD file", path)
         with open(path, "rb") as fp:
             return fp.read() if limit is None else fp.read(limit)
     except FileNotFoundError:
@@ -239,7 +254,13 @@ def read_pcd_header(path: str | Path) -> PcdHeader:
 def _check_payload(header: PcdHeader, raw: bytes, path: Path) -> None:
     """Detect truncated binary / binary_compressed payloads before decoding them."""
     have = len(raw) - header.data_offset
-    if header.data == "binary":
+    if header.data == "ascii":
+        # Size sanity check before parsing: every value takes a character and a separator.
+        least = header.points * 2 * sum(header.counts) - 1
+        if have < least:
+            raise InputError(f"truncated PCD: POINTS {header.points} need at least {least} bytes of ASCII "
+                             f"data, the file has {have}", path)
+    elif header.data == "binary":
         need = header.points * header.point_size
         if have < need:
             raise InputError(f"truncated PCD: POINTS {header.points} need {need} bytes of binary data, "
@@ -256,6 +277,8 @@ def _check_payload(header: PcdHeader, raw: bytes, path: Path) -> None:
         if have - 8 < compressed:
             raise InputError(f"truncated PCD: binary_compressed data has {have - 8} of {compressed} "
                              "compressed bytes", path)
+        if uncompressed > _LZF_MAX_RATIO * compressed:
+            raise InputError(f"corrupt PCD: {compressed} LZF bytes cannot unpack to {uncompressed}", path)
 
 
 def _read_ascii(header: PcdHeader, raw: bytes, path: Path) -> np.ndarray:
