@@ -101,10 +101,13 @@ def main(argv: list[str] | None = None) -> int:
             raise
         typer.echo(f"kinrec: error: {_one_line(exc)}", err=True)
         rc = exc.exit_code
+    except click.exceptions.NoArgsIsHelpError as exc:  # `kinrec db`: the help is the answer
+        exc.show()
+        rc = 2
     except click.exceptions.UsageError as exc:
         typer.echo(_usage_line(exc), err=True)
         rc = 2
-    except (KeyboardInterrupt, click.exceptions.Abort):
+    except (KeyboardInterrupt, typer.Abort):
         typer.echo("kinrec: interrupted", err=True)
         rc = 130
     except click.exceptions.ClickException as exc:
