@@ -25,13 +25,43 @@ from kinrec.errors import InputError
 
 DESCRIPTORS = ("vfh", "vfh-pcl", "crh", "fpfh-hue", "hs-hist")
 NORMAL_SOURCES = ("auto", "file", "estimate")
+# A 640x480 frame has 307,200 points; a view above this is reduced (see ``_reduced``) unless told not to.
+MAX_POINTS = 310_000
 
 
-def _describe(path: Path, descriptor: str, normals_from: str, radius: float) -> dict:
+def _reduced(frame, max_points: int, path: Path):  # noqa: ANN001, ANN202
+    """The frame, or - above ``max_points`` - its voxel grid at the smallest leaf (1, 2, 4... mm) under
+    the cap, saying so: normals on a million points take minutes (memory stays bounded either way)."""
+    from dataclasses import replace
+
+    from kinrec.cli.console import note
+    from kinrec.recognize.description import voxel_grid
+
+    if max_points <= 0 or len(frame) <= max_points:
+        return frame
+    leaf = 0.001
+    while True:
+        extra = [a.astype(np.float64) for a in (frame.colors, frame.normals) if a is not None]
+        points, *means = voxel_grid(frame.points, leaf, *extra)
+        if len(points) <= max_points:
+            break
+        leaf *= 2
+    colors = np.rint(means.pop(0)).astype(np.uint8) if frame.colors is not None else None
+    normals = None
+    if frame.normals is not None:
+        normals = means.pop(0)
+        normals = (normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)).astype(np.float32)
+    note(f"{path}: {len(frame)} points reduced to {len(points)} by a {leaf * 1000:g} mm voxel grid "
+         f"(above --max-points {max_points}; --max-points 0 keeps every point)")
+    return replace(frame, points=points, colors=colors, normals=normals, labels=None, pixels=None)
+
+
+def _describe(path: Path, descriptor: str, normals_from: str, radius: float, max_points: int = 0) -> dict:
     from kinrec.features import crh, estimate_normals, fpfh_hue, hs_histogram, vfh
     from kinrec.io.pcd import read_pcd
 
     frame = read_pcd(path, drop_nan=True)
+    frame = _reduced(frame, max_points, path)
     points = frame.points
     if normals_from == "file" and frame.normals is None:
         raise InputError("has no normal_x normal_y normal_z fields (use --normals estimate)", path)
@@ -67,6 +97,8 @@ def command(
                                 help="file, estimate, or auto (the file's when it has them)."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
     json_lines: bool = typer.Option(False, "--json", help="One JSON line per view instead of a table."),
+    max_points: int = typer.Option(MAX_POINTS, "--max-points",
+                                   help="Views with more points are voxel-reduced first, with a note (0: never)."),
 ) -> None:
     if descriptor not in DESCRIPTORS:
         raise typer.BadParameter(f"{descriptor!r} is not one of {', '.join(DESCRIPTORS)}",
@@ -78,7 +110,7 @@ def command(
         raise typer.BadParameter(f"must be a finite number > 0, got {radius}", param_hint="--radius")
     records = []
     for path in views:
-        record = _describe(path, descriptor, normals, radius)
+        record = _describe(path, descriptor, normals, radius, max_points)
         record["values"] = [float(x) for x in np.asarray(record["values"], dtype=np.float64)]
         if json_lines:
             emit_json({k: v for k, v in record.items() if k != "normals"} | {"normals": record["normals"]})

@@ -25,6 +25,7 @@ from kinrec.evaluate.splits import (
     view_folds,
 )
 from kinrec.frame import Frame
+from kinrec.workers import die_with_parent
 
 MIN_VIEW_POINTS = 10  # describe_points' own minimum: fewer cannot be described
 
@@ -350,6 +351,7 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(scenes: list[_Scene], options: EvalOptions, models: Any = None) -> None:
+    die_with_parent()  # a killed `evaluate --jobs` leaves no workers behind
     _WORKER["scenes"] = scenes
     _WORKER["options"] = options
     _WORKER["models"] = models

@@ -97,6 +97,44 @@ def radius_pairs(points: np.ndarray, radius: float, *, tree: cKDTree | None = No
     return i[keep], j[keep], d2[keep]
 
 
+# Above this many points the neighbour pairs are not all held at once (24 GB at 1 M dense points):
+# the neighbourhoods are gathered a chunk of query points at a time, about _CHUNK_NEIGHBOURS at once.
+_PAIRS_MAX_POINTS = 200_000
+_CHUNK_NEIGHBOURS = 2_000_000
+
+
+def _radius_sums_chunked(pts32: np.ndarray, radius: float, tree: cKDTree, feats: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Per point: neighbour count and the sum of ``feats`` over its radius neighbourhood (itself included).
+
+    The same neighbourhoods as ``radius_pairs`` (PCL's float32 test, the same slightly wider query),
+    found a chunk of points at a time, so memory stays bounded whatever the density. Returns (N,)
+    float64 counts and (N, F) float64 sums.
+    """
+    n = len(pts32)
+    wide = radius * (1 + 1e-5) + 1e-9
+    limit = F32(radius * radius)
+    count = np.zeros(n)
+    sums = np.zeros_like(feats)
+    # Chunk size from the density of a sample: about _CHUNK_NEIGHBOURS neighbours per chunk.
+    sample = pts32[:: max(1, n // 1000)]
+    per_point = max(1.0, float(np.mean(tree.query_ball_point(sample, wide, return_length=True))))
+    step = int(max(256, _CHUNK_NEIGHBOURS // per_point))
+    for start in range(0, n, step):
+        query = pts32[start:start + step]
+        found = cKDTree(query).sparse_distance_matrix(tree, wide, output_type="ndarray")
+        i, j = found["i"].astype(np.intp), found["j"].astype(np.intp)
+        del found
+        d = pts32[j] - query[i]
+        d *= d
+        keep = ((d[:, 0] + d[:, 1]) + d[:, 2]) < limit
+        i, j = i[keep], j[keep]
+        count[start:start + len(query)] = np.bincount(i, minlength=len(query))
+        for c in range(feats.shape[1]):
+            sums[start:start + len(query), c] = np.bincount(i, weights=feats[j, c], minlength=len(query))
+    return count, sums
+
+
 def estimate_normals(points: np.ndarray, *, radius: float | None = None, k: int | None = None,
                      viewpoint: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0),
                      tree: cKDTree | None = None) -> np.ndarray:
@@ -125,7 +163,9 @@ def estimate_normals(points: np.ndarray, *, radius: float | None = None, k: int 
     p = pts32.astype(np.float64) - origin
     tree = cKDTree(pts32) if tree is None else tree
     feats = np.concatenate([p, p[:, [0, 0, 0, 1, 1, 2]] * p[:, [0, 1, 2, 1, 2, 2]]], axis=1)  # (N, 9)
-    if radius is not None:
+    if radius is not None and n > _PAIRS_MAX_POINTS:
+        count, sums = _radius_sums_chunked(pts32, float(radius), tree, feats)
+    elif radius is not None:
         i, j, _ = radius_pairs(pts32, float(radius), tree=tree)
         adj = sparse.coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
         # self + upper + lower triangle of the symmetric neighbourhood relation

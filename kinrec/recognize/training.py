@@ -22,6 +22,7 @@ from kinrec.errors import InputError
 from kinrec.frame import Frame
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import describe_view
+from kinrec.workers import die_with_parent
 
 
 @dataclass(frozen=True)
@@ -104,7 +105,7 @@ def describe_jobs(jobs: list[ViewJob], config: DescribeConfig | None = None, *, 
         for r in results:
             _collect(out, r, progress)
     else:
-        with ProcessPoolExecutor(max_workers=n_jobs) as pool:
+        with ProcessPoolExecutor(max_workers=n_jobs, initializer=die_with_parent) as pool:
             for r in pool.map(_describe_safe, args, chunksize=4):
                 _collect(out, r, progress)
     return out
