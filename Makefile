@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint demo bench clean
+.PHONY: install test lint demo bench fuzz clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -30,6 +30,16 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py
+
+# Not part of `make test`: atheris over the PCD, RGB-D pair, camera and ground-truth readers, each for
+# FUZZ_SECONDS; anything but a clean InputError (or a hang, or > 2 GB) stops with the input in fuzz/crash-*.
+FUZZ_SECONDS ?= 60
+FUZZERS := pcd rgbd camera groundtruth
+fuzz: $(STAMP)
+	$(BIN)/pip install -q -e '.[fuzz]'
+	@for t in $(FUZZERS); do echo "fuzz $$t: $(FUZZ_SECONDS) s"; \
+	  $(BIN)/python fuzz/fuzz_$$t.py -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -timeout=20 \
+	    -artifact_prefix=fuzz/crash-$$t- -print_final_stats=1 || exit 1; done
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
