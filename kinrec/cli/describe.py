@@ -21,10 +21,7 @@ import numpy as np
 import typer
 
 from kinrec.cli.console import console, emit_json
-from kinrec.errors import InputError
 
-DESCRIPTORS = ("vfh", "vfh-pcl", "crh", "fpfh-hue", "hs-hist")
-NORMAL_SOURCES = ("auto", "file", "estimate")
 # A 640x480 frame has 307,200 points; a view above this is reduced (see ``_reduced``) unless told not to.
 MAX_POINTS = 310_000
 
@@ -40,8 +37,8 @@ def _reduced(frame, max_points: int, path: Path):  # noqa: ANN001, ANN202
     if max_points <= 0 or len(frame) <= max_points:
         return frame
     leaf = 0.001
+    extra = [a.astype(np.float64) for a in (frame.colors, frame.normals) if a is not None]
     while True:
-        extra = [a.astype(np.float64) for a in (frame.colors, frame.normals) if a is not None]
         points, *means = voxel_grid(frame.points, leaf, *extra)
         if len(points) <= max_points:
             break
@@ -57,42 +54,18 @@ def _reduced(frame, max_points: int, path: Path):  # noqa: ANN001, ANN202
 
 
 def _describe(path: Path, descriptor: str, normals_from: str, radius: float, max_points: int = 0) -> dict:
-    from kinrec.features import crh, estimate_normals, fpfh_hue, hs_histogram, vfh
     from kinrec.io.pcd import read_pcd
+    from kinrec.recognize.description import describe_whole_view
 
-    frame = read_pcd(path, drop_nan=True)
-    frame = _reduced(frame, max_points, path)
-    points = frame.points
-    if normals_from == "file" and frame.normals is None:
-        raise InputError("has no normal_x normal_y normal_z fields (use --normals estimate)", path)
-    use_file = frame.normals is not None and normals_from in ("auto", "file")
-    colors = frame.colors
-    if descriptor in ("fpfh-hue", "hs-hist") and colors is None:
-        raise InputError(f"has no colour (rgb/rgba field), needed for {descriptor}", path)
-    if descriptor == "hs-hist":
-        values = hs_histogram(colors).ravel()
-        return {"file": str(path), "descriptor": descriptor, "n_points": len(points), "normals": None,
-                "values": values}
-    if len(points) < 3:
-        raise InputError(f"has {len(points)} finite points; a descriptor needs at least 3", path)
-    normals = (np.asarray(frame.normals, dtype=np.float32) if use_file
-               else estimate_normals(points, radius=radius))
-    ok = np.isfinite(normals).all(axis=1)
-    points, normals = points[ok], normals[ok]
-    if len(points) < 3:
-        raise InputError(f"only {len(points)} points have a finite normal (try a larger --radius)", path)
-    if descriptor == "crh":
-        values = crh(points, normals)
-    else:
-        h = vfh(points, normals, binning="pcl" if descriptor == "vfh-pcl" else "paper")
-        values = fpfh_hue(h, colors[ok]) if descriptor == "fpfh-hue" else h
-    return {"file": str(path), "descriptor": descriptor, "n_points": int(len(points)),
-            "normals": "file" if use_file else f"r={radius:g}", "values": values}
+    frame = _reduced(read_pcd(path, drop_nan=True), max_points, path)
+    d = describe_whole_view(frame, descriptor, normals_from, radius)
+    return {"file": str(path), "descriptor": descriptor, "n_points": d.n_points, "normals": d.normals,
+            "values": d.values}
 
 
 def command(
     views: list[Path] = typer.Argument(..., metavar="VIEW...", help="Object views (PCD files)."),
-    descriptor: str = typer.Option("vfh", "--descriptor", "-d", help=f"One of {', '.join(DESCRIPTORS)}."),
+    descriptor: str = typer.Option("vfh", "--descriptor", "-d", help="One of the descriptors above."),
     normals: str = typer.Option("auto", "--normals",
                                 help="file, estimate, or auto (the file's when it has them)."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
@@ -100,6 +73,9 @@ def command(
     max_points: int = typer.Option(MAX_POINTS, "--max-points",
                                    help="Views with more points are voxel-reduced first, with a note (0: never)."),
 ) -> None:
+    from kinrec.recognize.description import NORMAL_SOURCES
+    from kinrec.recognize.description import VIEW_DESCRIPTORS as DESCRIPTORS
+
     if descriptor not in DESCRIPTORS:
         raise typer.BadParameter(f"{descriptor!r} is not one of {', '.join(DESCRIPTORS)}",
                                  param_hint="--descriptor")

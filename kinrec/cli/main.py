@@ -95,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     warnings.showwarning = _show_warning  # library warnings (e.g. default intrinsics) as one line
     debug = "--debug" in argv
-    refresh_method_help()
+    if "--help" in argv or "-h" in argv:
+        refresh_method_help()
     try:
         rc = app(args=argv, prog_name="kinrec", standalone_mode=False)
     except KinrecError as exc:
