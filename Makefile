@@ -25,7 +25,7 @@ lint: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/kinrec segment samples/milk_cartoon_all_small_clorox.pcd
-	$(BIN)/kinrec train samples/train --db models/demo.h5
+	$(BIN)/kinrec train samples/train --db models/demo.h5 --overwrite
 	$(BIN)/kinrec recognize samples/milk_cartoon_all_small_clorox.pcd --db models/demo.h5
 
 bench: $(STAMP)

@@ -20,7 +20,9 @@ from kinrec.errors import InputError
 def command(
     dataset: Path = typer.Argument(..., help="Dataset folder."),
     db: Path = typer.Option(..., "--db", help="Model database (HDF5) to create or extend."),
-    append: bool = typer.Option(False, "--append", help="Add to an existing database instead of replacing it."),
+    append: bool = typer.Option(False, "--append", help="Add to an existing database."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing database (without it, and "
+                                   "without --append, an existing database is an error)."),
     groundtruth: Path | None = typer.Option(None, "--groundtruth", help="Ground-truth file of annotated scenes."),
     jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes (0: one per core, at most 4)."),
     binning: str = typer.Option("paper", "--binning", help="VFH binning: paper or pcl."),
@@ -47,16 +49,19 @@ def command(
         done = train_database(dataset, db, describe=cfg, append=append, groundtruth=groundtruth, n_jobs=jobs,
                               use_file_normals=normals == "file",
                               on_jobs=lambda n: bar.update(task, total=n),
-                              progress=lambda k: bar.advance(task, k))
+                              progress=lambda k: bar.advance(task, k), overwrite=overwrite)
     skipped = done.skipped
     summary = {"db": str(db), "views_added": done.views_added, "views_total": done.views_total,
                "objects": done.objects, "skipped": len(skipped),
                "skipped_reasons": _reasons(skipped), "seconds": round(done.seconds, 3),
                "views_per_second": round(done.views_added / max(done.describe_seconds, 1e-9), 1),
-               "thresholds": {k: v for k, v in done.stats.items() if isinstance(v, float)}}
+               "thresholds": {k: v for k, v in done.stats.items() if isinstance(v, float)},
+               "views_replaced": done.replaced}
     if json_out:
         emit_json(summary)
         return
+    if done.replaced:
+        note(f"replaced the {'damaged database' if done.replaced < 0 else f'{done.replaced} views'} in {db}")
     for path, reason in skipped[:10]:
         note(f"skipped {path}: {reason}")
     if len(skipped) > 10:

@@ -41,12 +41,14 @@ from __future__ import annotations
 
 import contextlib
 import glob
+import hashlib
 import json
 import os
 import re
 import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import IO, Any
@@ -69,6 +71,10 @@ _STR = h5py.string_dtype("utf-8")
 # What h5py/numpy raise on a file whose structure is damaged (datasets of the wrong kind or shape).
 _CORRUPT = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError, AttributeError)
 _TEXT_COLUMNS = ("name", "category", "color", "source", "time", "meta")
+# Every /views column: row shape after the first axis and kind ("str", or a numpy dtype kind).
+_COLUMNS: dict[str, tuple[tuple[int, ...], str]] = {
+    "view_id": ((), "i"), **{c: ((), "str") for c in _TEXT_COLUMNS}, "centroid": ((3,), "f"),
+    "size": ((3,), "f"), "n_points": ((), "i"), "pose": ((4, 4), "f"), "has_normals": ((), "b")}
 _ROW_CHUNK = 256          # views per chunk of the per-view datasets
 _POINT_CHUNK = 4096       # points per chunk of /clouds/* (48 KiB)
 _LOCK_WAIT = 60.0         # s a writer waits for another one before giving up
@@ -110,8 +116,26 @@ def _fsync_dir(directory: Path) -> None:
 
 def _resizable(group: h5py.Group, name: str, tail: tuple[int, ...], dtype: Any, chunk: int,
                fill: Any = None) -> h5py.Dataset:
+    # Fletcher32 checksums every chunk, so HDF5 refuses to read a flipped bit; HDF5 cannot filter
+    # variable-length strings: those carry a content hash instead (``_seal_text``).
+    checksum = h5py.check_string_dtype(np.dtype(dtype)) is None
     return group.create_dataset(name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype,
-                                chunks=(chunk, *tail), fillvalue=fill)
+                                chunks=(chunk, *tail), fillvalue=fill, fletcher32=checksum)
+
+
+def _text_digest(ds: h5py.Dataset) -> str:
+    """SHA-256 of a string dataset's values (each utf-8, NUL-terminated), for ``sha256`` attributes."""
+    h = hashlib.sha256()
+    for value in ds.asstr()[()].tolist() if ds.shape[0] else []:
+        h.update(value.encode("utf-8", "surrogatepass") + b"\0")
+    return h.hexdigest()
+
+
+def _seal_text(f: h5py.File) -> None:
+    """Store the content hash of every text column (checked on open by ``_check_structure``)."""
+    for col in _TEXT_COLUMNS:
+        if col in f["views"]:
+            f[f"views/{col}"].attrs["sha256"] = _text_digest(f[f"views/{col}"])
 
 
 def _extend(ds: h5py.Dataset, values: np.ndarray) -> None:
@@ -179,6 +203,18 @@ def _check_record(r: ViewRecord, i: int) -> None:
                              f"expected {DESCRIPTOR_SIZES[key]}")
 
 
+@dataclass(frozen=True)
+class WriteResult:
+    """What ``ModelDB.write_views`` did: the database, the new views' ids, how many views it holds
+    now, how many an ``overwrite`` replaced (-1: a damaged file) and the stats stored."""
+
+    db: ModelDB
+    view_ids: list[int]
+    n_views: int
+    replaced: int
+    stats: dict[str, Any]
+
+
 class ModelDB:
     """A model database file. Opening checks that it is a kinrec database this version can read.
 
@@ -195,6 +231,7 @@ class ModelDB:
         self.path = Path(path)
         with self._open_read():
             pass
+        self._clean_stale_temps(self._target(), own=False)  # a killed writer's full copy
 
     # -- opening -----------------------------------------------------------------------------
 
@@ -224,6 +261,76 @@ class ModelDB:
         with db._writing(copy=False) as f:
             _init_layout(f)
         return db
+
+    @classmethod
+    def write_views(cls, path: str | os.PathLike[str], records: list[ViewRecord], *, mode: str = "append",
+                    stats: dict[str, Any] | Callable[[ModelViews], dict[str, Any]] | None = None) -> WriteResult:
+        """Store training views at ``path`` in one atomic write, deciding what is there under the lock.
+
+        Args:
+            records: the views to add.
+            mode: ``append`` (create the database if there is none, else add to it), ``new`` (create
+                it; an existing one is an error) or ``overwrite`` (replace an existing kinrec database,
+                of this schema or older, by one holding only ``records``).
+            stats: the calibration to store with them: a dict, or a function of the views stored
+                after the write (old and new), called under the lock, so the thresholds cover exactly
+                what is stored, whatever other writers added meanwhile.
+
+        Whether the file exists is decided inside the lock: two processes creating one database at
+        once both land (the second appends to the first's). Raises ``DatabaseError`` for a newer
+        schema, a foreign or corrupt file (``append``), an existing one (``new``), or a write error.
+        """
+        if mode not in ("append", "new", "overwrite"):
+            raise ValueError(f"mode must be append, new or overwrite, not {mode!r}")
+        records = list(records)
+        for i, r in enumerate(records):
+            _check_record(r, i)
+        path = Path(path)
+        if path.is_dir():
+            raise DatabaseError("is a directory", path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise DatabaseError(f"cannot create its directory: {exc.strerror or exc}", path) from None
+        db = cls.__new__(cls)
+        db.path = path
+        with db._write_lock():
+            target = db._target()
+            exists = target.exists() and target.stat().st_size > 0
+            replaced = 0
+            if exists and mode == "new":
+                raise DatabaseError("already exists (use --append to add to it, or --overwrite to replace it)",
+                                    path)
+            if exists and mode == "overwrite":
+                replaced = db._replaceable_views(target)
+            copy = exists and mode == "append"
+            with db._writing(copy=copy) as f:
+                if not copy:
+                    _init_layout(f)
+                ids = db._append_into(f, records) if records else []
+                if stats is not None:
+                    value = stats(_views_in(f)) if callable(stats) else stats
+                    f["stats"].attrs["json"] = _stats_json(value)
+                n_views = int(f["views/view_id"].shape[0])
+                stored = json.loads(str(f["stats"].attrs["json"]))
+        return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=replaced, stats=stored)
+
+    def _replaceable_views(self, target: Path) -> int:
+        """The number of views of the database ``overwrite`` replaces (-1: unreadable); refuses a
+        foreign file or a newer schema, which no writing command may replace."""
+        if not _is_kinrec_file(target):
+            raise DatabaseError("exists and is not a kinrec model database; not overwriting it "
+                                "(delete it first if it should go)", self.path)
+        try:
+            with h5py.File(target, "r") as f:
+                version = int(f.attrs.get("schema_version", 0))
+                n = int(f["views/view_id"].shape[0])
+        except _CORRUPT:
+            return -1  # a damaged database may be replaced
+        if version > SCHEMA_VERSION:
+            raise DatabaseError(f"schema version {version} is newer than this kinrec writes "
+                                f"({SCHEMA_VERSION}); not replacing it (upgrade kinrec)", self.path)
+        return n
 
     @classmethod
     def open_or_create(cls, path: str | os.PathLike[str]) -> ModelDB:
@@ -274,6 +381,7 @@ class ModelDB:
         missing = [g for g in ("views", "descriptors", "clouds", "stats") if g not in f]
         if missing:
             raise DatabaseError(f"corrupt model database (missing groups {missing})", self.path)
+        self._check_structure(f)
         n = f["views/view_id"].shape[0]
         lengths = {f"views/{k}": f[f"views/{k}"].shape[0] for k in f["views"]}
         lengths.update({f"descriptors/{k}": f[f"descriptors/{k}"].shape[0] for k in f["descriptors"]})
@@ -291,21 +399,67 @@ class ModelDB:
         if flat:
             raise DatabaseError(f"corrupt model database (descriptors {flat} are not 2-D)", self.path)
 
+    def _check_structure(self, f: h5py.File) -> None:
+        """Every dataset and attribute a reader needs, of the right kind and shape, and the text
+        checksums: a damaged file is reported when opened, not as a crash (or silently) later."""
+        def corrupt(problem: str) -> DatabaseError:
+            return DatabaseError(f"corrupt model database ({problem})", self.path)
+
+        views = f["views"]
+        for col, (tail, kind) in _COLUMNS.items():
+            ds = views.get(col)
+            if not isinstance(ds, h5py.Dataset):
+                raise corrupt(f"no dataset /views/{col}")
+            is_text = h5py.check_string_dtype(ds.dtype) is not None
+            if (kind == "str") != is_text or (not is_text and ds.dtype.kind not in {"i": "iu"}.get(kind, kind)) \
+                    or ds.shape[1:] != tail:
+                raise corrupt(f"/views/{col} is {ds.dtype} {ds.shape}, not the {kind} column it should be")
+        for key, ds in f["descriptors"].items():
+            if not isinstance(ds, h5py.Dataset) or ds.ndim != 2 or ds.dtype.kind != "f":
+                raise corrupt(f"/descriptors/{key} is not a 2-D float dataset")
+            if key in DESCRIPTOR_SIZES and ds.shape[1] != DESCRIPTOR_SIZES[key]:
+                raise corrupt(f"/descriptors/{key} has {ds.shape[1]} values per view, {key} has "
+                              f"{DESCRIPTOR_SIZES[key]}")
+        try:
+            next_id = int(f.attrs["next_view_id"])
+        except (KeyError, TypeError, ValueError):
+            raise corrupt("no valid next_view_id attribute") from None
+        ids = views["view_id"][()]
+        if len(ids) and (int(ids.max()) >= next_id or len(np.unique(ids)) != len(ids)):
+            raise corrupt("view ids are repeated or not below next_view_id")
+        try:
+            stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
+        except ValueError:
+            raise corrupt("/stats is not valid JSON") from None
+        if not isinstance(stats, dict):
+            raise corrupt(f"/stats holds a JSON {type(stats).__name__}, not an object")
+        for col in _TEXT_COLUMNS:
+            stored = views[col].attrs.get("sha256")
+            if stored is not None and str(stored) != _text_digest(views[col]):
+                raise corrupt(f"/views/{col} does not match its checksum: the file is damaged")
+        for i, text in enumerate(views["meta"].asstr()[()].tolist()):
+            try:
+                ok = isinstance(json.loads(text), dict)
+            except ValueError:
+                ok = False
+            if not ok:
+                raise corrupt(f"metadata of view {int(ids[i])} is not a JSON object: {text[:40]!r}")
+
     # -- atomic writing ----------------------------------------------------------------------
 
     def _target(self) -> Path:
         """The file a write replaces: through a symlink, the real file (the link stays a link)."""
         return self.path.resolve() if self.path.is_symlink() else self.path
 
-    def _clean_stale_temps(self, target: Path) -> None:
-        """Remove temp files left by writers that died (their pid is gone) or by this process."""
+    def _clean_stale_temps(self, target: Path, own: bool = True) -> None:
+        """Remove temp files left by writers that died (their pid is gone) or (``own``) by this process."""
         prefix = target.name + ".tmp-"
         for p in target.parent.glob(glob.escape(prefix) + "*"):
             m = re.match(r"(\d+)$", p.name[len(prefix):])
             if m is None:
                 continue
             pid = int(m.group(1))
-            if pid == os.getpid() or not _pid_alive(pid):
+            if (own and pid == os.getpid()) or (pid != os.getpid() and not _pid_alive(pid)):
                 with contextlib.suppress(OSError):
                     p.unlink()
 
@@ -373,7 +527,8 @@ class ModelDB:
                 if copy:
                     shutil.copyfile(target, tmp)
                     shutil.copymode(target, tmp)
-                f = h5py.File(tmp, "r+" if copy else "w")
+                # libver "latest": checksummed metadata (object headers, attributes), HDF5 >= 1.10.
+                f = h5py.File(tmp, "r+" if copy else "w", libver="latest")
             except OSError as exc:
                 with contextlib.suppress(OSError):
                     tmp.unlink()
@@ -382,6 +537,7 @@ class ModelDB:
                 try:
                     yield f
                     f.attrs["modified"] = _now()
+                    _seal_text(f)
                 finally:
                     f.close()
                 fd = os.open(tmp, os.O_RDONLY)
@@ -582,18 +738,7 @@ class ModelDB:
     def load(self) -> ModelViews:
         """Every view into memory as arrays (what the recognisers search)."""
         with self._open_read() as f:
-            raw = _read_raw(f)
-            stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
-        v = raw["views"]
-        normals = raw["normals"]
-        if normals is not None and not bool(np.all(v["has_normals"])):
-            normals = None  # ModelViews holds normals for all views or none
-        return ModelViews(
-            names=v["name"], categories=v["category"], colors=v["color"], sources=v["source"],
-            descriptors=raw["descriptors"], centroids=v["centroid"], sizes=v["size"],
-            n_points=v["n_points"], cloud_points=raw["points"], cloud_offsets=raw["offsets"],
-            cloud_normals=normals, poses=v["pose"], stats=stats, view_ids=v["view_id"],
-        )
+            return _views_in(f)
 
     def views_of(self, name: str) -> list[ViewRecord]:
         """The stored views of object ``name`` as records ([] if there is none)."""
@@ -711,6 +856,22 @@ def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return obj.item()
     raise TypeError(f"{type(obj).__name__} is not JSON-able")
+
+
+def _views_in(f: h5py.File) -> ModelViews:
+    """Every view of an open database file as ``ModelViews``."""
+    raw = _read_raw(f)
+    stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
+    v = raw["views"]
+    normals = raw["normals"]
+    if normals is not None and not bool(np.all(v["has_normals"])):
+        normals = None  # ModelViews holds normals for all views or none
+    return ModelViews(
+        names=v["name"], categories=v["category"], colors=v["color"], sources=v["source"],
+        descriptors=raw["descriptors"], centroids=v["centroid"], sizes=v["size"],
+        n_points=v["n_points"], cloud_points=raw["points"], cloud_offsets=raw["offsets"],
+        cloud_normals=normals, poses=v["pose"], stats=stats, view_ids=v["view_id"],
+    )
 
 
 def _read_raw(f: h5py.File) -> dict[str, Any]:

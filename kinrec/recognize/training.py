@@ -214,22 +214,29 @@ class TrainSummary:
     seconds: float
     describe_seconds: float
     stats: dict
+    replaced: int = 0  # views of the database an overwrite replaced (-1: it was damaged)
 
 
 def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None = None, append: bool = False,
                    groundtruth: Path | None = None, n_jobs: int = 0, use_file_normals: bool = False,
                    progress: Callable[[int], None] | None = None,
-                   on_jobs: Callable[[int], None] | None = None) -> TrainSummary:
+                   on_jobs: Callable[[int], None] | None = None, overwrite: bool = False) -> TrainSummary:
     """Describe every view of ``dataset`` (``find_view_jobs``), calibrate every registered method on
     the whole model set (old + new views with ``append``) and write views and thresholds to ``db``
     in one atomic step.
 
     n_jobs: worker processes (0: one per core, at most 4); progress(k): k more views described;
     on_jobs(n): called once with the number of views found, before describing.
+    An existing database is extended with ``append``, replaced with ``overwrite`` (not one of a newer
+    schema), else refused (``DatabaseError``) - checked before describing and again under the lock.
     """
     from kinrec.db import ModelDB
+    from kinrec.errors import DatabaseError
 
     cfg = describe or DescribeConfig()
+    mode = "append" if append else "overwrite" if overwrite else "new"
+    if mode == "new" and db.exists() and not db.is_dir() and db.stat().st_size > 0:
+        raise DatabaseError("already exists (use --append to add to it, or --overwrite to replace it)", db)
     t0 = time.perf_counter()
     view_jobs, skipped = find_view_jobs(dataset, groundtruth)
     if on_jobs is not None:
@@ -241,18 +248,19 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
         raise InputError(f"none of the {len(view_jobs)} views could be described "
                          f"(first problem: {skipped[0][1] if skipped else 'unknown'})", dataset)
     t_describe = time.perf_counter() - t0
-    store = ModelDB(db) if append and db.exists() else ModelDB.create(db, overwrite=True)
-    new = ModelViews.from_records(result.records)
-    old = store.load() if append else None
-    if old is not None and len(old):
-        names = np.concatenate([old.names, new.names])
-        descs = {k: np.concatenate([old.descriptors[k], v]) for k, v in new.descriptors.items()
-                 if k in old.descriptors}
-        everything = names_and_descriptors(descs, names)
-    else:
-        everything = new
-    stats = calibration_stats(everything, cfg)
-    store.append(result.records, stats=stats)
-    return TrainSummary(db=db, views_added=len(result.records), views_total=len(everything),
-                        objects=len(store.list_objects()), skipped=skipped,
-                        seconds=time.perf_counter() - t0, describe_seconds=t_describe, stats=stats)
+    # Create-or-append, calibration and write under one lock: calibrated on exactly what is stored.
+    written = ModelDB.write_views(db, result.records, mode=mode,
+                                  stats=lambda stored: calibration_stats(_calibration_views(stored), cfg))
+    return TrainSummary(db=db, views_added=len(result.records), views_total=written.n_views,
+                        objects=len(written.db.list_objects()), skipped=skipped,
+                        seconds=time.perf_counter() - t0, describe_seconds=t_describe, stats=written.stats,
+                        replaced=written.replaced)
+
+
+def _calibration_views(stored: ModelViews) -> ModelViews:
+    """The stored views as calibration reads them: the descriptor keys every view has (a key added
+    after some views were trained is NaN for them and is left out, as before), names and descriptors."""
+    keys = {k: v for k, v in stored.descriptors.items() if not np.isnan(v).all(axis=1).any()}
+    if len(keys) == len(stored.descriptors):
+        return stored
+    return names_and_descriptors(keys, np.asarray(stored.names))

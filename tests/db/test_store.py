@@ -479,9 +479,9 @@ def test_corrupt_data_in_a_dataset_is_a_database_error(db_path: Path, views) -> 
     db.append(views(n=2))
     with h5py.File(db_path, "r+") as f:
         f["views/meta"][0] = "{not json"
-    db.load()  # load does not read meta
-    with pytest.raises(DatabaseError, match="corrupt"):
-        db.views_of("coke_can_1")
+    for read in (db.load, lambda: db.views_of("coke_can_1")):  # checked on open (issue 14)
+        with pytest.raises(DatabaseError, match="corrupt"):
+            read()
 
 
 # -- atomic writes -----------------------------------------------------------------------------
