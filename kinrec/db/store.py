@@ -28,9 +28,10 @@ existing rows are neither rewritten nor recomputed (adding an object must not re
 A new descriptor key is a new dataset under ``/descriptors``; readers take whatever keys are there,
 so it needs no schema bump.
 
-Writes are atomic: the file is copied to ``<path>.tmp-<pid>`` in the same directory, the copy is
-modified, flushed, fsync'ed and renamed over the original with ``os.replace``. A writer killed
-midway leaves the old file intact; its temp file is removed by the next write. One writer at a
+Writes are atomic: the file is read into memory (HDF5's ``core`` driver), modified there, written
+to ``<path>.tmp-<pid>`` in the same directory, fsync'ed and renamed over the original with
+``os.replace``. A writer killed midway leaves the old file intact; its temp file is removed by the
+next open once its writer is gone. A full disk is one ``DatabaseError`` and leaves the old file. One writer at a
 time: a write holds an exclusive ``flock`` on ``.<name>.lock`` beside the file (removed when the
 write ends), so two processes appending at once both land, one after the other; a writer waits up
 to a minute for another before giving up with an error. Readers take no lock: they see the file
@@ -514,8 +515,13 @@ class ModelDB:
 
     @contextlib.contextmanager
     def _writing(self, copy: bool = True) -> Iterator[h5py.File]:
-        """Under the write lock, yield the database copied aside (or a new empty file), then fsync
-        and rename it over."""
+        """Under the write lock, yield the database (or a new empty one) in memory, then write it
+        beside the file, fsync it and rename it over.
+
+        HDF5 works on an in-memory image (the ``core`` driver, nothing written back); only Python
+        writes the disk. A full disk or a failing device is then one ``OSError`` from ``write``,
+        never an HDF5 I/O error inside ``close`` (which left h5py's objects half-freed: exit 139).
+        """
         with self._write_lock():
             if copy:
                 with self._open_read():  # the file may have changed since it was opened
@@ -524,33 +530,33 @@ class ModelDB:
             self._clean_stale_temps(target)
             tmp = target.with_name(f"{target.name}.tmp-{os.getpid()}")
             try:
-                if copy:
-                    shutil.copyfile(target, tmp)
-                    shutil.copymode(target, tmp)
                 # libver "latest": checksummed metadata (object headers, attributes), HDF5 >= 1.10.
-                f = h5py.File(tmp, "r+" if copy else "w", libver="latest")
+                # No HDF5 file lock: the file is only read into memory (readers may hold it open).
+                f = h5py.File(target if copy else tmp, "r+" if copy else "w", driver="core",
+                              backing_store=False, libver="latest", locking=False)
             except OSError as exc:
-                with contextlib.suppress(OSError):
-                    tmp.unlink()
-                raise DatabaseError(f"cannot write beside it: {_short(exc)}", self.path) from None
+                raise DatabaseError(f"cannot open for writing: {_short(exc)}", self.path) from None
             try:
                 try:
                     yield f
                     f.attrs["modified"] = _now()
                     _seal_text(f)
+                    f.flush()
+                    image = f.id.get_file_image()
                 finally:
                     f.close()
-                fd = os.open(tmp, os.O_RDONLY)
-                try:
-                    os.fsync(fd)
-                finally:
-                    os.close(fd)
+                with open(tmp, "wb") as out:
+                    out.write(image)
+                    out.flush()
+                    os.fsync(out.fileno())
+                if copy:
+                    shutil.copymode(target, tmp)
                 os.replace(tmp, target)
                 _fsync_dir(target.parent)
             except OSError as exc:
                 with contextlib.suppress(OSError):
                     tmp.unlink()
-                raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
+                raise DatabaseError(f"cannot write: {exc.strerror or _short(exc)}", self.path) from None
             except BaseException:
                 with contextlib.suppress(OSError):
                     tmp.unlink()
@@ -817,11 +823,18 @@ class ModelDB:
         if hasattr(out, "write"):
             _write_text(out, info, stats, raw)  # type: ignore[arg-type]
             return
+        # Written aside and renamed: a failure (a full disk, a damaged row) leaves no partial dump.
+        target = Path(out)  # type: ignore[arg-type]
+        tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
         try:
-            with open(out, "w", encoding="utf-8") as stream:  # type: ignore[arg-type]
+            with open(tmp, "w", encoding="utf-8") as stream:
                 _write_text(stream, info, stats, raw)
+            os.replace(tmp, target)
         except OSError as exc:
-            raise DatabaseError(f"cannot write export: {exc.strerror or exc}", out) from None  # type: ignore[arg-type]
+            raise DatabaseError(f"cannot write export: {exc.strerror or exc}", target) from None
+        finally:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
 
     def __repr__(self) -> str:
         return f"ModelDB({str(self.path)!r})"

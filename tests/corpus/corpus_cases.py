@@ -428,7 +428,7 @@ def _damage(path: Path, how: str) -> None:
             del f["descriptors/vfh"]
             f["descriptors"].create_dataset("vfh", data=np.zeros((6, 300), np.float32), maxshape=(None, 300),
                                             chunks=(6, 300))
-        elif how == "descriptor-nan":
+        elif how == "descriptor-nan":  # no view has a vfh (NaN rows: a key none of them has)
             data = f["descriptors/vfh"][()]
             data[:] = np.nan
             f["descriptors/vfh"][...] = data
@@ -467,10 +467,11 @@ def _db_commands(db: Path, out: Path, dataset: Path, scene: Path) -> dict[str, t
         "recognize": ("recognize", str(scene), "--db", str(db), "--json", "--no-segment"),
         "train-append": ("train", str(dataset), "--db", str(db), "--append", "--jobs", "1"),
         "train-replace": ("train", str(dataset), "--db", str(db), "--jobs", "1"),
+        "train-overwrite": ("train", str(dataset), "--db", str(db), "--jobs", "1", "--overwrite"),
     }
 
 
-_WRITERS = ("remove", "train-append", "train-replace")
+_WRITERS = ("remove", "train-append", "train-replace", "train-overwrite")
 
 
 def _db_cases(root: Path, rng: np.random.Generator, dataset: Path, scene: Path) -> list[Case]:
@@ -483,14 +484,19 @@ def _db_cases(root: Path, rng: np.random.Generator, dataset: Path, scene: Path) 
         for command, argv in _db_commands(d / f"{how}.h5", d / f"{how}-export.txt", dataset, scene).items():
             if how == "newer-schema" and command not in _WRITERS + ("info",):
                 continue  # reading a newer schema is refused the same way by every reader: one is enough
-            if how != "newer-schema" and command in ("train-replace",):
-                continue  # replacing a damaged database is allowed (with --overwrite in phase 2)
+            if how == "descriptor-nan" and command in _WRITERS:
+                continue  # a valid database: writing to it changes it, as it should
+            if how != "newer-schema" and command in ("train-replace", "train-overwrite"):
+                continue  # a damaged database may be replaced (--overwrite); without it train refuses any
             path = d / f"{how}-{command}.h5"
             path.write_bytes(base.read_bytes())
             _damage(path, how)
             argv = tuple(str(path) if a == str(d / f"{how}.h5") else a for a in argv)
-            cases.append(Case(id=f"db/{how}/{command}", argv=argv, names=str(path), inputs=(path,), family="db",
-                              tags=frozenset({how, command})))
+            # NaN rows are how a database says a view lacks a descriptor: valid, nothing may crash or
+            # print NaN (recognize finds nothing: exit 1).
+            codes = ((1,) if command == "recognize" else (0,)) if how == "descriptor-nan" else (2,)
+            cases.append(Case(id=f"db/{how}/{command}", argv=argv, codes=codes, names=str(path), inputs=(path,),
+                              family="db", tags=frozenset({how, command})))
     # Random 64-byte corruptions: refused, or (when they hit unused bytes) the same dump as the original.
     size = base.stat().st_size
     reference = ("db", "export", str(base), "-")

@@ -66,9 +66,9 @@ def _strict_json_lines(text: str) -> None:
 def _check(case: Case, rc: int, out: str, err: str) -> None:
     assert "Traceback" not in err, err[-2000:]
     assert rc in case.codes, f"exit {rc}, expected {case.codes}; stderr: {err[-600:]!r}"
-    if rc == 0:
-        if case.argv[-1] != "-" or "--json" in case.argv:
-            _strict_json_lines(out) if "--json" in case.argv else None
+    if rc in (0, 1):  # done, or nothing recognised: no error line, and only strict JSON
+        if "--json" in case.argv:
+            _strict_json_lines(out)
         return
     lines = err.splitlines()
     assert len(lines) == 1, f"{len(lines)} stderr lines: {err[:1000]!r}"
