@@ -182,6 +182,8 @@ class _Checker:
         return value
 
     def number(self, value: Any, where: str) -> float:
+        if isinstance(value, int) and abs(value) > 2**63:  # math.isfinite would overflow converting it
+            raise self.fail(where, f"expected a finite number, got an integer of {len(str(abs(value)))} digits")
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             raise self.fail(where, f"expected a finite number, got {value!r}")
         return float(value)
@@ -192,7 +194,9 @@ class _Checker:
         out = []
         for i, v in enumerate(value):
             if isinstance(v, bool) or not isinstance(v, int):
-                raise self.fail(f"{where}[{i}]", f"expected an integer, got {v!r}")
+                raise self.fail(f"{where}[{i}]", f"expected an integer, got {_short(v)}")
+            if abs(v) >= 2**31:  # pixel coordinates and labels: beyond this numpy's int32 overflows
+                raise self.fail(f"{where}[{i}]", f"integer out of range ({len(str(abs(v)))} digits)")
             out.append(int(v))
         return tuple(out)
 
@@ -333,6 +337,8 @@ def load_groundtruth(path: str | Path) -> GroundTruth:
     except json.JSONDecodeError as exc:
         raise InputError(f"ground truth is not valid JSON: {exc.msg} at line {exc.lineno} "
                          f"column {exc.colno}", path) from None
+    except RecursionError:
+        raise InputError("ground truth JSON is nested too deeply", path) from None
     return parse_groundtruth(data, path)
 
 

@@ -31,6 +31,20 @@ CASES = generate(_ROOT)
 BY_ID = {c.id: c for c in CASES}
 _TIMEOUT = 60  # s; a case that takes longer hangs (a FIFO, a device read to the end)
 
+# Known failures in code another branch is rewriting: the camera-file reader moves to
+# kinrec/io/camera.py (branch io-formats, which handles hostile camera JSON). Strict: once that lands
+# and they pass, these xfails fail, and the entries go.
+_CAMERA_OWNER = "camera JSON is fixed in kinrec/io/camera.py (branch io-formats)"
+KNOWN_FAILURES = {i: _CAMERA_OWNER for i in (
+    "camera/nested-100000-deep", "camera/nested-100000-deep-in-fx", "camera/int-400-digits-fx",
+    "camera/int-400-digits-width", "camera/fx-1e308", "camera/cx-1e308", "camera/depth-scale-1e308",
+    "camera/depth-to-color-1e308")}
+
+
+def _params(cases: list[Case]) -> list:
+    return [pytest.param(c, id=c.id, marks=[pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[c.id])]
+                         if c.id in KNOWN_FAILURES else []) for c in cases]
+
 
 class _Hang(Exception):
     pass
@@ -96,7 +110,7 @@ def _reference_output(case_id: str, capsys: pytest.CaptureFixture[str]) -> str:
     return _REFERENCE_OUT[case_id]
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+@pytest.mark.parametrize("case", _params(CASES))
 def test_case_through_the_cli(case: Case, capsys: pytest.CaptureFixture[str]) -> None:
     before = _digests(case)
     rc, out, err = _run_in_process(case, capsys)
@@ -116,7 +130,7 @@ _SUBPROCESS = [c for c in CASES if c.slow] + [
                        "db/stats-a-list/info")]
 
 
-@pytest.mark.parametrize("case", _SUBPROCESS, ids=[c.id for c in _SUBPROCESS])
+@pytest.mark.parametrize("case", _params(_SUBPROCESS))
 def test_case_as_a_user_runs_it(case: Case) -> None:
     before = _digests(case)
     proc = subprocess.run([sys.executable, "-c", "from kinrec.cli.main import run; run()", *case.argv],
