@@ -123,11 +123,11 @@ def test_case_through_the_cli(case: Case, capsys: pytest.CaptureFixture[str]) ->
     assert _digests(case) == before, "the input file was changed"
 
 
-# The cases that would hang in-process without the fix, plus one of every family, as a user runs them.
-_SUBPROCESS = [c for c in CASES if c.slow] + [
-    BY_ID[i] for i in ("pcd/lie-count3-on-x", "pcd/valid-ascii", "png/depth-8-bit", "camera/nested-100000-deep",
-                       "config/binary", "option/describe-radius-nan", "option/newline-in-bad-file-name",
-                       "db/stats-a-list/info")]
+# As a user runs them (a fresh process each, ~8 s of imports): what would hang without the fix (a FIFO,
+# /dev/zero), and one case of the families whose one line is printed by different code.
+_SUBPROCESS = [BY_ID[i] for i in (
+    "pcd/fifo", "pcd/link-to-dev-zero", "pcd/lie-count3-on-x", "option/newline-in-bad-file-name",
+    "config/binary", "db/stats-a-list/info")]
 
 
 @pytest.mark.parametrize("case", _params(_SUBPROCESS))
