@@ -17,6 +17,7 @@ from db_synthetic import make_view
 
 from kinrec.cli.main import main
 from kinrec.db import ModelDB
+from kinrec.db import export as export_module
 from kinrec.db import store as store_module
 from kinrec.errors import DatabaseError
 from kinrec.frame import Frame
@@ -260,7 +261,7 @@ def test_a_failed_export_leaves_no_partial_file(tmp_path: Path, rng, monkeypatch
         stream.write("# kinrec model database ...\n")
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(store_module, "_write_text", half)
+    monkeypatch.setattr(export_module, "write_text", half)
     with pytest.raises(DatabaseError, match="No space left"):
         ModelDB(path).export_text(out)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.h5"]
