@@ -102,7 +102,9 @@ def main() -> None:
             }
             for name, argv in commands.items():
                 gib, rc, seconds, last = peak_rss(argv)
-                ok = "yes" if gib <= BUDGET_GIB and rc in (0, 1) else "**no**"
+                # exit 1 is "nothing recognised" (the boxes are not in the samples database), not a failure
+                done = rc == 0 or (name == "recognize" and rc == 1)
+                ok = "yes" if gib <= BUDGET_GIB and done else "**no**"
                 rows.append(f"| {name} | {label} ({w}x{h}, {n_finite / 1e6:.2f} M finite) | {gib:.2f} | {rc} | "
                             f"{seconds:.0f} | {ok} | {last[:90]} |")
                 print(rows[-1], flush=True)

@@ -1,4 +1,6 @@
-"""Table-top segmentation on the 45 mOSD learn scenes: object F1 per method and time per frame, beside PCL.
+"""Table-top segmentation on mOSD learn (45 scenes) and dev (11 cluttered scenes): object F1 per method and
+time per frame, beside PCL, and a leave-one-group-out table of how the one colour parameter chosen on the
+other groups carries over to each group.
 
 Scoring (reference README section 6): a ground-truth object (its ``mask_labels`` in the PCD ``label``
 field) and a predicted object match at pixel IoU >= 0.5 over the valid pixels, one-to-one. PCL's two
@@ -26,15 +28,28 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, REFERENCE, median_p90, need_shared, write_section  # noqa: E402
-from _segment_score import GROUPS, Counts, group_of, score_scene  # noqa: E402
+from _segment_score import (  # noqa: E402
+    ALL_GROUPS,
+    DEV_GROUPS,
+    DEV_SCENES,
+    GROUPS,
+    Counts,
+    group_of,
+    score_scene,
+)
 
+from kinrec.frame import Intrinsics  # noqa: E402
 from kinrec.io.pcd import read_pcd  # noqa: E402
 from kinrec.segment import SegmentConfig, segment  # noqa: E402
 
 METHODS = ("auto", "plane", "tables")
 PCL = {"PCL dominant plane (section 2)": "mosd_segment",
        "PCL supervoxels + LCCP (section 6)": "mosd_segment_best"}
-REPEATS = 5
+REPEATS = 3
+# The two parameters set for clutter (SegmentConfig.colour_similarity, handle_max_area): chosen on learn
+# alone, on learn + dev, and group by group in the leave-one-group-out table.
+GRID = [{"colour_similarity": c, "handle_max_area": a} for c in (0.0, 0.2, 0.3, 0.4)
+        for a in (0.0008, 0.0015, 0.003)]
 ABLATIONS = {
     "no crease cuts (crease_angle 179)": {"crease_angle": 179.0},
     "no occluder re-joining": {"occluded_fraction": 1.01},
@@ -47,6 +62,9 @@ ABLATIONS = {
     "depth_jump 0.018": {"depth_jump": 0.018},
     "occluded_fraction 0.6": {"occluded_fraction": 0.6},
     "join_top_tolerance 0.02": {"join_top_tolerance": 0.02},
+    "no colour test when re-joining (colour_similarity 0)": {"colour_similarity": 0.0},
+    "no colour split (colour_split_distance 0)": {"colour_split_distance": 0.0},
+    "colour split at delta E 40, cover 0.85": {"colour_split_distance": 40.0, "colour_split_cover": 0.85},
 }
 N_SCENES = 45
 
@@ -119,11 +137,154 @@ def main() -> None:
     lines += ["", "PCL times are one run per scene in a fresh process (first-call costs included) on a "
               f"2-core Xeon VM; kinrec's are the median of {REPEATS} runs per scene after one warm-up "
               "call, in one process with one thread. The `auto` parameters were chosen on these same "
-              "learn scenes (as PCL's LCCP settings were); no test scenes are available here to check how "
-              "well they carry over."]
+              "learn scenes (as PCL's LCCP settings were), except `colour_similarity` and `handle_max_area` (chosen "
+              "on learn + dev, see the dev section). The colour split's two thresholds were chosen on learn "
+              "among four settings (delta E 40 or 70, cover 0.85 or 0.95: learn F1 0.949, 0.966, 0.982, "
+              "0.987); dev was looked at too (0.929 to 0.950)."]
+    lines += dev_section(frames, labels, gt)
     markdown = "\n".join(lines)
     print(markdown)
     write_section("segment", markdown)
+
+
+def _timed(frame, method: str, cfg: SegmentConfig | None = None):
+    """(segmentation, median ms of REPEATS runs)."""
+    runs = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        seg = segment(frame, method, cfg)
+        runs.append((time.perf_counter() - t0) * 1e3)
+    return seg, float(np.median(runs))
+
+
+def _pcl_dev_labels(folder: str, scene: str, frame) -> np.ndarray:
+    """(N,) PCL's object id per point of a dev scene, from its label PNG; an unorganised scene's points
+    are put on the Kinect grid the reference run re-organised them by (fx = fy = 525, cx = 319.5,
+    cy = 239.5)."""
+    png = cv2.imread(str(REFERENCE / folder / f"{scene}_labels.png"), cv2.IMREAD_UNCHANGED).ravel()
+    if frame.shape is not None:
+        return png
+    out = np.zeros(len(frame), dtype=np.int64)
+    ok = frame.finite_mask
+    uv = np.rint(Intrinsics().project(frame.points[ok])).astype(np.int64)
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < 640) & (uv[:, 1] >= 0) & (uv[:, 1] < 480)
+    idx = np.flatnonzero(ok)[inside]
+    out[idx] = png[uv[inside, 1] * 640 + uv[inside, 0]]
+    return out
+
+
+def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[str]:
+    """The dev table (before and after the dev-driven choice) and the leave-one-group-out table."""
+    gt = json.loads((DATA / "mosd" / "groundtruth_dev.json").read_text())["scenes"]
+    frames, labels = {}, {}
+    for s in DEV_SCENES:
+        frame = read_pcd(DATA / "mosd" / "dev" / f"{s}.pcd")
+        labels[s], frame.labels = frame.labels, None
+        frames[s] = frame
+    # Every scene of learn and dev by name, for the parameter grid.
+    all_frames = {**{f"learn{i}": f for i, f in learn_frames.items()}, **frames}
+    all_labels = {**{f"learn{i}": v for i, v in learn_labels.items()}, **labels}
+    all_gt = {**learn_gt, **gt}
+
+    def score(s: str, point_labels: np.ndarray) -> Counts:
+        return score_scene(point_labels, all_labels[s], [o["mask_labels"] for o in all_gt[s]["objects"]])
+
+    # Per scene and grid point, the scores.
+    grid_counts = {}
+    for k, change in enumerate(GRID):
+        cfg = dataclasses.replace(SegmentConfig(), **change)
+        for s, f in all_frames.items():
+            grid_counts[k, s] = score(s, segment(f, "auto", cfg).point_labels(len(f)))
+        print(f"{change}: scored", flush=True)
+
+    def pooled(k: int, scenes) -> Counts:
+        total = Counts()
+        for s in scenes:
+            total += grid_counts[k, s]
+        return total
+
+    def best(scenes) -> int:
+        # Ties: the stricter colour test, then the smaller handle.
+        return max(range(len(GRID)), key=lambda k: (pooled(k, scenes).f1, GRID[k]["colour_similarity"],
+                                                    -GRID[k]["handle_max_area"]))
+
+    def show(k: int) -> str:
+        return ", ".join(f"{n} {v}" for n, v in GRID[k].items())
+
+    learn_names = [f"learn{i}" for i in learn_frames]
+    on_learn = best(learn_names)
+    defaults = SegmentConfig()
+    default = next(k for k, g in enumerate(GRID) if all(getattr(defaults, n) == v for n, v in g.items()))
+
+    rows = []
+    for name, folder in PCL.items():
+        total, groups = Counts(), {g: Counts() for g in DEV_GROUPS}
+        for s, f in frames.items():
+            c = score(s, _pcl_dev_labels(folder, s, f))
+            total += c
+            groups[group_of(s)] += c
+        ref = "anchor_segment_lccp_dev.json" if "LCCP" in name else "anchor_segment_plane_dev.json"
+        ms = json.loads((REFERENCE / "mosd_dev" / ref).read_text())["overall"]["ms_total"]
+        rows.append((name, total, groups, ms["median"], ms["p90"], ""))
+    load = os.getloadavg()[0]
+    variants = [(f"kinrec `auto`, {show(on_learn)} (chosen on learn)",
+                 dataclasses.replace(SegmentConfig(), **GRID[on_learn])),
+                (f"kinrec `auto`, {show(default)} (default; chosen on learn + dev)", SegmentConfig()),
+                ("kinrec `auto`, default without the colour split",
+                 dataclasses.replace(SegmentConfig(), colour_split_distance=0.0))]
+    for name, cfg in [*variants, ("kinrec `plane`", None), ("kinrec `tables`", None)]:
+        method = "auto" if cfg is not None else name.split("`")[1]
+        segment(frames[DEV_SCENES[0]], method, cfg)  # warm-up
+        total, groups, ms, paths = Counts(), {g: Counts() for g in DEV_GROUPS}, [], set()
+        for s, f in frames.items():
+            seg, t = _timed(f, method, cfg)
+            c = score(s, seg.point_labels(len(f)))
+            total += c
+            groups[group_of(s)] += c
+            ms.append(t)
+            if f.shape is None:
+                paths.add(seg.path if seg.projection is None else f"{seg.path} ({seg.projection.source})")
+        rows.append((name, total, groups, *median_p90(ms), ", ".join(sorted(paths))))
+        print(f"dev {name}: F1 {total.f1:.3f}", flush=True)
+
+    lines = ["", "## Table-top segmentation on cluttered scenes (mOSD dev, 11 scenes, 113 objects)", "",
+             "The dev scenes are of the two groups learn lacks (mixed: test44-54, complex: test56-64); test56 "
+             "and test58 are stored unorganised. Same scoring as above; *under* counts ground-truth objects "
+             "merged into a bigger prediction (one prediction holds at least half of the object), *over* "
+             "those split over several predictions. Load average "
+             f"{load:.1f} on {os.cpu_count()} cores when the dev timing started (other jobs shared the "
+             "machine: kinrec's times are inflated by it; PCL's were measured on the idle machine).", "",
+             "| method | F1 | precision | recall | mixed | complex | under | over | median ms | p90 ms "
+             "| unorganised scenes read as |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, total, groups, med, p90, paths in rows:
+        lines.append(f"| {name} | {total.f1:.3f} | {total.precision:.3f} | {total.recall:.3f} | "
+                     + " | ".join(f"{groups[g].f1:.3f}" for g in DEV_GROUPS)
+                     + f" | {total.under} | {total.over} | {med:.1f} | {p90:.1f} | {paths} |")
+    lines += ["", "The two parameters set for clutter: `colour_similarity` (two level-topped pieces re-join "
+              "across a seam or an occluder only if their hue histograms intersect this much) and "
+              "`handle_max_area` (the largest floating piece that joins a body as its handle). Learn F1 / "
+              "dev F1 / dev under-segmented per grid point:", ""]
+    for k in range(len(GRID)):
+        lv, dv = pooled(k, learn_names), pooled(k, DEV_SCENES)
+        lines.append(f"- {show(k)}: {lv.f1:.3f} / {dv.f1:.3f} / {dv.under}")
+    lines += ["", f"Chosen on learn alone: {show(on_learn)} (best learn F1; ties: the stricter colour test, "
+              f"the smaller handle). The default, {show(default)}, was chosen after looking at dev (a "
+              "dev-driven change); the list shows what it costs on learn.", "",
+              "Leave one group out (6 groups of learn + dev): the grid point with the best pooled F1 on the "
+              "other 5 groups (same ties), scored on the held-out group; every other parameter is the "
+              "learn-chosen default.", "",
+              "| held-out group | chosen on the other 5 | F1 on it | F1 with the default |", "|---|---|---|---|"]
+    by_group = {g: [s for s in all_frames if group_of(s) == g] for g in ALL_GROUPS}
+    held = Counts()
+    for g in ALL_GROUPS:
+        rest = [s for h in ALL_GROUPS if h != g for s in by_group[h]]
+        k = best(rest)
+        c = pooled(k, by_group[g])
+        held += c
+        lines.append(f"| {g} | {show(k)} | {c.f1:.3f} | {pooled(default, by_group[g]).f1:.3f} |")
+    lines.append(f"| all (pooled) | | {held.f1:.3f} | {pooled(default, list(all_frames)).f1:.3f} |")
+    return lines
 
 
 if __name__ == "__main__":

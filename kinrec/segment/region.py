@@ -4,17 +4,24 @@ kinrec's own segmenter for organised frames (mOSD, Kinect), built from the ideas
 connected-component segmentation (depth-continuity edges between 4-neighbours) and LCCP (cut only at
 concave boundaries; convex ones hold an object together):
 
-1. Table: RANSAC on a sub-grid of pixels, refitted to its inliers; their convex hull.
+1. Table: RANSAC on a sub-grid of pixels, refitted to its inliers; their convex hull. The largest plane
+   that can be a support (its normal tilted towards the image's top, so never a wall facing the camera)
+   wins (``support_plane``).
 2. Foreground: pixels 1-50 cm above the table, inside its hull (the polygonal prism).
 3. Creases: a pixel is a concave crease when its inverse depth lies behind the chord of its neighbours
    ``crease_offset_px`` away (in any of 4 directions) by more than a ``crease_angle`` bend would put it.
    In inverse depth w = 1/z a plane is linear in (u, v), so the three-point second difference is exactly
    zero on planes and its sign tells concave (> 0) from convex.
 4. Pieces: connected components of the non-crease foreground pixels, 4-neighbours joined unless their
-   depths jump by more than ``depth_jump`` x z (scipy.sparse.csgraph).
-5. Re-joining (union-find over pieces), each rule a physical reason for one object in two pieces:
+   depths jump by more than ``depth_jump`` x z (scipy.sparse.csgraph). A piece that is two single-coloured
+   surfaces meeting without a depth cue (two boxes of one height side by side) is split in two by a
+   2-means of its colours (``split_by_colour``).
+5. Re-joining (union-find over pieces), each rule a physical reason for one object in two pieces; the
+   seam and occluder rules only for pieces of matching colours (hue histogram intersection, as in
+   Swain and Ballard's colour indexing), since touching objects of one height meet at seams too:
    - handle: pieces within ``join_distance`` in 3-D with level tops (a mug's handle), or a floating piece
-     within ``attach_distance`` of a piece whose height range holds it (a bottle's handle);
+     no bigger than a handle within ``attach_distance`` of a piece whose height range holds it (a
+     bottle's handle);
    - occluder: level-topped pieces with a nearer surface (or no depth) over the image gap between them;
    - container: a piece next to a nearer outer wall whose footprint is a circle arc curving away from
      the camera, and lying within that circle (the inside of a bowl, pot or mug seen over its rim);
@@ -31,6 +38,7 @@ import math
 
 import cv2
 import numpy as np
+from scipy.ndimage import find_objects
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -40,6 +48,7 @@ from kinrec.segment.config import SegmentConfig
 from kinrec.segment.geometry import (
     convex_hull_on_plane,
     dot3,
+    hull_equations,
     make_objects,
     plane_coordinates,
     points_in_hull_2d,
@@ -77,14 +86,49 @@ def table_from_grid(frame: Frame, config: SegmentConfig,
         sub = pts[work & np.isfinite(pts).all(axis=1)]
     if len(sub) < 3:
         raise ValueError("no plane in an empty work space")
-    plane, inliers = ransac_plane(sub, config.plane_distance, config.plane_iterations, config.seed,
-                                  probability=config.plane_probability)
+    plane, inliers = support_plane(sub, config)
     height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
     with np.errstate(invalid="ignore"):
         on_plane = (np.abs(height) <= config.plane_distance) & work
     n_inliers = int(np.count_nonzero(on_plane))
     hull = convex_hull_on_plane(project_to_plane(sub[inliers], plane), plane)
     return TablePlane(coefficients=plane, hull=hull, n_inliers=n_inliers), height
+
+
+def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The plane objects stand on among (N, 3) points: the largest RANSAC plane that can be a support.
+
+    A support (table top, shelf or bin floor) faces up, and a camera held level or tilted down sees an
+    upward normal point towards the image's top (-y) by at least ``support_min_tilt``; a wall facing the
+    camera points along the optical axis instead. Up to ``support_candidates`` planes are taken out one
+    after the other (each of at least ``support_min_share`` of the points); the first that can be a
+    support wins, else the dominant plane (e.g. a camera looking straight down at a tote). With
+    ``table_normal`` given, a support must lie within ``table_normal_angle`` of it instead. Returns the
+    oriented (4,) plane and the (N,) bool inlier mask.
+    """
+    if config.table_normal is not None:
+        up = np.asarray(config.table_normal, dtype=np.float64)
+        up /= np.linalg.norm(up)
+        min_cos = math.cos(math.radians(config.table_normal_angle))
+    else:
+        up, min_cos = np.array([0.0, -1.0, 0.0]), math.sin(math.radians(config.support_min_tilt))
+    left = np.arange(len(points))
+    first = None
+    for k in range(max(1, int(config.support_candidates))):
+        if len(left) < max(3, config.support_min_share * len(points)):
+            break
+        plane, inl = ransac_plane(points[left], config.plane_distance, config.plane_iterations,
+                                  config.seed + k, probability=config.plane_probability)
+        if k > 0 and inl.sum() < config.support_min_share * len(points):
+            break
+        inliers = np.zeros(len(points), dtype=bool)
+        inliers[left[inl]] = True
+        if first is None:
+            first = (plane, inliers)
+        if plane[:3] @ up >= min_cos:
+            return plane, inliers
+        left = left[~inl]
+    return first
 
 
 def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config: SegmentConfig,
@@ -177,8 +221,9 @@ class _Piece:
     """Statistics of one piece (crop pixels) needed by the re-joining rules."""
 
     def __init__(self, pix: np.ndarray, crop_w: int, to_frame: np.ndarray, frame: Frame,
-                 table: TablePlane, height: np.ndarray, boundary: np.ndarray) -> None:
+                 table: TablePlane, height: np.ndarray, boundary: np.ndarray, area: float) -> None:
         self.pix = pix  # flat crop indices
+        self.area = area  # m^2 of visible surface
         self.frame_ix = to_frame[pix]
         hgt = height[self.frame_ix]
         self.bottom, self.top = (float(v) for v in np.percentile(hgt, [2, 98]))
@@ -188,6 +233,7 @@ class _Piece:
         self.bpx = np.stack([bpix % crop_w, bpix // crop_w], axis=1).astype(np.float64)
         self.bxyz = frame.points[to_frame[bpix]].astype(np.float64)
         self.z = float(np.median(frame.points[sub, 2]))
+        self.hist = colour_histogram(None if frame.colors is None else frame.colors[sub])
         self.centre_px = np.array([np.mean(pix % crop_w), np.mean(pix // crop_w)])
         self._tree3: cKDTree | None = None
 
@@ -197,6 +243,89 @@ class _Piece:
         if self._tree3 is None:
             self._tree3 = cKDTree(self.bxyz)
         return self._tree3
+
+
+def colour_histogram(colors: np.ndarray | None) -> np.ndarray | None:
+    """(16,) float64 colour histogram summing to 1 of (N, 3) uint8 RGB colours: 12 hue bins for the
+    saturated, lit colours, 4 brightness bins for the rest (greys, black, white); None without colours.
+
+    Hue is what stays the same across the faces of one object under one light (Swain and Ballard's
+    colour indexing uses such histograms, compared by intersection)."""
+    if colors is None or len(colors) == 0:
+        return None
+    hsv = cv2.cvtColor(np.ascontiguousarray(colors, dtype=np.uint8).reshape(-1, 1, 3),
+                       cv2.COLOR_RGB2HSV).reshape(-1, 3).astype(np.int64)
+    chroma = (hsv[:, 1] >= 64) & (hsv[:, 2] >= 50)
+    bins = np.where(chroma, hsv[:, 0] * 12 // 180, 12 + hsv[:, 2] * 4 // 256)
+    hist = np.bincount(bins, minlength=16).astype(np.float64)
+    return hist / hist.sum()
+
+
+def colour_similarity(a: np.ndarray | None, b: np.ndarray | None) -> float:
+    """Histogram intersection of two ``colour_histogram`` results (1 = same colours; 1 without colour)."""
+    if a is None or b is None:
+        return 1.0
+    return float(np.minimum(a, b).sum())
+
+
+def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_area: np.ndarray,
+                    config: SegmentConfig) -> tuple[int, np.ndarray]:
+    """Split pieces that are two differently coloured surfaces meeting without a depth cue (two boxes of
+    one height side by side): (count, (H, W) int64 labels), the new pieces numbered from ``count`` on.
+
+    Per piece of at least twice ``object_min_area``: 2-means of its CIELAB colours (OpenCV, seeded);
+    the cluster map is median-filtered (5 px) so that print and texture do not count; the piece is
+    split when the largest connected region of each cluster covers at least ``object_min_area`` and
+    together they hold ``colour_split_cover`` of the piece, their mean colours are more than
+    ``colour_split_distance`` apart (Euclidean, in OpenCV's 8-bit CIELAB: L* scaled to 0-255, a* and b*
+    offset by 128), and their hue histograms intersect less than
+    ``colour_similarity``. A textured box breaks into many small regions, two boxes into two big ones.
+    """
+    lab_img = cv2.cvtColor(np.ascontiguousarray(colours, dtype=np.uint8), cv2.COLOR_RGB2LAB)
+    flat = labels.ravel()
+    area = np.bincount(flat + 1, weights=pixel_area.ravel(), minlength=count + 1)[1:]
+    out = labels.copy()
+    new = count
+    boxes = find_objects(labels + 1)  # the pixel box of each piece (label + 1 >= 1)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 1.0)
+    for lab in np.flatnonzero(area >= 2 * config.object_min_area):
+        box = boxes[lab]  # find_objects lists value k at k - 1: piece lab has value lab + 1
+        r0, r1, c0, c1 = box[0].start, box[0].stop, box[1].start, box[1].stop
+        mask = labels[r0:r1, c0:c1] == lab
+        pix = lab_img[r0:r1, c0:c1][mask].astype(np.float32)
+        # 2-means on at most ~2000 of the pixels (seeded), then every pixel to its nearer centre.
+        cv2.setRNGSeed(int(config.seed))
+        _, _, centres = cv2.kmeans(np.ascontiguousarray(pix[:: max(1, len(pix) // 2000)]), 2, None,
+                                   criteria, 2, cv2.KMEANS_PP_CENTERS)
+        assign = (((pix - centres[1]) ** 2).sum(axis=1) < ((pix - centres[0]) ** 2).sum(axis=1)).astype(np.uint8)
+        if np.linalg.norm(centres[0] - centres[1]) <= config.colour_split_distance:
+            continue
+        cluster = np.zeros(mask.shape, dtype=np.uint8)
+        cluster[mask] = assign + 1
+        cluster = cv2.medianBlur(cluster, 5)
+        cluster[~mask] = 0
+        parea = pixel_area[r0:r1, c0:c1]
+        regions = []
+        for k in (1, 2):
+            n_cc, cc = cv2.connectedComponents((cluster == k).astype(np.uint8), connectivity=4)
+            if n_cc < 2:
+                break
+            sizes = np.bincount(cc.ravel(), weights=parea.ravel(), minlength=n_cc)[1:]
+            regions.append(cc == 1 + int(np.argmax(sizes)))
+        if len(regions) < 2:
+            continue
+        ra = [float(parea[r].sum()) for r in regions]
+        if min(ra) < config.object_min_area or sum(ra) < config.colour_split_cover * area[lab]:
+            continue
+        rgb = colours[r0:r1, c0:c1]
+        if colour_similarity(colour_histogram(rgb[regions[0]]), colour_histogram(rgb[regions[1]])) \
+                >= config.colour_similarity:
+            continue
+        sub = out[r0:r1, c0:c1]
+        sub[mask & ~regions[0] & ~regions[1]] = -1  # mixed border pixels: filled from the nearest later
+        sub[regions[1]] = new
+        new += 1
+    return new, out
 
 
 def circle_fit(uv: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -228,10 +357,13 @@ def _inside_container(inner: _Piece, outer: _Piece, config: SegmentConfig) -> bo
 
 
 def _hangs_on(small: _Piece, big: _Piece, config: SegmentConfig) -> bool:
-    """Is ``small`` an attached part of ``big`` (a handle, a spout)? It floats (its lowest point is well
-    above the table, so it stands on nothing), its height range lies within ``big``'s, and it is within
-    ``attach_distance`` of it in 3-D."""
+    """Is ``small`` an attached part of ``big`` (a handle, a spout)? It is no bigger than a handle, it
+    floats (its lowest point is well above the table, so it stands on nothing), its height range lies
+    within ``big``'s, and it is within ``attach_distance`` of it in 3-D. (An object stacked on others
+    floats too, but is bigger than a handle.)"""
     tol = config.join_top_tolerance
+    if small.area > config.handle_max_area:
+        return False
     if small.bottom < config.float_height or small.bottom < big.bottom or small.top > big.top + tol:
         return False
     gaps = big.tree3.query(small.bxyz, k=1, distance_upper_bound=config.attach_distance)[0]
@@ -262,6 +394,14 @@ def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, o
     return float(hidden[counted].mean())
 
 
+def _box_gap(a: _Piece, b: _Piece) -> float:
+    """Pixel gap between the boundary boxes of two pieces (0 when they overlap): a lower bound of the gap
+    between their pixels."""
+    lo_a, hi_a, lo_b, hi_b = a.bpx.min(axis=0), a.bpx.max(axis=0), b.bpx.min(axis=0), b.bpx.max(axis=0)
+    gap = np.maximum(0.0, np.maximum(lo_a - hi_b, lo_b - hi_a))
+    return float(math.hypot(gap[0], gap[1]))
+
+
 def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarray,
            config: SegmentConfig) -> np.ndarray:
     """(P,) int root piece of each piece after the re-joining rules (see the module docstring)."""
@@ -280,22 +420,26 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             a, b = pieces[i], pieces[j]
             if trees[i] is None or trees[j] is None:
                 continue
+            alike = colour_similarity(a.hist, b.hist) >= config.colour_similarity
             if abs(a.top - b.top) > config.join_top_tolerance:
                 small, big = (a, b) if len(a.pix) < len(b.pix) else (b, a)
                 if _hangs_on(small, big, config):
                     parent[find(i)] = find(j)
                 continue
+            if not alike and _box_gap(a, b) > config.join_gap_px:
+                continue  # only the seam and occluder rules could join them, and both need alike colours
             dist, near = trees[i].query(b.bpx, k=1)
             k = int(np.argmin(dist))
             gap_px = float(dist[k])
             same = False
             if gap_px <= config.join_gap_px:
-                d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
-                same = d3 <= config.join_distance
+                if alike:
+                    d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
+                    same = d3 <= config.join_distance
                 if not same:
                     near_p, far_p = (a, b) if a.z < b.z else (b, a)
                     same = _inside_container(far_p, near_p, config)
-            else:
+            elif alike:
                 # The gap along the closest pixels and along the line between the centroids.
                 z_near = min(a.z, b.z)
                 occluded = max(_occluded_gap(a.bpx[near[k]], b.bpx[k], z, fg, owner, (i, j), z_near, config),
@@ -305,6 +449,9 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
                 parent[find(i)] = find(j)
     # Nested: a group whose footprint lies inside another's, not above its top, is inside it (the bottom
     # of a bowl or pot seen over the rim). A stacked object is inside the footprint too, but above the top.
+    # Hull facets per group, kept until the group changes; a pair is tried only when the inner group's
+    # centroid is inside the outer one's box (needed, bar a far-off tenth, for 90% inside its hull).
+    hull_eq: dict[tuple[int, ...], np.ndarray | None] = {}
     changed = True
     while changed:
         changed = False
@@ -312,13 +459,23 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
         groups = {r: [i for i in range(n) if find(i) == r] for r in roots}
         uv = {r: np.concatenate([pieces[i].uv for i in g]) for r, g in groups.items()}
         top = {r: max(pieces[i].top for i in g) for r, g in groups.items()}
+        centre = {r: uv[r].mean(axis=0) for r in roots}
+        lo = {r: uv[r].min(axis=0) for r in roots}
+        hi = {r: uv[r].max(axis=0) for r in roots}
         for r_in in roots:
             for r_out in roots:
                 if r_in == r_out or top[r_in] > top[r_out] + config.join_top_tolerance:
                     continue
                 if len(uv[r_out]) < 3 or len(uv[r_in]) > len(uv[r_out]):
                     continue
-                inside = points_in_hull_2d(uv[r_in], uv[r_out]).mean()
+                if (centre[r_in] < lo[r_out]).any() or (centre[r_in] > hi[r_out]).any():
+                    continue
+                key = tuple(groups[r_out])
+                if key not in hull_eq:
+                    hull_eq[key] = hull_equations(uv[r_out])
+                if hull_eq[key] is None:
+                    continue
+                inside = points_in_hull_2d(uv[r_in], uv[r_out], hull_eq[key]).mean()
                 if inside >= config.nested_fraction:
                     parent[r_in] = r_out
                     changed = True
@@ -383,6 +540,9 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     crease = concave_creases(inv, fg, config.crease_offset_px, config.crease_angle, fx)
     clock.lap("creases")
     count, labels = grid_components(fg & ~crease, z, config.depth_jump)
+    if frame.colors is not None and config.colour_split_distance > 0:
+        colours = frame.colors.reshape(h, w, 3)[r0:r1, c0:c1]
+        count, labels = split_by_colour(labels, count, colours, (z / fx) ** 2, config)
     clock.lap("grow")
 
     cw = c1 - c0
@@ -402,7 +562,7 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
         if areas[lab + 1] < config.piece_min_area:
             continue
         pix = order[bounds[lab]:bounds[lab + 1]]
-        pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary))
+        pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
     owner = np.full(fg.size, -1, dtype=np.int64)
     for k, p in enumerate(pieces):
         owner[p.pix] = k
