@@ -162,9 +162,14 @@ def write_outputs(frame: Frame, seg: Segmentation, out_dir: Path, stem: str) -> 
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create output folder ({exc.strerror})", out_dir) from None
-    written = []
-    for obj in seg.objects:
-        path = out_dir / f"{stem}_object{obj.index}.pcd"
-        write_pcd(path, frame.select(obj.indices))
-        written.append(path)
-    return written + write_scene_images(frame, seg, out_dir, stem)
+    written: list[Path] = []
+    try:
+        for obj in seg.objects:
+            path = out_dir / f"{stem}_object{obj.index}.pcd"
+            write_pcd(path, frame.select(obj.indices))
+            written.append(path)
+        return written + write_scene_images(frame, seg, out_dir, stem)
+    except InputError:  # e.g. a full disk: leave no partial set of this scene's objects
+        for path in written:
+            path.unlink(missing_ok=True)
+        raise
