@@ -14,6 +14,7 @@ from typing import IO, Any
 import numpy as np
 
 from kinrec.errors import DatabaseError
+from kinrec.io import atomic
 
 __all__ = ["export_text", "write_text"]
 
@@ -25,7 +26,7 @@ def export_text(out: str | os.PathLike[str] | IO[str], info: dict[str, Any], sta
     Parameters
     ----------
     out : path-like or text stream
-        Where to write; a path is created or truncated.
+        Where to write; a path is created or replaced atomically (never left half-written).
     info, stats, raw : dict
         ``ModelDB.info()``, ``ModelDB.stats`` and every dataset as read by ``ModelDB`` (``views``:
         column -> (V, ...) array, ``descriptors``: key -> (V, D) float32, ``offsets``: (V + 1,) int64).
@@ -38,8 +39,8 @@ def export_text(out: str | os.PathLike[str] | IO[str], info: dict[str, Any], sta
     if hasattr(out, "write"):
         write_text(out, info, stats, raw)  # type: ignore[arg-type]
         return
-    try:
-        with open(out, "w", encoding="utf-8") as stream:  # type: ignore[arg-type]
+    try:  # written aside and renamed: a failure (a full disk) leaves no partial dump
+        with atomic.replacing(out) as tmp, open(tmp, "w", encoding="utf-8") as stream:  # type: ignore[arg-type]
             write_text(stream, info, stats, raw)
     except OSError as exc:
         raise DatabaseError(f"cannot write export: {exc.strerror or exc}", out) from None  # type: ignore[arg-type]

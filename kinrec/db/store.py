@@ -28,24 +28,30 @@ existing rows are neither rewritten nor recomputed (adding an object must not re
 A new descriptor key is a new dataset under ``/descriptors``; readers take whatever keys are there,
 so it needs no schema bump.
 
-Writes are atomic (``kinrec.io.atomic``): the file is copied to ``<path>.tmp-<pid>`` in the same
-directory, the copy is modified, flushed, fsync'ed and renamed over the original with
-``os.replace``. A writer killed midway leaves the old file intact; its temp file is removed by the
-next write. One writer at a time (``kinrec.db.lock``): a write holds an exclusive ``flock`` on
+Writes are atomic (``kinrec.io.atomic``): the file is read into memory (HDF5's ``core`` driver),
+modified there, written to ``<path>.tmp-<pid>`` in the same directory, fsync'ed and renamed over the
+original with ``os.replace``. A writer killed midway leaves the old file intact; its temp file is
+removed by the next open once its writer is gone. A full disk is one ``DatabaseError`` and leaves the
+old file. One writer at a time (``kinrec.db.lock``): a write holds an exclusive ``flock`` on
 ``.<name>.lock`` beside the file (removed when the write ends), so two processes appending at once
 both land, one after the other; a writer waits up to a minute for another before giving up with an
-error. Readers take no lock: they see the file as it was before or after a write, never during one.
-The text export (``export_text``) is ``kinrec.db.export``.
+error. Whether the file exists is decided under the lock too (``write_views``: two writers creating
+one database both land). Readers take no lock: they see the file as it was before or after a write,
+never during one. Opening checks the structure, and checksums (Fletcher32 on numeric datasets, a
+SHA-256 per text column, HDF5's own on metadata) report silent damage. The text export
+(``export_text``) is ``kinrec.db.export``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import re
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import IO, Any
@@ -65,6 +71,10 @@ _STR = h5py.string_dtype("utf-8")
 # What h5py/numpy raise on a file whose structure is damaged (datasets of the wrong kind or shape).
 _CORRUPT = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError, AttributeError)
 _TEXT_COLUMNS = ("name", "category", "color", "source", "time", "meta")
+# Every /views column: row shape after the first axis and kind ("str", or a numpy dtype kind).
+_COLUMNS: dict[str, tuple[tuple[int, ...], str]] = {
+    "view_id": ((), "i"), **{c: ((), "str") for c in _TEXT_COLUMNS}, "centroid": ((3,), "f"),
+    "size": ((3,), "f"), "n_points": ((), "i"), "pose": ((4, 4), "f"), "has_normals": ((), "b")}
 _ROW_CHUNK = 256          # views per chunk of the per-view datasets
 _POINT_CHUNK = 4096       # points per chunk of /clouds/* (48 KiB)
 
@@ -86,8 +96,26 @@ def _kinrec_version() -> str:
 
 def _resizable(group: h5py.Group, name: str, tail: tuple[int, ...], dtype: Any, chunk: int,
                fill: Any = None) -> h5py.Dataset:
+    # Fletcher32 checksums every chunk, so HDF5 refuses to read a flipped bit; HDF5 cannot filter
+    # variable-length strings: those carry a content hash instead (``_seal_text``).
+    checksum = h5py.check_string_dtype(np.dtype(dtype)) is None
     return group.create_dataset(name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype,
-                                chunks=(chunk, *tail), fillvalue=fill)
+                                chunks=(chunk, *tail), fillvalue=fill, fletcher32=checksum)
+
+
+def _text_digest(ds: h5py.Dataset) -> str:
+    """SHA-256 of a string dataset's values (each utf-8, NUL-terminated), for ``sha256`` attributes."""
+    h = hashlib.sha256()
+    for value in ds.asstr()[()].tolist() if ds.shape[0] else []:
+        h.update(value.encode("utf-8", "surrogatepass") + b"\0")
+    return h.hexdigest()
+
+
+def _seal_text(f: h5py.File) -> None:
+    """Store the content hash of every text column (checked on open by ``_check_structure``)."""
+    for col in _TEXT_COLUMNS:
+        if col in f["views"]:
+            f[f"views/{col}"].attrs["sha256"] = _text_digest(f[f"views/{col}"])
 
 
 def _extend(ds: h5py.Dataset, values: np.ndarray) -> None:
@@ -155,6 +183,18 @@ def _check_record(r: ViewRecord, i: int) -> None:
                              f"expected {DESCRIPTOR_SIZES[key]}")
 
 
+@dataclass(frozen=True)
+class WriteResult:
+    """What ``ModelDB.write_views`` did: the database, the new views' ids, how many views it holds
+    now, how many an ``overwrite`` replaced (-1: a damaged file) and the stats stored."""
+
+    db: ModelDB
+    view_ids: list[int]
+    n_views: int
+    replaced: int
+    stats: dict[str, Any]
+
+
 class ModelDB:
     """A model database file. Opening checks that it is a kinrec database this version can read.
 
@@ -173,6 +213,7 @@ class ModelDB:
         self.path = Path(path)
         with self._open_read():
             pass
+        atomic.remove_stale_temps(self._target(), own=False)  # a killed writer's full copy
 
     # -- opening -----------------------------------------------------------------------------
 
@@ -204,6 +245,76 @@ class ModelDB:
         with db._writing(copy=False) as f:
             _init_layout(f)
         return db
+
+    @classmethod
+    def write_views(cls, path: str | os.PathLike[str], records: list[ViewRecord], *, mode: str = "append",
+                    stats: dict[str, Any] | Callable[[ModelViews], dict[str, Any]] | None = None) -> WriteResult:
+        """Store training views at ``path`` in one atomic write, deciding what is there under the lock.
+
+        Args:
+            records: the views to add.
+            mode: ``append`` (create the database if there is none, else add to it), ``new`` (create
+                it; an existing one is an error) or ``overwrite`` (replace an existing kinrec database,
+                of this schema or older, by one holding only ``records``).
+            stats: the calibration to store with them: a dict, or a function of the views stored
+                after the write (old and new), called under the lock, so the thresholds cover exactly
+                what is stored, whatever other writers added meanwhile.
+
+        Whether the file exists is decided inside the lock: two processes creating one database at
+        once both land (the second appends to the first's). Raises ``DatabaseError`` for a newer
+        schema, a foreign or corrupt file (``append``), an existing one (``new``), or a write error.
+        """
+        if mode not in ("append", "new", "overwrite"):
+            raise ValueError(f"mode must be append, new or overwrite, not {mode!r}")
+        records = list(records)
+        for i, r in enumerate(records):
+            _check_record(r, i)
+        path = Path(path)
+        if path.is_dir():
+            raise DatabaseError("is a directory", path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise DatabaseError(f"cannot create its directory: {exc.strerror or exc}", path) from None
+        db = cls.__new__(cls)
+        db.path = path
+        with db._write_lock():
+            target = db._target()
+            exists = target.exists() and target.stat().st_size > 0
+            replaced = 0
+            if exists and mode == "new":
+                raise DatabaseError("already exists (use --append to add to it, or --overwrite to replace it)",
+                                    path)
+            if exists and mode == "overwrite":
+                replaced = db._replaceable_views(target)
+            copy = exists and mode == "append"
+            with db._writing(copy=copy) as f:
+                if not copy:
+                    _init_layout(f)
+                ids = db._append_into(f, records) if records else []
+                if stats is not None:
+                    value = stats(_views_in(f)) if callable(stats) else stats
+                    f["stats"].attrs["json"] = _stats_json(value)
+                n_views = int(f["views/view_id"].shape[0])
+                stored = json.loads(str(f["stats"].attrs["json"]))
+        return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=replaced, stats=stored)
+
+    def _replaceable_views(self, target: Path) -> int:
+        """The number of views of the database ``overwrite`` replaces (-1: unreadable); refuses a
+        foreign file or a newer schema, which no writing command may replace."""
+        if not _is_kinrec_file(target):
+            raise DatabaseError("exists and is not a kinrec model database; not overwriting it "
+                                "(delete it first if it should go)", self.path)
+        try:
+            with h5py.File(target, "r") as f:
+                version = int(f.attrs.get("schema_version", 0))
+                n = int(f["views/view_id"].shape[0])
+        except _CORRUPT:
+            return -1  # a damaged database may be replaced
+        if version > SCHEMA_VERSION:
+            raise DatabaseError(f"schema version {version} is newer than this kinrec writes "
+                                f"({SCHEMA_VERSION}); not replacing it (upgrade kinrec)", self.path)
+        return n
 
     @classmethod
     def open_or_create(cls, path: str | os.PathLike[str]) -> ModelDB:
@@ -254,6 +365,7 @@ class ModelDB:
         missing = [g for g in ("views", "descriptors", "clouds", "stats") if g not in f]
         if missing:
             raise DatabaseError(f"corrupt model database (missing groups {missing})", self.path)
+        self._check_structure(f)
         n = f["views/view_id"].shape[0]
         lengths = {f"views/{k}": f[f"views/{k}"].shape[0] for k in f["views"]}
         lengths.update({f"descriptors/{k}": f[f"descriptors/{k}"].shape[0] for k in f["descriptors"]})
@@ -270,6 +382,52 @@ class ModelDB:
         flat = [k for k, ds in f["descriptors"].items() if ds.ndim != 2]
         if flat:
             raise DatabaseError(f"corrupt model database (descriptors {flat} are not 2-D)", self.path)
+
+    def _check_structure(self, f: h5py.File) -> None:
+        """Every dataset and attribute a reader needs, of the right kind and shape, and the text
+        checksums: a damaged file is reported when opened, not as a crash (or silently) later."""
+        def corrupt(problem: str) -> DatabaseError:
+            return DatabaseError(f"corrupt model database ({problem})", self.path)
+
+        views = f["views"]
+        for col, (tail, kind) in _COLUMNS.items():
+            ds = views.get(col)
+            if not isinstance(ds, h5py.Dataset):
+                raise corrupt(f"no dataset /views/{col}")
+            is_text = h5py.check_string_dtype(ds.dtype) is not None
+            if (kind == "str") != is_text or (not is_text and ds.dtype.kind not in {"i": "iu"}.get(kind, kind)) \
+                    or ds.shape[1:] != tail:
+                raise corrupt(f"/views/{col} is {ds.dtype} {ds.shape}, not the {kind} column it should be")
+        for key, ds in f["descriptors"].items():
+            if not isinstance(ds, h5py.Dataset) or ds.ndim != 2 or ds.dtype.kind != "f":
+                raise corrupt(f"/descriptors/{key} is not a 2-D float dataset")
+            if key in DESCRIPTOR_SIZES and ds.shape[1] != DESCRIPTOR_SIZES[key]:
+                raise corrupt(f"/descriptors/{key} has {ds.shape[1]} values per view, {key} has "
+                              f"{DESCRIPTOR_SIZES[key]}")
+        try:
+            next_id = int(f.attrs["next_view_id"])
+        except (KeyError, TypeError, ValueError):
+            raise corrupt("no valid next_view_id attribute") from None
+        ids = views["view_id"][()]
+        if len(ids) and (int(ids.max()) >= next_id or len(np.unique(ids)) != len(ids)):
+            raise corrupt("view ids are repeated or not below next_view_id")
+        try:
+            stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
+        except ValueError:
+            raise corrupt("/stats is not valid JSON") from None
+        if not isinstance(stats, dict):
+            raise corrupt(f"/stats holds a JSON {type(stats).__name__}, not an object")
+        for col in _TEXT_COLUMNS:
+            stored = views[col].attrs.get("sha256")
+            if stored is not None and str(stored) != _text_digest(views[col]):
+                raise corrupt(f"/views/{col} does not match its checksum: the file is damaged")
+        for i, text in enumerate(views["meta"].asstr()[()].tolist()):
+            try:
+                ok = isinstance(json.loads(text), dict)
+            except ValueError:
+                ok = False
+            if not ok:
+                raise corrupt(f"metadata of view {int(ids[i])} is not a JSON object: {text[:40]!r}")
 
     # -- atomic writing ----------------------------------------------------------------------
 
@@ -296,8 +454,13 @@ class ModelDB:
 
     @contextlib.contextmanager
     def _writing(self, copy: bool = True) -> Iterator[h5py.File]:
-        """Under the write lock, yield the database copied aside (or a new empty file), then fsync
-        and rename it over (``kinrec.io.atomic.replacing``)."""
+        """Under the write lock, yield the database (or a new empty one) in memory, then write it
+        beside the file, fsync it and rename it over.
+
+        HDF5 works on an in-memory image (the ``core`` driver, nothing written back); only Python
+        writes the disk. A full disk or a failing device is then one ``OSError`` from ``write``,
+        never an HDF5 I/O error inside ``close`` (which left h5py's objects half-freed: exit 139).
+        """
         with self._write_lock():
             if copy:
                 with self._open_read():  # the file may have changed since it was opened
@@ -305,23 +468,30 @@ class ModelDB:
             target = self._target()
             atomic.remove_stale_temps(target)
             try:
+                # libver "latest": checksummed metadata (object headers, attributes), HDF5 >= 1.10.
+                # No HDF5 file lock: the file is only read into memory (readers may hold it open).
+                f = h5py.File(target if copy else atomic.temp_path(target), "r+" if copy else "w",
+                              driver="core", backing_store=False, libver="latest", locking=False)
+            except OSError as exc:
+                raise DatabaseError(f"cannot open for writing: {_short(exc)}", self.path) from None
+            try:
+                try:
+                    yield f
+                    f.attrs["modified"] = _now()
+                    _seal_text(f)
+                    f.flush()
+                    image = f.id.get_file_image()
+                finally:
+                    f.close()
                 with atomic.replacing(target) as tmp:
-                    try:
-                        if copy:
-                            shutil.copyfile(target, tmp)
-                            shutil.copymode(target, tmp)
-                        f = h5py.File(tmp, "r+" if copy else "w")
-                    except OSError as exc:
-                        raise DatabaseError(f"cannot write beside it: {_short(exc)}", self.path) from None
-                    try:
-                        yield f
-                        f.attrs["modified"] = _now()
-                    finally:
-                        f.close()
+                    with open(tmp, "wb") as out:
+                        out.write(image)
+                    if copy:
+                        shutil.copymode(target, tmp)
             except DatabaseError:
                 raise
             except OSError as exc:
-                raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
+                raise DatabaseError(f"cannot write: {exc.strerror or _short(exc)}", self.path) from None
 
     # -- writing -----------------------------------------------------------------------------
 
@@ -508,18 +678,7 @@ class ModelDB:
     def load(self) -> ModelViews:
         """Every view into memory as arrays (what the recognisers search)."""
         with self._open_read() as f:
-            raw = _read_raw(f)
-            stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
-        v = raw["views"]
-        normals = raw["normals"]
-        if normals is not None and not bool(np.all(v["has_normals"])):
-            normals = None  # ModelViews holds normals for all views or none
-        return ModelViews(
-            names=v["name"], categories=v["category"], colors=v["color"], sources=v["source"],
-            descriptors=raw["descriptors"], centroids=v["centroid"], sizes=v["size"],
-            n_points=v["n_points"], cloud_points=raw["points"], cloud_offsets=raw["offsets"],
-            cloud_normals=normals, poses=v["pose"], stats=stats, view_ids=v["view_id"],
-        )
+            return _views_in(f)
 
     def views_of(self, name: str) -> list[ViewRecord]:
         """The stored views of object ``name`` as records ([] if there is none)."""
@@ -630,6 +789,22 @@ def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return obj.item()
     raise TypeError(f"{type(obj).__name__} is not JSON-able")
+
+
+def _views_in(f: h5py.File) -> ModelViews:
+    """Every view of an open database file as ``ModelViews``."""
+    raw = _read_raw(f)
+    stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
+    v = raw["views"]
+    normals = raw["normals"]
+    if normals is not None and not bool(np.all(v["has_normals"])):
+        normals = None  # ModelViews holds normals for all views or none
+    return ModelViews(
+        names=v["name"], categories=v["category"], colors=v["color"], sources=v["source"],
+        descriptors=raw["descriptors"], centroids=v["centroid"], sizes=v["size"],
+        n_points=v["n_points"], cloud_points=raw["points"], cloud_offsets=raw["offsets"],
+        cloud_normals=normals, poses=v["pose"], stats=stats, view_ids=v["view_id"],
+    )
 
 
 def _read_raw(f: h5py.File) -> dict[str, Any]:

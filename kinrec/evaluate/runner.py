@@ -39,6 +39,7 @@ from kinrec.recognize.voting import MultiFrameVote, renamed_by_vote, vote_detect
 from kinrec.segment.config import SegmentConfig
 from kinrec.segment.geometry import oriented_size
 from kinrec.segment.types import SceneObject, Segmentation, TablePlane
+from kinrec.workers import die_with_parent
 
 MIN_VIEW_POINTS = 10  # describe_points' own minimum: fewer cannot be described
 
@@ -262,6 +263,7 @@ _TESTER: _Tester | None = None  # a worker process's tester (set by the pool ini
 
 def _init_worker(tester: _Tester) -> None:
     global _TESTER
+    die_with_parent()  # a killed `evaluate --jobs` leaves no workers behind
     _TESTER = tester
 
 

@@ -95,10 +95,11 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def remove_stale_temps(path: str | os.PathLike[str]) -> None:
-    """Remove ``path``'s temp files left by writers that died (pid gone) or by this process.
+def remove_stale_temps(path: str | os.PathLike[str], *, own: bool = True) -> None:
+    """Remove ``path``'s temp files left by writers that died (pid gone) or (``own``) by this process.
 
-    Call it under the caller's write lock: a temp file of a live process is another writer's.
+    With ``own`` call it under the caller's write lock; ``own=False`` (only dead writers' files) is
+    safe anywhere, e.g. when a reader opens the file: a temp file of a live process is its writer's.
     """
     path = Path(path)
     prefix = path.name + ".tmp-"
@@ -107,6 +108,6 @@ def remove_stale_temps(path: str | os.PathLike[str]) -> None:
         if m is None:
             continue
         pid = int(m.group(0))
-        if pid == os.getpid() or not _pid_alive(pid):
+        if (own and pid == os.getpid()) or (pid != os.getpid() and not _pid_alive(pid)):
             with contextlib.suppress(OSError):
                 p.unlink()

@@ -166,6 +166,35 @@ def voxel_downsample(points: np.ndarray, normals: np.ndarray, voxel: float) -> t
     return pts, nrm.astype(np.float32)
 
 
+def reduce_points(frame: Frame, max_points: int) -> tuple[Frame, float | None]:
+    """``frame`` as it is, or - above ``max_points`` finite points - their voxel grid at the smallest leaf (1, 2, 4...
+    mm) under the cap, with mean colours and renormalised mean normals: normals on a million points
+    take minutes (memory stays bounded either way).
+
+    Returns the frame and the leaf used (m), or None when it was kept as it is (``max_points`` <= 0:
+    never reduce).
+    """
+    from dataclasses import replace
+
+    if max_points <= 0 or int(frame.finite_mask.sum()) <= max_points:
+        return frame, None
+    frame = frame.dropna()
+    leaf = 0.001
+    extra = [a.astype(np.float64) for a in (frame.colors, frame.normals) if a is not None]
+    while True:
+        points, *means = voxel_grid(frame.points, leaf, *extra)
+        if len(points) <= max_points:
+            break
+        leaf *= 2
+    colors = np.rint(means.pop(0)).astype(np.uint8) if frame.colors is not None else None
+    normals = None
+    if frame.normals is not None:
+        normals = means.pop(0)
+        normals = (normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)).astype(np.float32)
+    return replace(frame, points=points, colors=colors, normals=normals, labels=None, pixels=None,
+                   shape=None), leaf
+
+
 def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: np.ndarray | None = None,
                     table: np.ndarray | None = None, config: DescribeConfig | None = None,
                     source: str = "", frame: Frame | None = None,
