@@ -161,13 +161,20 @@ def test_ctrl_c_stops_the_cli_cleanly(tmp_path):
     # children inherit that; a terminal user's kinrec has Python's default handler.
     code = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
             "from kinrec.cli.main import main; sys.exit(main(sys.argv[1:]))")
+    # --seconds bounds the capture: if the test itself is stopped, the child must not fill the disk.
     proc = subprocess.Popen([sys.executable, "-c", code, "capture", "--device", DUMMY_URI, "--out", str(out),
-                             "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline and len(list(out.glob("*.pcd"))) < 5:
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=30)
+                             "--seconds", "120", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and len(list(out.glob("*.pcd"))) < 5:
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     assert proc.returncode == 0, stderr
     summary = json.loads(stdout.strip().splitlines()[-1])
     assert summary["stopped_by"] == "interrupted" and summary["saved"] >= 5

@@ -252,10 +252,11 @@ def _png_cases(root: Path, rng: np.random.Generator) -> list[Case]:
     add("depth-all-zero", _png(np.zeros_like(depth)), good_colour)
     long_depth, long_colour = _pair_arrays(rng, 200_000, 1)
     long_depth[:] = 900
+    # A focal length scaled to such a width (164,062 px, or 0.8 px) is refused by the camera reader.
     add("depth-1x200000", _png(long_depth), _png(long_colour), camera=json.dumps(_camera(200_000, 1)).encode(),
-        codes=(0, 2))
+        names="camera", codes=(0, 2))
     add("depth-200000x1", _png(long_depth.T.copy()), _png(long_colour.transpose(1, 0, 2).copy()),
-        camera=json.dumps(_camera(1, 200_000)).encode(), codes=(0, 2))
+        camera=json.dumps(_camera(1, 200_000)).encode(), names="camera", codes=(0, 2))
     # A depth image without its colour half: named by the file given.
     lone = d / "lone"
     lone.mkdir(parents=True)
