@@ -19,9 +19,8 @@ Methods:
 
 from __future__ import annotations
 
-import time
-
 from kinrec.frame import Frame
+from kinrec.segment import timing
 from kinrec.segment.config import SegmentConfig
 from kinrec.segment.types import Projection, SceneObject, Segmentation, TablePlane
 
@@ -55,9 +54,9 @@ def segment(frame: Frame, method: str = "auto", config: SegmentConfig | None = N
         else:  # the region growing needs the pixel grid: put the points back on it if it can be known
             from kinrec.segment.grid import project_to_grid, unproject_segmentation
 
-            t0 = time.perf_counter()
+            t0 = timing.CLOCK()
             projection = project_to_grid(frame)
-            fit_ms = (time.perf_counter() - t0) * 1e3
+            fit_ms = (timing.CLOCK() - t0) * 1e3
             if projection is not None:
                 seg = unproject_segmentation(frame, projection, cfg)
             else:

@@ -10,8 +10,6 @@ land on the same pixel (a z-buffer). What happened is reported in ``Projection.s
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from kinrec.frame import Frame, Intrinsics
@@ -152,14 +150,16 @@ def unproject_segmentation(frame: Frame, projection: Projection, config: Segment
     """Segment an unorganised frame with the organised segmenter on its projected grid ("auto"), and give
     the objects back as indices into the frame. A point hidden on its pixel by a nearer one joins that
     one's object when their depths are continuous (within ``depth_jump`` x z)."""
-    from kinrec.segment.region import segment_regions
+    from kinrec.segment.region import region_groups
 
     clock = StageClock()
     grid = organised_frame(frame, projection)
     clock.lap("project")
-    seg = segment_regions(grid, config)
-    t0 = time.perf_counter()
-    labels = seg.point_labels(len(grid)).astype(np.int64)  # per grid pixel
+    table, grid_groups = region_groups(grid, config, clock)
+    tables = [] if table is None else [table]
+    labels = np.zeros(len(grid), dtype=np.int64)  # per grid pixel: 0 none, k + 1 for group k
+    for k, g in enumerate(grid_groups):
+        labels[g] = k + 1
     pixel = projection.pixel
     point_label = np.zeros(len(frame), dtype=np.int64)
     on = np.flatnonzero(pixel >= 0)
@@ -172,11 +172,11 @@ def unproject_segmentation(frame: Frame, projection: Projection, config: Segment
             near = np.abs(frame.points[idx, 2] - zg) <= config.depth_jump * zg
         point_label[idx[near]] = labels[pix[near]]
     groups = groups_by_label(np.where(point_label > 0, point_label, -1))
-    objects = make_objects(frame, groups, seg.tables)
-    ms = {"project": clock.ms["project"], **seg.ms}
-    ms["unproject"] = (time.perf_counter() - t0) * 1e3
-    ms["total"] = sum(v for k, v in ms.items() if k != "total")
-    return Segmentation(seg.tables, objects, ms, "auto", path="projected", projection=projection)
+    clock.lap("unproject")
+    objects = make_objects(frame, groups, tables)
+    clock.lap("objects")
+    ms = clock.done()
+    return Segmentation(tables, objects, ms, "auto", path="projected", projection=projection)
 
 
 def _hidden_points(frame: Frame, projection: Projection) -> tuple[np.ndarray, np.ndarray]:

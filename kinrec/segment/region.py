@@ -39,8 +39,6 @@ import math
 import cv2
 import numpy as np
 from scipy.ndimage import find_objects
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from kinrec.frame import KINECT_FX, Frame
@@ -195,26 +193,21 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
     """Connected components of the 4-neighbour pixel graph with depth-continuity edges.
 
     nodes: (H, W) bool pixels to label; z: (H, W) float32 depth. Two neighbours are joined when
-    |z1 - z2| <= jump * z1. Returns (count, (H, W) int64 labels, -1 off the nodes).
+    |z1 - z2| <= jump * z1. Returns (count, (H, W) int64 labels, -1 off the nodes), the components
+    numbered in raster order of their first pixel.
+
+    The graph is drawn on a (2H - 1, 2W - 1) image: pixel (v, u) at (2v, 2u), the edge to its right
+    neighbour at (2v, 2u + 1) and to the one below at (2v + 1, 2u), set when the edge exists; OpenCV's
+    4-connected labelling of that image is then the graph's components (4x faster than a sparse graph).
     """
     h, w = nodes.shape
-    idx = np.full((h, w), -1, dtype=np.int64)
-    n = int(nodes.sum())
-    idx[nodes] = np.arange(n)
-    heads, tails = [], []
-    for dv, du in ((0, 1), (1, 0)):
-        a, b = idx[:h - dv, :w - du], idx[dv:, du:]
-        za, zb = z[:h - dv, :w - du], z[dv:, du:]
-        with np.errstate(invalid="ignore"):
-            ok = (a >= 0) & (b >= 0) & (np.abs(za - zb) <= jump * za)
-        heads.append(a[ok])
-        tails.append(b[ok])
-    i, j = np.concatenate(heads), np.concatenate(tails)
-    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n))
-    count, lab = connected_components(graph, directed=False)
-    labels = np.full((h, w), -1, dtype=np.int64)
-    labels[nodes] = lab
-    return count, labels
+    big = np.zeros((2 * h - 1, 2 * w - 1), dtype=np.uint8)
+    big[::2, ::2] = nodes
+    with np.errstate(invalid="ignore"):
+        big[::2, 1::2] = nodes[:, :-1] & nodes[:, 1:] & (np.abs(z[:, :-1] - z[:, 1:]) <= jump * z[:, :-1])
+        big[1::2, ::2] = nodes[:-1] & nodes[1:] & (np.abs(z[:-1] - z[1:]) <= jump * z[:-1])
+    n, lab = cv2.connectedComponents(big, connectivity=4, ltype=cv2.CV_32S)
+    return n - 1, lab[::2, ::2].astype(np.int64) - 1
 
 
 class _Piece:
@@ -513,21 +506,31 @@ def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float
 
 def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one organised frame with kinrec's region growing ("auto")."""
+    clock = StageClock()
+    table, groups = region_groups(frame, config, clock)
+    objects = make_objects(frame, groups, [table]) if table is not None else []
+    clock.lap("objects")
+    return Segmentation([] if table is None else [table], objects, clock.done(), "auto")
+
+
+def region_groups(frame: Frame, config: SegmentConfig,
+                  clock: StageClock) -> tuple[TablePlane | None, list[np.ndarray]]:
+    """The table of an organised frame (None when there is no plane) and its objects as (K,) int64 flat
+    pixel-index groups, in no particular order (``make_objects`` ranks them); ``clock`` gets the stages."""
     if frame.shape is None:
         raise ValueError("the region-growing segmenter needs an organised frame")
-    clock = StageClock()
     h, w = frame.shape
     work = in_work_space(frame.points, config)
     try:
         table, height = table_from_grid(frame, config, work)
     except ValueError:
-        return Segmentation([], [], clock.done(), "auto")
+        return None, []
     clock.lap("plane")
     fg_full = foreground_mask(frame, height, table, config, work)
     rows, cols = np.flatnonzero(fg_full.any(axis=1)), np.flatnonzero(fg_full.any(axis=0))
     clock.lap("prism")
     if len(rows) == 0:
-        return Segmentation([table], [], clock.done(), "auto")
+        return table, []
     m = int(config.crease_offset_px) + int(config.depth_smoothing_px)
     r0, r1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, h)
     c0, c1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, w)
@@ -591,7 +594,5 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
         if obj_area[lab] >= config.object_min_area:
             groups.append(to_frame[order[bounds[lab - 1]:bounds[lab]]])
     clock.lap("fill")
-    objects = make_objects(frame, groups, [table])
-    clock.lap("objects")
-    return Segmentation([table], objects, clock.done(), "auto")
+    return table, groups
 

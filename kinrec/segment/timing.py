@@ -1,8 +1,16 @@
-"""Per-stage wall-clock timing of a segmentation (``Segmentation.ms``)."""
+"""Per-stage timing of a segmentation (``Segmentation.ms``).
+
+``CLOCK`` is wall-clock time (``time.perf_counter``) by default; a benchmark on a loaded machine may set
+it to ``time.process_time`` (CPU time of the process, i.e. of its one thread) before timing.
+"""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+
+CLOCK: Callable[[], float] = time.perf_counter
+"""The clock every ``StageClock`` reads (seconds)."""
 
 
 class StageClock:
@@ -11,10 +19,10 @@ class StageClock:
 
     def __init__(self) -> None:
         self.ms: dict[str, float] = {}
-        self._t = time.perf_counter()
+        self._t = CLOCK()
 
     def lap(self, name: str) -> None:
-        t = time.perf_counter()
+        t = CLOCK()
         self.ms[name] = self.ms.get(name, 0.0) + (t - self._t) * 1e3
         self._t = t
 
