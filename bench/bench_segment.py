@@ -18,6 +18,7 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before Open3D loads: one thread, as PCL's reference run
 
 import dataclasses
+import hashlib
 import json
 import sys
 import time
@@ -27,12 +28,13 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import DATA, REFERENCE, median_p90, need_shared, write_section  # noqa: E402
+from _common import DATA, REFERENCE, RESULTS, median_p90, need_shared, write_section  # noqa: E402
 from _segment_score import (  # noqa: E402
     ALL_GROUPS,
     DEV_GROUPS,
     DEV_SCENES,
     GROUPS,
+    LEARN_SCENES,
     Counts,
     group_of,
     score_scene,
@@ -40,7 +42,7 @@ from _segment_score import (  # noqa: E402
 
 from kinrec.frame import Intrinsics  # noqa: E402
 from kinrec.io.pcd import read_pcd  # noqa: E402
-from kinrec.segment import SegmentConfig, segment  # noqa: E402
+from kinrec.segment import SegmentConfig, segment, timing  # noqa: E402
 
 METHODS = ("auto", "plane", "tables")
 PCL = {"PCL dominant plane (section 2)": "mosd_segment",
@@ -142,6 +144,7 @@ def main() -> None:
               "among four settings (delta E 40 or 70, cover 0.85 or 0.95: learn F1 0.949, 0.966, 0.982, "
               "0.987); dev was looked at too (0.929 to 0.950)."]
     lines += dev_section(frames, labels, gt)
+    lines += speed_section()
     markdown = "\n".join(lines)
     print(markdown)
     write_section("segment", markdown)
@@ -287,5 +290,74 @@ def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[
     return lines
 
 
+SPEED_TITLE = "## Segmentation speed in CPU time (`auto`, mOSD learn and dev)"
+
+
+def speed_section() -> list[str]:
+    """CPU time of ``auto`` per frame and per stage on the 56 scenes (``time.process_time`` in one
+    thread, median of ``REPEATS`` runs after a warm-up), and a digest of every scene's point labels, so
+    that a speed-up can be shown to leave the objects point for point unchanged."""
+    scenes = [("learn", s) for s in LEARN_SCENES] + [("dev", s) for s in DEV_SCENES]
+    frames = {}
+    for split, s in scenes:
+        frame = read_pcd(DATA / "mosd" / split / f"{s}.pcd")
+        frame.labels = None
+        frames[s] = (split, frame)
+    load = os.getloadavg()[0]
+    clock = timing.CLOCK
+    timing.CLOCK = time.process_time  # the stage times in CPU time too
+    try:
+        segment(frames[LEARN_SCENES[0]][1])  # warm-up
+        cpu = {"learn": [], "dev": []}
+        stages = {"learn": [], "dev": []}
+        digest = {"learn": hashlib.sha256(), "dev": hashlib.sha256()}
+        for split, frame in frames.values():
+            runs = []
+            for _ in range(REPEATS):
+                t0 = time.process_time()
+                seg = segment(frame)
+                runs.append((time.process_time() - t0) * 1e3)
+            cpu[split].append(float(np.median(runs)))
+            stages[split].append(seg.ms)
+            digest[split].update(seg.point_labels(len(frame)).tobytes())
+    finally:
+        timing.CLOCK = clock
+    load_after = os.getloadavg()[0]
+    lines = ["", SPEED_TITLE, "",
+             f"CPU time (`time.process_time`, one thread: OMP_NUM_THREADS=1) per 640x480 frame from the loaded "
+             f"frame to the object list, median of {REPEATS} runs per scene after one warm-up. The machine "
+             f"was shared with other jobs (load average {load:.1f} before, {load_after:.1f} after, on "
+             f"{os.cpu_count()} cores): CPU time leaves out the waiting, but not the slower caches of a "
+             "loaded machine.", "",
+             "| scenes | median ms | p90 ms | max ms | targets |", "|---|---|---|---|---|"]
+    for split in ("learn", "dev"):
+        med, p90 = median_p90(cpu[split])
+        lines.append(f"| {split} ({len(cpu[split])}) | {med:.1f} | {p90:.1f} | {max(cpu[split]):.1f} "
+                     "| median <= 30, p90 <= 60 |")
+    lines += ["", "Median stage CPU times (ms; `project` and `unproject` only on the two unorganised dev "
+              "scenes, their medians over those):", ""]
+    for split in ("learn", "dev"):
+        keys = list(dict.fromkeys(k for st in stages[split] for k in st))
+        parts = [f"{k} {np.median([st[k] for st in stages[split] if k in st]):.1f}" for k in keys]
+        lines.append(f"- {split}: " + ", ".join(parts))
+    lines += ["", "sha256 of the point labels of all scenes in order (objects point for point): learn "
+              f"`{digest['learn'].hexdigest()[:16]}`, dev `{digest['dev'].hexdigest()[:16]}`."]
+    return lines
+
+
+def update_speed_section() -> None:
+    """Re-measure only the speed section of bench/results/segment.md (``--speed``)."""
+    need_shared()
+    path = RESULTS / "segment.md"
+    old = path.read_text() if path.exists() else ""
+    head = old.split("\n" + SPEED_TITLE)[0].split("\n_Measured ")[0].rstrip()
+    markdown = head + "\n" + "\n".join(speed_section())
+    print(markdown[len(head):])
+    write_section("segment", markdown)
+
+
 if __name__ == "__main__":
-    main()
+    if "--speed" in sys.argv[1:]:
+        update_speed_section()
+    else:
+        main()

@@ -290,9 +290,9 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
         cv2.setRNGSeed(int(config.seed))
         _, _, centres = cv2.kmeans(np.ascontiguousarray(pix[:: max(1, len(pix) // 2000)]), 2, None,
                                    criteria, 2, cv2.KMEANS_PP_CENTERS)
-        assign = (((pix - centres[1]) ** 2).sum(axis=1) < ((pix - centres[0]) ** 2).sum(axis=1)).astype(np.uint8)
         if np.linalg.norm(centres[0] - centres[1]) <= config.colour_split_distance:
             continue
+        assign = (((pix - centres[1]) ** 2).sum(axis=1) < ((pix - centres[0]) ** 2).sum(axis=1)).astype(np.uint8)
         cluster = np.zeros(mask.shape, dtype=np.uint8)
         cluster[mask] = assign + 1
         cluster = cv2.medianBlur(cluster, 5)

@@ -156,6 +156,47 @@ def test_grid_components_cut_at_depth_jumps():
     assert (labels[:, :15] == labels[0, 0]).all() and (labels[:, 15:] == labels[0, 20]).all()
 
 
+
+def _components_by_sparse_graph(nodes, z, jump):
+    """The plain definition: scipy's connected components of the 4-neighbour graph, edges where the
+    depths are continuous; numbered by first node in raster order, as scipy numbers them."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    h, w = nodes.shape
+    idx = np.full((h, w), -1, dtype=np.int64)
+    idx[nodes] = np.arange(int(nodes.sum()))
+    heads, tails = [], []
+    for dv, du in ((0, 1), (1, 0)):
+        a, b = idx[:h - dv, :w - du], idx[dv:, du:]
+        za, zb = z[:h - dv, :w - du], z[dv:, du:]
+        with np.errstate(invalid="ignore"):
+            ok = (a >= 0) & (b >= 0) & (np.abs(za - zb) <= jump * za)
+        heads.append(a[ok])
+        tails.append(b[ok])
+    n = int(nodes.sum())
+    graph = coo_matrix((np.ones(sum(map(len, heads)), dtype=np.int8),
+                        (np.concatenate(heads), np.concatenate(tails))), shape=(n, n))
+    count, lab = connected_components(graph, directed=False)
+    labels = np.full((h, w), -1, dtype=np.int64)
+    labels[nodes] = lab
+    return count, labels
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 40), st.integers(1, 40), st.floats(0.3, 0.95))
+def test_grid_components_equal_the_sparse_graph_definition(seed, h, w, density):
+    """The OpenCV labelling of the edge-doubled grid gives the graph's components, numbered alike."""
+    rng = np.random.default_rng(seed)
+    z = (0.8 + 0.05 * rng.random((h, w))).astype(np.float32)
+    z[rng.random((h, w)) < 0.05] = np.nan
+    nodes = rng.random((h, w)) < density
+    count, labels = grid_components(nodes, z, 0.03)
+    ref_count, ref_labels = _components_by_sparse_graph(nodes, z, 0.03)
+    assert count == ref_count
+    np.testing.assert_array_equal(labels, ref_labels)
+
+
 def test_fill_from_nearest():
     lab = np.zeros((5, 9), dtype=np.int32)
     lab[:, :3] = 1
