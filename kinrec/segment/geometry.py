@@ -272,22 +272,55 @@ def groups_by_label(labels: np.ndarray, min_size: int = 1, max_size: int | None 
 
 def hull_candidates(uv: np.ndarray) -> np.ndarray:
     """(M, 2) the points of (N, 2) ``uv`` that may be convex-hull vertices: those not strictly inside the
-    octagon of the extreme points in 8 directions (Akl-Toussaint); exact, and usually M << N."""
+    octagon of the extreme points in 8 directions (Akl-Toussaint); exact, and usually M << N.
+
+    The points inside an axis-aligned box that lies well inside the octagon (checked at its corners with
+    a margin far above rounding) are strictly inside too, so only the others go through the 8 edge tests.
+    """
     if len(uv) < 64:
         return uv
     dirs = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]], dtype=uv.dtype)
     proj = uv @ dirs.T
     octagon = uv[np.argmax(proj, axis=0)]  # counter-clockwise extremes
+    edges = [(octagon[k], octagon[(k + 1) % 8]) for k in range(8)]
+    edges = [(a, b) for a, b in edges if not (a[0] == b[0] and a[1] == b[1])]
     u, v = uv[:, 0], uv[:, 1]
-    strictly_inside = np.ones(len(uv), dtype=bool)
-    for k in range(8):
-        a, b = octagon[k], octagon[(k + 1) % 8]
-        if a[0] == b[0] and a[1] == b[1]:
-            continue
+    todo = np.arange(len(uv))
+    box = _box_inside(octagon, edges)
+    if box is not None:
+        u0, u1, v0, v1 = box
+        todo = np.flatnonzero(~((u > u0) & (u < u1) & (v > v0) & (v < v1)))
+    uu, vv = u[todo], v[todo]
+    strictly_inside = np.ones(len(todo), dtype=bool)
+    for a, b in edges:
         # Left of the edge a -> b (counter-clockwise polygon), with a margin for rounding.
-        cross = (b[0] - a[0]) * (v - a[1]) - (b[1] - a[1]) * (u - a[0])
+        cross = (b[0] - a[0]) * (vv - a[1]) - (b[1] - a[1]) * (uu - a[0])
         strictly_inside &= cross > 1e-9 * (abs(b[0] - a[0]) + abs(b[1] - a[1]))
-    return uv[~strictly_inside]
+    return uv[todo[~strictly_inside]]
+
+
+def _box_inside(octagon: np.ndarray, edges: list) -> tuple[float, float, float, float] | None:
+    """(u0, u1, v0, v1) of an axis-aligned box whose corners lie inside the (convex) octagon by a margin
+    of 1e-6 of its size, so every point in the box is strictly inside it, or None. The box is the
+    octagon's bounding box shrunk about its centre, as little as the corners allow (a few halvings)."""
+    lo, hi = octagon.min(axis=0), octagon.max(axis=0)
+    size = float((hi - lo).max())
+    if not size > 0:
+        return None
+    centre = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo)
+    for t in (0.9, 0.8, 0.7, 0.6, 0.5, 0.4):
+        b0, b1 = centre - t * half, centre + t * half
+        corners = np.array([[b0[0], b0[1]], [b1[0], b0[1]], [b1[0], b1[1]], [b0[0], b1[1]]])
+        ok = True
+        for a, b in edges:
+            cross = (b[0] - a[0]) * (corners[:, 1] - a[1]) - (b[1] - a[1]) * (corners[:, 0] - a[0])
+            if not (cross > 1e-6 * size * (abs(b[0] - a[0]) + abs(b[1] - a[1]))).all():
+                ok = False
+                break
+        if ok:
+            return float(b0[0]), float(b1[0]), float(b0[1]), float(b1[1])
+    return None
 
 
 def oriented_size(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
