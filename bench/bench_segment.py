@@ -67,6 +67,7 @@ ABLATIONS = {
     "no colour test when re-joining (colour_similarity 0)": {"colour_similarity": 0.0},
     "no colour split (colour_split_distance 0)": {"colour_split_distance": 0.0},
     "colour split at delta E 40, cover 0.85": {"colour_split_distance": 40.0, "colour_split_cover": 0.85},
+    "hull margin 8 cm (hull_margin 0.08)": {"hull_margin": 0.08},
 }
 N_SCENES = 45
 
@@ -234,7 +235,9 @@ def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[
                  dataclasses.replace(SegmentConfig(), **GRID[on_learn])),
                 (f"kinrec `auto`, {show(default)} (default; chosen on learn + dev)", SegmentConfig()),
                 ("kinrec `auto`, default without the colour split",
-                 dataclasses.replace(SegmentConfig(), colour_split_distance=0.0))]
+                 dataclasses.replace(SegmentConfig(), colour_split_distance=0.0)),
+                ("kinrec `auto`, default with an 8 cm hull margin (off by default: walls at the table's edge)",
+                 dataclasses.replace(SegmentConfig(), hull_margin=0.08))]
     for name, cfg in [*variants, ("kinrec `plane`", None), ("kinrec `tables`", None)]:
         method = "auto" if cfg is not None else name.split("`")[1]
         segment(frames[DEV_SCENES[0]], method, cfg)  # warm-up

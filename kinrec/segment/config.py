@@ -80,6 +80,12 @@ class SegmentConfig:
     """A support's normal points at least 15 degrees towards the image's top (a table or shelf floor seen by
     a camera held level or tilted down); a wall facing the camera (along the optical axis) is never the
     table. When no plane passes, the dominant one is used (a camera looking straight down at a tote)."""
+    hull_margin: float = 0.0
+    """Objects may stand this far (m, in the table plane) outside the convex hull of the table's visible
+    points, where the table goes on under the objects that hide its far edge (mOSD's complex scenes: a
+    catalogue and a box 2-11 cm past the visible table). Off (PCL's prism): learn scores the same from 0
+    to 12 cm and dev 0.960 / 0.969 / 0.973 / 0.978 at 0 / 5 / 8 / 12 cm, but a wall (or a chair back) at
+    the table's far edge then comes in as an object too."""
     support_candidates: int = 3
     """Planes tried one after the other for the support (table, wall, floor are the usual three)."""
     support_min_share: float = 0.1

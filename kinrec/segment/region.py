@@ -139,8 +139,11 @@ def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config:
     with np.errstate(invalid="ignore"):
         cand = np.flatnonzero((height >= config.height_min) & (height <= config.height_max) & work)
     if len(table.hull) >= 3 and len(cand):
-        inside = points_in_hull_2d(plane_coordinates(frame.points[cand], table.coefficients),
-                                   plane_coordinates(table.hull, table.coefficients))
+        hull_uv = plane_coordinates(table.hull, table.coefficients)
+        eq = hull_equations(hull_uv)
+        if eq is not None and config.hull_margin > 0:
+            eq = eq - np.array([0.0, 0.0, config.hull_margin])  # unit facet normals: each facet moves out
+        inside = points_in_hull_2d(plane_coordinates(frame.points[cand], table.coefficients), hull_uv, eq)
         cand = cand[inside]
     mask = np.zeros(len(frame.points), dtype=bool)
     mask[cand] = True

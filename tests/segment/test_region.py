@@ -281,3 +281,20 @@ def test_a_wall_is_never_the_table():
     assert seg.tables[0].normal @ np.array([0.0, -1.0, 0.0]) > 0.99  # the table top, facing up
     assert len(seg.objects) == 1
     assert _iou_matches(seg, np.where(label == 2, 1, 0), 1) == 1
+
+
+def test_object_past_the_visible_table_edge_is_kept_but_not_things_behind_the_table():
+    """With an 8 cm hull margin, a box hiding the table's far edge and 6 cm past the visible table is kept
+    whole (the table goes on under it); a box standing 25 cm behind the table (a chair, a person) is not."""
+    edge = ((-0.05, 0.44, 0), (0.05, 0.56, 0.1))
+    behind = ((0.2, 0.75, 0), (0.3, 0.85, 0.2))
+    frame, label = render([edge, behind], width=640, height=480)
+    assert np.count_nonzero(label == 3) > 1000  # the box behind is in view
+    seg = segment(frame, "auto", SegmentConfig(hull_margin=0.08))
+    assert len(seg.objects) == 1
+    assert _iou_matches(seg, np.where(label == 2, 1, 0), 1) == 1
+    pred = seg.point_labels(len(label))
+    assert np.count_nonzero(pred[label == 2]) > 0.95 * np.count_nonzero(label == 2)
+    # PCL's prism (no margin, the default) cuts the box at the visible table's edge.
+    cut = segment(frame, "auto").point_labels(len(label))
+    assert np.count_nonzero(cut[label == 2]) < 0.95 * np.count_nonzero(label == 2)
