@@ -10,12 +10,13 @@
 4. Segmentation, synthetic high clutter (touching, stacked, occluding): `segment(..., "auto")`
    scored with bench/_segment_score.score_scene, the mOSD protocol.
 
-Run: .venv/bin/python bench/bench_render.py [--quick]
+Run: .venv/bin/python bench/bench_render.py [--quick | --speed-only]
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tempfile
 import time
@@ -41,6 +42,21 @@ N_VIEWS = 12 if QUICK else 40
 N_SCENES = 3 if QUICK else 20
 
 
+# Scene camera ranges scored (docs/render.md, "Scenes"): the issue's, its far half, and the first
+# round's draw (distance to the objects' centre only, objects up to ~1.9 m deep).
+RANGES = {
+    "spec": SceneConfig(),
+    "far": SceneConfig(distance=(1.0, 1.5), near_limit=1.0),
+    "unbounded": SceneConfig(far_limit=float("inf")),
+}
+RANGE_TITLES = {
+    "spec": "every object point 0.5-1.5 m deep (the issue's range; camera 0.5-1.5 m from the objects' centre)",
+    "far": "every object point 1.0-1.5 m deep (the far half of the range)",
+    "unbounded": "camera 0.5-1.5 m from the objects' centre, objects unbounded (first round's scenes: "
+                 "objects up to ~1.9 m, beyond segment()'s z <= 1.5 m pass-through)",
+}
+
+
 def synthetic_segment_scenes(out: str | Path, count: int = N_SCENES, seed: int = 2, clutter: str = "high"
                              ) -> tuple[Path, dict]:
     """Render the synthetic segmentation set (all six built-in models, Kinect noise) into ``out``.
@@ -56,34 +72,53 @@ def synthetic_segment_scenes(out: str | Path, count: int = N_SCENES, seed: int =
     return Path(out), json.loads(gt_path.read_text())
 
 
+def _timed(fn, n: int, passes: int = 3) -> tuple[float, float]:  # noqa: ANN001
+    """(wall s, CPU s) per call of fn(i), i < n: the best of ``passes`` passes (the machine is shared)."""
+    best = (np.inf, np.inf)
+    for _ in range(passes):
+        w0, c0 = time.perf_counter(), time.process_time()
+        for i in range(n):
+            fn(i)
+        wall, cpu = (time.perf_counter() - w0) / n, (time.process_time() - c0) / n
+        best = min(best, (wall, cpu))
+    return best
+
+
 def _speed() -> tuple[list[str], dict]:
+    import open3d as o3d
+
     mug = parametric_model("mug")
     scene = MeshScene([PlacedMesh(mug, np.eye(4)), PlacedMesh(turntable(), np.eye(4))])
     cams = ring_viewpoints(20, (30.0, 45.0, 60.0), 0.8, (0, 0, mug.height / 2))
     intr = Intrinsics()
     scene.render(cams[0].cam_pose, intr)  # BVH build, first-call costs
+    k = o3d.core.Tensor(np.array([[intr.fx, 0, intr.cx + 0.5], [0, intr.fy, intr.cy + 0.5], [0, 0, 1.0]]))
+    rays = [o3d.t.geometry.RaycastingScene.create_rays_pinhole(
+        k, o3d.core.Tensor(rigid_inverse(c.cam_pose)), intr.width, intr.height) for c in cams]
     rows, out = [], {}
-    for label, noisy in (("views, exact", False), ("views, Kinect noise", True)):
-        w0, c0 = time.perf_counter(), time.process_time()
-        for i, cam in enumerate(cams):
-            r = scene.render(cam.cam_pose, intr)
-            if noisy:
-                apply_kinect_noise(r.depth, r.rgb, r.cos_incidence, np.random.default_rng(i))
-        wall, cpu = (time.perf_counter() - w0) / len(cams), (time.process_time() - c0) / len(cams)
+    cases = (
+        ("Embree ray casting alone (`cast_rays`)", lambda i: scene._raycasting_scene().cast_rays(rays[i])),
+        ("views, exact (`MeshScene.render`)", lambda i: scene.render(cams[i].cam_pose, intr)),
+        ("views, Kinect noise", lambda i: apply_kinect_noise(
+            *(lambda r: (r.depth, r.rgb, r.cos_incidence))(scene.render(cams[i].cam_pose, intr)),
+            np.random.default_rng(i))),
+    )
+    for label, fn in cases:
+        wall, cpu = _timed(fn, len(cams))
         out[label] = 1 / wall
-        rows.append(f"| {label} | {1 / wall:.1f} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} |")
+        rows.append(f"| {label} | {1 / wall:.1f} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} | {1 / cpu:.1f} |")
     with tempfile.TemporaryDirectory() as tmp:
         w0, c0 = time.perf_counter(), time.process_time()
         render_views(mug, tmp, views=10)
         wall, cpu = (time.perf_counter() - w0) / 10, (time.process_time() - c0) / 10
         rows.append(f"| views + noise + PNG/JSON files (render_views) | {1 / wall:.1f} | {wall * 1e3:.0f} | "
-                    f"{cpu * 1e3:.0f} |")
+                    f"{cpu * 1e3:.0f} | {1 / cpu:.1f} |")
         meshes = [parametric_model(n) for n in PARAMETRIC_MODELS]
         w0, c0 = time.perf_counter(), time.process_time()
         render_scenes(meshes, tmp, count=3)
         wall, cpu = (time.perf_counter() - w0) / 3, (time.process_time() - c0) / 3
         rows.append(f"| table scene of 6 objects + ground truth + files (render_scenes) | {1 / wall:.1f} | "
-                    f"{wall * 1e3:.0f} | {cpu * 1e3:.0f} |")
+                    f"{wall * 1e3:.0f} | {cpu * 1e3:.0f} | {1 / cpu:.1f} |")
     return rows, out
 
 
@@ -158,13 +193,11 @@ def _recognition(tmp: Path) -> dict:
     per_object = {n: int((models.names == n).sum()) for n in meshes}
     rec = make_recognizer("vfh", models)
     out = {}
-    for key, distance in (("spec", (0.5, 1.5)), ("near", (0.6, 1.0))):
-        config = SceneConfig(distance=distance)
+    for key, config in RANGES.items():
         folder = tmp / f"scenes_{key}"
         gt = json.loads(render_scenes(list(meshes.values()), folder, count=N_SCENES, clutter="low", seed=1,
                                       config=config).read_text())
         out[key] = _score(rec, models, meshes, gt, folder)
-        out[key]["distance"] = distance
     out["views"], out["skipped"], out["render_s"] = per_object, len(trained.skipped), t_render
     out["diameters"] = {n: diameter(m.vertices) for n, m in meshes.items()}
     return out
@@ -181,11 +214,16 @@ def _score(rec, models, meshes, gt: dict, folder: Path) -> dict:  # noqa: ANN001
     wrong: list[str] = []
     missed = {"not segmented": 0, "called unknown": 0, "wrong name": 0}
     by_visibility: dict[str, list[int]] = {v: [0, 0] for v in ("full", "partial", "heavy")}  # named right, present
+    depth_lo, depth_hi, beyond = np.inf, 0.0, 0  # object points' depth range; objects reaching past 1.5 m
     for stem, scene in sorted(gt["scenes"].items()):
         frame = read_pcd(folder / f"{stem}.pcd")
         labels = frame.labels.reshape(frame.shape)
         objs = scene["objects"]
         gt_masks = [np.isin(labels, o["mask_labels"]) for o in objs]
+        z = frame.points[:, 2].reshape(frame.shape)
+        for g in gt_masks:
+            depth_lo, depth_hi = min(depth_lo, float(np.nanmin(z[g]))), max(depth_hi, float(np.nanmax(z[g])))
+            beyond += bool(np.nanmax(z[g]) > 1.5)
         dets = [d for d in rec.recognize(frame).detections if d.index is not None]
         det_masks = []
         for d in dets:
@@ -229,7 +267,8 @@ def _score(rec, models, meshes, gt: dict, folder: Path) -> dict:  # noqa: ANN001
     f1 = 2 * tp / max(2 * tp + fp + fn, 1)
     return {"f1": f1, "tp": tp, "fp": fp, "fn": fn, "pose_recall_tp": float(np.mean(pose_ok)) if pose_ok else 0.0,
             "pose_recall_all": float(np.sum(pose_ok) / max(sum(pose_n), 1)), "by_name": by_name,
-            "wrong": wrong[:8], "missed": missed, "by_visibility": by_visibility}
+            "wrong": wrong[:8], "missed": missed, "by_visibility": by_visibility,
+            "depth": (depth_lo, depth_hi), "beyond": beyond, "n_objects": sum(pose_n)}
 
 
 def _segmentation(tmp: Path) -> dict:
@@ -252,14 +291,14 @@ def _segmentation(tmp: Path) -> dict:
 
 def _recognition_lines(recog: dict, names: list[str]) -> list[str]:
     lines = []
-    for key, what in (("spec", "cameras 0.5-1.5 m (the issue's range)"),
-                      ("near", "cameras 0.6-1.0 m (objects inside segment()'s z <= 1.5 m pass-through)")):
+    for key, what in RANGE_TITLES.items():
         r = recog[key]
         miss = ", ".join(f"{k} {v}" for k, v in r["missed"].items())
         lines += [
             f"**{what}**: `vfh` identity F1 **{r['f1']:.3f}** (TP {r['tp']}, FP {r['fp']}, FN {r['fn']}: {miss}); "
             f"pose recall (ADD-S < 0.1 d) **{r['pose_recall_tp']:.3f}** of correctly named objects, "
-            f"{r['pose_recall_all']:.3f} of all objects present.",
+            f"{r['pose_recall_all']:.3f} of all objects present. Object points' depth {r['depth'][0]:.2f}-"
+            f"{r['depth'][1]:.2f} m; {r['beyond']} of {r['n_objects']} objects reach past 1.5 m.",
             "",
             "| object | diameter (m) | named right / present | pose right |",
             "|---|---|---|---|",
@@ -276,8 +315,43 @@ def _recognition_lines(recog: dict, names: list[str]) -> list[str]:
     return lines
 
 
-def main() -> None:
+def _speed_lines() -> list[str]:
+    load_before = os.getloadavg()[0]
     speed_rows, _ = _speed()
+    load_after = os.getloadavg()[0]
+    return [
+        "Open3D CPU ray casting (`RaycastingScene`), 640x480, Kinect v1 intrinsics; 20 views of the mug on its",
+        "turntable, best of 3 passes. Wall-clock figures are on this shared 2-core machine while other jobs ran",
+        f"(1-minute load average {load_before:.1f} before, {load_after:.1f} after, on 2 cores); CPU ms counts",
+        "every thread (Embree uses both cores), so views per CPU-second is the rate of one idle core doing all",
+        "the work.",
+        "",
+        "| what | views/s (wall) | ms/view (wall) | CPU ms/view | views per CPU-second |",
+        "|---|---|---|---|---|",
+        *speed_rows,
+    ]
+
+
+SPEED_START, SPEED_END = "Open3D CPU ray casting", "Exactness, "
+
+
+def _respeed() -> None:
+    """``--speed-only``: re-measure the speed table in the stored results, keep the rest as measured."""
+    from _common import RESULTS
+
+    path = RESULTS / "render.md"
+    text = path.read_text()
+    i0, i1 = text.index(SPEED_START), text.index(SPEED_END)
+    lines = _speed_lines()
+    print("\n".join(lines))
+    path.write_text(text[:i0] + "\n".join(lines) + "\n\n" + text[i1:])
+
+
+def main() -> None:
+    if "--speed-only" in sys.argv:
+        _respeed()
+        return
+    speed_lines = _speed_lines()
     cube_err, cube_iou = _cube()
     with tempfile.TemporaryDirectory() as tmp:
         recog = _recognition(Path(tmp))
@@ -286,12 +360,7 @@ def main() -> None:
     lines = [
         "## Rendering (`kinrec render`, synthetic)",
         "",
-        "Open3D CPU ray casting (`RaycastingScene`), 640x480, Kinect v1 intrinsics. Wall-clock figures are on",
-        "this shared 2-core machine while other jobs ran; CPU ms counts every thread (Embree uses both cores).",
-        "",
-        "| what | views/s (wall) | ms/view (wall) | CPU ms/view |",
-        "|---|---|---|---|",
-        *speed_rows,
+        *speed_lines,
         "",
         f"Exactness, 10 random poses of a 10 cm cube at 0.6-1.4 m, no noise: mean back-projection error "
         f"{cube_err * 1e3:.4f} mm; worst mask IoU with the projected silhouette {cube_iou:.4f}.",

@@ -100,13 +100,24 @@ def lateral_sigma_px(theta: np.ndarray) -> np.ndarray:
 
 
 def _edge_far_side(depth: np.ndarray, jump: float) -> np.ndarray:
-    """(H, W) bool: valid pixels with a 4-neighbour nearer by more than ``jump`` (or no reading)."""
+    """(H, W) bool: valid pixels with a 4-neighbour nearer by more than ``jump`` (or no reading).
+
+    Neighbours wrap around the image border (as ``np.roll`` would); each difference of adjacent
+    pixels is computed once and read from both sides (z_i - z_j = -(z_j - z_i) exactly in IEEE).
+    """
     z = np.where(depth > 0, depth, np.inf)
     edge = np.zeros(depth.shape, dtype=bool)
     with np.errstate(invalid="ignore"):  # inf - inf where neither pixel has a reading
-        for axis in (0, 1):
-            for shift in (1, -1):
-                edge |= (z - np.roll(z, shift, axis=axis)) > jump
+        d = z[1:] - z[:-1]  # d[i] = z[i + 1] - z[i]
+        edge[1:] |= d > jump
+        edge[:-1] |= -d > jump
+        edge[0] |= (z[0] - z[-1]) > jump
+        edge[-1] |= (z[-1] - z[0]) > jump
+        d = z[:, 1:] - z[:, :-1]
+        edge[:, 1:] |= d > jump
+        edge[:, :-1] |= -d > jump
+        edge[:, 0] |= (z[:, 0] - z[:, -1]) > jump
+        edge[:, -1] |= (z[:, -1] - z[:, 0]) > jump
     edge &= depth > 0
     return edge
 
@@ -129,7 +140,7 @@ def apply_kinect_noise(depth: np.ndarray, rgb: np.ndarray, cos_incidence: np.nda
     h, w = z0.shape
     theta0 = np.arccos(np.clip(cos_incidence, 0.0, 1.0)).astype(np.float32)
     z, theta = z0.copy(), theta0.copy()
-    edges = _edge_far_side(z0, p.edge_jump) | _edge_far_side(np.where(z0 > 0, 0.0, 1e3), p.edge_jump)
+    edges = _edge_far_side(z0, p.edge_jump)
     if p.lateral:
         # Only where a pixel's neighbourhood holds a depth step does the offset change anything
         # visible; on smooth surfaces a (mostly sub-pixel) shift is far below the axial noise.

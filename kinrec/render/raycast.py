@@ -126,6 +126,8 @@ class MeshScene:
         uniform = (self.texture_of < 0) & (np.ptp(self.corner_colors, axis=1).max(axis=1) == 0)
         self.texture_of[uniform] = -3
         self.flat_colors = np.ascontiguousarray(self.corner_colors[:, 0])
+        self.instance_of = self.owner + 1  # the instance id a hit on each triangle writes
+        self.has_interpolated = bool((self.texture_of != -3).any())  # else colours need no barycentrics
         self._scene = None
 
     def _raycasting_scene(self):  # noqa: ANN202 - open3d.t.geometry.RaycastingScene
@@ -158,44 +160,44 @@ class MeshScene:
         ans = self._raycasting_scene().cast_rays(rays_t)
         n = h * w
         t_hit = ans["t_hit"].numpy().reshape(n)
-        hit = np.isfinite(t_hit)
-        miss = ~hit
-        # Full-image arrays (misses point at triangle 0 and are masked): views and table scenes hit
-        # on most pixels, so gathering by a hit index first would cost more than it saves.
-        prim = np.where(hit, ans["primitive_ids"].numpy().reshape(n), 0).astype(np.int64)
-        bary = ans["primitive_uvs"].numpy().reshape(n, 2)
-        depth = np.where(hit, t_hit, np.float32(0.0))
-        instance = self.owner[prim] + 1
-        instance[miss] = 0
+        # Everything below runs on the hit pixels only (gathered once), then is scattered into
+        # images that start as "nothing hit": one pass over the full image per output.
+        hit = np.flatnonzero(np.isfinite(t_hit))
+        prim = ans["primitive_ids"].numpy().reshape(n)[hit]
+        depth = np.zeros(n, dtype=np.float32)
+        depth[hit] = t_hit[hit]
+        instance = np.zeros(n, dtype=np.int32)
+        instance[hit] = self.instance_of[prim]
         source = self.texture_of[prim]
-        source[miss] = -2
-        color = np.zeros((n, 3), dtype=np.float32)  # misses stay black
-        idx = np.flatnonzero(source == -3)
-        if len(idx):
-            color[idx] = self.flat_colors[prim[idx]]
-        idx = np.flatnonzero(source == -1)
-        if len(idx):
-            cc, b0, b1, b2 = self.corner_colors[prim[idx]], *_barycentric(bary[idx])
-            color[idx] = cc[:, 0] * b0 + cc[:, 1] * b1 + cc[:, 2] * b2
-        for k, image in enumerate(self.textures):
-            idx = np.flatnonzero(source == k)
-            if len(idx):
-                uv, b0, b1, b2 = self.corner_uvs[prim[idx]], *_barycentric(bary[idx])
-                color[idx] = _sample_texture(image, uv[:, 0] * b0 + uv[:, 1] * b1 + uv[:, 2] * b2)
-        normals = ans["primitive_normals"].numpy().reshape(n, 3)
-        dirs = rays_t.numpy().reshape(n, 6)[:, 3:]
-        cos_inc = np.einsum("ij,ij->i", normals, dirs)
-        np.abs(cos_inc, out=cos_inc)
-        cos_inc *= _inverse_ray_lengths(intr).reshape(n)
-        cos_inc[miss] = 0.0
-        shade = cos_inc * np.float32((1.0 - AMBIENT) * 255.0)
+        color = np.empty((len(hit), 3), dtype=np.float32)
+        flat = source == -3
+        color[flat] = self.flat_colors[prim[flat]]
+        if self.has_interpolated:
+            bary = ans["primitive_uvs"].numpy().reshape(n, 2)[hit]
+            sel = np.flatnonzero(source == -1)
+            if len(sel):
+                cc, b0, b1, b2 = self.corner_colors[prim[sel]], *_barycentric(bary[sel])
+                color[sel] = cc[:, 0] * b0 + cc[:, 1] * b1 + cc[:, 2] * b2
+            for k, image in enumerate(self.textures):
+                sel = np.flatnonzero(source == k)
+                if len(sel):
+                    uv, b0, b1, b2 = self.corner_uvs[prim[sel]], *_barycentric(bary[sel])
+                    color[sel] = _sample_texture(image, uv[:, 0] * b0 + uv[:, 1] * b1 + uv[:, 2] * b2)
+        normals = ans["primitive_normals"].numpy().reshape(n, 3)[hit]
+        dirs = rays_t.numpy().reshape(n, 6)[hit, 3:]
+        cos_hit = np.einsum("ij,ij->i", normals, dirs)
+        np.abs(cos_hit, out=cos_hit)
+        cos_hit *= _inverse_ray_lengths(intr).reshape(n)[hit]
+        shade = cos_hit * np.float32((1.0 - AMBIENT) * 255.0)
         shade += np.float32(AMBIENT * 255.0 + 0.5)  # + 0.5: round when truncating to uint8 below
         color *= shade[:, None]
         np.clip(color, 0, 255, out=color)
-        rgb = color.astype(np.uint8)
-        cos_img = cos_inc
+        rgb = np.zeros((n, 3), dtype=np.uint8)  # misses stay black
+        rgb[hit] = color
+        cos_inc = np.zeros(n, dtype=np.float32)
+        cos_inc[hit] = cos_hit
         return RenderResult(depth=depth.reshape(h, w), rgb=rgb.reshape(h, w, 3),
-                            instance=instance.reshape(h, w), cos_incidence=cos_img.reshape(h, w),
+                            instance=instance.reshape(h, w), cos_incidence=cos_inc.reshape(h, w),
                             intrinsics=intr)
 
 

@@ -10,8 +10,9 @@ positions in a ``table_region`` around the origin. Clutter:
   stacked``), the flat one under it.
 
 Cameras look at the objects' centre from ``distance`` 0.5-1.5 m, ``elevation`` 20-50 degrees above
-the table (looking down), any azimuth; a camera is redrawn until every object is inside the image
-and beyond the Kinect's 0.5 m near limit (``keep_in_view``). Each scene is written as::
+the table (looking down), any azimuth; the distance is drawn where every object point is 0.5-1.5 m
+deep as well (``far_limit``), and a camera is redrawn until every object is inside the image
+(``keep_in_view``). Each scene is written as::
 
     out/scene_000.pcd          organised cloud, x y z rgb label (table 1, object i: 20 + 10 i, as mOSD)
     out/rgbd/scene_000_rgb.png, _depth.png (16-bit mm), _mask.png (16-bit: the same labels), camera.json
@@ -64,18 +65,27 @@ class SceneConfig:
     flat_height: float = 0.05
     """Objects lower than this (m) are flat (books): others may stand on them."""
     distance: tuple[float, float] = (0.5, 1.5)
-    """Camera distance range (m): the Kinect v1's useful range for table-top objects."""
+    """Range (m) of the camera's distance to the objects' centre: the Kinect v1's useful range for
+    table-top objects (its 0.5 m near limit; the 1.5 m depth pass-through of PCL's table-top
+    segmentation tutorial, ``kinrec.segment``'s ``z_max``: past it the ~6.5 mm depth step blurs
+    them). With ``keep_in_view`` the distance is drawn only where every object point also lies
+    inside it (``far_limit``)."""
     elevation_deg: tuple[float, float] = (20.0, 50.0)
     """Camera elevation above the table plane (degrees): looking down as a robot's head camera does."""
     table_size: tuple[float, float] = (1.6, 1.2)
     """The table top (m); beyond it the ray hits nothing (no depth), as a room too far for the Kinect."""
     keep_in_view: bool = True
     """Redraw the camera (up to ``camera_tries`` times) until every object lies inside the image and
-    beyond the Kinect's 0.5 m near limit, as a person framing a test scene would; else keep the best."""
+    between ``near_limit`` and ``far_limit`` in depth, as a person framing a test scene would; else
+    keep the best draw."""
     camera_tries: int = 50
     """Camera draws per scene when ``keep_in_view``."""
     near_limit: float = 0.5
     """Nearest depth (m) an object point may have for the camera to be kept (the Kinect v1 limit)."""
+    far_limit: float | None = None
+    """Farthest depth (m) an object point may have; None: ``distance``'s maximum, so "cameras
+    0.5-1.5 m away" holds for every object, not only for the objects' centre (the objects spread
+    over ``table_region`` lie up to ~0.4 m beyond it). ``inf`` puts no bound."""
 
 
 @dataclass
@@ -170,30 +180,60 @@ def place_objects(meshes: list[MeshModel], rng: np.random.Generator, config: Sce
     return [o for o in out if o is not None]
 
 
+def _eye_direction(rng: np.random.Generator, config: SceneConfig) -> np.ndarray:
+    """(3,) unit vector from the target to the camera: ``config.elevation_deg`` up, any azimuth."""
+    elev = np.deg2rad(rng.uniform(*config.elevation_deg))
+    az = rng.uniform(0, 2 * np.pi)
+    return np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
+
+
 def random_camera(target: np.ndarray, rng: np.random.Generator, config: SceneConfig) -> np.ndarray:
     """(4, 4) camera -> world pose: ``config.distance`` from ``target``, ``config.elevation_deg`` up."""
     dist = rng.uniform(*config.distance)
-    elev = np.deg2rad(rng.uniform(*config.elevation_deg))
-    az = rng.uniform(0, 2 * np.pi)
-    eye = target + dist * np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
-    return look_at(eye, target)
+    return look_at(target + dist * _eye_direction(rng, config), target)
+
+
+def feasible_distances(points: np.ndarray, target: np.ndarray, eye_dir: np.ndarray, depth_range: tuple[float, float],
+                       distance: tuple[float, float]) -> tuple[float, float]:
+    """(lo, hi) camera distances to ``target`` along ``eye_dir`` at which every point's depth lies in
+    ``depth_range``, within ``distance``; lo > hi when there is none.
+
+    A camera at ``target + d eye_dir`` looking at ``target`` has optical axis ``-eye_dir``, so a
+    point p has depth ``d - (p - target) . eye_dir``: linear in d, hence an interval.
+
+    points: (N, 3) world coordinates; target, eye_dir: (3,), eye_dir unit length.
+    """
+    offset = (np.asarray(points, dtype=np.float64) - target) @ -np.asarray(eye_dir, dtype=np.float64)
+    lo = max(distance[0], depth_range[0] - float(offset.min()))
+    hi = min(distance[1], depth_range[1] - float(offset.max()))
+    return lo, hi
 
 
 def frame_camera(objects: list[tuple[MeshModel, np.ndarray]], target: np.ndarray, rng: np.random.Generator,
                  config: SceneConfig, intrinsics: Intrinsics) -> np.ndarray:
-    """A ``random_camera`` that sees every object whole (``config.keep_in_view``): the first draw
-    whose view holds every object's vertices inside the image, nearer than nothing the Kinect
-    cannot measure; after ``camera_tries`` draws the one holding the largest share of vertices."""
-    cam = random_camera(target, rng, config)
+    """A camera that sees every object whole (``config.keep_in_view``).
+
+    Each draw takes a direction (``config.elevation_deg``, any azimuth), then a distance to
+    ``target`` uniform over those in ``config.distance`` that keep every object vertex between
+    ``near_limit`` and ``far_limit`` in depth (``feasible_distances``; the whole range when none
+    does). The first draw whose view also holds every vertex inside the image is kept; after
+    ``camera_tries`` draws the one holding the largest share of vertices.
+    """
     if not config.keep_in_view:
-        return cam
+        return random_camera(target, rng, config)
+    far = config.distance[1] if config.far_limit is None else config.far_limit
+    depth_range = (config.near_limit, far)
     pts = np.concatenate([m.vertices[:: max(1, len(m.vertices) // 400)] @ p[:3, :3].T + p[:3, 3]
                           for m, p in objects])
-    best, best_share = cam, -1.0
+    best, best_share = None, -1.0
     for _ in range(config.camera_tries):
+        eye_dir = _eye_direction(rng, config)
+        lo, hi = feasible_distances(pts, target, eye_dir, depth_range, config.distance)
+        dist = rng.uniform(lo, hi) if lo <= hi else rng.uniform(*config.distance)
+        cam = look_at(target + dist * eye_dir, target)
         local = transform_points(rigid_inverse(cam), pts).astype(np.float64)
         z = local[:, 2]
-        ok = z > config.near_limit
+        ok = (z >= depth_range[0]) & (z <= depth_range[1])
         uv = intrinsics.project(np.where(ok[:, None], local, [0.0, 0.0, 1.0]))
         ok &= (uv[:, 0] >= 0) & (uv[:, 0] <= intrinsics.width - 1)
         ok &= (uv[:, 1] >= 0) & (uv[:, 1] <= intrinsics.height - 1)
@@ -202,7 +242,6 @@ def frame_camera(objects: list[tuple[MeshModel, np.ndarray]], target: np.ndarray
             best, best_share = cam, share
         if share == 1.0:
             break
-        cam = random_camera(target, rng, config)
     return best
 
 

@@ -8,6 +8,8 @@ import json
 import numpy as np
 import open3d as o3d
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from kinrec.errors import InputError
 from kinrec.frame import Intrinsics
@@ -18,7 +20,7 @@ from kinrec.io.groundtruth import gt_objects, load_groundtruth
 from kinrec.render.mesh import load_mesh
 from kinrec.render.models import PARAMETRIC_MODELS, parametric_model
 from kinrec.render.output import bop_pose, pose_from_bop
-from kinrec.render.scenes import SceneConfig, place_objects, render_scenes
+from kinrec.render.scenes import SceneConfig, feasible_distances, frame_camera, place_objects, render_scenes
 from kinrec.render.views import render_views, ring_viewpoints
 
 SMALL = Intrinsics().scaled(320, 240)
@@ -110,6 +112,64 @@ def test_layouts_do_not_overlap(clutter):
         for p, s in poses:
             if s == "stacked":
                 assert p[2, 3] == pytest.approx(parametric_model("book").height, abs=1e-3)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.0, 0.6))
+def test_feasible_distances_keep_every_point_in_the_depth_range(seed, spread):
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-spread, spread, (50, 3))
+    eye_dir = rng.normal(size=3)
+    eye_dir /= np.linalg.norm(eye_dir)
+    lo, hi = feasible_distances(points, np.zeros(3), eye_dir, (0.5, 1.5), (0.5, 1.5))
+    if lo > hi:  # none: at every distance some point is out of the depth range
+        for d in np.linspace(0.5, 1.5, 101):
+            depth = d - points @ eye_dir
+            assert depth.min() < 0.5 + 1e-9 or depth.max() > 1.5 - 1e-9
+        return
+    assert 0.5 <= lo <= hi <= 1.5
+    for d in (lo, hi, (lo + hi) / 2):
+        depth = d - points @ eye_dir  # the camera at d eye_dir looks along -eye_dir
+        assert depth.min() >= 0.5 - 1e-9 and depth.max() <= 1.5 + 1e-9
+    # just outside the interval a point leaves the range (unless the distance range itself bounds it)
+    if hi < 1.5 - 1e-6:
+        assert (hi + 1e-6 - points @ eye_dir).max() > 1.5
+    if lo > 0.5 + 1e-6:
+        assert (lo - 1e-6 - points @ eye_dir).min() < 0.5
+
+
+def test_scene_cameras_keep_every_object_inside_the_range_and_the_image():
+    """'Cameras 0.5-1.5 m away' holds for every object point, not only for the objects' centre."""
+    meshes = [parametric_model(n) for n in PARAMETRIC_MODELS]
+    intr = Intrinsics()
+    config = SceneConfig()
+    centre_distances, far = [], []
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        poses = [p for p, _ in place_objects(meshes, rng, config)]
+        target = np.append(np.mean([p[:2, 3] for p in poses], axis=0),
+                           np.mean([p[2, 3] + m.height / 2 for m, p in zip(meshes, poses)]))
+        cam = frame_camera(list(zip(meshes, poses)), target, rng, config, intr)
+        centre_distances.append(np.linalg.norm(cam[:3, 3] - target))
+        pts = np.concatenate([transform_points(p, m.vertices) for m, p in zip(meshes, poses)])
+        local = transform_points(rigid_inverse(cam), pts).astype(np.float64)
+        assert local[:, 2].min() >= 0.5 - 1e-6 and local[:, 2].max() <= 1.5 + 1e-6
+        uv = intr.project(local)
+        assert (uv >= -1).all() and (uv[:, 0] <= intr.width).all() and (uv[:, 1] <= intr.height).all()
+        far.append(local[:, 2].max())
+    assert 0.5 <= min(centre_distances) and max(centre_distances) <= 1.5
+    assert max(far) > 1.3  # the far end of the range is used, not only near cameras
+    # without the bound the same draws put objects beyond 1.5 m (what the first round's scenes did)
+    unbounded = SceneConfig(far_limit=np.inf)
+    beyond = 0
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        poses = [p for p, _ in place_objects(meshes, rng, unbounded)]
+        target = np.append(np.mean([p[:2, 3] for p in poses], axis=0), 0.08)
+        cam = frame_camera(list(zip(meshes, poses)), target, rng, unbounded, intr)
+        pts = np.concatenate([transform_points(p, m.vertices) for m, p in zip(meshes, poses)])
+        beyond += transform_points(rigid_inverse(cam), pts)[:, 2].max() > 1.5
+    assert beyond > 0
 
 
 def test_scenes_ground_truth_is_read_by_evaluate(tmp_path):
