@@ -42,18 +42,16 @@ N_VIEWS = 12 if QUICK else 40
 N_SCENES = 3 if QUICK else 20
 
 
-# Scene camera ranges scored (docs/render.md, "Scenes"): the issue's, its far half, and the first
-# round's draw (distance to the objects' centre only, objects up to ~1.9 m deep).
+# Scene camera ranges scored (docs/render.md, "Scenes"): the issue's and its far half. (The first
+# round's draw, SceneConfig(far_limit=inf), put objects up to ~1.9 m deep, past segment()'s
+# z <= 1.5 m pass-through: F1 0.829 then, every miss but 4 an object cut by it.)
 RANGES = {
     "spec": SceneConfig(),
     "far": SceneConfig(distance=(1.0, 1.5), near_limit=1.0),
-    "unbounded": SceneConfig(far_limit=float("inf")),
 }
 RANGE_TITLES = {
     "spec": "every object point 0.5-1.5 m deep (the issue's range; camera 0.5-1.5 m from the objects' centre)",
     "far": "every object point 1.0-1.5 m deep (the far half of the range)",
-    "unbounded": "camera 0.5-1.5 m from the objects' centre, objects unbounded (first round's scenes: "
-                 "objects up to ~1.9 m, beyond segment()'s z <= 1.5 m pass-through)",
 }
 
 

@@ -138,7 +138,10 @@ def apply_kinect_noise(depth: np.ndarray, rgb: np.ndarray, cos_incidence: np.nda
     p = noise or KinectNoise()
     z0 = np.asarray(depth, dtype=np.float32)
     h, w = z0.shape
-    theta0 = np.arccos(np.clip(cos_incidence, 0.0, 1.0)).astype(np.float32)
+    # Incidence angles: arccos only where a surface was hit (elsewhere cos is 0: theta = pi/2).
+    hit0 = np.flatnonzero(z0.ravel() > 0)
+    theta0 = np.full((h, w), np.arccos(np.float32(0.0)), dtype=np.float32)
+    theta0.ravel()[hit0] = np.arccos(np.clip(np.asarray(cos_incidence, dtype=np.float32).ravel()[hit0], 0.0, 1.0))
     z, theta = z0.copy(), theta0.copy()
     edges = _edge_far_side(z0, p.edge_jump)
     if p.lateral:
@@ -173,5 +176,9 @@ def apply_kinect_noise(depth: np.ndarray, rgb: np.ndarray, cos_incidence: np.nda
     if p.color_blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), p.color_blur_sigma)
     if p.color_noise > 0:
-        img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(p.color_noise)
-    return out.reshape(h, w), np.clip(img + 0.5, 0, 255).astype(np.uint8)
+        sensor = rng.standard_normal(img.shape, dtype=np.float32)
+        sensor *= np.float32(p.color_noise)
+        img += sensor
+    img += np.float32(0.5)  # round when truncating to uint8
+    np.clip(img, 0, 255, out=img)
+    return out.reshape(h, w), img.astype(np.uint8)

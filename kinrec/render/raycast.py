@@ -127,7 +127,7 @@ class MeshScene:
         self.texture_of[uniform] = -3
         self.flat_colors = np.ascontiguousarray(self.corner_colors[:, 0])
         self.instance_of = self.owner + 1  # the instance id a hit on each triangle writes
-        self.has_interpolated = bool((self.texture_of != -3).any())  # else colours need no barycentrics
+        self.has_interpolated = bool((self.texture_of != -3).any())  # else no hit needs barycentrics
         self._scene = None
 
     def _raycasting_scene(self):  # noqa: ANN202 - open3d.t.geometry.RaycastingScene
@@ -153,52 +153,81 @@ class MeshScene:
         intr = intrinsics or Intrinsics()
         cam_pose = np.asarray(cam_pose, dtype=np.float64)
         h, w = intr.height, intr.width
-        # Open3D puts pixel u's centre at u + 0.5; kinrec (and depth_to_points) at u: shift c by 0.5.
-        k = np.array([[intr.fx, 0.0, intr.cx + 0.5], [0.0, intr.fy, intr.cy + 0.5], [0.0, 0.0, 1.0]])
+        depth = np.zeros((h, w), dtype=np.float32)
+        rgb = np.zeros((h, w, 3), dtype=np.uint8)  # misses stay black
+        instance = np.zeros((h, w), dtype=np.int32)
+        cos_inc = np.zeros((h, w), dtype=np.float32)
+        # Rays only where the scene can be: the pixel rectangle holding every projected vertex
+        # (perspective maps each triangle onto the triangle of its projected corners); the rays
+        # outside it could only miss. A view of one object on its turntable needs about a third.
+        u0, v0, u1, v1 = self._pixel_window(cam_pose, intr)
+        if u1 <= u0 or v1 <= v0:
+            return RenderResult(depth=depth, rgb=rgb, instance=instance, cos_incidence=cos_inc, intrinsics=intr)
+        ww, hh = u1 - u0, v1 - v0
+        # Open3D puts pixel u's centre at u + 0.5; kinrec (and depth_to_points) at u: shift c by 0.5,
+        # and by the window's corner.
+        k = np.array([[intr.fx, 0.0, intr.cx + 0.5 - u0], [0.0, intr.fy, intr.cy + 0.5 - v0], [0.0, 0.0, 1.0]])
         rays_t = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
-            o3d.core.Tensor(k), o3d.core.Tensor(rigid_inverse(cam_pose)), w, h)
+            o3d.core.Tensor(k), o3d.core.Tensor(rigid_inverse(cam_pose)), ww, hh)
         ans = self._raycasting_scene().cast_rays(rays_t)
-        n = h * w
+        n = hh * ww
         t_hit = ans["t_hit"].numpy().reshape(n)
-        # Everything below runs on the hit pixels only (gathered once), then is scattered into
-        # images that start as "nothing hit": one pass over the full image per output.
+        # Everything below runs on the hit pixels only (gathered once, with np.take: several times
+        # faster than fancy indexing), then is scattered into images that start as "nothing hit".
         hit = np.flatnonzero(np.isfinite(t_hit))
-        prim = ans["primitive_ids"].numpy().reshape(n)[hit]
-        depth = np.zeros(n, dtype=np.float32)
-        depth[hit] = t_hit[hit]
-        instance = np.zeros(n, dtype=np.int32)
-        instance[hit] = self.instance_of[prim]
-        source = self.texture_of[prim]
-        color = np.empty((len(hit), 3), dtype=np.float32)
-        flat = source == -3
-        color[flat] = self.flat_colors[prim[flat]]
+        prim = np.take(ans["primitive_ids"].numpy().reshape(n), hit)
+        depth_w = np.zeros(n, dtype=np.float32)
+        np.put(depth_w, hit, np.take(t_hit, hit))
+        instance_w = np.zeros(n, dtype=np.int32)
+        np.put(instance_w, hit, np.take(self.instance_of, prim))
+        # Every hit starts with its triangle's first corner colour, right for one-colour triangles
+        # (nearly all: prints are drawn with vertex colours); the rest are interpolated or textured.
+        color = np.take(self.flat_colors, prim, axis=0)
         if self.has_interpolated:
-            bary = ans["primitive_uvs"].numpy().reshape(n, 2)[hit]
+            source = np.take(self.texture_of, prim)
+            uvs = ans["primitive_uvs"].numpy().reshape(n, 2)
             sel = np.flatnonzero(source == -1)
             if len(sel):
-                cc, b0, b1, b2 = self.corner_colors[prim[sel]], *_barycentric(bary[sel])
+                bary = np.take(uvs, hit[sel], axis=0)
+                cc, b0, b1, b2 = np.take(self.corner_colors, prim[sel], axis=0), *_barycentric(bary)
                 color[sel] = cc[:, 0] * b0 + cc[:, 1] * b1 + cc[:, 2] * b2
             for k, image in enumerate(self.textures):
                 sel = np.flatnonzero(source == k)
                 if len(sel):
-                    uv, b0, b1, b2 = self.corner_uvs[prim[sel]], *_barycentric(bary[sel])
+                    bary = np.take(uvs, hit[sel], axis=0)
+                    uv, b0, b1, b2 = np.take(self.corner_uvs, prim[sel], axis=0), *_barycentric(bary)
                     color[sel] = _sample_texture(image, uv[:, 0] * b0 + uv[:, 1] * b1 + uv[:, 2] * b2)
-        normals = ans["primitive_normals"].numpy().reshape(n, 3)[hit]
-        dirs = rays_t.numpy().reshape(n, 6)[hit, 3:]
+        normals = np.take(ans["primitive_normals"].numpy().reshape(n, 3), hit, axis=0)
+        dirs = np.take(rays_t.numpy().reshape(n, 6)[:, 3:], hit, axis=0)
         cos_hit = np.einsum("ij,ij->i", normals, dirs)
         np.abs(cos_hit, out=cos_hit)
-        cos_hit *= _inverse_ray_lengths(intr).reshape(n)[hit]
+        cos_hit *= np.take(_inverse_ray_lengths(intr)[v0:v1, u0:u1].ravel(), hit)
         shade = cos_hit * np.float32((1.0 - AMBIENT) * 255.0)
         shade += np.float32(AMBIENT * 255.0 + 0.5)  # + 0.5: round when truncating to uint8 below
         color *= shade[:, None]
         np.clip(color, 0, 255, out=color)
-        rgb = np.zeros((n, 3), dtype=np.uint8)  # misses stay black
-        rgb[hit] = color
-        cos_inc = np.zeros(n, dtype=np.float32)
-        cos_inc[hit] = cos_hit
-        return RenderResult(depth=depth.reshape(h, w), rgb=rgb.reshape(h, w, 3),
-                            instance=instance.reshape(h, w), cos_incidence=cos_inc.reshape(h, w),
-                            intrinsics=intr)
+        rgb_w = np.zeros(n, dtype="V3")  # one 3-byte pixel per element: a faster scatter
+        rgb_w[hit] = color.astype(np.uint8).view("V3").ravel()
+        cos_w = np.zeros(n, dtype=np.float32)
+        np.put(cos_w, hit, cos_hit)
+        depth[v0:v1, u0:u1] = depth_w.reshape(hh, ww)
+        rgb[v0:v1, u0:u1] = rgb_w.view(np.uint8).reshape(hh, ww, 3)
+        instance[v0:v1, u0:u1] = instance_w.reshape(hh, ww)
+        cos_inc[v0:v1, u0:u1] = cos_w.reshape(hh, ww)
+        return RenderResult(depth=depth, rgb=rgb, instance=instance, cos_incidence=cos_inc, intrinsics=intr)
+
+    def _pixel_window(self, cam_pose: np.ndarray, intr: Intrinsics) -> tuple[int, int, int, int]:
+        """(u0, v0, u1, v1): pixels [u0, u1) x [v0, v1) hold every vertex's projection (1 px margin);
+        the whole image when a vertex is not in front of the camera."""
+        local = (self.vertices - cam_pose[:3, 3]) @ cam_pose[:3, :3]  # world -> camera: R^T (p - t)
+        z = local[:, 2]
+        if not z.min() > 1e-6:
+            return 0, 0, intr.width, intr.height
+        u = local[:, 0] / z * intr.fx + intr.cx
+        v = local[:, 1] / z * intr.fy + intr.cy
+        u0, u1 = max(0, int(np.floor(u.min())) - 1), min(intr.width, int(np.ceil(u.max())) + 2)
+        v0, v1 = max(0, int(np.floor(v.min())) - 1), min(intr.height, int(np.ceil(v.max())) + 2)
+        return u0, v0, u1, v1
 
 
 def _barycentric(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
