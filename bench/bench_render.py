@@ -196,6 +196,8 @@ def _recognition(tmp: Path) -> dict:
         gt = json.loads(render_scenes(list(meshes.values()), folder, count=N_SCENES, clutter="low", seed=1,
                                       config=config).read_text())
         out[key] = _score(rec, models, meshes, gt, folder)
+        print(f"[{key}] F1 {out[key]['f1']:.3f}, pose recall {out[key]['pose_recall_tp']:.3f} of named, "
+              f"{out[key]['pose_recall_all']:.3f} of all; missed {out[key]['missed']}", flush=True)
     out["views"], out["skipped"], out["render_s"] = per_object, len(trained.skipped), t_render
     out["diameters"] = {n: diameter(m.vertices) for n, m in meshes.items()}
     return out
@@ -350,6 +352,7 @@ def main() -> None:
         _respeed()
         return
     speed_lines = _speed_lines()
+    print("\n".join(speed_lines), flush=True)
     cube_err, cube_iou = _cube()
     with tempfile.TemporaryDirectory() as tmp:
         recog = _recognition(Path(tmp))

@@ -108,3 +108,22 @@ def test_look_at_points_the_optical_axis_at_the_target():
     in_cam = transform_points(rigid_inverse(pose), target[None])[0]
     assert np.allclose(in_cam[:2], 0, atol=1e-6) and in_cam[2] > 0
     assert pose[:3, 1] @ [0, 0, 1] < 0  # image +y (down) points away from world up
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.floats(-0.5, 0.5), st.floats(-0.35, 0.35), st.floats(0.3, 2.0), st.floats(-np.pi, np.pi))
+def test_rays_outside_the_projected_window_would_all_miss(x, y, z, angle):
+    """The window of rays cast (every vertex's projection) loses nothing a full-image cast sees,
+    objects partly out of the image included."""
+    intr = Intrinsics().scaled(160, 120)
+    scene = MeshScene([PlacedMesh(_cube(), _pose(angle, 0.5 * angle, 0.3, (x, y, z)))])
+    windowed = scene.render(CAMERA, intr)
+    full_window = scene._pixel_window  # noqa: SLF001 - the optimisation under test
+    scene._pixel_window = lambda cam, k: (0, 0, k.width, k.height)
+    full = scene.render(CAMERA, intr)
+    scene._pixel_window = full_window
+    assert np.array_equal(windowed.instance, full.instance)
+    # the windowed rays differ from the full image's in the last float bit: ~1e-7 m, up to ~1e-6 m
+    # on surfaces seen edge-on
+    assert np.allclose(windowed.depth, full.depth, rtol=0, atol=2e-5)
+    assert np.abs(windowed.rgb.astype(int) - full.rgb).max() <= 1
