@@ -95,7 +95,8 @@ def _speed() -> tuple[list[str], dict]:
         k, o3d.core.Tensor(rigid_inverse(c.cam_pose)), intr.width, intr.height) for c in cams]
     rows, out = [], {}
     cases = (
-        ("Embree ray casting alone (`cast_rays`)", lambda i: scene._raycasting_scene().cast_rays(rays[i])),
+        ("Embree ray casting, all 640x480 rays (`cast_rays`; render casts only its window)",
+         lambda i: scene._raycasting_scene().cast_rays(rays[i])),
         ("views, exact (`MeshScene.render`)", lambda i: scene.render(cams[i].cam_pose, intr)),
         ("views, Kinect noise", lambda i: apply_kinect_noise(
             *(lambda r: (r.depth, r.rgb, r.cos_incidence))(scene.render(cams[i].cam_pose, intr)),

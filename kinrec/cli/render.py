@@ -80,7 +80,8 @@ def command(
     views: int = typer.Option(80, "--views", help="Views of the mesh."),
     elevations: str = typer.Option("30,45,60", "--elevations", help="Ring elevations (degrees), or 'sphere'."),
     distance: str | None = typer.Option(None, "--distance",
-                                        help="Camera distance (m): views 0.8; scene a range MIN,MAX (0.5,1.5)."),
+                                        help="Camera distance (m): views 0.8; scene a range MIN,MAX (0.5,1.5) to the "
+                                             "objects' centre, every object point also MIN-MAX deep."),
     resolution: str = typer.Option("640x480", "--resolution", help="Image size WIDTHxHEIGHT."),
     intrinsics: str | None = typer.Option(None, "--intrinsics", help="fx,fy,cx,cy (default: Kinect v1 scaled)."),
     noise: str = typer.Option("kinect", "--noise", help="kinect or none."),
