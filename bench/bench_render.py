@@ -221,10 +221,10 @@ def _score(rec, models, meshes, gt: dict, folder: Path) -> dict:  # noqa: ANN001
         labels = frame.labels.reshape(frame.shape)
         objs = scene["objects"]
         gt_masks = [np.isin(labels, o["mask_labels"]) for o in objs]
-        z = frame.points[:, 2].reshape(frame.shape)
-        for g in gt_masks:
-            depth_lo, depth_hi = min(depth_lo, float(np.nanmin(z[g]))), max(depth_hi, float(np.nanmax(z[g])))
-            beyond += bool(np.nanmax(z[g]) > 1.5)
+        for o in objs:  # the model's depth span from its ground-truth pose (the pixels' depth is noisy)
+            z = transform_points(np.asarray(o["pose"]), meshes[o["name"]].vertices)[:, 2]
+            depth_lo, depth_hi = min(depth_lo, float(z.min())), max(depth_hi, float(z.max()))
+            beyond += bool(z.max() > 1.5)
         dets = [d for d in rec.recognize(frame).detections if d.index is not None]
         det_masks = []
         for d in dets:
@@ -296,10 +296,10 @@ def _recognition_lines(recog: dict, names: list[str]) -> list[str]:
         r = recog[key]
         miss = ", ".join(f"{k} {v}" for k, v in r["missed"].items())
         lines += [
-            f"**{what}**: `vfh` identity F1 **{r['f1']:.3f}** (TP {r['tp']}, FP {r['fp']}, FN {r['fn']}: {miss}); "
+            f"**{what}**: `vfh` identity F1 **{r['f1']:.4f}** (TP {r['tp']}, FP {r['fp']}, FN {r['fn']}: {miss}); "
             f"pose recall (ADD-S < 0.1 d) **{r['pose_recall_tp']:.3f}** of correctly named objects, "
-            f"{r['pose_recall_all']:.3f} of all objects present. Object points' depth {r['depth'][0]:.2f}-"
-            f"{r['depth'][1]:.2f} m; {r['beyond']} of {r['n_objects']} objects reach past 1.5 m.",
+            f"{r['pose_recall_all']:.3f} of all objects present. Model points' depth (ground-truth poses) "
+            f"{r['depth'][0]:.3f}-{r['depth'][1]:.3f} m; {r['beyond']} of {r['n_objects']} objects reach past 1.5 m.",
             "",
             "| object | diameter (m) | named right / present | pose right |",
             "|---|---|---|---|",
