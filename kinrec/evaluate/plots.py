@@ -12,6 +12,8 @@ matplotlib.use("Agg")  # files only, never a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from kinrec.evaluate.calibration import plot_reliability  # noqa: E402
+
 DPI = 110
 
 
@@ -144,9 +146,11 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 
 
 def write_plots(report: dict[str, Any], out_dir: Path) -> list[Path]:
-    """All plots into ``out_dir``: roc.png, pr.png, confusion.png, distance_bins.png, timing.png."""
+    """All plots into ``out_dir``: roc.png, pr.png, confusion.png, distance_bins.png, timing.png,
+    reliability.png."""
     out_dir = Path(out_dir)
     return [plot_roc(report, out_dir / "roc.png"), plot_pr(report, out_dir / "pr.png"),
             plot_confusion(report, out_dir / "confusion.png"),
             plot_distance_bins(report, out_dir / "distance_bins.png"),
-            plot_timing(report, out_dir / "timing.png")]
+            plot_timing(report, out_dir / "timing.png"),
+            *([plot_reliability(report, out_dir / "reliability.png")] if report.get("calibration") else [])]

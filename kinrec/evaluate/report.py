@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from kinrec.evaluate import metrics as M
+from kinrec.evaluate.calibration import reliability
 from kinrec.evaluate.runner import EvaluationRun
 from kinrec.evaluate.scoring import DetectionRecord, TruthRecord, _clean
 
@@ -204,6 +205,7 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
         [d.candidate_correct for d in dets], n_known_gt)
     timing = _timing(run)
     total = timing.get("total", {})
+    calibration = reliability(scores, positive)
     summary = {
         "precision": identity["precision"], "recall": identity["recall"], "f1": identity["f1"],
         "accuracy": accuracy, "auc": auc, "ap": ap, "tpr": op_tpr, "tnr": op_tnr,
@@ -213,7 +215,7 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
         "tp": identity["tp"], "fp": identity["fp"], "fn": identity["fn"],
         "n_detections": len(dets), "n_known_gt": n_known_gt, "n_gt": len(truths), "n_frames": run.n_frames,
         "ms_per_frame": total.get("mean"), "ms_per_frame_median": total.get("median"),
-        "fps": total.get("fps"), "wall_s": run.wall_s,
+        "fps": total.get("fps"), "wall_s": run.wall_s, "ece": calibration["ece"],
     }
     report: dict[str, Any] = {
         "kinrec_report": 1,
@@ -241,6 +243,7 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
                 "fpr": fpr, "tpr": tpr, "thresholds": thr, "auc": auc,
                 "operating_point": {"tpr": op_tpr, "tnr": op_tnr}},
         "roc_known": roc_known,
+        "calibration": calibration,
         "pr": {"precision": pr_p, "recall": pr_r, "thresholds": pr_t, "ap": ap},
         "descriptor_distance": dist_stats,
         "timing_ms": timing,
@@ -340,6 +343,14 @@ def report_markdown(report: dict[str, Any], plots: list[str] | None = None) -> s
             f"Threshold maximising F1 (accept distance <= t): t = {format_figure(bt['threshold'], 2)}, F1 "
             f"{format_figure(bt['f1'])} (precision {format_figure(bt['precision'])}, "
             f"recall {format_figure(bt['recall'])}).", ""]
+    cal = report.get("calibration")
+    if cal and cal["n"]:
+        out += ["## Calibration of the confidence (reliability diagram; Guo et al. 2017)", "",
+                _table(["confidence bin", "detections", "mean confidence", "share right"],
+                       [[f"{lo:.1f}-{hi:.1f}", n, c, a] for lo, hi, n, c, a in
+                        zip(cal["edges"][:-1], cal["edges"][1:], cal["count"], cal["confidence"], cal["accuracy"])
+                        if n]), "",
+                f"Expected calibration error {format_figure(cal['ece'])}, maximum {format_figure(cal['mce'])}.", ""]
     out += ["## Timing per frame (ms)", "",
             _table(["stage", "n", "mean", "std", "min", "median", "p90", "max", "fps"],
                    [[k, v["n"], v["mean"], v["std"], v["min"], v["median"], v["p90"], v["max"], v["fps"]]

@@ -1,10 +1,15 @@
-"""Steadier names on a live stream: a majority vote per object over the last N frames.
+"""Steadier names on a live stream: a vote per object over the last N frames.
 
 Each frame's recognition gives, per object, a track key (its centroid, metres), a name (None =
 unknown) and a confidence. ``MultiFrameVote`` associates objects across frames by nearest centroid
 (one-to-one, within ``radius``; SciPy's ``linear_sum_assignment`` on the gated distances) and names
 each object by the most frequent name among its last ``window`` observations (ties: the larger summed
 confidence, then the most recent). A track not seen for ``window`` frames is forgotten.
+
+With ``probabilistic=True`` the observations carry each frame's probabilities (name -> P, None =
+unknown; ``detection_probabilities``: the ``fused`` pipeline's calibrated ones) and the vote is the
+name of highest mean log-probability over the window (the product of the frames' probabilities,
+as the grasping paper's 9-frame vote combines independent looks; ``mean_log_probability``).
 
     vote = MultiFrameVote(window=5)
     for frame in source.frames():
@@ -22,7 +27,42 @@ from scipy.optimize import linear_sum_assignment
 
 from kinrec.recognize.detection import UNKNOWN, Detection
 
-Observation = tuple[Sequence[float] | np.ndarray, str | None, float]
+Observation = tuple  # (centroid (3,), name or None, confidence[, {name or None: probability}])
+
+PROBABILITY_FLOOR = 1e-3
+"""A name a frame did not consider gets this probability: one frame that missed the object (a bad
+segment) cannot veto a name every other frame gave (log 0 would)."""
+
+
+def detection_probabilities(det: Detection) -> dict[str | None, float]:
+    """One frame's probability of each name for a detection: the hypotheses' ``score`` when they
+    are probabilities (summing to at most 1, as ``fused`` gives) with the rest for unknown (None);
+    else the detection's own name at its confidence and the rest unknown."""
+    scores = [h.score for h in det.hypotheses]
+    if scores and all(s is not None and 0.0 <= s <= 1.0 for s in scores) and sum(scores) <= 1.0 + 1e-6:
+        probs: dict[str | None, float] = {}
+        for h in det.hypotheses:
+            probs[h.name] = probs.get(h.name, 0.0) + float(h.score)
+    else:
+        probs = {det.name: float(np.clip(det.confidence, 0.0, 1.0))} if det.known else {}
+    probs[None] = max(0.0, 1.0 - sum(probs.values()))
+    return probs
+
+
+def mean_log_probability(distributions: Sequence[dict[str | None, float]], floor: float = PROBABILITY_FLOOR
+                         ) -> dict[str | None, float]:
+    """Normalised exp(mean over frames of log P(name)) for every name any frame gave.
+
+    distributions: per frame, name (None = unknown) -> probability. Returns name -> probability
+    (summing to 1), the names missing from a frame taken at ``floor``.
+    """
+    names = list(dict.fromkeys(n for d in distributions for n in d))
+    if not names:
+        return {}
+    logp = np.array([[np.log(max(d.get(n, 0.0), floor)) for n in names] for d in distributions]).mean(axis=0)
+    w = np.exp(logp - logp.max())
+    w /= w.sum()
+    return dict(zip(names, w.tolist()))
 
 
 @dataclass(frozen=True)
@@ -57,7 +97,8 @@ class _Track:
     track_id: int
     centroid: np.ndarray
     last_frame: int
-    history: deque[tuple[int, str | None, float]] = field(default_factory=deque)  # (frame, name, conf)
+    history: deque[tuple[int, str | None, float, dict | None]] = field(default_factory=deque)
+    # (frame, name, conf, probabilities or None)
 
 
 class MultiFrameVote:
@@ -67,15 +108,18 @@ class MultiFrameVote:
         window: frames a vote spans (>= 1; 1 = no smoothing).
         radius: metres within which an object is taken to be the same as one of the previous frames
             (5 cm: a tabletop object barely moves, neighbours are farther apart).
+        probabilistic: vote by mean log-probability (observations with probabilities) instead of
+            by majority.
     """
 
-    def __init__(self, window: int = 5, radius: float = 0.05) -> None:
+    def __init__(self, window: int = 5, radius: float = 0.05, probabilistic: bool = False) -> None:
         if window < 1:
             raise ValueError("window must be >= 1")
         if not radius > 0:
             raise ValueError("radius must be positive")
         self.window = int(window)
         self.radius = float(radius)
+        self.probabilistic = bool(probabilistic)
         self.frame = -1
         self._tracks: list[_Track] = []
         self._next_id = 0
@@ -92,8 +136,8 @@ class MultiFrameVote:
     def update(self, observations: Iterable[Observation]) -> list[VotedObject]:
         """Add one frame's objects; returns them (in the given order) with their voted names."""
         self.frame += 1
-        obs = [(np.asarray(c, dtype=np.float64).reshape(3), name, float(conf))
-               for c, name, conf in observations]
+        obs = [(np.asarray(o[0], dtype=np.float64).reshape(3), o[1], float(o[2]), o[3] if len(o) > 3 else None)
+               for o in observations]
         # Forget tracks whose last observation left the window.
         self._tracks = [t for t in self._tracks if self.frame - t.last_frame < self.window]
         assigned: dict[int, _Track] = {}
@@ -107,7 +151,7 @@ class MultiFrameVote:
                 if dist[r, c] <= self.radius:
                     assigned[int(r)] = self._tracks[int(c)]
         out: list[VotedObject] = []
-        for i, (centroid, name, conf) in enumerate(obs):
+        for i, (centroid, name, conf, probs) in enumerate(obs):
             track = assigned.get(i)
             if track is None:
                 track = _Track(self._next_id, centroid, self.frame)
@@ -115,17 +159,24 @@ class MultiFrameVote:
                 self._tracks.append(track)
             track.centroid = centroid
             track.last_frame = self.frame
-            track.history.append((self.frame, name, conf))
+            track.history.append((self.frame, name, conf, probs))
             while track.history and self.frame - track.history[0][0] >= self.window:
                 track.history.popleft()
             out.append(self._voted(track, centroid, name, conf))
         return out
 
     def _voted(self, track: _Track, centroid: np.ndarray, name: str | None, conf: float) -> VotedObject:
-        counts = Counter(n for _, n, _ in track.history)
+        counts = Counter(n for _, n, _, _ in track.history)
+        if self.probabilistic:
+            dists = [p if p is not None else ({n: c, None: 1.0 - c} if n is not None else {None: 1.0})
+                     for _, n, c, p in track.history]
+            fused = mean_log_probability(dists)
+            best = max(fused, key=lambda n: (fused[n], n is not None))
+            return VotedObject(track.track_id, centroid, best, counts.get(best, 0), len(track.history),
+                               float(fused[best]), name, conf)
         conf_sum: dict[str | None, float] = {}
         last_seen: dict[str | None, int] = {}
-        for f, n, c in track.history:
+        for f, n, c, _ in track.history:
             conf_sum[n] = conf_sum.get(n, 0.0) + c
             last_seen[n] = f
         best = max(counts, key=lambda n: (counts[n], conf_sum[n], last_seen[n]))
@@ -143,7 +194,8 @@ def vote_detections(voter: MultiFrameVote, detections: Sequence[Detection],
         c = d.centroid
         if c is None and points is not None and d.indices is not None and len(d.indices):
             c = points[d.indices].astype(np.float64).mean(axis=0)
-        obs.append((np.zeros(3) if c is None else c, d.name if d.known else None, d.confidence))
+        obs.append((np.zeros(3) if c is None else c, d.name if d.known else None, d.confidence,
+                    detection_probabilities(d) if voter.probabilistic else None))
     return voter.update(obs)
 
 

@@ -1,0 +1,319 @@
+"""The fused recogniser's evidence and its learned combiner: one calibrated probability per candidate
+name, plus the probability that the object is none of them (unknown).
+
+Evidence. For one query object and every database view, each *channel* gives a score, lower =
+more alike (similarities are negated):
+
+==================  ====================================================================  ===============
+channel             score                                                                 database key
+==================  ====================================================================  ===============
+``vfh``             chi-square of the VFH histograms (Rusu et al. 2010)                   ``vfh``
+``fpfh_hue``        chi-square of FPFH + hue (RoboCup thesis)                             ``fpfh_hue``
+``hs_bhattacharyya``  OpenCV ``compareHist`` of the H-S histograms (Neves et al.), one       ``hs_hist``
+``hs_chisqr``       channel per comparison (the four of OpenCV)
+``hs_correlation``
+``hs_intersection``
+``hough``           - w_HS, the Hough-spectrum fitness (Mateo Sanguino & Ponce Gomez)      ``hough_spectrum``
+``color_spectrum``  - w_CS, the colour-spectrum fitness (same paper)                      ``color_spectrum``
+==================  ====================================================================  ===============
+
+Per candidate name the features are, for every channel, the name's best (lowest) score over its
+views and its margin to the best score of any other name; the share of the VFH k nearest views
+that carry the name (the category vote of the grasping paper, per instance); and the object's
+width and height against the name's largest view (log ratios: the size constraint as a number).
+Candidates are the few best names of each channel.
+
+Combiner. A logistic regression (scikit-learn ``LogisticRegression``, L2, lbfgs: deterministic) of
+"this candidate is the object's name" on the standardised features. It is learned from the
+database itself, as the thresholds are (``kinrec.recognize.calibration``): every view is a query
+against the views of the *other scenes* (leave-one-scene-out; views without a scene, e.g. object
+folders, leave only themselves out), once with its own object in the database (known) and once
+with every view of its object removed (what an unknown object sees). Its probabilities p_c are
+normalised into P(name c) = p_c / max(1, sum p) and P(unknown) = 1 - sum P(name).
+
+The stored form (``Combiner.to_stats``) is plain JSON in the database's ``/stats``: the feature
+names, means, scales, coefficients, intercept, version and the scikit-learn version that fitted it
+— no pickle; applying it is one dot product (no scikit-learn needed at recognition).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from kinrec.db.views import ModelViews
+from kinrec.features import chi_square_many
+from kinrec.features._color_hist import compare_hist_many
+from kinrec.features._hough import spectrum_fitness
+
+__all__ = ["CHANNELS", "COMBINER_VERSION", "Combiner", "Evidence", "EvidenceModel", "fit_combiner",
+           "training_evidence"]
+
+COMBINER_VERSION = 1
+"""Bumped whenever the features change meaning: a stored combiner of another version is refitted."""
+
+CHANNELS: dict[str, str] = {
+    "vfh": "vfh", "fpfh_hue": "fpfh_hue",
+    "hs_bhattacharyya": "hs_hist", "hs_chisqr": "hs_hist", "hs_correlation": "hs_hist",
+    "hs_intersection": "hs_hist",
+    "hough": "hough_spectrum", "color_spectrum": "color_spectrum",
+}
+"""Evidence channel -> the database descriptor key it compares."""
+
+CANDIDATE_CHANNELS = ("vfh", "fpfh_hue", "hs_bhattacharyya", "hough")
+"""Channels whose best names become candidates (one shape, one shape + colour, one colour, one 2D
+contour: the four families)."""
+
+PER_CHANNEL = 3
+"""Best names per candidate channel: the true name is among the top three of some channel for
+nearly every known learn view (more only adds easy negatives)."""
+
+VOTE_K = 9
+"""VFH nearest views whose names vote (the grasping paper's k, nine)."""
+
+_FAR = 10.0
+"""Margin / log-ratio clip: a name missing from a channel counts as this far."""
+
+
+def _log1p_clip(x: np.ndarray) -> np.ndarray:
+    return np.log1p(np.clip(x, 0.0, 1e6))
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One object's candidates and their features.
+
+    names: (C,) str candidate names; views: (C,) int each candidate's best VFH view (for its pose);
+    features: (C, F) float64, columns as ``EvidenceModel.feature_names``.
+    """
+
+    names: np.ndarray
+    views: np.ndarray
+    features: np.ndarray
+
+
+class EvidenceModel:
+    """The database side of the evidence: descriptor matrices (float64, converted once), the views'
+    names and sizes; ``evidence`` scores one object against the allowed views.
+
+    Args:
+        models: the database views.
+        channels: evidence channels to use (default: every channel whose descriptor ``models``
+            holds with some non-zero row).
+    """
+
+    def __init__(self, models: ModelViews, channels: Sequence[str] | None = None) -> None:
+        if channels is None:
+            channels = [c for c, key in CHANNELS.items()
+                        if key in models.descriptors and np.asarray(models.descriptors[key]).any()]
+        self.channels = tuple(channels)
+        self.matrices = {key: np.asarray(models.descriptors[key], np.float64)
+                         for key in {CHANNELS[c] for c in self.channels}}
+        self.unique_names, self.name_index = np.unique(np.asarray(models.names, str), return_inverse=True)
+        self.sizes = np.asarray(models.sizes, np.float64)
+        self.feature_names = tuple(
+            [f"{c}_{part}" for c in self.channels for part in ("best", "margin")]
+            + (["vfh_vote"] if "vfh" in self.channels else []) + ["log_width_ratio", "log_height_ratio"])
+
+    def scores(self, query: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Channel -> (V,) float64 score of the query (its descriptors by database key) against
+        every view, lower = more alike (chi-square distances pass through ``log1p``)."""
+        out: dict[str, np.ndarray] = {}
+        for c in self.channels:
+            key = CHANNELS[c]
+            q, m = np.asarray(query[key]), self.matrices[key]
+            if c in ("vfh", "fpfh_hue"):
+                out[c] = _log1p_clip(chi_square_many(q, m))
+            elif c == "hs_chisqr":
+                out[c] = _log1p_clip(compare_hist_many(q, m, "chisqr"))
+            elif c == "hs_bhattacharyya":
+                out[c] = compare_hist_many(q, m, "bhattacharyya")
+            elif c in ("hs_correlation", "hs_intersection"):
+                out[c] = -compare_hist_many(q, m, c[3:])
+            elif c == "hough":
+                out[c] = -spectrum_fitness(np.asarray(q, np.float64), m)[0]
+            elif c == "color_spectrum":
+                out[c] = -compare_hist_many(q, m, "correlation")
+        return out
+
+    def evidence(self, query: dict[str, np.ndarray], size: np.ndarray, allowed: np.ndarray | None = None,
+                 scores: dict[str, np.ndarray] | None = None) -> Evidence:
+        """Candidates and features of one object.
+
+        Args:
+            query: its descriptors (database key -> (D,) array).
+            size: (3,) float [width, depth, height] (m).
+            allowed: (V,) bool the views it may be compared with (default: all).
+            scores: ``self.scores(query)`` when already computed.
+
+        Returns:
+            ``Evidence`` (no candidates when no view is allowed).
+        """
+        scores = self.scores(query) if scores is None else scores
+        n_names = len(self.unique_names)
+        allowed = np.ones(len(self.name_index), bool) if allowed is None else allowed
+        idx = self.name_index[allowed]
+        rows = np.flatnonzero(allowed)
+        if not len(rows):
+            return Evidence(np.zeros(0, str), np.zeros(0, np.int64), np.zeros((0, len(self.feature_names))))
+        best: dict[str, np.ndarray] = {}
+        for c, s in scores.items():
+            b = np.full(n_names, np.inf)
+            np.minimum.at(b, idx, s[allowed])
+            best[c] = b
+        present = np.isfinite(best[self.channels[0]])
+        cands: list[int] = []
+        for c in CANDIDATE_CHANNELS:
+            if c in best:
+                order = np.argsort(best[c], kind="stable")
+                cands.extend(int(n) for n in order[:PER_CHANNEL] if present[n])
+        if not cands:
+            order = np.argsort(best[self.channels[0]], kind="stable")
+            cands = [int(n) for n in order[:PER_CHANNEL] if present[n]]
+        cands = list(dict.fromkeys(cands))
+        cand = np.asarray(cands, np.int64)
+        cols = []
+        for c in self.channels:
+            b = best[c]
+            fin = np.where(np.isfinite(b), b, np.inf)
+            lo2 = np.partition(fin, 1)[:2] if n_names > 1 else np.array([fin[0], np.inf])
+            # best score of any *other* name: the lowest, unless the candidate is the lowest
+            other = np.where(fin[cand] <= lo2[0], lo2[1], lo2[0])
+            value = fin[cand]
+            cols.append(np.where(np.isfinite(value), value, _FAR))
+            cols.append(np.clip(np.nan_to_num(value - other, nan=_FAR, posinf=_FAR, neginf=-_FAR), -_FAR, _FAR))
+        if "vfh" in scores:
+            s = scores["vfh"][rows]
+            near = rows[np.argsort(s, kind="stable")[:VOTE_K]]
+            cols.append(np.array([(self.name_index[near] == n).mean() for n in cand]))
+        size = np.asarray(size, np.float64)
+        width, height = np.zeros(len(cand)), np.zeros(len(cand))
+        for j, n in enumerate(cand):
+            sel = rows[idx == n]
+            model = self.sizes[sel].max(axis=0)
+            width[j] = np.log(max(size[0], 1e-3) / max(model[0], 1e-3))
+            height[j] = np.log(max(size[2], 1e-3) / max(model[2], 1e-3))
+        cols += [np.clip(width, -_FAR, _FAR), np.clip(height, -_FAR, _FAR)]
+        # each candidate's best VFH view gives its pose (else its best view of the first channel)
+        ref = scores["vfh"] if "vfh" in scores else scores[self.channels[0]]
+        views = np.array([rows[idx == n][np.argmin(ref[rows[idx == n]])] for n in cand], np.int64)
+        return Evidence(self.unique_names[cand], views, np.column_stack(cols))
+
+
+def _scene_of(models: ModelViews) -> np.ndarray:
+    """(V,) int scene id per view: views cut from one scene file share it; a view with no source
+    is its own scene."""
+    sources = np.asarray(models.sources, str)
+    ids = np.unique(sources, return_inverse=True)[1]
+    lone = sources == ""
+    ids = ids.astype(np.int64)
+    ids[lone] = ids.max(initial=0) + 1 + np.arange(int(lone.sum()))
+    return ids
+
+
+def training_evidence(models: ModelViews, evidence: EvidenceModel
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The combiner's training rows from the database alone (leave-one-scene-out, see the module).
+
+    Returns:
+        features (R, F) float64, labels (R,) bool (candidate is the query's name), groups (R,) int
+        the query of each row (2 per view: known, then unknown).
+    """
+    scene = _scene_of(models)
+    names = np.asarray(models.names, str)
+    feats, labels, groups = [], [], []
+    for q in range(len(names)):
+        query = {key: models.descriptors[key][q] for key in evidence.matrices}
+        scores = evidence.scores(query)
+        other_scene = scene != scene[q]
+        for g, allowed in enumerate((other_scene, other_scene & (names != names[q]))):
+            ev = evidence.evidence(query, models.sizes[q], allowed, scores)
+            if not len(ev.names):
+                continue
+            feats.append(ev.features)
+            labels.append(ev.names == names[q])
+            groups.append(np.full(len(ev.names), 2 * q + g))
+    f = len(evidence.feature_names)
+    if not feats:
+        return np.zeros((0, f)), np.zeros(0, bool), np.zeros(0, np.int64)
+    return np.concatenate(feats), np.concatenate(labels), np.concatenate(groups)
+
+
+@dataclass(frozen=True)
+class Combiner:
+    """A fitted logistic combiner (the stored, pickle-free form)."""
+
+    channels: tuple[str, ...]
+    feature_names: tuple[str, ...]
+    mean: np.ndarray
+    """(F,) feature means of the training rows."""
+    scale: np.ndarray
+    """(F,) feature standard deviations (1 where constant)."""
+    coef: np.ndarray
+    """(F,) logistic coefficients on standardised features."""
+    intercept: float
+    version: int = COMBINER_VERSION
+    trained_on: str = ""
+    """How it was fitted (rows, positives, library versions) for reports."""
+
+    def probabilities(self, features: np.ndarray) -> np.ndarray:
+        """(C,) p_c = sigmoid(coef . (x - mean) / scale + intercept) of (C, F) candidate features."""
+        z = ((np.asarray(features, np.float64) - self.mean) / self.scale) @ self.coef + self.intercept
+        return 1.0 / (1.0 + np.exp(-z))
+
+    def name_probabilities(self, features: np.ndarray) -> tuple[np.ndarray, float]:
+        """(C,) P(name c) and P(unknown): p_c / max(1, sum p) and 1 - sum P(name c)."""
+        p = self.probabilities(features)
+        p = p / max(1.0, float(p.sum()))
+        return p, float(max(0.0, 1.0 - p.sum()))
+
+    def to_stats(self) -> dict:
+        """JSON-able form for the database's ``/stats``."""
+        return {"version": self.version, "channels": list(self.channels), "features": list(self.feature_names),
+                "mean": self.mean.tolist(), "scale": self.scale.tolist(), "coef": self.coef.tolist(),
+                "intercept": float(self.intercept), "trained_on": self.trained_on}
+
+    @classmethod
+    def from_stats(cls, stats: dict) -> Combiner | None:
+        """The stored combiner, or None when absent or of another ``COMBINER_VERSION``."""
+        if not isinstance(stats, dict) or stats.get("version") != COMBINER_VERSION:
+            return None
+        return cls(channels=tuple(stats["channels"]), feature_names=tuple(stats["features"]),
+                   mean=np.asarray(stats["mean"], np.float64), scale=np.asarray(stats["scale"], np.float64),
+                   coef=np.asarray(stats["coef"], np.float64), intercept=float(stats["intercept"]),
+                   version=int(stats["version"]), trained_on=str(stats.get("trained_on", "")))
+
+
+REGULARISATION = 1.0
+"""Inverse L2 strength C of the logistic regression (scikit-learn's default; standardised features,
+thousands of rows: the fit is not sensitive to it on mosd/learn)."""
+
+
+def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None) -> Combiner | None:
+    """Learn the combiner from ``models`` (leave-one-scene-out evidence, ``training_evidence``).
+
+    None when the database cannot teach one (fewer than two objects, or no positive or no
+    negative row). Deterministic: lbfgs has no randomness and ``random_state`` is fixed anyway.
+    """
+    import sklearn
+    from sklearn.linear_model import LogisticRegression
+
+    if len(np.unique(models.names)) < 2:
+        return None
+    ev = EvidenceModel(models, channels)
+    if not ev.channels:
+        return None
+    x, y, _ = training_evidence(models, ev)
+    if len(y) == 0 or y.all() or not y.any():
+        return None
+    mean = x.mean(axis=0)
+    scale = x.std(axis=0)
+    scale[scale < 1e-12] = 1.0
+    lr = LogisticRegression(C=REGULARISATION, max_iter=2000, random_state=0)
+    lr.fit((x - mean) / scale, y)
+    note = (f"{len(y)} leave-one-scene-out rows ({int(y.sum())} right names) from {len(models.names)} views; "
+            f"scikit-learn {sklearn.__version__} LogisticRegression")
+    return Combiner(channels=ev.channels, feature_names=ev.feature_names, mean=mean, scale=scale,
+                    coef=lr.coef_.ravel().astype(np.float64), intercept=float(lr.intercept_[0]), trained_on=note)

@@ -1,0 +1,111 @@
+"""The fused recogniser's evidence and logistic combiner (recognize/combiner.py) on synthetic
+descriptor sets: leave-one-scene-out rows, the stored (pickle-free) form, determinism."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from kinrec.db.views import ModelViews
+from kinrec.recognize.combiner import COMBINER_VERSION, Combiner, EvidenceModel, fit_combiner, training_evidence
+
+
+def _models(n_objects: int = 6, views: int = 4, seed: int = 0, colour: bool = True) -> ModelViews:
+    """Objects with their own VFH and H-S histogram prototypes, each view a noisy copy, view j of
+    every object cut from scene j (so leave-one-scene-out leaves the other views of each object)."""
+    rng = np.random.default_rng(seed)
+    proto_v = rng.random((n_objects, 308)) + 0.05
+    proto_h = rng.random((n_objects, 960)) ** 4
+    names, sources, vfh, hs, sizes = [], [], [], [], []
+    for o in range(n_objects):
+        for j in range(views):
+            names.append(f"obj{o}")
+            sources.append(f"scene{j}.pcd")
+            vfh.append(proto_v[o] * (1 + 0.15 * rng.standard_normal(308)).clip(0.1))
+            hs.append(proto_h[o] * (1 + 0.2 * rng.standard_normal(960)).clip(0.1))
+            sizes.append([0.05 + 0.02 * o, 0.05, 0.1 + 0.03 * o])
+    v = len(names)
+    descriptors = {"vfh": np.abs(np.array(vfh, np.float32))}
+    if colour:
+        h = np.array(hs, np.float32)
+        descriptors["hs_hist"] = h / h.sum(axis=1, keepdims=True)
+    return ModelViews(names=np.array(names), categories=np.array(names), colors=np.full(v, ""),
+                      sources=np.array(sources), descriptors=descriptors, centroids=np.zeros((v, 3)),
+                      sizes=np.array(sizes, float), n_points=np.zeros(v, np.int64),
+                      cloud_points=np.zeros((0, 3), np.float32), cloud_offsets=np.zeros(v + 1, np.int64),
+                      cloud_normals=None, poses=np.full((v, 4, 4), np.nan))
+
+
+def test_evidence_uses_only_the_descriptors_the_database_holds() -> None:
+    full = EvidenceModel(_models())
+    assert full.channels == ("vfh", "hs_bhattacharyya", "hs_chisqr", "hs_correlation", "hs_intersection")
+    shape_only = EvidenceModel(_models(colour=False))
+    assert shape_only.channels == ("vfh",)
+    assert "vfh_vote" in shape_only.feature_names and "log_height_ratio" in shape_only.feature_names
+
+
+def test_training_rows_leave_the_query_scene_out() -> None:
+    m = _models()
+    ev = EvidenceModel(m)
+    x, y, groups = training_evidence(m, ev)
+    assert x.shape == (len(y), len(ev.feature_names)) and np.isfinite(x).all()
+    # the unknown pass (odd groups) removes the query's object: never a right candidate
+    assert not y[groups % 2 == 1].any()
+    # the known pass: one right candidate at most per query (the other scenes hold the object)
+    known = groups % 2 == 0
+    per_query = np.bincount(groups[known], weights=y[known].astype(float))
+    assert per_query.max() <= 1 and per_query[::2].sum() == len(m.names)
+
+
+def test_combiner_names_held_out_views_and_rejects_missing_objects() -> None:
+    m = _models()
+    comb = fit_combiner(m)
+    assert comb is not None and comb.version == COMBINER_VERSION
+    ev = EvidenceModel(m, comb.channels)
+    names = m.names
+    scenes = np.array([s for s in m.sources])
+    right, unknown_p = 0, []
+    for q in range(len(names)):
+        query = {k: m.descriptors[k][q] for k in ev.matrices}
+        e = ev.evidence(query, m.sizes[q], scenes != scenes[q])
+        p, p_unknown = comb.name_probabilities(e.features)
+        assert np.all(p >= 0) and p.sum() + p_unknown == pytest.approx(1.0)
+        right += e.names[np.argmax(p)] == names[q]
+        e_missing = ev.evidence(query, m.sizes[q], (scenes != scenes[q]) & (names != names[q]))
+        unknown_p.append(comb.name_probabilities(e_missing.features)[1])
+    assert right / len(names) >= 0.9
+    assert np.mean(unknown_p) > 0.5  # with its object gone, "unknown" is the likeliest answer
+
+
+def test_stored_form_is_json_and_round_trips() -> None:
+    comb = fit_combiner(_models())
+    stats = json.loads(json.dumps(comb.to_stats()))
+    back = Combiner.from_stats(stats)
+    x = np.random.default_rng(1).standard_normal((5, len(comb.feature_names)))
+    np.testing.assert_allclose(back.probabilities(x), comb.probabilities(x))
+    assert Combiner.from_stats({**stats, "version": COMBINER_VERSION + 1}) is None
+    assert Combiner.from_stats({}) is None
+
+
+def test_fit_is_deterministic() -> None:
+    a, b = fit_combiner(_models(seed=3)), fit_combiner(_models(seed=3))
+    np.testing.assert_array_equal(a.coef, b.coef)
+    assert a.intercept == b.intercept
+
+
+def test_one_object_teaches_nothing() -> None:
+    assert fit_combiner(_models(n_objects=1)) is None
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.lists(st.floats(-50, 50), min_size=1, max_size=8))
+def test_name_probabilities_are_a_distribution(z: list[float]) -> None:
+    """Whatever the logits, P(names) and P(unknown) are non-negative and sum to 1."""
+    comb = Combiner(channels=("vfh",), feature_names=("a",), mean=np.zeros(1), scale=np.ones(1),
+                    coef=np.ones(1), intercept=0.0)
+    p, u = comb.name_probabilities(np.array(z)[:, None])
+    assert (p >= 0).all() and u >= 0 and p.sum() + u == pytest.approx(1.0)
