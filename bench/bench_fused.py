@@ -83,11 +83,10 @@ def vote_on_views() -> dict[str, float]:
     """Single-frame vs 9-frame voted accuracy on the vfh_views own-object views (``cluster_0``):
     database = every view of the other objects plus the object's even views; each of the object's
     odd own-object views is one frame; the vote runs over windows of up to 9 of them (cyclic)."""
-    from kinrec.evaluate.runner import EvalOptions
     from kinrec.io import load_frame
     from kinrec.recognize import make_recognizer
-    from kinrec.recognize.training import build_models
     from kinrec.recognize.description import describe_view
+    from kinrec.recognize.training import build_models
     from kinrec.recognize.voting import detection_probabilities, mean_log_probability
 
     root = DATA / "vfh_views"
@@ -101,7 +100,6 @@ def vote_on_views() -> dict[str, float]:
                 test.append((folder.name, load_frame(f)))
     models = build_models(train)
     out: dict[str, float] = {"views": len(test), "train_views": len(train)}
-    _ = EvalOptions
     for method in ("fused", "vfh"):
         rec = make_recognizer(method, models)
         per_obj: dict[str, list] = {}

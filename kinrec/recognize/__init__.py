@@ -44,6 +44,6 @@ __all__ = ["DEFAULT_METHOD", "UNKNOWN", "DescribeConfig", "DescriptorInput", "De
 
 # The 2D / 2.5D pipelines register after the 3D ones, so --method lists vfh, fpfh-hue first.
 from kinrec.recognize import color_hist as _color_hist_module  # noqa: E402, F401  (registers "color-hist")
+from kinrec.recognize import fused as _fused_module  # noqa: E402, F401  (registers "fused")
 from kinrec.recognize import hough as _hough_module  # noqa: E402, F401  (registers "hough")
 from kinrec.recognize import keypoints as _keypoints_module  # noqa: E402, F401  (registers "sift", "orb")
-from kinrec.recognize import fused as _fused_module  # noqa: E402, F401  (registers "fused")

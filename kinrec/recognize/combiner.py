@@ -38,6 +38,7 @@ names, means, scales, coefficients, intercept, version and the scikit-learn vers
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -47,6 +48,7 @@ from kinrec.db.views import ModelViews
 from kinrec.features import chi_square_many
 from kinrec.features._color_hist import compare_hist_many
 from kinrec.features._hough import spectrum_fitness
+from kinrec.recognize.thresholds import best_f1_threshold
 
 __all__ = ["CHANNELS", "COMBINER_VERSION", "Combiner", "Evidence", "EvidenceModel", "fit_combiner",
            "training_evidence"]
@@ -254,14 +256,26 @@ class Combiner:
     coef: np.ndarray
     """(F,) logistic coefficients on standardised features."""
     intercept: float
+    platt: tuple[float, float] = (1.0, 0.0)
+    """(a, b): the reported probability is sigmoid(a z + b) of the regression's logit z, fitted on
+    each training query's top candidate (Platt 1999): the rows of all candidates make the logit
+    rank well, this makes the *top* one's probability match how often it is right."""
+    accept: float = 0.5
+    """The probability at or above which the top name is accepted: the one maximising the identity
+    F1 of the training queries' top candidates (half that F1 in theory: Lipton, Elkan &
+    Naryanaswamy, "Optimal thresholding of classifiers to maximize F1", 2014)."""
     version: int = COMBINER_VERSION
     trained_on: str = ""
     """How it was fitted (rows, positives, library versions) for reports."""
 
+    def logits(self, features: np.ndarray) -> np.ndarray:
+        """(C,) z_c = coef . (x - mean) / scale + intercept of (C, F) candidate features."""
+        return ((np.asarray(features, np.float64) - self.mean) / self.scale) @ self.coef + self.intercept
+
     def probabilities(self, features: np.ndarray) -> np.ndarray:
-        """(C,) p_c = sigmoid(coef . (x - mean) / scale + intercept) of (C, F) candidate features."""
-        z = ((np.asarray(features, np.float64) - self.mean) / self.scale) @ self.coef + self.intercept
-        return 1.0 / (1.0 + np.exp(-z))
+        """(C,) p_c = sigmoid(a z_c + b), (a, b) = ``platt``."""
+        a, b = self.platt
+        return 1.0 / (1.0 + np.exp(-(a * self.logits(features) + b)))
 
     def name_probabilities(self, features: np.ndarray) -> tuple[np.ndarray, float]:
         """(C,) P(name c) and P(unknown): p_c / max(1, sum p) and 1 - sum P(name c)."""
@@ -273,7 +287,9 @@ class Combiner:
         """JSON-able form for the database's ``/stats``."""
         return {"version": self.version, "channels": list(self.channels), "features": list(self.feature_names),
                 "mean": self.mean.tolist(), "scale": self.scale.tolist(), "coef": self.coef.tolist(),
-                "intercept": float(self.intercept), "trained_on": self.trained_on}
+                "intercept": float(self.intercept), "platt": [float(v) for v in self.platt],
+                "accept": float(self.accept),
+                "trained_on": self.trained_on}
 
     @classmethod
     def from_stats(cls, stats: dict) -> Combiner | None:
@@ -283,7 +299,9 @@ class Combiner:
         return cls(channels=tuple(stats["channels"]), feature_names=tuple(stats["features"]),
                    mean=np.asarray(stats["mean"], np.float64), scale=np.asarray(stats["scale"], np.float64),
                    coef=np.asarray(stats["coef"], np.float64), intercept=float(stats["intercept"]),
-                   version=int(stats["version"]), trained_on=str(stats.get("trained_on", "")))
+                   platt=tuple(float(v) for v in stats.get("platt", (1.0, 0.0))),
+                   accept=float(stats.get("accept", 0.5)), version=int(stats["version"]),
+                   trained_on=str(stats.get("trained_on", "")))
 
 
 REGULARISATION = 1.0
@@ -305,7 +323,7 @@ def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None) -> C
     ev = EvidenceModel(models, channels)
     if not ev.channels:
         return None
-    x, y, _ = training_evidence(models, ev)
+    x, y, groups = training_evidence(models, ev)
     if len(y) == 0 or y.all() or not y.any():
         return None
     mean = x.mean(axis=0)
@@ -313,7 +331,21 @@ def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None) -> C
     scale[scale < 1e-12] = 1.0
     lr = LogisticRegression(C=REGULARISATION, max_iter=2000, random_state=0)
     lr.fit((x - mean) / scale, y)
+    stage1 = Combiner(channels=ev.channels, feature_names=ev.feature_names, mean=mean, scale=scale,
+                      coef=lr.coef_.ravel().astype(np.float64), intercept=float(lr.intercept_[0]))
+    # Platt stage: each query's top candidate's logit against whether it is the right name.
+    z = stage1.logits(x)
+    order = np.lexsort((-z, groups))
+    first = order[np.r_[True, groups[order][1:] != groups[order][:-1]]]
+    platt = (1.0, 0.0)
+    if 0 < y[first].sum() < len(first):
+        top = LogisticRegression(C=1e4, max_iter=2000, random_state=0).fit(z[first, None], y[first])
+        platt = (float(top.coef_[0, 0]), float(top.intercept_[0]))
+    p_top = 1.0 / (1.0 + np.exp(-(platt[0] * z[first] + platt[1])))
+    # relevant: the known-pass queries whose object the other scenes hold (groups 2q)
+    relevant = int(len(np.unique(groups[y & (groups % 2 == 0)])))
+    best = best_f1_threshold(-p_top, y[first], relevant)
+    accept = float(-best["threshold"]) if np.isfinite(best["threshold"]) else 0.5
     note = (f"{len(y)} leave-one-scene-out rows ({int(y.sum())} right names) from {len(models.names)} views; "
-            f"scikit-learn {sklearn.__version__} LogisticRegression")
-    return Combiner(channels=ev.channels, feature_names=ev.feature_names, mean=mean, scale=scale,
-                    coef=lr.coef_.ravel().astype(np.float64), intercept=float(lr.intercept_[0]), trained_on=note)
+            f"scikit-learn {sklearn.__version__} LogisticRegression + Platt scaling of the top candidate")
+    return dataclasses.replace(stage1, platt=platt, accept=accept, trained_on=note)

@@ -4,7 +4,7 @@ probability per candidate name (``kinrec.recognize.combiner``) — per segmented
     VFH / FPFH+hue chi-square, the four H-S histogram comparisons, Hough- and colour-spectrum
     fitness, the VFH nearest views' vote and the size against each model
     -> learned logistic combiner -> P(name) for each candidate, P(unknown)
-    -> the most probable name if its probability reaches ``min_confidence``
+    -> the most probable name if its probability reaches ``min_confidence`` (calibrated)
     -> its pose by CRH roll + ICP on the name's nearest VFH view (Aldoma, Rusu et al.).
 
 ``confidence`` is that probability (the evaluate report checks its calibration: reliability diagram
@@ -38,9 +38,10 @@ STATS_KEY = "fused_combiner"
 class FusedConfig:
     """The ``fused`` pipeline. TOML: ``[fused]``."""
 
-    min_confidence: float = 0.5
+    min_confidence: float | None = None
     """The single accept knob: an object is named when its most probable name has at least this
-    probability (0.5: more likely right than wrong), else ``unknown``."""
+    probability, else ``unknown``. None: the database's (``Combiner.accept``, the probability that
+    maximises identity F1 over its own leave-one-scene-out queries)."""
     k: int = 5
     """Hypotheses (distinct names with their probabilities) reported, best first."""
     pose: bool = True
@@ -76,6 +77,8 @@ class FusedPipeline:
         self.combiner = combiner
         self.evidence = EvidenceModel(models, combiner.channels if combiner is not None else None)
         self.pose_cfg = VfhConfig()
+        self.min_confidence = self.cfg.min_confidence if self.cfg.min_confidence is not None else (
+            combiner.accept if combiner is not None else 0.5)
 
     @property
     def channels(self) -> tuple[str, ...]:
@@ -121,7 +124,7 @@ class FusedPipeline:
                 best = det.hypotheses[0]
                 det.confidence = float(p[order[0]])
                 det.distance = best.distance
-                if det.confidence >= self.cfg.min_confidence:
+                if det.confidence >= self.min_confidence:
                     det.name, det.category, det.color = best.name, best.category, best.color
                     if self.cfg.pose:
                         det.pose = best.pose = self._pose(obj, best.view_id)

@@ -50,7 +50,7 @@ def test_names_the_milk_carton_with_a_probability(models, scene) -> None:
 
 
 def test_min_confidence_is_the_accept_knob(models, scene) -> None:
-    strict = make_recognizer("fused", models, FusedConfig(min_confidence=1.0)).recognize(scene)
+    strict = make_recognizer("fused", models, FusedConfig(min_confidence=1.01)).recognize(scene)
     assert all(d.name == UNKNOWN for d in strict.detections)
     loose = make_recognizer("fused", models, FusedConfig(min_confidence=0.0)).recognize(scene)
     assert all(d.known for d in loose.detections)
