@@ -42,3 +42,15 @@ def test_ece_bounded_by_mce(pairs) -> None:
     conf, right = zip(*pairs)
     r = reliability(conf, right)
     assert 0.0 <= r["ece"] <= r["mce"] + 1e-12 <= 1.0 + 1e-12
+
+
+def test_reliability_plot_is_written(tmp_path) -> None:
+    from kinrec.evaluate.calibration import plot_reliability
+
+    rng = np.random.default_rng(0)
+    conf = rng.random(200)
+    report = {"dataset": "x/learn", "method": "fused", "split": "leave-one-scene-out",
+              "calibration": reliability(conf, rng.random(200) < conf)}
+    path = plot_reliability(report, tmp_path / "reliability.png")
+    assert path.stat().st_size > 5000
+    assert report["calibration"]["ece"] < 0.15  # outcomes drawn at the stated probability

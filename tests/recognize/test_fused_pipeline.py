@@ -34,7 +34,8 @@ def test_training_stores_the_combiner(models) -> None:
     stored = models.stats[STATS_KEY]
     assert stored["features"] and len(stored["coef"]) == len(stored["features"])
     assert "vfh" in stored["channels"] and "hs_bhattacharyya" in stored["channels"]
-    assert "fused" in get_method("fused").name
+    assert 0.0 < stored["accept"] < 1.0 and stored["platt"][0] > 0  # a larger logit stays more probable
+    assert get_method("fused").calibrate is not None
 
 
 def test_names_the_milk_carton_with_a_probability(models, scene) -> None:
