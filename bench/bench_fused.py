@@ -8,8 +8,8 @@
    single-frame accuracy against the 9-frame mean-log-probability vote.
 
 Nothing here is tuned on dev: the combiner is learned from the training database
-(leave-one-scene-out inside it), ``min_confidence`` is 0.5 by its meaning (more likely right than
-wrong), and the channel set is whatever the database holds.
+(leave-one-scene-out inside it), so is the accept probability (``Combiner.accept``), and the
+channel set is whatever the database holds.
 
     .venv/bin/python bench/bench_fused.py [--quick]
 """
@@ -155,8 +155,9 @@ def main() -> None:
         f"described in {t_train:.0f} s). The combiner (logistic regression, `kinrec/recognize/combiner.py`) "
         f"is learned from that database alone: {fused_note.get('trained_on', '–')}. Channels used: "
         f"{', '.join(fused_note.get('channels', []))}. Nothing was chosen on dev: the features, the "
-        "regularisation (scikit-learn's default) and `min_confidence` = 0.5 (more likely right than wrong) "
-        "were fixed before dev was run.", "",
+        "regularisation (scikit-learn's default) and the accept probability (`min_confidence` unset: the "
+        f"database's own F1-maximising probability over its leave-one-scene-out queries, "
+        f"{fused_note.get('accept', float('nan')):.2f} for all of learn) were fixed before dev was run.", "",
         "### mosd/dev, database from all of learn, kinrec's segmentation", "", HEADER,
         *[_row(m, seg[m]) for m in seg], "",
         "### mosd/dev, ground-truth masks", "", HEADER, *[_row(m, gt[m]) for m in gt], "",
