@@ -129,7 +129,7 @@ class Recognition:
 
 def _fold_models(records: list[ViewRecord], options: EvalOptions) -> ModelViews:
     # The calibration of ``kinrec train`` (training.build_models), so folds score what a database would.
-    return build_models(records, describe=options.describe)
+    return build_models(records, describe=options.describe, methods=(options.method,))
 
 
 def registry_recognition() -> Recognition:

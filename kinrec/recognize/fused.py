@@ -136,6 +136,6 @@ class FusedPipeline:
 
 register(Method(
     name="fused", pipeline=FusedPipeline, config=FusedConfig, table="fused",
-    descriptors=("vfh", "hs_hist"), calibrate=calibrate_fused,
+    descriptors=("vfh", "hs_hist"), calibrate=calibrate_fused, uses_every_descriptor=True,
     summary="every descriptor the database holds (VFH, FPFH+hue, H-S histograms, Hough and colour "
             "spectra, size) in one learned, calibrated probability per name, P(unknown); 6-DoF pose"))

@@ -42,7 +42,7 @@ class Recognizer:
         spec.check_models(models)
         self.method = method
         self.describe_cfg = describe or DescribeConfig()
-        self.descriptor_keys = spec.descriptors  # a query computes only what this method reads
+        self.descriptor_keys = spec.query_descriptors(models)  # a query computes only what the method reads
         self.pipeline: Pipeline = spec.pipeline(models, config or spec.config(), self.describe_cfg)
         self.segment_method = segment_method
         self.segment_config = segment_config

@@ -12,7 +12,7 @@ here, so nothing else lists method names::
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -72,6 +72,15 @@ class Method:
     """Thresholds computed from the database at training time and stored in its ``/stats``."""
     summary: str
     """One line for ``--help`` and ``kinrec evaluate`` reports."""
+    uses_every_descriptor: bool = False
+    """A query object gets every descriptor the database holds, not only ``descriptors`` (a method
+    that combines whatever evidence there is, such as ``fused``)."""
+
+    def query_descriptors(self, models: ModelViews) -> tuple[str, ...]:
+        """The descriptor keys to compute for a query object against ``models``."""
+        if self.uses_every_descriptor:
+            return tuple(dict.fromkeys((*self.descriptors, *models.descriptors)))
+        return self.descriptors
 
     def load_config(self, path: Path | None = None, overrides: dict[str, Any] | None = None) -> Any:
         """The method's config: defaults, then the TOML file's ``[table]``, then ``overrides``."""
@@ -121,11 +130,15 @@ def get_method(name: str) -> Method:
         raise InputError(f"unknown method {name!r}; choose one of {', '.join(method_names())}") from None
 
 
-def calibrate_all(models: ModelViews) -> Calibration:
+def calibrate_all(models: ModelViews, names: Iterable[str] | None = None) -> Calibration:
     """Every registered method's calibration of ``models`` (methods whose descriptors the models
-    lack are skipped), merged into one ``/stats`` dict."""
+    lack are skipped), merged into one ``/stats`` dict. ``names``: only these methods (an evaluation
+    fold scores one method, and needs only its thresholds)."""
     stats: Calibration = {}
+    wanted = None if names is None else set(names)
     for m in methods():
+        if wanted is not None and m.name not in wanted:
+            continue
         if m.calibrate is not None and all(k in models.descriptors for k in m.descriptors):
             stats.update(m.calibrate(models))
     return stats

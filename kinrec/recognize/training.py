@@ -168,21 +168,23 @@ def default_jobs() -> int:
     return max(1, min(os.cpu_count() or 1, 4))
 
 
-def calibration_stats(models: ModelViews, describe: DescribeConfig | None = None) -> dict:
-    """The ``/stats`` of a model set: every registered method's ``Method.calibrate`` and the VFH
-    binning its views were described with (queries must be described the same way)."""
-    stats = calibrate_all(models)
+def calibration_stats(models: ModelViews, describe: DescribeConfig | None = None,
+                      methods: Iterable[str] | None = None) -> dict:
+    """The ``/stats`` of a model set: every registered method's ``Method.calibrate`` (or only those
+    named in ``methods``) and the VFH binning its views were described with (queries must be
+    described the same way)."""
+    stats = calibrate_all(models, methods)
     stats["describe_binning"] = (describe or DescribeConfig()).binning
     return stats
 
 
 def build_models(records: list[ViewRecord], calibrate_thresholds: bool = True,
-                 describe: DescribeConfig | None = None) -> ModelViews:
+                 describe: DescribeConfig | None = None, methods: Iterable[str] | None = None) -> ModelViews:
     """In-memory ``ModelViews`` with the same calibration as ``train_database`` gives a database
-    (used by evaluation folds)."""
+    (used by evaluation folds; ``methods``: calibrate only these, e.g. the one a fold scores)."""
     models = ModelViews.from_records(records)
     if calibrate_thresholds:
-        models.stats = calibration_stats(models, describe)
+        models.stats = calibration_stats(models, describe, methods)
     return models
 
 
