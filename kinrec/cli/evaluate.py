@@ -87,11 +87,7 @@ def command(
                           n_jobs=jobs if jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
     out_dir = out if out is not None else Path.cwd() / f"evaluate_{dataset.resolve().name}"
     run = _run_with_progress(dataset, models, options, quiet=json_out)
-    # An empty report would look like a result. (Holding every object out with --unknown also
-    # leaves no frame to test; tests/cli/test_evaluate.py expects exit 1 for that, so it is let through.)
-    if not run.n_frames and not names:
-        why = "; ".join(run.notes[:3])
-        raise InputError(f"no frame could be scored{f' ({why})' if why else ''}", dataset)
+    # evaluate_dataset refuses a run that scored no frame (exit 2), so an empty report is never written.
     report = write_report(run, out_dir, plots=not no_plots)
     s = report["summary"]
     if json_out:

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from kinrec.cli.console import console, emit_json, plain_table
+from kinrec.cli.console import console, emit_json, note, plain_table
 from kinrec.cli.input_options import (
     apply_read_options,
     camera_option,
@@ -80,12 +80,14 @@ def command(
     files = find_scenes(scenes)
     if not files:
         raise no_scenes_error(scenes)
-    for path, (stem, _) in zip(files, output_stems(files)):
+    for path, (stem, renamed) in zip(files, output_stems(files, by_frame=True)):
         frame = load_frame(path)
         result = recognizer.recognize(frame, segment=not no_segment)
         any_known |= any(d.known for d in result.detections)
         if out is not None:
             write_recognition_images(out, stem, frame, result)
+            if renamed:
+                note(f"{path}: outputs named {stem}_* (another input has the same name)")
         if json_out:  # "scene" is the input path, as segment's
             if not result.detections:
                 emit_json({"scene": str(path), "index": None, "ms": result.ms})

@@ -6,8 +6,9 @@ RoboCup thesis' multi-table detector). Parameters come from SegmentConfig, overr
 FILE.toml (its "segment" table, or top-level keys) and the options below.
 
 With --out DIR: <stem>_object<i>.pcd per object, <stem>_labels.png (16-bit, 0 background, i + 1 =
-object i) and <stem>_overlay.png (objects outlined and numbered); an earlier run's <stem>_* outputs are
-replaced, and inputs of one name from different folders get the folder prefixed. With --json: one line
+object i) and <stem>_overlay.png (objects outlined and numbered), <stem> being the frame's stem (000004
+for 000004-color.png + 000004-depth.png); an earlier run's <stem>_* outputs are replaced, and inputs of
+one stem from different folders get the folder prefixed. With --json: one line
 per scene ("scene" is the input path).
 """
 
@@ -29,7 +30,7 @@ from kinrec.cli.input_options import (
 from kinrec.config import load_config
 from kinrec.io import find_scenes, load_frame
 from kinrec.segment import METHODS, SegmentConfig, segment
-from kinrec.segment.export import segmentation_record, write_outputs
+from kinrec.segment.export import segmentation_path, segmentation_record, write_outputs
 
 
 def _config(path: Path | None, overrides: dict) -> SegmentConfig:
@@ -71,7 +72,7 @@ def command(
     files = find_scenes(scenes)
     if not files:
         raise no_scenes_error(scenes)
-    for path, (stem, renamed) in zip(files, output_stems(files)):
+    for path, (stem, renamed) in zip(files, output_stems(files, by_frame=True)):
         frame = load_frame(path)
         seg = segment(frame, method, cfg)
         written = write_outputs(frame, seg, out, stem) if out is not None else []
@@ -91,7 +92,7 @@ def _print_scene(path: Path, frame, seg, written: list[Path]) -> None:
 
     size = f"{frame.shape[1]}x{frame.shape[0]}" if frame.shape else f"{len(frame)} points"
     console.print(f"[bold]{path}[/bold] ({size}): {len(seg.tables)} table(s), {len(seg.objects)} object(s), "
-                  f"method {seg.method}, {seg.ms.get('total', 0.0):.1f} ms")
+                  f"method {seg.method}, {segmentation_path(seg)}, {seg.ms.get('total', 0.0):.1f} ms")
     if seg.tables:
         t = Table("table", "normal a b c", "d (m)", "inliers", "hull points", box=None, pad_edge=False)
         for i, tab in enumerate(seg.tables):

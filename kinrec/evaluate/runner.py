@@ -30,11 +30,12 @@ from kinrec.evaluate.splits import (
 from kinrec.frame import Frame
 from kinrec.io import load_frame
 from kinrec.io.groundtruth import GTObject, ObjectAnnotation, gt_objects, load_groundtruth
+from kinrec.io.naming import frame_stem
 from kinrec.recognize import RecognitionResult, describe_view, make_recognizer
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.detection import Detection
 from kinrec.recognize.registry import DEFAULT_METHOD
-from kinrec.recognize.training import build_models, table_plane
+from kinrec.recognize.training import build_models, table_plane, table_top_masks
 from kinrec.recognize.voting import MultiFrameVote, renamed_by_vote, vote_detections
 from kinrec.segment.config import SegmentConfig
 from kinrec.segment.geometry import oriented_size
@@ -166,6 +167,9 @@ def evaluate_dataset(dataset: str | Path, *, models: ModelViews | None = None,
         when ``options.split`` is None, ignored otherwise (each fold builds its own in memory).
     recognition: how views are described, fold models built and frames named; default: the
         registered method ``options.method`` (``registry_recognition``).
+
+    Raises ``InputError`` when no frame could be scored (an empty report would look like a result),
+    unless ``options.unknown`` holds objects out (which may leave no fold a training view).
     """
     options = options or EvalOptions()
     recognition = recognition or registry_recognition()
@@ -180,6 +184,9 @@ def evaluate_dataset(dataset: str | Path, *, models: ModelViews | None = None,
     else:
         run = _evaluate_scenes(root, models, options, progress, recognition)
     run.wall_s = time.perf_counter() - t0
+    if not run.n_frames and not options.unknown:
+        why = "; ".join(run.notes[:3])
+        raise InputError(f"no frame could be scored{f' ({why})' if why else ''}", root)
     return run
 
 
@@ -351,22 +358,27 @@ def _evaluate_scenes(root: Path, models: ModelViews | None, options: EvalOptions
                         split=None if options.split is None else str(options.split),
                         groundtruth=ds.groundtruth, gt_masks=options.gt_masks, vote=options.vote,
                         unknown=sorted(options.unknown))
-    scene_paths = [p for p in ds.scenes if gt.scene(p.stem) is not None]
-    missing = [p.stem for p in ds.scenes if gt.scene(p.stem) is None]
+    # Scenes are keyed by frame stem (000002 for 000002-color.png) or file stem (GroundTruth.scene).
+    scene_paths = [p for p in ds.scenes if gt.scene(p) is not None]
+    missing = [frame_stem(p) for p in ds.scenes if gt.scene(p) is None]
     if missing:
         run.notes.append(f"{len(missing)} scene(s) without ground truth not scored: "
                          f"{', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}")
     if not scene_paths:
         raise InputError(f"none of the {len(ds.scenes)} scenes is in the ground truth "
-                         f"(keys are scene file stems, e.g. {ds.scenes[0].stem!r})", ds.groundtruth)
+                         f"(keys are frame stems, e.g. {frame_stem(ds.scenes[0])!r})", ds.groundtruth)
+
+    def object_masks(frame: Frame) -> list[np.ndarray]:  # gives box-only annotations their points
+        return table_top_masks(frame, options.segment_method, options.segment_config)
+
     scenes: list[_Scene] = []
     for k, path in enumerate(scene_paths):
         t = time.perf_counter()
         frame = load_frame(path)
         load_ms = (time.perf_counter() - t) * 1e3
-        sgt = gt.scene(path.stem)
+        sgt = gt.scene(path)
         assert sgt is not None
-        scenes.append(_Scene(path.stem, path, frame, gt_objects(frame, sgt),
+        scenes.append(_Scene(frame_stem(path), path, frame, gt_objects(frame, sgt, object_masks=object_masks),
                              table_plane(frame, sgt.table_labels), load_ms))
         if progress:
             progress("load", k + 1, len(scene_paths))

@@ -4,7 +4,11 @@ Datasets (see ``collect_views``):
 - a folder per object holding view PCDs or RGB-D pairs (``kinrec.io.datasets``), where a view that
   is a whole scene is reduced to the object nearest the camera on the table (RoboCup thesis trainer);
 - the Washington RGB-D Object layout ``category/instance/...``;
-- annotated scenes (a ground-truth file): each annotated object's mask is one view.
+- annotated scenes (a ground-truth file): each annotated object is one view - its ``mask_labels``
+  (a PCD's ``label`` field or an RGB-D frame's instance-label PNG), its ``mask`` PNG, or for an object
+  given by a ``bbox`` only, the table-top segmentation's object inside the box (``table_top_masks``).
+  Scenes are keyed by their frame stem (``kinrec.io.naming.frame_stem``: ``000002`` for
+  ``000002-color.png``).
 """
 
 from __future__ import annotations
@@ -21,7 +25,13 @@ import numpy as np
 from kinrec.db.views import ModelViews, ViewRecord
 from kinrec.errors import InputError
 from kinrec.frame import Frame
-from kinrec.io.groundtruth import find_groundtruth, load_groundtruth
+from kinrec.io.groundtruth import (
+    ObjectAnnotation,
+    SceneGroundTruth,
+    find_groundtruth,
+    gt_objects,
+    load_groundtruth,
+)
 from kinrec.recognize.calibration import names_and_descriptors
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import describe_view
@@ -41,6 +51,7 @@ class ViewJob:
     mask_labels: tuple[int, ...] | None = None  # annotated scene: the object's label values
     table_labels: tuple[int, ...] | None = None
     meta: tuple[tuple[str, str], ...] = ()
+    annotation: ObjectAnnotation | None = None  # annotated scene: the object as the file gives it
 
 
 @dataclass
@@ -61,8 +72,35 @@ def table_plane(frame: Frame, table_labels: Sequence[int] | None) -> np.ndarray 
     return fit_plane(frame.points[sel].astype(np.float64))
 
 
+def table_top_masks(frame: Frame, method: str = "auto", config: object | None = None) -> list[np.ndarray]:
+    """(H, W) bool pixel masks of the objects ``kinrec.segment.segment`` finds on the table(s) of an
+    organised frame, largest first (none for an unorganised one): what ``gt_objects`` cuts a box-only
+    annotation from (io cannot import segment, so recognize and evaluate pass this in)."""
+    if frame.shape is None:
+        return []
+    from kinrec.segment import segment
+
+    labels = segment(frame, method, config).label_image(frame.shape)  # type: ignore[arg-type]
+    return [labels == k for k in range(1, int(labels.max()) + 1)]
+
+
+def _annotated_object(job: ViewJob, annotation: ObjectAnnotation, frame: Frame) -> tuple[Frame, np.ndarray | None]:
+    """An annotated object's points (``gt_objects``: its mask labels, mask PNG or the segmented object
+    in its box) and the scene's table plane (``table_labels``, else the segmentation's, else None)."""
+    scene = SceneGroundTruth(stem=job.path.stem, objects=[annotation])
+    (located,) = gt_objects(frame, scene, object_masks=table_top_masks)
+    if located.indices is None:
+        raise InputError(f"no table-top object found inside the box {list(annotation.bbox or ())} of "
+                         f"{annotation.name!r}", job.path)
+    if len(located.indices) == 0:
+        raise InputError(f"the mask of {annotation.name!r} covers no point with valid depth", job.path)
+    return frame.select(located.indices), table_plane(frame, job.table_labels)
+
+
 def object_of_job(job: ViewJob, frame: Frame) -> tuple[Frame, np.ndarray | None]:
     """The object's points of a job's frame and its table plane (or None)."""
+    if job.annotation is not None:
+        return _annotated_object(job, job.annotation, frame)
     if job.mask_labels is not None:
         if frame.labels is None:
             raise InputError("ground truth names mask labels but the file has no label field", job.path)
@@ -90,9 +128,21 @@ def describe_job(job: ViewJob, config: DescribeConfig, use_file_normals: bool = 
     frame = load_frame(job.path)
     obj, table = object_of_job(job, frame)
     return describe_view(obj, name=job.name, category=job.category, color=job.color,
-                         source=str(job.path) + (f"#{list(job.mask_labels)}" if job.mask_labels else ""),
+                         source=str(job.path) + _source_suffix(job),
                          config=config, use_file_normals=use_file_normals, table=table,
                          meta=dict(job.meta))
+
+
+def _source_suffix(job: ViewJob) -> str:
+    """Which part of a scene file a view is: ``#[labels]``, ``#mask=<file>`` or ``#bbox=[...]``."""
+    ann = job.annotation
+    if job.mask_labels:
+        return f"#{list(job.mask_labels)}"
+    if ann is not None and ann.mask_file is not None:
+        return f"#mask={ann.mask_file.name}"
+    if ann is not None and ann.bbox is not None:
+        return f"#bbox={[round(b, 1) for b in ann.bbox]}"
+    return ""
 
 
 def _describe_safe(args: tuple[ViewJob, DescribeConfig, bool]) -> ViewRecord | tuple[str, str]:
@@ -131,25 +181,39 @@ def _collect(out: TrainResult, r: ViewRecord | tuple[str, str], progress: Callab
 
 
 def jobs_from_groundtruth(gt_path: Path, scene_dir: Path, scenes: Iterable[str] | None = None) -> list[ViewJob]:
-    """One job per annotated object of each scene (optionally only ``scenes``)."""
+    """One job per usable annotated object of each scene (optionally only ``scenes``): an object
+    with ``mask_labels``, a ``mask`` PNG or a ``bbox`` (the table-top object inside it). Scenes are
+    found by frame stem (``000002`` is ``000002-color.png``) or file stem.
+
+    Raises ``InputError`` for a scene the folder does not hold, and naming the ground-truth file when
+    it annotates objects but none of them has a mask or a box to train from."""
     from kinrec.io import find_scenes
+    from kinrec.io.naming import frame_stem
 
     gt = load_groundtruth(gt_path)
-    files = {p.stem: p for p in find_scenes([scene_dir])}
+    files: dict[str, Path] = {}
+    for p in find_scenes([scene_dir]):
+        files.setdefault(frame_stem(p), p)
+        files.setdefault(p.stem, p)
     wanted = set(scenes) if scenes is not None else None
     jobs = []
+    n_objects = 0
     for stem, sgt in gt.scenes.items():
         if wanted is not None and stem not in wanted:
             continue
         if stem not in files:
             raise InputError(f"ground truth names scene {stem!r}, which is not in {scene_dir}", gt_path)
         for obj in sgt.objects:
-            if obj.mask_labels is None:
+            n_objects += 1
+            if obj.mask_labels is None and obj.mask_file is None and obj.bbox is None:
                 continue
             jobs.append(ViewJob(name=obj.name, category=obj.category or obj.name, color=obj.color,
-                                path=files[stem], mask_labels=tuple(obj.mask_labels),
+                                path=files[stem], mask_labels=obj.mask_labels,
                                 table_labels=sgt.table_labels,
-                                meta=(("scene", stem), ("visibility", obj.visibility))))
+                                meta=(("scene", stem), ("visibility", obj.visibility)), annotation=obj))
+    if n_objects and not jobs:
+        raise InputError(f"none of the {n_objects} annotated objects has mask_labels, a mask or a bbox "
+                         "to train from", gt_path)
     return jobs
 
 
@@ -196,6 +260,8 @@ def find_view_jobs(dataset: Path, groundtruth: Path | None = None) -> tuple[list
     if gt is None and dataset.is_dir():
         gt = find_groundtruth(dataset)
     jobs, skipped = (jobs_from_groundtruth(gt, dataset), []) if gt is not None else jobs_from_folders(dataset)
+    if not jobs and gt is not None:
+        raise InputError("the ground-truth file annotates no object to train from", gt)
     if not jobs:
         raise InputError("no training views found (expected a folder per object, the Washington layout, "
                          "or a groundtruth.json)", dataset)

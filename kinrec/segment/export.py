@@ -1,9 +1,9 @@
 """Writing a ``Segmentation`` out: JSON records, per-object PCDs, 16-bit label images, overlays, and the
-labelled cloud of an unorganised scene; outputs are named by the scene's stem (``scene_stem``)."""
+labelled cloud of an unorganised scene; outputs are named by the scene's frame stem
+(``kinrec.io.naming.frame_stem``: ``000004`` for ``000004-color.png``, ``scene`` for ``scene.pcd``)."""
 
 from __future__ import annotations
 
-import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,21 +12,12 @@ import numpy as np
 
 from kinrec.errors import InputError
 from kinrec.frame import Frame
+from kinrec.io.naming import frame_stem
 from kinrec.segment.types import Segmentation
 
-# Suffixes of the colour / depth image of an RGB-D pair (kinrec.io's pair naming): not part of its name.
-_PAIR_SUFFIX = re.compile(r"[-_](rgb|color|colour|depth)$", re.IGNORECASE)
-_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-
-
-def scene_stem(path: str | Path) -> str:
-    """The name outputs of a scene are called by: the file stem without an RGB-D pair's ``_rgb`` /
-    ``-color`` / ``_depth`` ... suffix (``000004-color.png`` -> ``000004``); a point cloud file's stem as it
-    is (``scene_rgb.pcd`` -> ``scene_rgb``)."""
-    path = Path(path)
-    if path.suffix.lower() not in _IMAGE_SUFFIXES:  # a point cloud file keeps its whole name
-        return path.stem
-    return _PAIR_SUFFIX.sub("", path.stem) or path.stem
+def segmentation_path(seg: Segmentation) -> str:
+    """How the frame was segmented: "organised", "projected (<how the grid was known>)" or "unorganised"."""
+    return seg.path if seg.projection is None else f"{seg.path} ({seg.projection.source})"
 
 
 def segmentation_record(seg: Segmentation, scene: str) -> dict:
@@ -44,7 +35,7 @@ def segmentation_record(seg: Segmentation, scene: str) -> dict:
                      "size": [round(float(v), 4) for v in o.size],
                      "bbox": None if o.bbox is None else list(o.bbox), "table": o.table}
                     for o in seg.objects],
-        "path": seg.path if seg.projection is None else f"{seg.path} ({seg.projection.source})",
+        "path": segmentation_path(seg),
         "ms": {k: round(float(v), 2) for k, v in seg.ms.items()},
     }
 
@@ -153,10 +144,10 @@ def write_scene_images(frame: Frame, seg: Segmentation, out_dir: Path, stem: str
     return written
 
 
-def write_outputs(frame: Frame, seg: Segmentation, out_dir: Path, stem: str) -> list[Path]:
+def write_outputs(frame: Frame, seg: Segmentation, out_dir: Path, stem: str | None = None) -> list[Path]:
     """Write ``<stem>_object<i>.pcd`` per object and ``write_scene_images``' files, after removing this
-    stem's outputs of an earlier run (``kinrec.io.naming.remove_stale_outputs``). Returns the paths
-    written."""
+    stem's outputs of an earlier run (``kinrec.io.naming.remove_stale_outputs``). ``stem`` defaults to
+    the frame stem of ``frame.source`` (``frame_stem``). Returns the paths written."""
     from kinrec.io.naming import remove_stale_outputs
     from kinrec.io.pcd import write_pcd
 
@@ -164,6 +155,8 @@ def write_outputs(frame: Frame, seg: Segmentation, out_dir: Path, stem: str) -> 
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create output folder ({exc.strerror})", out_dir) from None
+    if stem is None:
+        stem = frame_stem(frame.source) if frame.source else "scene"
     remove_stale_outputs(out_dir, stem)
     written: list[Path] = []
     try:

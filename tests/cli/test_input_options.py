@@ -78,15 +78,26 @@ def test_depth_scale_strict_and_intrinsics(tmp_path, capsys):
 def test_colliding_stems_keep_both_outputs_and_say_so(tmp_path, capsys):
     scenes = [_tenth_mm_scene(tmp_path / d) for d in ("a", "b")]
     out = tmp_path / "out"
-    (out / "a_000002-color_object7.pcd").parent.mkdir()
-    (out / "a_000002-color_object7.pcd").write_text("stale")
+    (out / "a_000002_object7.pcd").parent.mkdir()
+    (out / "a_000002_object7.pcd").write_text("stale")
     assert main(["segment", *map(str, scenes), "--out", str(out), "--depth-scale", "0.0001", "--method",
                  "plane"]) == 0
-    err = capsys.readouterr().err
-    assert "a_000002-color_*" in err and "b_000002-color_*" in err
+    captured = capsys.readouterr()
+    assert "a_000002_*" in captured.err and "b_000002_*" in captured.err
+    assert "organised" in captured.out  # how each frame was read, in the table
     names = sorted(p.name for p in out.iterdir())
-    assert names == sorted(f"{s}_{k}" for s in ("a_000002-color", "b_000002-color")
+    # Named by the pair's stem (000002, not 000002-color), the folder prefixed; the stale object is gone.
+    assert names == sorted(f"{s}_{k}" for s in ("a_000002", "b_000002")
                            for k in ("object0.pcd", "labels.png", "overlay.png"))
+
+
+def test_one_input_is_named_by_its_frame_stem(tmp_path, capsys):
+    scene = _tenth_mm_scene(tmp_path / "ycb")
+    out = tmp_path / "out"
+    assert main(["segment", str(scene), "--out", str(out), "--depth-scale", "0.0001", "--method", "plane"]) == 0
+    assert "outputs named" not in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["000002_labels.png", "000002_object0.pcd",
+                                                     "000002_overlay.png"]
 
 
 def test_no_scenes_found_lists_the_names(tmp_path, capsys):
@@ -124,6 +135,32 @@ def test_annotated_rgbd_dataset_trains_and_evaluates_through_the_cli(tmp_path, c
     assert main(["recognize", str(root / "scene00.png"), "--db", str(db), "--json"]) in (0, 1)
     recs = _json_lines(capsys.readouterr().out)
     assert recs and all(r["scene"] == str(root / "scene00.png") for r in recs)
+
+
+def test_mask_png_and_box_only_dataset_trains_and_evaluates_through_the_cli(tmp_path, capsys):
+    root = syn.mask_and_box_dataset(tmp_path / "ds")  # 00000k-color.png pairs; masks/ PNGs and boxes
+    db = tmp_path / "m.h5"
+    assert main(["train", str(root), "--db", str(db), "--json", "--jobs", "1"]) == 0
+    (summary,) = _json_lines(capsys.readouterr().out)
+    assert summary["views_added"] == 6 and summary["objects"] == 2 and summary["skipped"] == 0
+    out = tmp_path / "report"
+    assert main(["evaluate", str(root), "--split", "leave-one-scene-out", "--out", str(out), "--json",
+                 "--no-plots", "--jobs", "1"]) == 0
+    (rec,) = _json_lines(capsys.readouterr().out)
+    assert rec["summary"]["n_frames"] == 3 and rec["summary"]["n_gt"] == 6
+    scored = json.loads((out / "report.json").read_text())["ground_truth"]
+    assert sum(t["name"] == "flat_box" and t["detection"] is not None for t in scored) == 3  # boxes scored
+
+
+def test_train_from_ground_truth_without_usable_objects_says_so(tmp_path, capsys):
+    root = syn.mask_and_box_dataset(tmp_path / "ds", n_scenes=1)
+    gt = json.loads((root / "groundtruth.json").read_text())
+    gt["scenes"]["000000"]["objects"] = [{"name": "tall_box", "centroid": [0, 0, 1]}]
+    (root / "groundtruth.json").write_text(json.dumps(gt))
+    assert main(["train", str(root), "--db", str(tmp_path / "m.h5")]) == 2
+    err = capsys.readouterr().err
+    assert "groundtruth.json: none of the 1 annotated objects has mask_labels, a mask or a bbox" in err
+    assert "no training views found" not in err
 
 
 def test_evaluate_with_no_usable_frame_is_an_input_error(tmp_path, capsys):

@@ -4,6 +4,7 @@ matches an independent recomputation from its own per-detection records."""
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -251,3 +252,29 @@ def test_summary_equals_recomputation_for_any_records(objects, strays, kind):
     for key, value in recompute(report).items():
         assert _same(report["summary"][key], value), key
     json.dumps(report, allow_nan=False)  # always valid JSON
+
+
+def _mask_and_box_dataset(root: Path) -> Path:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "io"))  # the io tests' synthetic writers
+    from rgbd_synthetic import mask_and_box_dataset
+
+    return mask_and_box_dataset(root)
+
+
+def test_box_only_objects_are_scored_by_the_segmented_object_in_the_box(tmp_path):
+    root = _mask_and_box_dataset(tmp_path / "ds")
+    run = _evaluate_dataset(root, options=EvalOptions(split=Split("leave-one-scene-out")))
+    assert run.n_frames == 3 and sorted({t.scene for t in run.truths}) == ["000000", "000001", "000002"]
+    flat = [t for t in run.truths if t.name == "flat_box"]
+    assert len(flat) == 3 and all(t.n_points > 100 and t.known for t in flat)  # points from the box
+    assert all(t.detection is not None for t in flat), run.notes
+
+
+def test_zero_usable_frames_is_an_input_error_of_the_library(tmp_path):
+    root = _mask_and_box_dataset(tmp_path / "ds")
+    gt = json.loads((root / "groundtruth.json").read_text())
+    for scene in gt["scenes"].values():
+        scene["objects"] = [{"name": o["name"], "bbox": [0, 0, 4, 4]} for o in scene["objects"]]  # empty corner
+    (root / "groundtruth.json").write_text(json.dumps(gt))
+    with pytest.raises(InputError, match="no frame could be scored"):
+        _evaluate_dataset(root, options=EvalOptions(split=Split("leave-one-scene-out")))

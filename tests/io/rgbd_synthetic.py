@@ -80,3 +80,29 @@ def depth_units(depth_m: np.ndarray, scale: float) -> np.ndarray:
     ok = np.isfinite(depth_m)
     units[ok] = np.rint(depth_m[ok] / scale).astype(np.uint16)
     return units
+
+
+TALL = ((-0.03, -0.03, 0.0), (0.03, 0.03, 0.16))  # 16 cm high
+FLAT = ((-0.07, -0.04, 0.0), (0.07, 0.04, 0.05))  # 5 cm high
+
+
+def mask_and_box_dataset(root: Path, n_scenes: int = 3) -> Path:
+    """Scenes ``00000k-color.png`` + ``-depth.png`` (mm, ``camera.json``) and a ``groundtruth.json``
+    keyed by frame stem (``00000k``) whose ``tall_box`` is a mask PNG (``masks/00000k_tall.png``) and
+    whose ``flat_box`` is a pixel box only (its mask's box, 3 px larger): no instance-label image."""
+    scenes = {}
+    for i in range(n_scenes):
+        side = 0.12 if i % 2 else -0.12
+        tall = ((TALL[0][0] + side, TALL[0][1] + 0.02 * i, 0.0), (TALL[1][0] + side, TALL[1][1] + 0.02 * i, 0.16))
+        flat = ((FLAT[0][0] - side, FLAT[0][1] - 0.03, 0.0), (FLAT[1][0] - side, FLAT[1][1] - 0.03, 0.05))
+        depth_m, color, labels, intr = table_scene([tall, flat])
+        stem = f"{i:06d}"
+        write_pair(root / f"{stem}-color.png", root / f"{stem}-depth.png", depth_units(depth_m, 0.001), color)
+        write_png(root / "masks" / f"{stem}_tall.png", ((labels == 2) * 255).astype(np.uint8))
+        v, u = np.nonzero(labels == 3)
+        box = [int(u.min()) - 3, int(v.min()) - 3, int(u.max()) + 3, int(v.max()) + 3]
+        scenes[stem] = {"objects": [{"name": "tall_box", "category": "box", "mask": f"masks/{stem}_tall.png"},
+                                    {"name": "flat_box", "category": "box", "bbox": box}]}
+    write_json(root / "camera.json", kinrec_camera(intr))
+    write_json(root / "groundtruth.json", {"scenes": scenes})
+    return root

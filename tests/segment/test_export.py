@@ -10,11 +10,11 @@ import pytest
 from segment_synthetic import render
 
 from kinrec.frame import Frame
+from kinrec.io.naming import frame_stem
 from kinrec.io.pcd import read_pcd
 from kinrec.segment import segment
 from kinrec.segment.export import (
     overlay_image,
-    scene_stem,
     segmentation_record,
     write_outputs,
     write_scene_images,
@@ -82,5 +82,5 @@ def test_unorganised_frame_images_by_projection(tmp_path):
                                             ("a_depth.png", "a"), ("scene.pcd", "scene"),
                                             ("rgb.png", "rgb"), ("my_scene-2.pcd", "my_scene-2"),
                                             ("cloud_rgb.pcd", "cloud_rgb")])
-def test_scene_stem(name, stem):
-    assert scene_stem(name) == stem
+def test_outputs_are_named_by_the_one_frame_stem_rule(name, stem):
+    assert frame_stem(name) == stem  # segment's outputs use io's rule (kinrec.io.naming), not one of their own
