@@ -37,6 +37,7 @@ from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import describe_view
 from kinrec.recognize.registry import calibrate_all
 from kinrec.segment.geometry import fit_plane
+from kinrec.segment.types import Segmentation
 from kinrec.workers import die_with_parent
 
 
@@ -80,21 +81,49 @@ def table_top_masks(frame: Frame, method: str = "auto", config: object | None = 
         return []
     from kinrec.segment import segment
 
-    labels = segment(frame, method, config).label_image(frame.shape)  # type: ignore[arg-type]
-    return [labels == k for k in range(1, int(labels.max()) + 1)]
+    return _masks_of(segment(frame, method, config), frame.shape)  # type: ignore[arg-type]
+
+
+def _masks_of(seg: Segmentation, shape: tuple[int, int]) -> list[np.ndarray]:
+    labels = seg.label_image(shape)
+    return [labels == obj.index + 1 for obj in seg.objects]
 
 
 def _annotated_object(job: ViewJob, annotation: ObjectAnnotation, frame: Frame) -> tuple[Frame, np.ndarray | None]:
     """An annotated object's points (``gt_objects``: its mask labels, mask PNG or the segmented object
-    in its box) and the scene's table plane (``table_labels``, else the segmentation's, else None)."""
+    in its box) and its table plane: the scene's ``table_labels``, else (organised frames) the plane
+    of the table the table-top segmentation puts the object on, else None."""
+    from kinrec.segment import segment
+
+    segmented: list[Segmentation] = []
+
+    def object_masks(f: Frame) -> list[np.ndarray]:
+        segmented.append(segment(f))
+        return _masks_of(segmented[0], f.shape)  # type: ignore[arg-type]
+
     scene = SceneGroundTruth(stem=job.path.stem, objects=[annotation])
-    (located,) = gt_objects(frame, scene, object_masks=table_top_masks)
+    (located,) = gt_objects(frame, scene, object_masks=object_masks)
     if located.indices is None:
         raise InputError(f"no table-top object found inside the box {list(annotation.bbox or ())} of "
                          f"{annotation.name!r}", job.path)
     if len(located.indices) == 0:
         raise InputError(f"the mask of {annotation.name!r} covers no point with valid depth", job.path)
-    return frame.select(located.indices), table_plane(frame, job.table_labels)
+    plane = table_plane(frame, job.table_labels)
+    if plane is None and frame.shape is not None:
+        seg = segmented[0] if segmented else segment(frame)
+        plane = _table_under(seg, located.indices)
+    return frame.select(located.indices), plane
+
+
+def _table_under(seg: Segmentation, indices: np.ndarray) -> np.ndarray | None:
+    """(4,) plane of the table holding the segmented object that shares most points with ``indices``,
+    or None when no segmented object on a table overlaps them."""
+    best = max(((len(np.intersect1d(o.indices, indices)), o) for o in seg.objects), key=lambda t: t[0],
+               default=(0, None))
+    obj = best[1]
+    if best[0] == 0 or obj is None or obj.table is None or not seg.tables:
+        return None
+    return seg.tables[obj.table].coefficients
 
 
 def object_of_job(job: ViewJob, frame: Frame) -> tuple[Frame, np.ndarray | None]:
