@@ -15,6 +15,7 @@ from kinrec.frame import Frame
 from kinrec.io.naming import frame_stem
 from kinrec.segment.types import Segmentation
 
+
 def segmentation_path(seg: Segmentation) -> str:
     """How the frame was segmented: "organised", "projected (<how the grid was known>)" or "unorganised"."""
     return seg.path if seg.projection is None else f"{seg.path} ({seg.projection.source})"

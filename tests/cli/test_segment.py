@@ -123,5 +123,6 @@ def test_rgbd_pair_scene(tmp_path, capsys):
     (rec,) = _json_lines(capsys)
     assert len(rec["tables"]) == 1 and len(rec["objects"]) == 2
     assert [round(o["size"][2], 2) for o in rec["objects"]] == [0.15, 0.10]
-    labels = cv2.imread(str(tmp_path / "out" / "scene_rgb_labels.png"), cv2.IMREAD_UNCHANGED)
+    # Named by the pair's stem (scene), not the colour file's (scene_rgb).
+    labels = cv2.imread(str(tmp_path / "out" / "scene_labels.png"), cv2.IMREAD_UNCHANGED)
     assert labels.shape == (240, 320) and labels.max() == 2
