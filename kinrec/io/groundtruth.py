@@ -36,6 +36,7 @@ from kinrec.frame import Frame
 
 VISIBILITIES = ("full", "partial", "heavy")
 GROUNDTRUTH_NAME = "groundtruth.json"
+MAX_PIXEL = 100_000  # no image is this wide: a larger bbox coordinate is a typo or a unit mix-up
 _OBJECT_KEYS = {"name", "category", "mask_labels", "bbox", "centroid", "pose", "visibility", "support",
                 "color", "mask"}
 
@@ -250,6 +251,9 @@ class _Checker:
                 raise self.fail(f"{where}.mask_labels", "must list at least one label")
         if value.get("bbox") is not None:
             bbox = self.numbers(value["bbox"], f"{where}.bbox", 4)
+            if max(abs(b) for b in bbox) > MAX_PIXEL:
+                raise self.fail(f"{where}.bbox",
+                                f"expected pixel positions within ±{MAX_PIXEL}, got {_short(value['bbox'])}")
             if bbox[2] < bbox[0] or bbox[3] < bbox[1]:
                 raise self.fail(f"{where}.bbox", f"expected [x0, y0, x1, y1] with x0 <= x1, y0 <= y1, "
                                                  f"got {list(bbox)}")

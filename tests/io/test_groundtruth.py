@@ -50,6 +50,7 @@ def test_load_minimal_and_full_object(tmp_path):
 @pytest.mark.parametrize("obj, where", [
     ({"bbox": [3, 0, 1, 2]}, "scenes.s0.objects[0].bbox"),
     ({"bbox": [0, 1, 2]}, "scenes.s0.objects[0].bbox"),
+    ({"bbox": [21, 16, 1e308, 24]}, "scenes.s0.objects[0].bbox"),  # finite, but no image is that wide
     ({"mask_labels": [20, "x"]}, "scenes.s0.objects[0].mask_labels[1]"),
     ({"mask_labels": []}, "scenes.s0.objects[0].mask_labels"),
     ({"centroid": [0, 0, None, 1]}, "scenes.s0.objects[0].centroid"),
