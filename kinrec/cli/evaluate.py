@@ -23,7 +23,7 @@ from kinrec.cli.input_options import (
     intrinsics_option,
     strict_option,
 )
-from kinrec.cli.options import method_option, resolve_method
+from kinrec.cli.options import method_option, method_overrides, min_confidence_option, resolve_method
 from kinrec.errors import InputError
 
 
@@ -45,6 +45,7 @@ def command(
     min_f1: float | None = typer.Option(None, "--min-f1", help="Exit 1 when the F1 is below this."),
     vote: int = typer.Option(1, "--vote", help="Multi-frame voting window (frame sequences)."),
     segment_method: str = typer.Option("auto", "--segment", help="Segmentation: auto, plane or tables."),
+    min_confidence: float | None = min_confidence_option(),
     config: Path | None = typer.Option(None, "--config", help="TOML file: the method's table (vfh, "
                                        "fpfh_hue, ...), describe and segment tables."),
     file_normals: bool = typer.Option(False, "--file-normals", help="Use the normals stored in view "
@@ -61,7 +62,7 @@ def command(
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions
     from kinrec.evaluate.splits import parse_split
-    from kinrec.recognize import load_method_configs
+    from kinrec.recognize import get_method, load_method_configs
 
     method = resolve_method(method)  # an unknown name fails first
     if not dataset.exists():
@@ -78,7 +79,8 @@ def command(
         stats = models.stats
     elif db is not None:
         note("--split builds the models per fold; --db is not used")
-    cfgs = load_method_configs(method, config, stats)
+    cfgs = load_method_configs(method, config, stats,
+                               method_overrides(get_method(method).config, {"min_confidence": min_confidence}))
     names = frozenset(n.strip() for n in (unknown or "").split(",") if n.strip())
     options = EvalOptions(method=method, split=parsed_split, unknown=names, gt_masks=gt_masks,
                           vote=vote if vote > 1 else None, groundtruth=groundtruth, config=cfgs.pipeline,

@@ -40,3 +40,17 @@ def refresh_method_help() -> None:
     commands were defined, e.g. by a plugin or a test, shows in ``--help`` too)."""
     for option in _METHOD_OPTIONS:
         option.help = method_help()
+
+
+def method_overrides(config_class: type, options: dict[str, object]) -> dict[str, object]:
+    """The given command-line options that the method's config has (``--k`` means nothing to a
+    method without neighbours)."""
+    import dataclasses
+
+    fields = {f.name for f in dataclasses.fields(config_class)}
+    return {k: v for k, v in options.items() if v is not None and k in fields}
+
+
+def min_confidence_option() -> OptionInfo:
+    return typer.Option(None, "--min-confidence", help="Accept a name only at this probability or above "
+                        "(methods whose config has min_confidence, e.g. fused; default: calibrated).")

@@ -20,7 +20,7 @@ from kinrec.cli.input_options import (
     intrinsics_option,
     strict_option,
 )
-from kinrec.cli.options import method_option, resolve_method
+from kinrec.cli.options import method_option, method_overrides, min_confidence_option, resolve_method
 from kinrec.errors import InputError
 
 if TYPE_CHECKING:
@@ -38,6 +38,7 @@ def command(
     unknown_distance: float | None = typer.Option(
         None, "--unknown-distance", help="fpfh-hue: chi-square above which an object is unknown "
         "(default: calibrated from the database)."),
+    min_confidence: float | None = min_confidence_option(),
     config: Path | None = typer.Option(
         None, "--config", help="TOML file: the method's table (\\[vfh], \\[fpfh_hue], ...), \\[describe], "
         "\\[segment]."),
@@ -60,7 +61,8 @@ def command(
     spec = get_method(method)
     models = ModelDB(db).load()
     cfgs = load_method_configs(method, config, models.stats,
-                               _known_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance}))
+                               method_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance,
+                                                                "min_confidence": min_confidence}))
     spec.check_models(models, db)
     recognizer = make_recognizer(method, models, cfgs.pipeline, describe=cfgs.describe,
                                  segment_method=segment_method, segment_config=cfgs.segment)
@@ -98,15 +100,6 @@ def command(
         else:
             _print_scene(stem, result)
     raise typer.Exit(0 if any_known else 1)
-
-
-def _known_overrides(config_class: type, options: dict[str, object]) -> dict[str, object]:
-    """The given command-line options that the method's config has (``--k`` means nothing to a
-    method without neighbours)."""
-    import dataclasses
-
-    fields = {f.name for f in dataclasses.fields(config_class)}
-    return {k: v for k, v in options.items() if v is not None and k in fields}
 
 
 def _print_scene(stem: str, result: RecognitionResult) -> None:

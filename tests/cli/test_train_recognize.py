@@ -59,6 +59,18 @@ def test_recognize_names_the_milk_carton(demo_db: Path, samples_dir: Path, tmp_p
     assert (tmp_path / "milk_cartoon_all_small_clorox_overlay.png").exists()
 
 
+def test_min_confidence_is_the_one_accept_knob_of_fused(demo_db: Path, samples_dir: Path, capsys) -> None:
+    scene = str(samples_dir / SCENE)
+    assert main(["recognize", scene, "--db", str(demo_db), "--method", "fused", "--min-confidence", "0",
+                 "--json"]) == 0
+    accepted = [r for r in _lines(capsys.readouterr().out) if r["index"] is not None]
+    assert accepted and all(r["name"] != "unknown" for r in accepted)
+    assert all(0.0 <= r["confidence"] <= 1.0 for r in accepted)  # a probability
+    assert main(["recognize", scene, "--db", str(demo_db), "--method", "fused", "--min-confidence", "1.01",
+                 "--json"]) == 1  # nothing reaches a probability above 1
+    assert all(r["name"] == "unknown" for r in _lines(capsys.readouterr().out) if r["index"] is not None)
+
+
 def test_scene_without_objects_exits_1(demo_db: Path, tmp_path: Path, capsys) -> None:
     # An organised frame of an empty table: a plane 0.8 m below-forward of the camera.
     h, w = 120, 160
