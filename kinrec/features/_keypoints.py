@@ -9,11 +9,17 @@ Lowe's ratio test, and the RANSAC homography's inlier count as the match confide
   nearest (Lowe's 0.8, which rejects 90 % of false matches for 5 % of the true ones).
 - Confidence: with at least ``min_matches`` good matches (OpenCV's homography tutorial: 10), the
   number of inliers of ``cv2.findHomography(..., RANSAC, 5 px)``; else 0.
+- Against a whole database (``KeypointIndex``, Lowe 2004 section 7): one matcher over all views'
+  descriptors stacked, trained once; each query descriptor's nearest neighbour votes for its view
+  when it passes the ratio test against the nearest neighbour of a *different object* (other views
+  of the same object hold near-copies of the true match, which the plain test would reject), and
+  only the best-voted views are checked by RANSAC.
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
 
@@ -173,3 +179,101 @@ def unpack_keypoints(row: np.ndarray, kind: KeypointKind) -> tuple[np.ndarray, n
     xy = row[1:1 + 2 * k].reshape(k, 2).copy()
     start = 1 + 2 * capacity
     return xy, row[start:start + k * size].reshape(k, size).astype(dtype)
+
+
+NEIGHBOURS = 8
+"""Neighbours fetched per query descriptor in a database index: the first of them from another object
+than the nearest gives the ratio test's second distance (mOSD/learn keeps at most 5 views of an
+object among the nearest, so 8 nearly always reaches one)."""
+
+
+@dataclass(frozen=True)
+class KeypointIndex:
+    """All database views' descriptors in one trained matcher (built once, by ``keypoint_index``).
+
+    kind: "sift" or "orb"; matcher: the trained ``cv2.FlannBasedMatcher`` (SIFT, randomised kd-trees)
+    or ``cv2.BFMatcher`` (ORB, Hamming; its one stacked matrix is searched in a single SIMD pass);
+    view_of: (N,) int32 the view of each stacked descriptor; local: (N,) int32 its index within the
+    view; group_of_view: (V,) int32 the object (e.g. name code) of each view; xy: the (K_v, 2)
+    float32 keypoints of each view.
+    """
+
+    kind: KeypointKind
+    matcher: Any
+    train: np.ndarray
+    view_of: np.ndarray
+    local: np.ndarray
+    group_of_view: np.ndarray
+    xy: tuple[np.ndarray, ...]
+
+
+def keypoint_index(views: list[tuple[np.ndarray, np.ndarray]], groups: np.ndarray,
+                   kind: KeypointKind = "orb") -> KeypointIndex:
+    """One matcher over the stacked descriptors of all views.
+
+    Args:
+        views: per view, (xy (K_v, 2) float32, descriptors (K_v, D)) as ``unpack_keypoints`` gives.
+        groups: (V,) int object of each view (views of one object share it).
+        kind: "sift" (FLANN kd-trees, 5 trees: OpenCV's tutorial) or "orb" (brute-force Hamming).
+    """
+    import cv2
+
+    size, dtype = descriptor_shape(kind)
+    descs = [np.asarray(d, dtype).reshape(-1, size) for _, d in views]
+    counts = np.array([len(d) for d in descs], np.int64)
+    train = np.ascontiguousarray(np.concatenate(descs) if descs else np.zeros((0, size), dtype))
+    view_of = np.repeat(np.arange(len(descs), dtype=np.int32), counts)
+    local = (np.arange(len(train)) - np.repeat(np.cumsum(counts) - counts, counts)).astype(np.int32)
+    if kind == "sift":
+        matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 5}, {"checks": 50})
+        if len(train):
+            matcher.add([train])
+            matcher.train()
+    else:
+        matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+    return KeypointIndex(kind=kind, matcher=matcher, train=train, view_of=view_of, local=local,
+                         group_of_view=np.asarray(groups, np.int32).ravel(),
+                         xy=tuple(np.asarray(xy, np.float32).reshape(-1, 2) for xy, _ in views))
+
+
+def index_matches(index: KeypointIndex, query: np.ndarray, *, ratio: float = RATIO,
+                  neighbours: int = NEIGHBOURS) -> np.ndarray:
+    """Good matches of query descriptors against a whole database, by Lowe's ratio test.
+
+    A query descriptor's nearest database descriptor is a good match when its distance d1 is below
+    ``ratio`` times d2, the distance of the nearest descriptor of another object than the first's.
+    When none of the ``neighbours`` nearest is of another object, d2 is taken as the last one's
+    distance (a lower bound of the true d2: the test is then only harder to pass).
+
+    Args:
+        index: from ``keypoint_index``; query: (Q, D) descriptors of ``index.kind``'s dtype.
+
+    Returns:
+        (M, 3) int32 [query index, view, index within the view], M <= Q.
+    """
+    size, dtype = descriptor_shape(index.kind)
+    query = np.ascontiguousarray(np.asarray(query, dtype).reshape(-1, size))
+    if len(query) == 0 or len(index.train) < 2:
+        return np.zeros((0, 3), np.int32)
+    k = int(min(max(neighbours, 2), len(index.train)))
+    if index.kind == "sift":
+        rows = index.matcher.knnMatch(query, k=k)
+    else:
+        rows = index.matcher.knnMatch(query, index.train, k=k)
+    idx = np.full((len(query), k), -1, np.int64)
+    dist = np.full((len(query), k), np.inf, np.float64)
+    for q, row in enumerate(rows):
+        for j, m in enumerate(row[:k]):
+            idx[q, j], dist[q, j] = m.trainIdx, m.distance
+    found = idx >= 0
+    group = np.where(found, index.group_of_view[index.view_of[np.where(found, idx, 0)]], -1)
+    other = found & (group != group[:, :1])
+    other[:, 0] = False
+    # d2: the first neighbour of another object, else the last neighbour found
+    last = np.maximum(found.sum(axis=1) - 1, 0)
+    first_other = np.where(other.any(axis=1), np.argmax(other, axis=1), last)
+    d2 = dist[np.arange(len(query)), first_other]
+    good = found[:, 0] & (first_other > 0) & (dist[:, 0] < ratio * d2)
+    q = np.flatnonzero(good)
+    t = idx[q, 0]
+    return np.stack([q, index.view_of[t], index.local[t]], axis=1).astype(np.int32).reshape(-1, 3)

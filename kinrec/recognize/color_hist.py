@@ -18,7 +18,7 @@ import numpy as np
 from kinrec.db.views import ModelViews
 from kinrec.errors import InputError
 from kinrec.features._color import hs_histogram
-from kinrec.features._color_hist import HIGHER_IS_BETTER, compare_hist_many
+from kinrec.features import HIGHER_IS_BETTER, compare_hist_many
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import ObjectDescription
 from kinrec.recognize.detection import UNKNOWN, Detection

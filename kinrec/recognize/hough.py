@@ -19,11 +19,12 @@ import numpy as np
 
 from kinrec.db.views import ModelViews
 from kinrec.errors import InputError
-from kinrec.features._color_spectrum import color_fitness, color_spectrum
-from kinrec.features._hough import (
-    DEFAULT_POINTS,
-    DEFAULT_RHO_BINS,
-    DEFAULT_STEP,
+from kinrec.features import HOUGH_POINTS as DEFAULT_POINTS
+from kinrec.features import HOUGH_RHO_BINS as DEFAULT_RHO_BINS
+from kinrec.features import HOUGH_STEP as DEFAULT_STEP
+from kinrec.features import (
+    color_fitness,
+    color_spectrum,
     fused_fitness,
     hough_spectrum,
     mask_contour,

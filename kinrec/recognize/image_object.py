@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinrec.db.views import ModelViews
-from kinrec.features._roi import pixels_mask, project_mask
+from kinrec.features import pixels_mask, project_mask
 from kinrec.frame import Frame, Intrinsics
 from kinrec.recognize.detection import Hypothesis
 

@@ -1,10 +1,13 @@
 """The 2D keypoint pipelines (Neves et al.): ``sift`` and ``orb`` (the patent-free stand-in for the
 paper's SURF). Each object's grey region of interest (blanked outside its mask) gives keypoints and
-descriptors; each database view is matched with Lowe's ratio test, and the view whose RANSAC
-homography keeps the most inliers names the object, unless it keeps fewer than ``min_inliers``.
+descriptors, matched against one index of all database views' descriptors (built once per
+pipeline, ``kinrec.features.keypoint_index``) with Lowe's ratio test against the nearest descriptor
+of another object; each good match votes for its view, the ``verify_views`` best-voted views are
+checked by a RANSAC homography, and the view keeping the most inliers names the object, unless it
+keeps fewer than ``min_inliers``.
 
 The database stores each view's keypoints under ``sift`` / ``orb`` as one fixed-length row
-(``kinrec.features._keypoints.pack_keypoints``: count, positions, descriptors, zero-padded to
+(``kinrec.features.pack_keypoints``: count, positions, descriptors, zero-padded to
 ``CAPACITY`` keypoints), so the (V, D) descriptor store holds them without a schema change.
 """
 
@@ -16,15 +19,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinrec.db.views import ModelViews
-from kinrec.features._keypoints import (
-    MIN_MATCHES,
-    RANSAC_PX,
-    RATIO,
+from kinrec.features import (
+    KEYPOINT_MIN_MATCHES,
+    KEYPOINT_RANSAC_PX,
+    KEYPOINT_RATIO,
     KeypointKind,
     detect_keypoints,
     homography_inliers,
+    index_matches,
+    keypoint_index,
     pack_keypoints,
-    ratio_matches,
     unpack_keypoints,
 )
 from kinrec.recognize.config import DescribeConfig
@@ -43,14 +47,18 @@ CAPACITY: dict[str, int] = {"sift": 300, "orb": 500}
 class KeypointConfig:
     """The ``sift`` / ``orb`` pipelines (Neves et al.). TOML: ``[sift]`` / ``[orb]``."""
 
-    ratio: float = RATIO
-    """Lowe's ratio test: a match is good when d1 < ratio d2 (Lowe 2004: 0.8)."""
-    min_matches: int = MIN_MATCHES
-    """Good matches needed before a homography is tried (OpenCV's homography tutorial: 10)."""
-    min_inliers: int = MIN_MATCHES
+    ratio: float = KEYPOINT_RATIO
+    """Lowe's ratio test: a match is good when d1 < ratio d2, d2 the nearest descriptor of another
+    object (Lowe 2004: 0.8)."""
+    min_matches: int = KEYPOINT_MIN_MATCHES
+    """Good matches (votes) a view needs before a homography is tried (OpenCV's homography tutorial: 10)."""
+    min_inliers: int = KEYPOINT_MIN_MATCHES
     """RANSAC inliers below which the object is unknown (the acceptance threshold)."""
-    ransac_px: float = RANSAC_PX
+    ransac_px: float = KEYPOINT_RANSAC_PX
     """RANSAC reprojection threshold (pixels)."""
+    verify_views: int = 5
+    """Best-voted views checked by RANSAC (Lowe 2004 verifies only the Hough-voted clusters; one
+    RANSAC costs ~1 ms, so 5 keep an object within the 20 ms budget)."""
     k: int = 5
     """Hypotheses (distinct objects) reported, best first."""
 
@@ -82,14 +90,25 @@ class KeypointPipeline:
                  describe: DescribeConfig | None = None) -> None:
         self.models = models
         self.cfg = config or KeypointConfig()
-        self.views = [unpack_keypoints(row, self.kind) for row in models.descriptors[self.kind]]
+        views = [unpack_keypoints(row, self.kind) for row in models.descriptors[self.kind]]
+        _, groups = np.unique(np.asarray(models.names, str), return_inverse=True)
+        self.index = keypoint_index(views, groups, self.kind)
 
     def inliers(self, xy: np.ndarray, desc: np.ndarray) -> np.ndarray:
-        """(V,) RANSAC inliers of the query's keypoints against every database view."""
-        cfg = self.cfg
-        return np.array([homography_inliers(xy, vxy, ratio_matches(desc, vd, self.kind, ratio=cfg.ratio),
-                                            min_matches=cfg.min_matches, reproj_px=cfg.ransac_px)
-                         for vxy, vd in self.views], dtype=np.float64)
+        """(V,) RANSAC inliers of the query's keypoints against the best-voted database views (0
+        for the views not verified)."""
+        cfg, index = self.cfg, self.index
+        out = np.zeros(len(self.models), np.float64)
+        matches = index_matches(index, desc, ratio=cfg.ratio)
+        if not len(matches):
+            return out
+        votes = np.bincount(matches[:, 1], minlength=len(out))
+        order = np.argsort(-votes, kind="stable")[:max(cfg.verify_views, 1)]
+        for v in order[votes[order] >= max(cfg.min_matches, 4)]:
+            mv = matches[matches[:, 1] == v]
+            out[v] = homography_inliers(xy, index.xy[v], mv[:, [0, 2]], min_matches=cfg.min_matches,
+                                        reproj_px=cfg.ransac_px)
+        return out
 
     def recognize(self, objects: list[ObjectDescription], scene: SceneContext | None = None) -> list[Detection]:
         m, cfg = self.models, self.cfg
@@ -126,9 +145,9 @@ class OrbPipeline(KeypointPipeline):
 
 register(Method(
     name="sift", pipeline=SiftPipeline, config=KeypointConfig, table="sift", descriptors=("sift",),
-    calibrate=None, summary="SIFT keypoints in the object's image region, FLANN + ratio test, RANSAC "
-                            "homography inliers (Neves et al.)"))
+    calibrate=None, summary="SIFT keypoints in the object's image region, one FLANN kd-tree index of the "
+                            "database + ratio test, RANSAC homography inliers (Neves et al.)"))
 register(Method(
     name="orb", pipeline=OrbPipeline, config=KeypointConfig, table="orb", descriptors=("orb",),
-    calibrate=None, summary="ORB keypoints (the free stand-in for SURF), Hamming brute force + ratio test, "
-                            "RANSAC homography inliers (Neves et al.)"))
+    calibrate=None, summary="ORB keypoints (the free stand-in for SURF), Hamming brute force over the "
+                            "stacked database + ratio test, RANSAC homography inliers (Neves et al.)"))

@@ -89,3 +89,34 @@ def test_describe_errors(samples_dir, tmp_path, capsys):
     bad.write_text("not a pcd\n")
     assert main(["describe", str(bad)]) == 2
     assert "bad.pcd" in capsys.readouterr().err
+
+
+def test_describe_spectra_json(samples_dir, capsys):
+    milk = samples_dir / "train" / "milk" / "milk_color.pcd"
+    assert main(["describe", str(milk), "-d", "hough-spectrum", "--step", "10", "--points", "50", "--json"]) == 0
+    (rec,) = _json_lines(capsys)
+    assert rec["file"] == str(milk) and rec["descriptor"] == "hough-spectrum"
+    assert rec["step"] == 10.0 and rec["points"] == 50 and len(rec["values"]) == 18
+    assert max(rec["values"]) == 1.0 and rec["n_pixels"] >= 13704 and rec["n_contour_points"] > 50
+    assert main(["describe", str(milk), "-d", "color-spectrum", "--json"]) == 0
+    (rec,) = _json_lines(capsys)
+    assert len(rec["values"]) == 68 and sum(rec["values"]) == pytest.approx(3.0, abs=1e-4)
+
+
+def test_describe_spectrum_of_a_scene_window_and_table(samples_dir, capsys):
+    scene = samples_dir / "milk_cartoon_all_small_clorox.pcd"
+    assert main(["describe", str(scene), "-d", "hough-spectrum", "--near", "0.5", "--far", "1.5", "--json"]) == 0
+    (rec,) = _json_lines(capsys)
+    assert len(rec["values"]) == 36 and rec["n_pixels"] > 5000
+    assert main(["describe", str(scene), "-d", "hough-spectrum", "--near", "20", "--far", "30"]) == 2
+    assert "window" in capsys.readouterr().err
+    milk = samples_dir / "train" / "milk" / "milk_color.pcd"
+    assert main(["describe", str(milk), "-d", "hough-spectrum"]) == 0
+    assert "hough-spectrum" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args", [["--step", "7"], ["--step", "20"], ["--points", "10"],
+                                  ["--near", "2", "--far", "1"]])
+def test_describe_spectrum_bad_options(samples_dir, args):
+    milk = samples_dir / "train" / "milk" / "milk_color.pcd"
+    assert main(["describe", str(milk), "-d", "hough-spectrum", *args]) == 2

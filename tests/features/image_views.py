@@ -27,7 +27,7 @@ def milk_view() -> ImageView:
     intrinsics, so each point lands within 1e-4 px of its own pixel; the test checks it)."""
     import cv2
 
-    from kinrec.features._roi import pixels_mask
+    from kinrec.features import pixels_mask
     from kinrec.frame import Intrinsics
     from kinrec.io.pcd import read_pcd
 

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from image_views import mask_center, milk_view, rotate
 
-from kinrec.features._hough import (
+from kinrec.features import (
     clean_mask,
     fused_fitness,
     hough_spectrum,

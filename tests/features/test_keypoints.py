@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from image_views import mask_center, milk_view, rotate
 
-from kinrec.features._keypoints import (
+from kinrec.features import (
     descriptor_shape,
     detect_keypoints,
     homography_inliers,

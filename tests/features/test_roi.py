@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from image_views import milk_view
 
-from kinrec.features._roi import crop_roi, mask_box, pixels_mask, project_mask
+from kinrec.features import crop_roi, mask_box, pixels_mask, project_mask
 from kinrec.frame import Intrinsics
 
 

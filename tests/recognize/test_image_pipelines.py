@@ -12,7 +12,7 @@ import pytest
 
 from kinrec.db import ModelDB
 from kinrec.errors import InputError
-from kinrec.features._keypoints import pack_keypoints, packed_size, unpack_keypoints
+from kinrec.features import pack_keypoints, packed_size, unpack_keypoints
 from kinrec.io import load_frame
 from kinrec.recognize import get_method, make_recognizer, method_names
 from kinrec.recognize.color_hist import ColorHistConfig
@@ -135,7 +135,7 @@ def test_missing_descriptors_are_a_clear_error(models):
 
 def test_packed_keypoints_round_trip():
     view = milk_view()
-    from kinrec.features._keypoints import detect_keypoints
+    from kinrec.features import detect_keypoints
 
     for kind in ("sift", "orb"):
         xy, desc = detect_keypoints(view.gray, view.mask, kind)
