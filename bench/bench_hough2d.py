@@ -30,25 +30,27 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, RESULTS, median_p90, need_shared, write_section  # noqa: E402
 
-from kinrec.features._color import hs_histogram  # noqa: E402
-from kinrec.features._color_hist import HIGHER_IS_BETTER, compare_hist_many  # noqa: E402
-from kinrec.features._color_spectrum import color_fitness, color_spectrum  # noqa: E402
-from kinrec.features._hough import (  # noqa: E402
-    DEFAULT_POINTS,
-    DEFAULT_RHO_BINS,
-    DEFAULT_STEP,
-    ZERO_MEAN,
+from kinrec.features import (  # noqa: E402
+    HIGHER_IS_BETTER,
+    color_fitness,
+    color_spectrum,
+    compare_hist_many,
     fused_fitness,
     hough_spectrum,
+    hs_histogram,
+    keypoint_index,
     mask_contour,
     sample_contour,
     spectrum_fitness,
 )
-from kinrec.features._keypoints import detect_keypoints, homography_inliers, ratio_matches  # noqa: E402
+from kinrec.features import HOUGH_POINTS as DEFAULT_POINTS  # noqa: E402
+from kinrec.features import HOUGH_RHO_BINS as DEFAULT_RHO_BINS  # noqa: E402
+from kinrec.features import HOUGH_STEP as DEFAULT_STEP  # noqa: E402
+from kinrec.features import HOUGH_ZERO_MEAN as ZERO_MEAN  # noqa: E402
 from kinrec.io.groundtruth import gt_objects, load_groundtruth  # noqa: E402
 from kinrec.io.pcd import read_pcd  # noqa: E402
 from kinrec.recognize.image_object import image_object  # noqa: E402
-from kinrec.recognize.keypoints import object_keypoints  # noqa: E402
+from kinrec.recognize.keypoints import database_inliers, object_keypoints  # noqa: E402
 
 ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 COMPARES = ("correlation", "chisqr", "intersection", "bhattacharyya")
@@ -126,15 +128,18 @@ def color_scores(samples: list[Sample]) -> np.ndarray:
 
 
 def keypoint_scores(samples: list[Sample], kind: str) -> np.ndarray:
+    """(N, N) RANSAC inliers of each object against the other scenes' objects, as the pipeline
+    finds them: one index of the other scenes' keypoints per held-out scene, votes, RANSAC on the
+    best-voted views."""
     n = len(samples)
     out = np.zeros((n, n))
-    for i, q in enumerate(samples):
-        qxy, qd = q.keypoints[kind]
-        for j, v in enumerate(samples):
-            if v.scene == q.scene:
-                continue
-            vxy, vd = v.keypoints[kind]
-            out[i, j] = homography_inliers(qxy, vxy, ratio_matches(qd, vd, kind))
+    scenes = np.array([s.scene for s in samples])
+    _, groups = np.unique([s.name for s in samples], return_inverse=True)
+    for scene in np.unique(scenes):
+        train = np.flatnonzero(scenes != scene)
+        index = keypoint_index([samples[j].keypoints[kind] for j in train], groups[train], kind)
+        for i in np.flatnonzero(scenes == scene):
+            out[i, train] = database_inliers(index, *samples[i].keypoints[kind])
     return out
 
 
@@ -144,22 +149,29 @@ def _row(label: str, acc: dict[str, float]) -> str:
 
 
 def _time(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
-    times = []
+    """(wall, CPU) ms of one call: the fastest of ``repeat`` (the machine is shared; the minimum is
+    the least disturbed)."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        times.append((time.perf_counter() - t) * 1e3)
-    return median_p90(times)
+        cpu.append((time.process_time() - c) * 1e3)
+        wall.append((time.perf_counter() - t) * 1e3)
+    return min(wall), min(cpu)
 
 
-def speed(samples: list[Sample]) -> dict[str, tuple[float, float]]:
+def speed(samples: list[Sample]) -> dict[str, dict[str, tuple[float, float]]]:
     """Per-object time (ms) of each method against a 100-view database: from the object's mask and
-    pixels (grey image converted once per frame, not counted) to the best view."""
+    pixels (grey image converted once per frame, not counted) to the best view. The keypoint index
+    is built once per pipeline (at load), not per object. Returns method -> {"wall", "cpu"} ->
+    (median, p90) over the queries."""
     db, queries = samples[:100], samples[100:] or samples[:10]
     hs_db = np.stack([hough_spectrum(sample_contour(s.contour)) for s in db])
     cs_db = np.stack([color_spectrum(s.colors) for s in db])
     hh_db = np.stack([hs_histogram(s.colors).ravel() for s in db]).astype(np.float64)
-    out: dict[str, list[float]] = {"hough": [], "color-hist": [], "orb": []}
+    _, groups = np.unique([s.name for s in db], return_inverse=True)
+    index = {k: keypoint_index([s.keypoints[k] for s in db], groups, k) for k in ("sift", "orb")}
+    out: dict[str, list[tuple[float, float]]] = {"hough": [], "color-hist": [], "orb": [], "sift": []}
     for q in queries:
         def hough(q=q):
             hs = hough_spectrum(sample_contour(mask_contour(q.mask)))
@@ -170,15 +182,15 @@ def speed(samples: list[Sample]) -> dict[str, tuple[float, float]]:
         def color_hist(q=q):
             return int(np.argmax(compare_hist_many(hs_histogram(q.colors), hh_db, "correlation")))
 
-        def orb(q=q):
-            xy, d = detect_keypoints(q.gray, q.mask, "orb")
-            return int(np.argmax([homography_inliers(xy, v.keypoints["orb"][0],
-                                                     ratio_matches(d, v.keypoints["orb"][1], "orb"))
-                                  for v in db]))
+        def keypoints(q=q, kind="orb"):
+            xy, d = object_keypoints(q, kind)
+            return int(np.argmax(database_inliers(index[kind], xy, d)))
 
-        for key, fn, rep in (("hough", hough, 5), ("color-hist", color_hist, 5), ("orb", orb, 1)):
-            out[key].append(_time(fn, rep)[0])
-    return {k: median_p90(v) for k, v in out.items()}
+        for key, fn, rep in (("hough", hough, 5), ("color-hist", color_hist, 5), ("orb", keypoints, 3),
+                             ("sift", lambda q=q: keypoints(q, "sift"), 3)):
+            out[key].append(_time(fn, rep))
+    return {k: {"wall": median_p90([w for w, _ in v]), "cpu": median_p90([c for _, c in v])}
+            for k, v in out.items()}
 
 
 def evaluate_protocol1(methods: tuple[str, ...]) -> dict[str, dict]:
@@ -197,22 +209,42 @@ def evaluate_protocol1(methods: tuple[str, ...]) -> dict[str, dict]:
     return out
 
 
-def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int]:
+def closed_set_threshold(models) -> float:
+    """The first round's ``color-hist`` threshold (Bhattacharyya): the F1 maximum of naming each
+    training view by its best other view, unknown objects never considered."""
+    from kinrec.recognize.thresholds import f1_threshold
+
+    h = np.asarray(models.descriptors["hs_hist"], np.float64)
+    d = np.stack([compare_hist_many(q, h, "bhattacharyya") for q in h])
+    np.fill_diagonal(d, np.inf)
+    best = d.argmin(axis=1)
+    return f1_threshold(d[np.arange(len(h)), best], models.names[best] == models.names)
+
+
+def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, dict[str, float]]:
     """``kinrec evaluate mosd/dev --db <all of learn> --method M`` (kinrec's segmentation) reports,
-    and the database's view count."""
+    the database's view count, and the two ``color-hist`` thresholds (both chosen on learn only);
+    "color-hist closed-set" is ``color-hist`` with the first round's threshold."""
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
+    from kinrec.recognize.color_hist import ColorHistConfig, calibrate_color_hist
     from kinrec.recognize.training import build_models, describe_jobs, jobs_from_groundtruth
 
     jobs = jobs_from_groundtruth(DATA / "mosd" / "groundtruth_learn.json", DATA / "mosd" / "learn")
     models = build_models(describe_jobs(jobs, n_jobs=2).records)
+    thresholds = {"open-set": calibrate_color_hist(models)["color_hist_bhattacharyya"],
+                  "closed-set": closed_set_threshold(models)}
+    runs = [(m, m, None) for m in methods]
+    if "color-hist" in methods:
+        runs.append(("color-hist closed-set", "color-hist", ColorHistConfig(threshold=thresholds["closed-set"])))
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for method in methods:
-            options = EvalOptions(method=method, groundtruth=DATA / "mosd" / "groundtruth_dev.json", n_jobs=2)
-            out[method] = write_report(evaluate_dataset(DATA / "mosd" / "dev", models=models, options=options),
-                                       Path(tmp) / method)
-    return out, len(models)
+        for label, method, config in runs:
+            options = EvalOptions(method=method, groundtruth=DATA / "mosd" / "groundtruth_dev.json", n_jobs=2,
+                                  config=config)
+            out[label] = write_report(evaluate_dataset(DATA / "mosd" / "dev", models=models, options=options),
+                                      Path(tmp) / label.replace(" ", "_"))
+    return out, len(models), thresholds
 
 
 def _visibility_accuracy(report: dict) -> dict[str, float]:
@@ -279,7 +311,7 @@ def main() -> None:
     by_kind = {k: loso_accuracy(samples, keypoint_scores(samples, k)) for k in ("sift", "orb")}
     t_kp = time.perf_counter() - t_kp
     p1 = evaluate_protocol1(("vfh", "fpfh-hue", "hough", "color-hist"))
-    p2, n_learn_views = evaluate_protocol2(("vfh", "fpfh-hue", "hough", "color-hist", "sift", "orb"))
+    p2, n_learn_views, ch_thresholds = evaluate_protocol2(("vfh", "fpfh-hue", "hough", "color-hist", "sift", "orb"))
     plot = alpha_plot(by_alpha, RESULTS / "hough2d_alpha.png")
     best_compare = max(COMPARES, key=lambda m: by_compare[m]["all"])
 
@@ -312,15 +344,25 @@ def main() -> None:
         lines.append(f"| {m} | {_f(idn['precision'])} | {_f(idn['recall'])} | {_f(idn['f1'])} | "
                      f"{_f(sm.get('auc_known'))} | {_f(unk.get('true_rejection_rate'))} | "
                      f"{_f(rep['segmentation']['f1'])} | {sm['ms_per_frame']:.0f} |")
+    lines += ["", "`color-hist` thresholds (Bhattacharyya distance, both chosen on learn only): closed-set "
+              f"{ch_thresholds['closed-set']:.4f} (the first round's: each training view named by its best "
+              "other view, unknown objects never seen), open-set "
+              f"{ch_thresholds['open-set']:.4f} (the default now: each learn view once known, leave one scene "
+              "out, and once unknown, leave its object out, weighed alike). `color-hist closed-set` is the "
+              "same run with the old threshold (dev before the change)."]
     load = os.getloadavg()[0]
     sp = speed(samples)
-    targets = {"hough": 10.0, "color-hist": 2.0, "orb": 20.0}
-    lines += ["", "Speed per object against a 100-view database (from mask and pixels to the best view; ms; "
-              f"load average {load:.1f} on {os.cpu_count()} cores when it began):", "",
-              "| method | median | p90 | target |", "|---|---|---|---|"]
-    lines += [f"| {k} | {sp[k][0]:.2f} | {sp[k][1]:.2f} | <= {targets[k]:g} |" for k in targets]
+    targets = {"hough": 10.0, "color-hist": 2.0, "orb": 20.0, "sift": float("nan")}
+    lines += ["", "Speed per object against a 100-view database (from mask and pixels to the best view, the "
+              "keypoint index built once per pipeline; the fastest of 3-5 calls per object, median and p90 "
+              f"over {len(samples) - 100} objects; ms; wall and process CPU time; load average {load:.1f} on "
+              f"{os.cpu_count()} cores, shared with other jobs, when it began):", "",
+              "| method | wall median | wall p90 | CPU median | CPU p90 | target |", "|---|---|---|---|---|---|"]
+    lines += [f"| {k} | {sp[k]['wall'][0]:.2f} | {sp[k]['wall'][1]:.2f} | {sp[k]['cpu'][0]:.2f} | "
+              f"{sp[k]['cpu'][1]:.2f} | {'-' if not np.isfinite(targets[k]) else f'<= {targets[k]:g}'} |"
+              for k in targets]
     lines += ["", f"Loading the 45 scenes with SIFT and ORB keypoints: {t_load:.1f} s; keypoint LOSO matching "
-              f"(both kinds, all pairs): {t_kp:.1f} s."]
+              f"(both kinds, one index per held-out scene): {t_kp:.1f} s."]
     text = "\n".join(lines)
     print(text)
     write_section("hough2d", text)

@@ -17,15 +17,14 @@ import numpy as np
 
 from kinrec.db.views import ModelViews
 from kinrec.errors import InputError
-from kinrec.features._color import hs_histogram
-from kinrec.features import HIGHER_IS_BETTER, compare_hist_many
+from kinrec.features import HIGHER_IS_BETTER, compare_hist_many, hs_histogram
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import ObjectDescription
 from kinrec.recognize.detection import UNKNOWN, Detection
 from kinrec.recognize.hough import scene_image_object
 from kinrec.recognize.image_object import top_hypotheses
 from kinrec.recognize.registry import Method, SceneContext, register
-from kinrec.recognize.thresholds import f1_threshold
+from kinrec.recognize.thresholds import best_f1_threshold
 
 COMPARES = tuple(HIGHER_IS_BETTER)
 
@@ -39,7 +38,8 @@ class ColorHistConfig:
     threshold: float | None = None
     """Score past which an object is unknown (a distance above it for chisqr / bhattacharyya, a
     similarity below it for correlation / intersection). None: the database's calibrated
-    ``color_hist_<compare>`` (leave-one-view-out F1 maximum)."""
+    ``color_hist_<compare>`` (open-set F1 maximum on the training views: each view once known, leave
+    one scene out, once unknown, leave its object out)."""
     k: int = 5
     """Hypotheses (distinct objects) reported, best first."""
 
@@ -49,23 +49,49 @@ def _as_distance(scores: np.ndarray, compare: str) -> np.ndarray:
     return -scores if HIGHER_IS_BETTER[compare] else scores
 
 
-def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str) -> float:
-    """The ``compare`` score threshold maximising the F1 of naming each view by its best other view
-    (as ``fpfh-hue``'s), on the score's own scale."""
+def view_scenes(sources: np.ndarray) -> np.ndarray:
+    """(V,) the frame file of each view's source (``path#[labels]`` for an object cut out of a scene):
+    views of one scene share it; views of their own files each have their own."""
+    return np.array([str(s).split("#", 1)[0] for s in sources])
+
+
+def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str,
+                         scenes: np.ndarray | None = None) -> float:
+    """The ``compare`` score threshold maximising open-set identity F1, on the score's own scale.
+
+    Every view is a query twice: as a *known* object, named by its best view of another scene
+    (leave one scene out: ``scenes`` (V,), default every view its own), and as an *unknown* one,
+    matched against the views of the other objects only (leave one object out: any name it gets is
+    a false positive). Known and unknown queries weigh alike, the neutral prior when the share of
+    new objects in a scene is not known; a closed-set calibration (knowns only) accepts nearly
+    every match and names most unknown objects (bench_hough2d: 28 of 44 false positives on dev).
+    """
     if len(names) < 2:
         return float("inf") if not HIGHER_IS_BETTER[compare] else float("-inf")
+    names = np.asarray(names, str)
     h = np.asarray(hists, np.float64)
+    scenes = np.arange(len(h)).astype(str) if scenes is None else np.asarray(scenes, str)
     dist = np.stack([_as_distance(compare_hist_many(q, h, compare), compare) for q in h])
-    np.fill_diagonal(dist, np.inf)
-    best = dist.argmin(axis=1)
-    t = f1_threshold(dist[np.arange(len(h)), best], names[best] == names)
+    known_d = np.where(scenes[:, None] == scenes[None, :], np.inf, dist)
+    best = known_d.argmin(axis=1)
+    d_known = known_d[np.arange(len(h)), best]
+    correct = (names[best] == names) & np.isfinite(d_known)
+    d_unknown = np.where(names[:, None] == names[None, :], np.inf, dist).min(axis=1)
+    d = np.r_[d_known, d_unknown]
+    found = best_f1_threshold(d, np.r_[correct, np.zeros(len(h), bool)], int(len(h)))
+    t = found["threshold"]
+    if found["tp"] == 0 or not np.isfinite(t):
+        t = float("inf")
+    else:
+        above = d[d > t]  # halfway to the next larger distance, as ``thresholds.f1_threshold``
+        t = float((t + above.min()) / 2) if len(above) else float(t)
     return -t if HIGHER_IS_BETTER[compare] else t
 
 
 def calibrate_color_hist(models: ModelViews) -> dict:
     """``color_hist_<compare>`` thresholds of all four comparisons, for the database's ``/stats``."""
-    h = models.descriptors["hs_hist"]
-    return {f"color_hist_{c}": color_hist_threshold(h, models.names, c) for c in COMPARES}
+    h, scenes = models.descriptors["hs_hist"], view_scenes(models.sources)
+    return {f"color_hist_{c}": color_hist_threshold(h, models.names, c, scenes) for c in COMPARES}
 
 
 class ColorHistPipeline:
@@ -84,7 +110,8 @@ class ColorHistPipeline:
         elif key in models.stats:
             self.threshold = float(models.stats[key])
         else:
-            self.threshold = color_hist_threshold(self.hists, models.names, cfg.compare)
+            self.threshold = color_hist_threshold(self.hists, models.names, cfg.compare,
+                                                  view_scenes(models.sources))
         self.describe = describe or DescribeConfig()
 
     def recognize(self, objects: list[ObjectDescription], scene: SceneContext | None = None) -> list[Detection]:

@@ -23,6 +23,7 @@ from kinrec.features import (
     KEYPOINT_MIN_MATCHES,
     KEYPOINT_RANSAC_PX,
     KEYPOINT_RATIO,
+    KeypointIndex,
     KeypointKind,
     detect_keypoints,
     homography_inliers,
@@ -81,6 +82,32 @@ register_descriptor("sift", _descriptor("sift"))
 register_descriptor("orb", _descriptor("orb"))
 
 
+def database_inliers(index: KeypointIndex, xy: np.ndarray, desc: np.ndarray,
+                     cfg: KeypointConfig | None = None) -> np.ndarray:
+    """(V,) RANSAC homography inliers of one object's keypoints against a database index.
+
+    Each good match (``index_matches``: ratio test against another object's nearest descriptor)
+    votes for its view; the ``cfg.verify_views`` best-voted views with at least ``cfg.min_matches``
+    votes are verified by RANSAC on their matches; every other view gets 0.
+
+    Args:
+        index: ``keypoint_index`` of the database's V views; xy: (Q, 2) float32 keypoints;
+            desc: (Q, D) their descriptors.
+    """
+    cfg = cfg or KeypointConfig()
+    out = np.zeros(len(index.xy), np.float64)
+    matches = index_matches(index, desc, ratio=cfg.ratio)
+    if not len(matches):
+        return out
+    votes = np.bincount(matches[:, 1], minlength=len(out))
+    order = np.argsort(-votes, kind="stable")[:max(cfg.verify_views, 1)]
+    for v in order[votes[order] >= max(cfg.min_matches, 4)]:
+        mv = matches[matches[:, 1] == v]
+        out[v] = homography_inliers(xy, index.xy[v], mv[:, [0, 2]], min_matches=cfg.min_matches,
+                                    reproj_px=cfg.ransac_px)
+    return out
+
+
 class KeypointPipeline:
     """Name each object by the database view with the most RANSAC homography inliers."""
 
@@ -95,20 +122,8 @@ class KeypointPipeline:
         self.index = keypoint_index(views, groups, self.kind)
 
     def inliers(self, xy: np.ndarray, desc: np.ndarray) -> np.ndarray:
-        """(V,) RANSAC inliers of the query's keypoints against the best-voted database views (0
-        for the views not verified)."""
-        cfg, index = self.cfg, self.index
-        out = np.zeros(len(self.models), np.float64)
-        matches = index_matches(index, desc, ratio=cfg.ratio)
-        if not len(matches):
-            return out
-        votes = np.bincount(matches[:, 1], minlength=len(out))
-        order = np.argsort(-votes, kind="stable")[:max(cfg.verify_views, 1)]
-        for v in order[votes[order] >= max(cfg.min_matches, 4)]:
-            mv = matches[matches[:, 1] == v]
-            out[v] = homography_inliers(xy, index.xy[v], mv[:, [0, 2]], min_matches=cfg.min_matches,
-                                        reproj_px=cfg.ransac_px)
-        return out
+        """(V,) RANSAC inliers of the query's keypoints against the best-voted database views."""
+        return database_inliers(self.index, xy, desc, self.cfg)
 
     def recognize(self, objects: list[ObjectDescription], scene: SceneContext | None = None) -> list[Detection]:
         m, cfg = self.models, self.cfg

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from image_views import milk_view
 
-from kinrec.features._color import _METHODS, hs_histogram
 from kinrec.features import HIGHER_IS_BETTER, best_match, compare_hist_many
+from kinrec.features._color import _METHODS, hs_histogram
 
 
 def _real_histograms() -> np.ndarray:

@@ -183,3 +183,30 @@ def test_describe_spectra_of_views(scene):
         describe_spectrum(scene, "hough-spectrum", near=20.0)
     with pytest.raises(InputError):
         describe_spectrum(view, "vfh")
+
+
+def test_color_hist_threshold_is_open_set():
+    from kinrec.recognize.color_hist import color_hist_threshold, view_scenes
+
+    # four objects, each seen in two scenes: a view is near its twin, far from the other objects
+    rng = np.random.default_rng(0)
+    base = rng.random((4, 960)) ** 4
+    hists = np.concatenate([base + 0.02 * rng.random((4, 960)), base + 0.02 * rng.random((4, 960))])
+    hists = (hists / hists.sum(axis=1, keepdims=True)).astype(np.float32)
+    names = np.array(list("abcd") * 2)
+    scenes = view_scenes(np.array([f"s{k // 4}.pcd#[{k}]" for k in range(8)]))
+    assert list(scenes[:2]) == ["s0.pcd", "s0.pcd"]
+    from kinrec.features import compare_hist_many
+
+    d = np.stack([compare_hist_many(h, hists.astype(np.float64), "bhattacharyya") for h in hists])
+    same = names[:, None] == names[None, :]
+    twin = d[same & ~np.eye(8, dtype=bool)].max()
+    other = d[~same].min()
+    assert twin < other
+    t = color_hist_threshold(hists, names, "bhattacharyya", scenes)
+    # accepts every twin, rejects every view matched only to the other objects
+    assert twin <= t < other
+    # a similarity: the threshold sits on the similarity's own scale, between the two groups
+    s = np.stack([compare_hist_many(h, hists.astype(np.float64), "correlation") for h in hists])
+    tc = color_hist_threshold(hists, names, "correlation", scenes)
+    assert s[~same].max() < tc <= s[same & ~np.eye(8, dtype=bool)].min()
