@@ -164,5 +164,5 @@ register(Method(
                             "database + ratio test, RANSAC homography inliers (Neves et al.)"))
 register(Method(
     name="orb", pipeline=OrbPipeline, config=KeypointConfig, table="orb", descriptors=("orb",),
-    calibrate=None, summary="ORB keypoints (the free stand-in for SURF), Hamming brute force over the "
-                            "stacked database + ratio test, RANSAC homography inliers (Neves et al.)"))
+    calibrate=None, summary="ORB keypoints (the free stand-in for SURF), one FLANN LSH index of the database "
+                            "+ ratio test, RANSAC homography inliers (Neves et al.)"))
