@@ -253,7 +253,8 @@ def index_matches(index: KeypointIndex, query: np.ndarray, *, ratio: float = RAT
     A query descriptor's nearest database descriptor is a good match when its distance d1 is below
     ``ratio`` times d2, the distance of the nearest descriptor of another object than the first's.
     When none of the ``neighbours`` nearest is of another object, d2 is taken as the last one's
-    distance (a lower bound of the true d2: the test is then only harder to pass).
+    distance (a lower bound of the true d2: the test is then only harder to pass); when the index
+    returns fewer (LSH: no other descriptor shares the query's hash buckets), the match is kept.
 
     Args:
         index: from ``keypoint_index``; query: (Q, D) descriptors of ``index.kind``'s dtype.
@@ -276,11 +277,12 @@ def index_matches(index: KeypointIndex, query: np.ndarray, *, ratio: float = RAT
     group = np.where(found, index.group_of_view[index.view_of[np.where(found, idx, 0)]], -1)
     other = found & (group != group[:, :1])
     other[:, 0] = False
-    # d2: the first neighbour of another object, else the last neighbour found
-    last = np.maximum(found.sum(axis=1) - 1, 0)
-    first_other = np.where(other.any(axis=1), np.argmax(other, axis=1), last)
-    d2 = dist[np.arange(len(query)), first_other]
-    good = found[:, 0] & (first_other > 0) & (dist[:, 0] < ratio * d2)
+    # d2: the first neighbour of another object; else the k-th neighbour's distance when k were
+    # found; else (LSH found fewer: no other descriptor shares the query's hash buckets) infinite
+    n_found = found.sum(axis=1)
+    first_other = np.where(other.any(axis=1), np.argmax(other, axis=1), k - 1)
+    d2 = np.where(other.any(axis=1) | (n_found == k), dist[np.arange(len(query)), first_other], np.inf)
+    good = found[:, 0] & (dist[:, 0] < ratio * d2)
     q = np.flatnonzero(good)
     t = idx[q, 0]
     return np.stack([q, index.view_of[t], index.local[t]], axis=1).astype(np.int32).reshape(-1, 3)

@@ -63,3 +63,36 @@ def test_ratio_test_and_minimum_matches():
     assert homography_inliers(xy, xy, own) == len(own)
     with pytest.raises(ValueError):
         detect_keypoints(view.gray, view.mask, "surf")
+
+
+def test_index_ratio_test_looks_past_other_views_of_the_same_object():
+    from kinrec.features import index_matches, keypoint_index, ratio_matches
+
+    rng = np.random.default_rng(1)
+    a = rng.random((60, 128)).astype(np.float32)
+    xy = rng.random((60, 2)).astype(np.float32) * 100
+    other = rng.random((60, 128)).astype(np.float32)
+    views = [(xy, a), (xy, a + 0.001 * rng.random((60, 128)).astype(np.float32)), (xy, other)]
+    index = keypoint_index(views, np.array([0, 0, 1]), "sift")
+    query = a + 0.01 * rng.random((60, 128)).astype(np.float32)
+    m = index_matches(index, query)
+    # every query descriptor finds its own keypoint in a view of object 0 ...
+    assert len(m) == 60 and set(m[:, 1]) <= {0, 1} and np.array_equal(np.sort(m[:, 0]), np.arange(60))
+    assert (m[:, 2] == m[:, 0]).all()
+    # ... where a ratio test over the stacked views would reject nearly all (two near-copies)
+    stacked = np.concatenate([a, views[1][1], other])
+    assert len(ratio_matches(query, stacked, "sift")) < 10
+    # an object of its own elsewhere: the query matched to the other object's view gives nothing
+    assert len(index_matches(keypoint_index(views[2:], np.array([1]), "sift"), query)) == 0
+
+
+def test_orb_index_finds_the_same_view():
+    from kinrec.features import index_matches, keypoint_index
+
+    view = milk_view()
+    xy, desc = detect_keypoints(view.gray, view.mask, "orb")
+    rng = np.random.default_rng(2)
+    noise = rng.integers(0, 256, (400, 32), dtype=np.uint8)
+    index = keypoint_index([(xy, desc), (rng.random((400, 2)).astype(np.float32), noise)], np.array([0, 1]), "orb")
+    m = index_matches(index, desc)
+    assert len(m) > 0.8 * len(desc) and (m[:, 1] == 0).all() and (m[:, 2] == m[:, 0]).all()
