@@ -53,7 +53,8 @@ def _describe_spectrum(path: Path, descriptor: str, near: float | None, far: flo
 
 
 def command(
-    views: list[Path] = typer.Argument(..., metavar="VIEW...", help="Object views (PCD files)."),
+    views: list[Path] = typer.Argument(..., metavar="VIEW...",
+                                       help="Object views (PCD files; for the spectra any frame file)."),
     descriptor: str = typer.Option("vfh", "--descriptor", "-d", help="One of the descriptors above."),
     normals: str = typer.Option("auto", "--normals",
                                 help="file, estimate, or auto (the file's when it has them)."),
