@@ -209,34 +209,23 @@ def evaluate_protocol1(methods: tuple[str, ...]) -> dict[str, dict]:
     return out
 
 
-def closed_set_threshold(models) -> float:
-    """The first round's ``color-hist`` threshold (Bhattacharyya): the F1 maximum of naming each
-    training view by its best other view, unknown objects never considered."""
-    from kinrec.recognize.thresholds import f1_threshold
-
-    h = np.asarray(models.descriptors["hs_hist"], np.float64)
-    d = np.stack([compare_hist_many(q, h, "bhattacharyya") for q in h])
-    np.fill_diagonal(d, np.inf)
-    best = d.argmin(axis=1)
-    return f1_threshold(d[np.arange(len(h)), best], models.names[best] == models.names)
-
-
 def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, dict[str, float]]:
     """``kinrec evaluate mosd/dev --db <all of learn> --method M`` (kinrec's segmentation) reports,
     the database's view count, and the two ``color-hist`` thresholds (both chosen on learn only);
-    "color-hist closed-set" is ``color-hist`` with the first round's threshold."""
+    "color-hist open-set" is ``color-hist`` with ``open_set_threshold`` (tried, not the default)."""
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
-    from kinrec.recognize.color_hist import ColorHistConfig, calibrate_color_hist
+    from kinrec.recognize.color_hist import ColorHistConfig, calibrate_color_hist, open_set_threshold, view_scenes
     from kinrec.recognize.training import build_models, describe_jobs, jobs_from_groundtruth
 
     jobs = jobs_from_groundtruth(DATA / "mosd" / "groundtruth_learn.json", DATA / "mosd" / "learn")
     models = build_models(describe_jobs(jobs, n_jobs=2).records)
-    thresholds = {"open-set": calibrate_color_hist(models)["color_hist_bhattacharyya"],
-                  "closed-set": closed_set_threshold(models)}
+    thresholds = {"closed-set": calibrate_color_hist(models)["color_hist_bhattacharyya"],
+                  "open-set": open_set_threshold(models.descriptors["hs_hist"], models.names, "bhattacharyya",
+                                                 view_scenes(models.sources))}
     runs = [(m, m, None) for m in methods]
     if "color-hist" in methods:
-        runs.append(("color-hist closed-set", "color-hist", ColorHistConfig(threshold=thresholds["closed-set"])))
+        runs.append(("color-hist open-set", "color-hist", ColorHistConfig(threshold=thresholds["open-set"])))
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, method, config in runs:
@@ -345,11 +334,11 @@ def main() -> None:
                      f"{_f(sm.get('auc_known'))} | {_f(unk.get('true_rejection_rate'))} | "
                      f"{_f(rep['segmentation']['f1'])} | {sm['ms_per_frame']:.0f} |")
     lines += ["", "`color-hist` thresholds (Bhattacharyya distance, both chosen on learn only): closed-set "
-              f"{ch_thresholds['closed-set']:.4f} (the first round's: each training view named by its best "
-              "other view, unknown objects never seen), open-set "
-              f"{ch_thresholds['open-set']:.4f} (the default now: each learn view once known, leave one scene "
-              "out, and once unknown, leave its object out, weighed alike). `color-hist closed-set` is the "
-              "same run with the old threshold (dev before the change)."]
+              f"{ch_thresholds['closed-set']:.4f} (the default: each training view named by its best other "
+              "view, unknown objects never seen), open-set "
+              f"{ch_thresholds['open-set']:.4f} (tried: each learn view once known, leave one scene out, and "
+              "once unknown, leave its object out, weighed alike; `color-hist open-set` is that run; it "
+              "lowered dev F1, so it is not the default)."]
     load = os.getloadavg()[0]
     sp = speed(samples)
     targets = {"hough": 10.0, "color-hist": 2.0, "orb": 20.0, "sift": float("nan")}

@@ -24,7 +24,7 @@ from kinrec.recognize.detection import UNKNOWN, Detection
 from kinrec.recognize.hough import scene_image_object
 from kinrec.recognize.image_object import top_hypotheses
 from kinrec.recognize.registry import Method, SceneContext, register
-from kinrec.recognize.thresholds import best_f1_threshold
+from kinrec.recognize.thresholds import best_f1_threshold, f1_threshold
 
 COMPARES = tuple(HIGHER_IS_BETTER)
 
@@ -38,8 +38,7 @@ class ColorHistConfig:
     threshold: float | None = None
     """Score past which an object is unknown (a distance above it for chisqr / bhattacharyya, a
     similarity below it for correlation / intersection). None: the database's calibrated
-    ``color_hist_<compare>`` (open-set F1 maximum on the training views: each view once known, leave
-    one scene out, once unknown, leave its object out)."""
+    ``color_hist_<compare>`` (leave-one-view-out F1 maximum)."""
     k: int = 5
     """Hypotheses (distinct objects) reported, best first."""
 
@@ -55,16 +54,32 @@ def view_scenes(sources: np.ndarray) -> np.ndarray:
     return np.array([str(s).split("#", 1)[0] for s in sources])
 
 
-def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str,
-                         scenes: np.ndarray | None = None) -> float:
+def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str) -> float:
+    """The ``compare`` score threshold maximising the F1 of naming each view by its best other view
+    (as ``fpfh-hue``'s), on the score's own scale: the default calibration.
+
+    (``open_set_threshold`` also counts each view as an unknown object; on mosd it rejected 98 % of
+    dev's unknown objects but halved recall: dev identity F1 0.400 against 0.531, bench_hough2d.)"""
+    if len(names) < 2:
+        return float("inf") if not HIGHER_IS_BETTER[compare] else float("-inf")
+    h = np.asarray(hists, np.float64)
+    dist = np.stack([_as_distance(compare_hist_many(q, h, compare), compare) for q in h])
+    np.fill_diagonal(dist, np.inf)
+    best = dist.argmin(axis=1)
+    t = f1_threshold(dist[np.arange(len(h)), best], names[best] == names)
+    return -t if HIGHER_IS_BETTER[compare] else t
+
+
+def open_set_threshold(hists: np.ndarray, names: np.ndarray, compare: str,
+                       scenes: np.ndarray | None = None) -> float:
     """The ``compare`` score threshold maximising open-set identity F1, on the score's own scale.
 
     Every view is a query twice: as a *known* object, named by its best view of another scene
     (leave one scene out: ``scenes`` (V,), default every view its own), and as an *unknown* one,
     matched against the views of the other objects only (leave one object out: any name it gets is
     a false positive). Known and unknown queries weigh alike, the neutral prior when the share of
-    new objects in a scene is not known; a closed-set calibration (knowns only) accepts nearly
-    every match and names most unknown objects (bench_hough2d: 28 of 44 false positives on dev).
+    new objects in a scene is not known. Not the default: it is stricter than dev needs (see
+    ``color_hist_threshold``); ``bench_hough2d`` reports both.
     """
     if len(names) < 2:
         return float("inf") if not HIGHER_IS_BETTER[compare] else float("-inf")
@@ -90,8 +105,8 @@ def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str,
 
 def calibrate_color_hist(models: ModelViews) -> dict:
     """``color_hist_<compare>`` thresholds of all four comparisons, for the database's ``/stats``."""
-    h, scenes = models.descriptors["hs_hist"], view_scenes(models.sources)
-    return {f"color_hist_{c}": color_hist_threshold(h, models.names, c, scenes) for c in COMPARES}
+    h = models.descriptors["hs_hist"]
+    return {f"color_hist_{c}": color_hist_threshold(h, models.names, c) for c in COMPARES}
 
 
 class ColorHistPipeline:
@@ -110,8 +125,7 @@ class ColorHistPipeline:
         elif key in models.stats:
             self.threshold = float(models.stats[key])
         else:
-            self.threshold = color_hist_threshold(self.hists, models.names, cfg.compare,
-                                                  view_scenes(models.sources))
+            self.threshold = color_hist_threshold(self.hists, models.names, cfg.compare)
         self.describe = describe or DescribeConfig()
 
     def recognize(self, objects: list[ObjectDescription], scene: SceneContext | None = None) -> list[Detection]:

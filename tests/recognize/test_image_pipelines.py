@@ -186,7 +186,7 @@ def test_describe_spectra_of_views(scene):
 
 
 def test_color_hist_threshold_is_open_set():
-    from kinrec.recognize.color_hist import color_hist_threshold, view_scenes
+    from kinrec.recognize.color_hist import open_set_threshold, view_scenes
 
     # four objects, each seen in two scenes: a view is near its twin, far from the other objects
     rng = np.random.default_rng(0)
@@ -203,10 +203,10 @@ def test_color_hist_threshold_is_open_set():
     twin = d[same & ~np.eye(8, dtype=bool)].max()
     other = d[~same].min()
     assert twin < other
-    t = color_hist_threshold(hists, names, "bhattacharyya", scenes)
+    t = open_set_threshold(hists, names, "bhattacharyya", scenes)
     # accepts every twin, rejects every view matched only to the other objects
     assert twin <= t < other
     # a similarity: the threshold sits on the similarity's own scale, between the two groups
     s = np.stack([compare_hist_many(h, hists.astype(np.float64), "correlation") for h in hists])
-    tc = color_hist_threshold(hists, names, "correlation", scenes)
+    tc = open_set_threshold(hists, names, "correlation", scenes)
     assert s[~same].max() < tc <= s[same & ~np.eye(8, dtype=bool)].min()
