@@ -51,8 +51,10 @@ class KeypointConfig:
     ratio: float = KEYPOINT_RATIO
     """Lowe's ratio test: a match is good when d1 < ratio d2, d2 the nearest descriptor of another
     object (Lowe 2004: 0.8)."""
-    min_matches: int = KEYPOINT_MIN_MATCHES
-    """Good matches (votes) a view needs before a homography is tried (OpenCV's homography tutorial: 10)."""
+    min_matches: int = 4
+    """Good matches (votes) a view needs before a homography is tried: a homography's minimum, 4.
+    OpenCV's tutorial's 10 named fewer mosd/learn objects (leave one scene out, ground-truth masks:
+    orb 0.578 -> 0.697, sift 0.550 -> 0.651 with 4); acceptance stays with ``min_inliers``."""
     min_inliers: int = KEYPOINT_MIN_MATCHES
     """RANSAC inliers below which the object is unknown (the acceptance threshold)."""
     ransac_px: float = KEYPOINT_RANSAC_PX
