@@ -162,9 +162,9 @@ class OrbPipeline(KeypointPipeline):
 
 register(Method(
     name="sift", pipeline=SiftPipeline, config=KeypointConfig, table="sift", descriptors=("sift",),
-    calibrate=None, summary="SIFT keypoints in the object's image region, one FLANN kd-tree index of the "
-                            "database + ratio test, RANSAC homography inliers (Neves et al.)"))
+    calibrate=None, summary="SIFT keypoints in the object's image region, FLANN + ratio test, RANSAC "
+                            "homography inliers (Neves et al.)"))
 register(Method(
     name="orb", pipeline=OrbPipeline, config=KeypointConfig, table="orb", descriptors=("orb",),
-    calibrate=None, summary="ORB keypoints (the free stand-in for SURF), one FLANN LSH index of the database "
-                            "+ ratio test, RANSAC homography inliers (Neves et al.)"))
+    calibrate=None, summary="ORB keypoints (the free stand-in for SURF), FLANN LSH + ratio test, "
+                            "RANSAC homography inliers (Neves et al.)"))
