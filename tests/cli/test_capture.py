@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -108,14 +107,15 @@ def test_bad_device_and_usage_exit_2(tmp_path, capsys):
 def test_stream_stopping_keeps_saved_frames(tmp_path):
     out = tmp_path / "stopped"
     with OpenNISource(uri=DUMMY_URI, read_timeout=0.5) as src:
-        # The depth stream stops delivering mid-capture (as an unplugged sensor's does).
-        timer = threading.Timer(0.4, src._depth.stop)
-        timer.start()
-        try:
-            with pytest.raises(StreamStopped, match=r"kept (\d+) frames") as info:
-                capture(src, out, fmt="pcd")
-        finally:
-            timer.cancel()
+        # The depth stream stops delivering mid-capture (as an unplugged sensor's does). Stopped
+        # between two reads, in the reading thread: stopped from another thread it can stop inside
+        # OpenNI2's blocking read, which then never returns.
+        def unplug_after_three(result) -> None:  # noqa: ANN001
+            if result.delivered == 3:
+                src._depth.stop()
+
+        with pytest.raises(StreamStopped, match=r"kept (\d+) frames") as info:
+            capture(src, out, fmt="pcd", on_frame=unplug_after_three)
     kept = int(info.value.message.rsplit("kept ", 1)[1].split()[0])
     assert kept >= 3
     files = sorted(out.glob("*.pcd"))
