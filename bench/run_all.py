@@ -9,7 +9,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, ROOT, machine, now  # noqa: E402
 
-ORDER = ["cli", "io", "segment", "render", "features", "db", "scale", "train", "recognize_views",
+ORDER = ["notes", "cli", "io", "segment", "render", "features", "db", "scale", "train", "recognize_views",
          "recognize_scenes", "hough2d", "fused", "evaluate", "memory", "capture"]
 
 
