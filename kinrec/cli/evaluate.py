@@ -45,6 +45,8 @@ def command(
     no_plots: bool = typer.Option(False, "--no-plots", help="Skip the PNG plots."),
     jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes for scene datasets (0: one per "
                              "core, at most 4; 1: none)."),
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Run the scene work on this Dask cluster "
+                                         "(tcp://HOST:8786; needs kinrec[dask]); see docs/scale.md."),
 ) -> None:
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions
@@ -71,7 +73,7 @@ def command(
     options = EvalOptions(method=method, split=parsed_split, unknown=names, gt_masks=gt_masks,
                           vote=vote if vote > 1 else None, groundtruth=groundtruth, config=cfgs.pipeline,
                           describe=cfgs.describe, segment_method=segment_method, segment_config=cfgs.segment,
-                          use_file_normals=file_normals,
+                          use_file_normals=file_normals, scheduler=scheduler,
                           n_jobs=jobs if jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
     out_dir = out if out is not None else Path.cwd() / f"evaluate_{dataset.resolve().name}"
     run = _run_with_progress(dataset, models, options, quiet=json_out)
