@@ -386,6 +386,24 @@ def _append_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
     return rows, kill_rows
 
 
+def _train_rows(tmp: Path) -> list[str]:
+    """``train --jobs 1`` and ``--jobs 2`` on the 134 real views of ``vfh_views`` (describe throughput)."""
+    from _common import DATA
+
+    from kinrec.recognize.training import train_database
+
+    rows = []
+    rates = {}
+    for jobs in (1, 2):
+        before = _load()
+        done = train_database(DATA / "vfh_views", tmp / f"train_{jobs}.h5", n_jobs=jobs)
+        rates[jobs] = done.views_added / done.describe_seconds
+        rows.append(f"| {jobs} | {done.views_added} | {done.describe_seconds:.1f} | {rates[jobs]:.1f} | "
+                    f"{rates[jobs] / rates[1]:.2f} | {before} |")
+        print(rows[-1], flush=True)
+    return rows
+
+
 def main() -> None:
     seeds = load_reference_seeds(REFERENCE / "vfh_views")
     gen = SyntheticViews(seeds, n_objects=N_OBJECTS, seed=1)
@@ -395,6 +413,7 @@ def main() -> None:
         libs = _compare_libraries(gen, tmp)
         index_rows = _index_rows(gen, tmp)
         append_rows, kill_rows = _append_rows(gen, tmp)
+        train_rows = _train_rows(tmp)
     end_load = _load()
     cfg = IndexConfig()
     lines = [
@@ -440,6 +459,15 @@ def main() -> None:
         "| strategy | kills | old version | new version | broken |",
         "|---|---:|---:|---:|---:|",
         *kill_rows,
+        "",
+        "### Training throughput (`train --jobs N`, the 134 real views of `vfh_views`)",
+        "",
+        "Views described per second (loading, normals, VFH, CRH, FPFH+hue, colour histograms); the load "
+        "average is the machine's before each run.",
+        "",
+        "| jobs | views | describe (s) | views/s | speed-up | load before |",
+        "|---:|---:|---:|---:|---:|---|",
+        *train_rows,
     ]
     markdown = "\n".join(lines)
     print(markdown)

@@ -63,8 +63,11 @@ def command(
         if db is None:
             raise InputError("give --db DB to score a database, or --split to train per fold")
         from kinrec.db import ModelDB
+        from kinrec.db.index import load_indexes
+        from kinrec.recognize import get_method
 
         models = ModelDB(db).load()
+        load_indexes(models, db, get_method(method).descriptors)  # approximate kNN for large databases
         stats = models.stats
     elif db is not None:
         note("--split builds the models per fold; --db is not used")

@@ -42,11 +42,13 @@ def command(
     vote: int = typer.Option(1, "--vote", help="Multi-frame voting window for streams."),
 ) -> None:
     from kinrec.db import ModelDB
+    from kinrec.db.index import load_indexes
     from kinrec.recognize import get_method, load_method_configs, make_recognizer
 
     method = resolve_method(method)  # an unknown name fails before the database is read
     spec = get_method(method)
     models = ModelDB(db).load()
+    load_indexes(models, db, spec.descriptors)  # approximate kNN for large databases (docs/scale.md)
     cfgs = load_method_configs(method, config, models.stats,
                                _known_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance}))
     spec.check_models(models, db)

@@ -52,8 +52,9 @@ class IndexConfig:
     >= 0.99 on the synthetic databases; 50 leaves a margin for the factor-2 gap of the bound."""
     m: int = 16
     """HNSW out-degree (hnswlib's M; 12-48 is its recommended range for this dimension)."""
-    ef_construction: int = 200
-    """Build-time beam width: hnswlib's default quality setting; build time grows linearly with it."""
+    ef_construction: int = 100
+    """Build-time beam width (hnswlib's examples use 100-200): build time grows linearly with it;
+    100 keeps recall@5 >= 0.99 on the synthetic databases (``bench/results/scale.md``)."""
     ef_search: int = 64
     """Query-time beam width (raised to ``candidates`` when smaller, as HNSW requires ef >= k)."""
     threads: int = 1
@@ -260,3 +261,32 @@ def nearest(query: np.ndarray, matrix: np.ndarray, index: HistogramIndex | None 
     if view_ids is None:
         raise ValueError("an index search needs the rows' view ids")
     return index.search(query, matrix, np.asarray(view_ids, np.int64), k)
+
+
+def load_indexes(models: Any, db_path: str | os.PathLike[str], keys: tuple[str, ...] | list[str],
+                 config: IndexConfig = IndexConfig()) -> dict[str, HistogramIndex]:
+    """Bring the indexes of descriptor ``keys`` up to date for a database loaded from ``db_path`` and
+    attach them to ``models`` (a ``ModelViews``) as ``models.indexes`` (key -> index), which kNN uses.
+
+    Keys the database lacks, and every key below ``config.min_views`` views, get no index (the exact
+    scan). Without hnswlib installed there is no index either, only the exact scan.
+    """
+    indexes: dict[str, HistogramIndex] = {}
+    ids = models.view_ids
+    if ids is not None and len(models) >= config.min_views and bool(np.all(np.diff(ids) > 0)):
+        for key in keys:
+            if key not in models.descriptors:
+                continue
+            try:
+                index = sync_index(db_path, key, models.descriptors[key], models.view_ids, config)
+            except InputError:  # hnswlib not installed: exact scan
+                break
+            if index is not None:
+                indexes[key] = index
+    models.indexes = indexes
+    return indexes
+
+
+def index_of(models: Any, key: str) -> HistogramIndex | None:
+    """The index ``load_indexes`` attached to ``models`` for ``key``, or None (exact scan)."""
+    return getattr(models, "indexes", {}).get(key)
