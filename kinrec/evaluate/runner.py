@@ -33,6 +33,7 @@ from kinrec.recognize import RecognitionResult, describe_view, make_recognizer
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.detection import Detection
 from kinrec.recognize.parallel import open_executor
+from kinrec.recognize.registry import DEFAULT_METHOD
 from kinrec.recognize.training import build_models, table_plane
 from kinrec.recognize.voting import MultiFrameVote, renamed_by_vote, vote_detections
 from kinrec.segment.config import SegmentConfig
@@ -48,7 +49,7 @@ Progress = Callable[[str, int, int], None]  # (stage, done, total)
 class EvalOptions:
     """What ``evaluate_dataset`` runs (the CLI's options)."""
 
-    method: str = "vfh"
+    method: str = DEFAULT_METHOD  # a registered --method name
     split: Split | None = None
     unknown: frozenset[str] = frozenset()
     gt_masks: bool = False
