@@ -45,7 +45,7 @@ import json
 import os
 import re
 import shutil
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import IO, Any
@@ -53,13 +53,16 @@ from typing import IO, Any
 import h5py
 import numpy as np
 
-from kinrec.db import export, lock
+from kinrec.db import export, lock, shards
 from kinrec.db.views import DESCRIPTOR_SIZES, ModelViews, ViewRecord
 from kinrec.errors import DatabaseError
 from kinrec.io import atomic
 
 FORMAT = "kinrec-model-db"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: the rows may live in shard files (kinrec.db.shards); 1 is read as ever
+# A database file this large grows by shard files instead of copy-and-rename (kinrec.db.shards):
+# copying 64 MiB (~3,000 views with clouds) takes ~0.1-0.3 s, beyond it the copy dominates an append.
+SHARD_ABOVE_BYTES = 64 * 2**20
 
 _STR = h5py.string_dtype("utf-8")
 # What h5py/numpy raise on a file whose structure is damaged (datasets of the wrong kind or shape).
@@ -197,8 +200,10 @@ class ModelDB:
             raise DatabaseError(f"cannot create its directory: {exc.strerror or exc}", path) from None
         db = cls.__new__(cls)
         db.path = path
-        with db._writing(copy=False) as f:
-            _init_layout(f)
+        with db._write_lock():
+            with db._writing(copy=False) as f:
+                _init_layout(f)
+            shards.remove_unlisted(db._target(), None)  # an overwritten database's shards
         return db
 
     @classmethod
@@ -250,6 +255,12 @@ class ModelDB:
         missing = [g for g in ("views", "descriptors", "clouds", "stats") if g not in f]
         if missing:
             raise DatabaseError(f"corrupt model database (missing groups {missing})", self.path)
+        listed = shards.manifest(f)
+        if listed is not None:
+            gone = shards.missing_shards(self._target(), listed)
+            if gone:
+                raise DatabaseError(f"corrupt model database (shard files missing from "
+                                    f"{shards.shard_dir(self._target()).name}/: {gone[:3]})", self.path)
         n = f["views/view_id"].shape[0]
         lengths = {f"views/{k}": f[f"views/{k}"].shape[0] for k in f["views"]}
         lengths.update({f"descriptors/{k}": f[f"descriptors/{k}"].shape[0] for k in f["descriptors"]})
@@ -341,11 +352,69 @@ class ModelDB:
         if not records and stats is None:
             return []
         text = None if stats is None else _stats_json(stats)
-        with self._writing() as f:
-            ids = self._append_into(f, records) if records else []
-            if text is not None:
-                f["stats"].attrs["json"] = text
-            return ids
+        with self._write_lock():
+            with self._open_read() as f:
+                sharded = shards.manifest(f) is not None
+            if records and (sharded or self._target().stat().st_size >= SHARD_ABOVE_BYTES):
+                return self._append_shard(records, text)
+            with self._writing() as f:  # a small database stays one file: copy, append, rename
+                ids = self._append_into(f, records) if records else []
+                if text is not None:
+                    f["stats"].attrs["json"] = text
+                return ids
+
+    def _append_shard(self, records: list[ViewRecord], stats_json: str | None) -> list[int]:
+        """The batch as a new shard, then the main file replaced (``kinrec.db.shards``)."""
+        target = self._target()
+        with self._open_read() as f:
+            listed = shards.manifest(f)
+            self._check_labels(f, records)
+            widths = {k: int(ds.shape[1]) for k, ds in f["descriptors"].items()}
+            next_id = int(f.attrs["next_view_id"])
+            n_rows = int(f["views/view_id"].shape[0])
+            offsets = f["clouds/offsets"][()]
+            attrs = {k: f.attrs[k] for k in ("created", "kinrec_version")}
+            stats_json = stats_json if stats_json is not None else str(f["stats"].attrs.get("json", "{}"))
+        for i, r in enumerate(records):
+            for k, v in r.descriptors.items():
+                if k in widths and len(v) != widths[k]:
+                    raise ValueError(f"record {i} ({r.source or r.name!r}): descriptor {k} has "
+                                     f"{len(v)} values, the database stores {widths[k]}")
+        folder = shards.shard_dir(target)
+        try:
+            shards.remove_unlisted(target, listed)  # shards of killed writers, or replaced by remove
+            folder.mkdir(exist_ok=True)
+            entries = list(listed or [])
+            if listed is None and n_rows:
+                # A file holding its rows inline becomes the first shard, by a hard link (no copy).
+                first = f"{0:012d}-inline.h5"
+                with contextlib.suppress(FileNotFoundError):
+                    (folder / first).unlink()
+                shards.link_or_copy(target, folder / first)
+                entries.append(shards.entry_of(folder / first, first))
+            name = f"{next_id:012d}.h5"
+            with atomic.replacing(folder / name) as tmp:
+                with h5py.File(tmp, "w") as g:
+                    _init_layout(g, created=str(attrs["created"]))
+                    g.attrs["next_view_id"] = np.int64(next_id)
+                    ids = self._append_into(g, records)
+            entries.append(shards.entry_of(folder / name, name))
+            counts = np.array([len(r.cloud) for r in records], np.int64)
+            new_offsets = np.concatenate([offsets, offsets[-1] + np.cumsum(counts)])
+            with atomic.replacing(target) as tmp:
+                with h5py.File(tmp, "w") as g:
+                    g.attrs["format"] = FORMAT
+                    g.attrs["schema_version"] = np.int64(SCHEMA_VERSION)
+                    g.attrs["created"] = attrs["created"]
+                    g.attrs["modified"] = _now()
+                    g.attrs["kinrec_version"] = _kinrec_version()
+                    g.attrs["next_view_id"] = np.int64(next_id + len(records))
+                    shards.write_main(g, entries, new_offsets, folder.name)
+                    g.create_group("stats").attrs["json"] = stats_json
+                shutil.copymode(target, tmp)
+        except OSError as exc:
+            raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
+        return ids
 
     def _append_into(self, f: h5py.File, records: list[ViewRecord]) -> list[int]:
         views, descs, clouds = f["views"], f["descriptors"], f["clouds"]
@@ -440,7 +509,10 @@ class ModelDB:
         descriptor no remaining view has is dropped.
         """
         with self._write_lock():  # read and rewrite as one: no append may land in between
-            return self._remove(name)
+            n = self._remove(name)
+            if n:
+                shards.remove_unlisted(self._target(), None)  # the rows are inline again
+            return n
 
     def _remove(self, name: str) -> int:
         with self._open_read() as f:
@@ -498,10 +570,14 @@ class ModelDB:
         with self._open_read() as f:
             return json.loads(str(f["stats"].attrs.get("json", "{}")))
 
-    def load(self) -> ModelViews:
-        """Every view into memory as arrays (what the recognisers search)."""
+    def load(self, descriptors: Iterable[str] | None = None) -> ModelViews:
+        """Every view into memory as arrays (what the recognisers search).
+
+        descriptors: read only these keys (a pipeline's ``Method.descriptors``; keys the database
+        lacks are left out); None reads every key.
+        """
         with self._open_read() as f:
-            raw = _read_raw(f)
+            raw = _read_raw(f, None if descriptors is None else tuple(descriptors))
             stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
         v = raw["views"]
         normals = raw["normals"]
@@ -575,7 +651,11 @@ class ModelDB:
                 "modified": str(f.attrs.get("modified", "")),
                 "stats": sorted(json.loads(str(f["stats"].attrs.get("json", "{}")))),
             }
-        out["size_bytes"] = self.path.stat().st_size
+            listed = shards.manifest(f)
+        folder = shards.shard_dir(self._target())
+        out["size_bytes"] = self.path.stat().st_size + sum(
+            (folder / s["file"]).stat().st_size for s in (listed or []))
+        out["shards"] = len(listed or [])
         return out
 
     def export_text(self, out: str | os.PathLike[str] | IO[str]) -> None:
@@ -625,8 +705,9 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"{type(obj).__name__} is not JSON-able")
 
 
-def _read_raw(f: h5py.File) -> dict[str, Any]:
-    """Every dataset into memory (one read per dataset: what makes ``load`` fast)."""
+def _read_raw(f: h5py.File, keys: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """Every dataset into memory (one read per dataset: what makes ``load`` fast); ``keys``: only
+    these descriptors."""
     views: dict[str, np.ndarray] = {}
     for col in f["views"]:
         ds = f[f"views/{col}"]
@@ -636,7 +717,7 @@ def _read_raw(f: h5py.File) -> dict[str, Any]:
             views[col] = ds[()]
     return {
         "views": views,
-        "descriptors": {k: ds[()] for k, ds in f["descriptors"].items()},
+        "descriptors": {k: ds[()] for k, ds in f["descriptors"].items() if keys is None or k in keys},
         "points": f["clouds/points"][()],
         "normals": f["clouds/normals"][()] if "normals" in f["clouds"] else None,
         "offsets": f["clouds/offsets"][()],
