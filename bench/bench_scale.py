@@ -215,71 +215,13 @@ def append_in_place(path: Path, records: list) -> None:
     _fsync(path)
 
 
-def append_shard(main: Path, records: list) -> None:
-    """Prototype B: the batch becomes a new shard file (written aside, fsync'ed, renamed), then the
-    small main file listing the shards is replaced by a copy with one more entry (copy, fsync, rename)."""
+def append_store(path: Path, records: list) -> None:
+    """B, as the store does it (``kinrec.db.shards``): the batch as a new shard file, then the small
+    main file of virtual datasets replaced; forced on for any size here."""
     from kinrec.db import store
 
-    shard_dir = main.with_name(main.name + ".shards")
-    shard_dir.mkdir(exist_ok=True)
-    with h5py.File(main, "r") as m:
-        names = [s.decode() if isinstance(s, bytes) else s for s in m["shards"][()]]
-        next_id = int(m.attrs["next_view_id"])
-    shard = shard_dir / f"{len(names):06d}.h5"
-    tmp = shard.with_name(shard.name + f".tmp-{os.getpid()}")
-    with h5py.File(tmp, "w") as f:
-        store._init_layout(f)
-        f.attrs["next_view_id"] = np.int64(next_id)
-        ModelDB.__new__(ModelDB)._append_into(f, records)
-    _fsync(tmp)
-    os.replace(tmp, shard)
-    tmp_main = main.with_name(main.name + f".tmp-{os.getpid()}")
-    shutil.copyfile(main, tmp_main)
-    with h5py.File(tmp_main, "r+") as m:
-        listed = m["shards"]
-        listed.resize(len(names) + 1, axis=0)
-        listed[-1] = shard.name
-        rows = m["rows"]
-        rows.resize(len(names) + 1, axis=0)
-        rows[-1] = len(records)
-        m.attrs["next_view_id"] = np.int64(next_id + len(records))
-    _fsync(tmp_main)
-    os.replace(tmp_main, main)
-
-
-def make_shard_main(main: Path, base: Path) -> None:
-    """A main file for prototype B whose first shard is the stored database ``base``."""
-    shard_dir = main.with_name(main.name + ".shards")
-    shard_dir.mkdir(exist_ok=True)
-    first = shard_dir / "000000.h5"
-    with contextlib.suppress(FileNotFoundError):
-        first.unlink()
-    try:
-        os.link(base, first)  # shards are never modified: the stored database itself is shard 0
-    except OSError:
-        shutil.copyfile(base, first)
-    with h5py.File(base, "r") as b:
-        n, next_id = b["views/view_id"].shape[0], int(b.attrs["next_view_id"])
-    with h5py.File(main, "w") as m:
-        m.create_dataset("shards", data=np.array([first.name], dtype=object), maxshape=(None,),
-                         dtype=h5py.string_dtype("utf-8"), chunks=(64,))
-        m.create_dataset("rows", data=np.array([n], np.int64), maxshape=(None,), chunks=(64,))
-        m.attrs["next_view_id"] = np.int64(next_id)
-
-
-def read_shards(main: Path) -> int:
-    """Views of a prototype-B database, every listed shard opened and checked like the store does."""
-    with h5py.File(main, "r") as m:
-        names = [s.decode() if isinstance(s, bytes) else s for s in m["shards"][()]]
-        rows = m["rows"][()]
-    total = 0
-    for name, n in zip(names, rows):
-        shard = ModelDB(main.with_name(main.name + ".shards") / name)
-        with shard._open_read() as f:
-            if f["views/view_id"].shape[0] != n:
-                raise RuntimeError(f"shard {name} holds {f['views/view_id'].shape[0]} rows, listed {n}")
-        total += int(n)
-    return total
+    store.SHARD_ABOVE_BYTES = 0
+    ModelDB(path).append(records)
 
 
 _CHILD = """
@@ -297,7 +239,8 @@ print("done", flush=True)
 
 
 def _kill_trials(strategy: str, base: Path, tmp: Path, expected_ms: float) -> tuple[int, int, int]:
-    """SIGKILL an append at a random moment ``KILLS`` times; (old, new, broken) outcomes."""
+    """SIGKILL an append at a random moment ``KILLS`` times; (old, new, broken) outcomes, the
+    database read back by ``ModelDB.load`` (header and structure checks, every row)."""
     rng = random.Random(15)
     outcomes = [0, 0, 0]
     n_old = ModelDB(base).info()["n_views"]
@@ -305,12 +248,8 @@ def _kill_trials(strategy: str, base: Path, tmp: Path, expected_ms: float) -> tu
         work = tmp / "kill"
         shutil.rmtree(work, ignore_errors=True)
         work.mkdir()
-        if strategy == "append_in_place":
-            target = work / "db.h5"
-            shutil.copyfile(base, target)
-        else:
-            target = work / "main.h5"
-            make_shard_main(target, base)
+        target = work / "db.h5"
+        shutil.copyfile(base, target)
         code = _CHILD.format(bench=str(Path(__file__).resolve().parent), seeds=str(REFERENCE / "vfh_views"),
                              n=APPEND, fn=strategy, path=str(target))
         child = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
@@ -324,7 +263,7 @@ def _kill_trials(strategy: str, base: Path, tmp: Path, expected_ms: float) -> tu
             child.send_signal(signal.SIGKILL)
         child.wait()
         try:
-            n = ModelDB(target).load().names.shape[0] if strategy == "append_in_place" else read_shards(target)
+            n = len(ModelDB(target).load())
             outcomes[0 if n == n_old else 1 if n == n_old + APPEND else 2] += 1
         except Exception:  # noqa: BLE001 - any failure to read back is a broken database
             outcomes[2] += 1
@@ -332,10 +271,10 @@ def _kill_trials(strategy: str, base: Path, tmp: Path, expected_ms: float) -> tu
 
 
 def _append_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
-    rng = np.random.default_rng(0)
     base = tmp / "base.h5"
     batch = gen.records(0, APPEND)
     ModelDB.create(base).append(batch)  # every dataset exists; the rest of the stored part is bulk data
+    rng = np.random.default_rng(0)
     stored = APPEND
     rows = []
     kill_rows: list[str] = []
@@ -344,11 +283,12 @@ def _append_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
         stored = n
         size_gb = base.stat().st_size / 2**30
         times = {}
-        # The store as it is: copy the file aside, append, fsync, rename (once: it copies n views).
+        # The store before: copy the file aside, append, fsync, rename (once: it copies n views).
         work = tmp / "copy.h5"
         shutil.copyfile(base, work)
         t0 = time.perf_counter()
-        ModelDB(work).append(batch)
+        with ModelDB(work)._writing() as f:
+            ModelDB(work)._append_into(f, batch)
         times["copy"] = time.perf_counter() - t0
         work.unlink()
         # A: in place (3 runs on one copy, each on the grown file).
@@ -360,26 +300,26 @@ def _append_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
             runs.append(time.perf_counter() - t0)
         times["inplace"] = float(np.median(runs))
         work.unlink()
-        # B: shards (3 runs).
-        main = tmp / "main.h5"
-        make_shard_main(main, base)
+        # B: the store's shards (3 runs; the first links the stored file in as shard 0).
+        real = tmp / "real.h5"
+        os.link(base, real)
         runs = []
         for _ in range(3):
             t0 = time.perf_counter()
-            append_shard(main, batch)
+            append_store(real, batch)
             runs.append(time.perf_counter() - t0)
         times["shard"] = float(np.median(runs))
         t0 = time.perf_counter()
-        assert read_shards(main) == n + 3 * APPEND
+        assert ModelDB(real).info()["n_views"] == n + 3 * APPEND
         open_s = time.perf_counter() - t0
-        shutil.rmtree(main.with_name(main.name + ".shards"))
-        main.unlink()
+        shutil.rmtree(real.with_name(real.name + ".shards"))
+        real.unlink()
         rows.append(f"| {n:,} | {size_gb:.2f} | {times['copy']:.2f} | {times['inplace']:.2f} | "
                     f"{times['shard']:.2f} | {1e3 * open_s:.0f} |")
         print(rows[-1], flush=True)
         if n == SIZES[0]:
             for strategy, label, t in (("append_in_place", "in place (A)", times["inplace"]),
-                                       ("append_shard", "shard per batch (B)", times["shard"])):
+                                       ("append_store", "shard per batch (B, the store)", times["shard"])):
                 old, new, broken = _kill_trials(strategy, base, tmp, 1e3 * t)
                 kill_rows.append(f"| {label} | {KILLS} | {old} | {new} | {broken} |")
                 print(kill_rows[-1], flush=True)
@@ -445,9 +385,10 @@ def main() -> None:
         f"### Appending {APPEND:,} views (~22 kB each: every descriptor, 600-point clouds with normals)",
         "",
         "copy: the store today (copy the file, append, fsync, rename), one run; in place (A): HDF5 "
-        "resizable datasets extended in the file itself, median of 3; shard (B): the batch written as a "
-        "new shard file plus a rewritten small main file listing the shards, median of 3; open: reading "
-        "the main file and checking every shard (1 + 3 shards).",
+        "resizable datasets extended in the file itself, median of 3; shard (B, what `ModelDB.append` does "
+        "above `SHARD_ABOVE_BYTES`): the batch written as a new shard file plus a rewritten small main file "
+        "of virtual datasets, median of 3 (the first links the stored file in as shard 0); open: "
+        "`ModelDB(path).info()` on the result (header checks over 1 + 3 shards).",
         "",
         "| stored views | file (GiB) | copy (s) | in place A (s) | shard B (s) | open B (ms) |",
         "|---:|---:|---:|---:|---:|---:|",
