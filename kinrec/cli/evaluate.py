@@ -66,8 +66,9 @@ def command(
         from kinrec.db.index import load_indexes
         from kinrec.recognize import get_method
 
-        models = ModelDB(db).load()
-        load_indexes(models, db, get_method(method).descriptors)  # approximate kNN for large databases
+        needs = get_method(method).descriptors
+        models = ModelDB(db).load(descriptors=needs)  # only what the method reads
+        load_indexes(models, db, needs)  # approximate kNN for large databases
         stats = models.stats
     elif db is not None:
         note("--split builds the models per fold; --db is not used")

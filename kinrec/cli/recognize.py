@@ -47,7 +47,7 @@ def command(
 
     method = resolve_method(method)  # an unknown name fails before the database is read
     spec = get_method(method)
-    models = ModelDB(db).load()
+    models = ModelDB(db).load(descriptors=spec.descriptors)  # only what the method reads
     load_indexes(models, db, spec.descriptors)  # approximate kNN for large databases (docs/scale.md)
     cfgs = load_method_configs(method, config, models.stats,
                                _known_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance}))
