@@ -46,7 +46,7 @@ def command(
     jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes for scene datasets (0: one per "
                              "core, at most 4; 1: none)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Run the scene work on this Dask cluster "
-                                         "(tcp://HOST:8786; needs kinrec[dask]); see docs/scale.md."),
+                                         "(tcp://HOST:8786; needs kinrec\\[dask]); see docs/scale.md."),
 ) -> None:
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions

@@ -32,7 +32,7 @@ def command(
     groundtruth: Path | None = typer.Option(None, "--groundtruth", help="Ground-truth file of annotated scenes."),
     jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes (0: one per core, at most 4)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Describe the views on this Dask cluster "
-                                         "(tcp://HOST:8786; needs kinrec[dask]); see docs/scale.md."),
+                                         "(tcp://HOST:8786; needs kinrec\\[dask]); see docs/scale.md."),
     binning: str = typer.Option("paper", "--binning", help="VFH binning: paper or pcl."),
     normals: str = typer.Option("estimate", "--normals", help="estimate, or file: use the PCDs' own normals."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
