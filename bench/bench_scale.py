@@ -384,7 +384,8 @@ def main() -> None:
         "",
         f"### Appending {APPEND:,} views (~22 kB each: every descriptor, 600-point clouds with normals)",
         "",
-        "copy: the store today (copy the file, append, fsync, rename), one run; in place (A): HDF5 "
+        "copy: the store below `SHARD_ABOVE_BYTES` and every write before (copy the file, append, fsync, "
+        "rename), one run; in place (A): HDF5 "
         "resizable datasets extended in the file itself, median of 3; shard (B, what `ModelDB.append` does "
         "above `SHARD_ABOVE_BYTES`): the batch written as a new shard file plus a rewritten small main file "
         "of virtual datasets, median of 3 (the first links the stored file in as shard 0); open: "
