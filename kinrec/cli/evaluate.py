@@ -16,6 +16,13 @@ from pathlib import Path
 import typer
 
 from kinrec.cli.console import console, emit_json, err_console, note, plain_table
+from kinrec.cli.input_options import (
+    apply_read_options,
+    camera_option,
+    depth_scale_option,
+    intrinsics_option,
+    strict_option,
+)
 from kinrec.cli.options import method_option, resolve_method
 from kinrec.errors import InputError
 
@@ -47,7 +54,12 @@ def command(
                              "core, at most 4; 1: none)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Run the scene work on this Dask cluster "
                                          "(tcp://HOST:8786; needs kinrec\\[dask]); see docs/scale.md."),
+    depth_scale: float | None = depth_scale_option(),
+    intrinsics: str | None = intrinsics_option(),
+    camera: Path | None = camera_option(),
+    strict: bool = strict_option(),
 ) -> None:
+    apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions
     from kinrec.evaluate.splits import parse_split
@@ -81,6 +93,11 @@ def command(
                           n_jobs=jobs if jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
     out_dir = out if out is not None else Path.cwd() / f"evaluate_{dataset.resolve().name}"
     run = _run_with_progress(dataset, models, options, quiet=json_out)
+    # An empty report would look like a result. (Holding every object out with --unknown also
+    # leaves no frame to test; tests/cli/test_evaluate.py expects exit 1 for that, so it is let through.)
+    if not run.n_frames and not names:
+        why = "; ".join(run.notes[:3])
+        raise InputError(f"no frame could be scored{f' ({why})' if why else ''}", dataset)
     report = write_report(run, out_dir, plots=not no_plots)
     s = report["summary"]
     if json_out:

@@ -7,6 +7,7 @@ object nearest the camera), the Washington RGB-D layout (category/instance/...),
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import typer
@@ -22,13 +23,22 @@ from rich.progress import (
 from rich.text import Text
 
 from kinrec.cli.console import console, emit_json, note
+from kinrec.cli.input_options import (
+    apply_read_options,
+    camera_option,
+    depth_scale_option,
+    intrinsics_option,
+    strict_option,
+)
 from kinrec.errors import InputError
 
 
 def command(
-    dataset: Path = typer.Argument(..., help="Dataset folder."),
+    dataset: Path = typer.Argument(..., help="Dataset folder (with --mesh: where the rendered views go)."),
     db: Path = typer.Option(..., "--db", help="Model database (HDF5) to create or extend."),
-    append: bool = typer.Option(False, "--append", help="Add to an existing database instead of replacing it."),
+    append: bool = typer.Option(False, "--append", help="Add to an existing database."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing database (without it, and "
+                                   "without --append, an existing database is an error)."),
     groundtruth: Path | None = typer.Option(None, "--groundtruth", help="Ground-truth file of annotated scenes."),
     jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes (0: one per core, at most 4)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Describe the views on this Dask cluster "
@@ -37,8 +47,16 @@ def command(
     normals: str = typer.Option("estimate", "--normals", help="estimate, or file: use the PCDs' own normals."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
     config: Path | None = typer.Option(None, "--config", help="TOML file with a \\[describe] table."),
+    mesh: list[str] = typer.Option([], "--mesh", help="Render views of this mesh file or built-in model "
+                                   "(box, can, mug, bowl, bottle, book) into DATASET first; repeatable."),
+    mesh_views: int = typer.Option(80, "--mesh-views", help="Views rendered per --mesh (kinrec render --views)."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary line."),
+    depth_scale: float | None = depth_scale_option(),
+    intrinsics: str | None = intrinsics_option(),
+    camera: Path | None = camera_option(),
+    strict: bool = strict_option(),
 ) -> None:
+    apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.config import load_config
     from kinrec.recognize.config import DescribeConfig
     from kinrec.recognize.training import train_database
@@ -47,7 +65,15 @@ def command(
         raise InputError(f"--binning must be paper or pcl, not {binning!r}")
     if normals not in ("estimate", "file"):
         raise InputError(f"--normals must be estimate or file, not {normals!r}")
-    cfg = load_config(DescribeConfig, config, "describe", {"binning": binning, "normal_radius": radius})
+    if not (math.isfinite(radius) and radius > 0):  # scipy takes |r|: -1 would train at 1 m
+        raise typer.BadParameter(f"must be a finite number > 0, got {radius}", param_hint="--radius")
+    cfg = load_config(DescribeConfig, config, "describe", {"binning": binning, "normal_radius": radius},
+                      positive=("normal_radius",))
+    if mesh:
+        from kinrec.render import model_or_mesh, render_views
+
+        for spec in mesh:  # the same views `kinrec render SPEC --out DATASET` writes
+            render_views(model_or_mesh(spec), dataset, views=mesh_views)
     with Progress(TextColumn("[bold]describing"), BarColumn(), MofNCompleteColumn(), RateColumn(),
                   TimeRemainingColumn(), console=console, transient=True,
                   disable=json_out or not console.is_terminal) as bar:
@@ -55,16 +81,20 @@ def command(
         done = train_database(dataset, db, describe=cfg, append=append, groundtruth=groundtruth, n_jobs=jobs,
                               use_file_normals=normals == "file",
                               on_jobs=lambda n: bar.update(task, total=n),
-                              progress=lambda k: bar.advance(task, k), scheduler=scheduler)
+                              progress=lambda k: bar.advance(task, k), scheduler=scheduler,
+                              overwrite=overwrite)
     skipped = done.skipped
     summary = {"db": str(db), "views_added": done.views_added, "views_total": done.views_total,
                "objects": done.objects, "skipped": len(skipped),
                "skipped_reasons": _reasons(skipped), "seconds": round(done.seconds, 3),
                "views_per_second": round(done.views_added / max(done.describe_seconds, 1e-9), 1),
-               "thresholds": {k: v for k, v in done.stats.items() if isinstance(v, float)}}
+               "thresholds": {k: v for k, v in done.stats.items() if isinstance(v, float)},
+               "views_replaced": done.replaced}
     if json_out:
         emit_json(summary)
         return
+    if done.replaced:
+        note(f"replaced the {'damaged database' if done.replaced < 0 else f'{done.replaced} views'} in {db}")
     for path, reason in skipped[:10]:
         note(f"skipped {path}: {reason}")
     if len(skipped) > 10:

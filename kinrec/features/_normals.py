@@ -76,11 +76,14 @@ def radius_pairs(points: np.ndarray, radius: float, *, tree: cKDTree | None = No
     ``(dx^2 + dy^2) + dz^2`` is below ``float(radius^2)``; the SciPy tree is queried a hair wider,
     then that test is applied, so the neighbourhoods are PCL's exactly.
 
-    Args:
-        points: (N, 3) float32. tree: a ``cKDTree`` over them to reuse.
+    Parameters
+    ----------
+    points
+        (N, 3) float32. tree: a ``cKDTree`` over them to reuse.
 
-    Returns:
-        ``(i, j, d2)``: (P,) int64, (P,) int64 and (P,) float32 squared distances.
+    Returns
+    -------
+    ``(i, j, d2)``: (P,) int64, (P,) int64 and (P,) float32 squared distances.
     """
     pts32 = as_xyz(points)
     tree = cKDTree(pts32) if tree is None else tree
@@ -97,21 +100,66 @@ def radius_pairs(points: np.ndarray, radius: float, *, tree: cKDTree | None = No
     return i[keep], j[keep], d2[keep]
 
 
+# Above this many points the neighbour pairs are not all held at once (24 GB at 1 M dense points):
+# the neighbourhoods are gathered a chunk of query points at a time, about _CHUNK_NEIGHBOURS at once.
+_PAIRS_MAX_POINTS = 200_000
+_CHUNK_NEIGHBOURS = 2_000_000
+
+
+def _radius_sums_chunked(pts32: np.ndarray, radius: float, tree: cKDTree, feats: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Per point: neighbour count and the sum of ``feats`` over its radius neighbourhood (itself included).
+
+    The same neighbourhoods as ``radius_pairs`` (PCL's float32 test, the same slightly wider query),
+    found a chunk of points at a time, so memory stays bounded whatever the density. Returns (N,)
+    float64 counts and (N, F) float64 sums.
+    """
+    n = len(pts32)
+    wide = radius * (1 + 1e-5) + 1e-9
+    limit = F32(radius * radius)
+    count = np.zeros(n)
+    sums = np.zeros_like(feats)
+    # Chunk size from the density of a sample: about _CHUNK_NEIGHBOURS neighbours per chunk.
+    sample = pts32[:: max(1, n // 1000)]
+    per_point = max(1.0, float(np.mean(tree.query_ball_point(sample, wide, return_length=True))))
+    step = int(max(256, _CHUNK_NEIGHBOURS // per_point))
+    for start in range(0, n, step):
+        query = pts32[start:start + step]
+        found = cKDTree(query).sparse_distance_matrix(tree, wide, output_type="ndarray")
+        i, j = found["i"].astype(np.intp), found["j"].astype(np.intp)
+        del found
+        d = pts32[j] - query[i]
+        d *= d
+        keep = ((d[:, 0] + d[:, 1]) + d[:, 2]) < limit
+        i, j = i[keep], j[keep]
+        count[start:start + len(query)] = np.bincount(i, minlength=len(query))
+        for c in range(feats.shape[1]):
+            sums[start:start + len(query), c] = np.bincount(i, weights=feats[j, c], minlength=len(query))
+    return count, sums
+
+
 def estimate_normals(points: np.ndarray, *, radius: float | None = None, k: int | None = None,
                      viewpoint: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0),
                      tree: cKDTree | None = None) -> np.ndarray:
     """Normals of an unorganised cloud, as ``pcl::NormalEstimation`` (one thread, ``setViewPoint``).
 
-    Args:
-        points: (N, 3) float32 finite points.
-        radius: neighbourhood radius (m), neighbours closer than it, the point itself included
-            (``setRadiusSearch``). Exactly one of ``radius`` and ``k`` must be given.
-        k: number of nearest neighbours instead (``setKSearch``), the point itself included.
-        viewpoint: (3,) sensor position; each normal is flipped to face it.
-        tree: a ``scipy.spatial.cKDTree`` over ``points`` to reuse (e.g. shared with FPFH).
+    Parameters
+    ----------
+    points
+        (N, 3) float32 finite points.
+    radius
+        neighbourhood radius (m), neighbours closer than it, the point itself included
+        (``setRadiusSearch``). Exactly one of ``radius`` and ``k`` must be given.
+    k
+        number of nearest neighbours instead (``setKSearch``), the point itself included.
+    viewpoint
+        (3,) sensor position; each normal is flipped to face it.
+    tree
+        a ``scipy.spatial.cKDTree`` over ``points`` to reuse (e.g. shared with FPFH).
 
-    Returns:
-        (N, 3) float32 unit normals; NaN rows where the neighbourhood has fewer than 3 points
+    Returns
+    -------
+    (N, 3) float32 unit normals; NaN rows where the neighbourhood has fewer than 3 points
         (PCL's rule) or is degenerate.
     """
     if (radius is None) == (k is None):
@@ -125,7 +173,9 @@ def estimate_normals(points: np.ndarray, *, radius: float | None = None, k: int 
     p = pts32.astype(np.float64) - origin
     tree = cKDTree(pts32) if tree is None else tree
     feats = np.concatenate([p, p[:, [0, 0, 0, 1, 1, 2]] * p[:, [0, 1, 2, 1, 2, 2]]], axis=1)  # (N, 9)
-    if radius is not None:
+    if radius is not None and n > _PAIRS_MAX_POINTS:
+        count, sums = _radius_sums_chunked(pts32, float(radius), tree, feats)
+    elif radius is not None:
         i, j, _ = radius_pairs(pts32, float(radius), tree=tree)
         adj = sparse.coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
         # self + upper + lower triangle of the symmetric neighbourhood relation
@@ -159,16 +209,24 @@ def organized_normals(points: np.ndarray, shape: tuple[int, int] | None = None, 
     the sums come from box filters (OpenCV, constant time per pixel); only pixels near a
     discontinuity gather their window explicitly. A 640x480 frame takes tens of milliseconds.
 
-    Args:
-        points: (H, W, 3) or (H*W, 3) float32, NaN where there is no depth.
-        shape: (H, W) when ``points`` is flat.
-        window: odd window size in pixels (9 px is about 1.7 cm at 1 m).
-        max_depth_change: allowed depth difference to the centre, as a fraction of its depth.
-        min_valid: fewer neighbourhood points than this gives a NaN normal.
-        viewpoint: (3,) the normals are flipped to face it (the camera).
+    Parameters
+    ----------
+    points
+        (H, W, 3) or (H*W, 3) float32, NaN where there is no depth.
+    shape
+        (H, W) when ``points`` is flat.
+    window
+        odd window size in pixels (9 px is about 1.7 cm at 1 m).
+    max_depth_change
+        allowed depth difference to the centre, as a fraction of its depth.
+    min_valid
+        fewer neighbourhood points than this gives a NaN normal.
+    viewpoint
+        (3,) the normals are flipped to face it (the camera).
 
-    Returns:
-        (H*W, 3) float32 unit normals in pixel order (row-major), NaN where invalid.
+    Returns
+    -------
+    (H*W, 3) float32 unit normals in pixel order (row-major), NaN where invalid.
     """
     import cv2
 

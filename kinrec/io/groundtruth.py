@@ -3,23 +3,28 @@
 The format (documented in ``docs/groundtruth.md``) is one JSON file per dataset::
 
     {"scenes": {"<scene file stem>": {
-        "objects": [{"name": str, "category": str?, "mask_labels": [int]?, "bbox": [x0, y0, x1, y1]?,
+        "objects": [{"name": str, "category": str?, "mask_labels": [int]?, "mask": "file.png"?,
+                     "bbox": [x0, y0, x1, y1]?,
                      "centroid": [x, y, z]?, "pose": 4x4?, "visibility": "full|partial|heavy"?,
                      "support": str?}],
         "unknown": [<objects in the same form that no model should know>]?,
         "table_labels": [int]?}}}
 
 ``mask_labels`` are values of the scene PCD's ``label`` field that together form the object (the
-mOSD convention: label // 10 is the object, 1-9 the table). ``load_groundtruth`` validates the whole
-file and raises ``InputError`` naming the file and the JSON path of the first problem;
-``gt_objects`` turns one scene's annotations into point indices, pixel masks and centroids of a
-loaded ``Frame``.
+mOSD convention: label // 10 is the object, 1-9 the table), or of an RGB-D frame's instance-label
+PNG (``kinrec.io.masks``); ``mask`` is a mask PNG of the object, relative to the file; an object with
+only a ``bbox`` is located by it, or, when ``gt_objects`` is given a segmentation, is the segmented
+object inside the box.
+``load_groundtruth`` validates the whole file and raises ``InputError`` naming the file and the JSON
+path of the first problem; ``gt_objects`` turns one scene's annotations into point indices, pixel
+masks and centroids of a loaded ``Frame``.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,7 +37,7 @@ from kinrec.frame import Frame
 VISIBILITIES = ("full", "partial", "heavy")
 GROUNDTRUTH_NAME = "groundtruth.json"
 _OBJECT_KEYS = {"name", "category", "mask_labels", "bbox", "centroid", "pose", "visibility", "support",
-                "color"}
+                "color", "mask"}
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,7 @@ class ObjectAnnotation:
         pose: (4, 4) float64 model -> camera transform, or None.
         visibility: "full", "partial", "heavy" or "" (not given); support: e.g. "table", "stacked".
         extra: any other keys of the object, kept as read.
+        mask_file: a mask PNG of the object (``mask``, relative to the ground-truth file), or None.
     """
 
     name: str
@@ -60,6 +66,7 @@ class ObjectAnnotation:
     visibility: str = ""
     support: str = ""
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
+    mask_file: Path | None = None
 
 
 @dataclass
@@ -101,11 +108,19 @@ class GroundTruth:
         return len(self.scenes)
 
     def scene(self, stem_or_path: str | Path) -> SceneGroundTruth | None:
-        """The scene whose key is the stem of ``stem_or_path`` (a stem or a file path), or None."""
+        """The scene whose key is ``stem_or_path``, its file stem, or its RGB-D frame stem
+        (``kinrec.io.naming.frame_stem``: ``000002`` for ``000002-color.png``), or None."""
         key = str(stem_or_path)
         if key in self.scenes:
             return self.scenes[key]
-        return self.scenes.get(Path(key).stem)
+        if Path(key).stem in self.scenes:
+            return self.scenes[Path(key).stem]
+        # An RGB-D frame's name: "000002-color.png" (or the stem "000002-color") is frame "000002".
+        from kinrec.io.naming import frame_stem
+
+        path = Path(key)
+        image = path if path.suffix.lower() == ".png" else path.with_name(path.name + ".png")
+        return self.scenes.get(frame_stem(image))
 
     @property
     def names(self) -> list[str]:
@@ -182,17 +197,21 @@ class _Checker:
         return value
 
     def number(self, value: Any, where: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise self.fail(where, f"expected a finite number, got {value!r}")
-        return float(value)
+        try:  # float() of an integer like 10**400 overflows
+            number = float(value) if isinstance(value, int | float) and not isinstance(value, bool) else math.nan
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number):
+            raise self.fail(where, f"expected a finite number, got {_short(value)}")
+        return number
 
     def int_list(self, value: Any, where: str) -> tuple[int, ...]:
         if not isinstance(value, list):
             raise self.fail(where, f"expected a list of integers, got {_kind(value)}")
         out = []
         for i, v in enumerate(value):
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise self.fail(f"{where}[{i}]", f"expected an integer, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or not -2**31 <= v < 2**31:
+                raise self.fail(f"{where}[{i}]", f"expected a 32-bit integer, got {_short(v)}")
             out.append(int(v))
         return tuple(out)
 
@@ -234,6 +253,11 @@ class _Checker:
             if bbox[2] < bbox[0] or bbox[3] < bbox[1]:
                 raise self.fail(f"{where}.bbox", f"expected [x0, y0, x1, y1] with x0 <= x1, y0 <= y1, "
                                                  f"got {list(bbox)}")
+        mask_file = None
+        if value.get("mask") is not None:
+            mask_file = self.path.parent / self.string(value["mask"], f"{where}.mask", empty_ok=False)
+            if not mask_file.is_file():
+                raise self.fail(f"{where}.mask", f"mask image {mask_file} not found")
         if value.get("centroid") is not None:
             centroid = self.numbers(value["centroid"], f"{where}.centroid", 3)
         if value.get("pose") is not None:
@@ -247,7 +271,7 @@ class _Checker:
         return ObjectAnnotation(
             name=name, category=text.get("category", ""), color=text.get("color", ""),
             mask_labels=mask_labels, bbox=bbox, centroid=centroid, pose=pose, visibility=visibility,
-            support=text.get("support", ""),
+            support=text.get("support", ""), mask_file=mask_file,
             extra={k: v for k, v in value.items() if k not in _OBJECT_KEYS})
 
     def scene(self, stem: str, value: Any, where: str) -> SceneGroundTruth:
@@ -319,20 +343,10 @@ def load_groundtruth(path: str | Path) -> GroundTruth:
     problem: missing file, invalid JSON, wrong types, a bbox with x1 < x0, a pose that is not rigid,
     an unknown visibility, a label value claimed by two objects.
     """
+    from kinrec.io.textfiles import parse_json, read_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("ground-truth file not found", path) from None
-    except IsADirectoryError:
-        raise InputError("ground truth must be a JSON file, not a folder", path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read ground truth ({exc})", path) from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"ground truth is not valid JSON: {exc.msg} at line {exc.lineno} "
-                         f"column {exc.colno}", path) from None
+    data = parse_json(read_text(path, "ground-truth file", 256 << 20), path, "ground truth")
     return parse_groundtruth(data, path)
 
 
@@ -372,14 +386,13 @@ def find_groundtruth(dataset_dir: str | Path, explicit: str | Path | None = None
 
 
 def _bbox_of_mask(mask: np.ndarray) -> tuple[int, int, int, int] | None:
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
-    if not len(rows):
-        return None
-    return int(cols[0]), int(rows[0]), int(cols[-1]), int(rows[-1])
+    from kinrec.io.masks import mask_bbox
+
+    return mask_bbox(mask)
 
 
-def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: bool = True) -> list[GTObject]:
+def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: bool = True,
+               object_masks: Callable[[Frame], list[np.ndarray]] | None = None) -> list[GTObject]:
     """Locate a scene's annotated objects in its frame.
 
     Args:
@@ -387,18 +400,24 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
             scene has ``mask_labels``.
         scene_gt: the scene's annotations.
         include_unknown: also return the objects listed under ``unknown`` (after ``objects``).
+        object_masks: a table-top segmentation, frame -> (H, W) bool masks of the objects found (a
+            later stage's, e.g. ``kinrec.segment``), to give objects annotated by a ``bbox`` only
+            their points; None leaves them located by the box alone (``indices`` None).
 
     Returns:
         One ``GTObject`` per annotation, file order. ``indices`` are the finite points whose label is
-        in ``mask_labels`` (so ``frame.select(obj.indices)`` is a NaN-free view of the object; it may
-        be empty when the object has no valid point); ``mask`` their (H, W) pixel mask when the frame
-        is organised; ``bbox`` and ``centroid`` from the annotation when given, else from the mask.
+        in ``mask_labels``, or that the ``mask`` image covers, or (``bbox`` only, with ``object_masks``)
+        of the segmented object with most pixels in the box, cut to it (so
+        ``frame.select(obj.indices)`` is a NaN-free view of the object; it may be empty when the
+        object has no valid point); ``mask`` their (H, W) pixel mask when the frame is organised;
+        ``bbox`` and ``centroid`` from the annotation when given, else from the mask.
 
     Raises:
         InputError: an object has ``mask_labels`` but the frame has no label field.
     """
     annotated = scene_gt.all_objects if include_unknown else [(o, False) for o in scene_gt.objects]
     finite = frame.finite_mask if annotated else None
+    segmented: list[np.ndarray] | None = None  # table-top objects' pixel masks, for box-only annotations
     out: list[GTObject] = []
     for ann, listed_unknown in annotated:
         indices = mask = None
@@ -420,8 +439,52 @@ def gt_objects(frame: Frame, scene_gt: SceneGroundTruth, *, include_unknown: boo
                 bbox = (int(uv[:, 0].min()), int(uv[:, 1].min()), int(uv[:, 0].max()), int(uv[:, 1].max()))
             if centroid is None and len(indices):
                 centroid = frame.points[indices].astype(np.float64).mean(axis=0)
+        elif ann.mask_file is not None:
+            indices, mask, bbox, centroid = _from_mask_file(frame, ann, finite, bbox, centroid)
+        elif ann.bbox is not None and frame.shape is not None and object_masks is not None:
+            if segmented is None:
+                segmented = object_masks(frame)
+            indices, mask = _box_object(frame.shape, segmented, ann.bbox)
+            if centroid is None and indices is not None:
+                centroid = frame.points[indices].astype(np.float64).mean(axis=0)
         out.append(GTObject(
             name=ann.name, category=ann.category, color=ann.color, visibility=ann.visibility,
             support=ann.support, indices=indices, mask=mask, bbox=bbox, centroid=centroid,
             pose=ann.pose, listed_unknown=listed_unknown, annotation=ann))
     return out
+
+
+def _box_object(shape: tuple[int, int], segmented: list[np.ndarray], bbox: tuple[float, ...]
+                ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """An object given by its box only: the segmented object with the most pixels inside the box,
+    cut to the box. Returns (indices (K,) int64, (H, W) bool mask), or (None, None) when no segmented
+    object lies in the box (the object is then located by its box alone)."""
+    h, w = shape
+    u0, v0 = max(0, int(np.floor(bbox[0]))), max(0, int(np.floor(bbox[1])))
+    u1, v1 = min(w - 1, int(np.ceil(bbox[2]))), min(h - 1, int(np.ceil(bbox[3])))
+    box = np.zeros(shape, dtype=bool)
+    box[v0:v1 + 1, u0:u1 + 1] = True
+    inside = [(int((m & box).sum()), k) for k, m in enumerate(segmented)]
+    best = max(inside, default=(0, -1))
+    if best[0] == 0:
+        return None, None
+    mask = segmented[best[1]] & box
+    return np.flatnonzero(mask).astype(np.int64), mask
+
+
+def _from_mask_file(frame: Frame, ann: ObjectAnnotation, finite: np.ndarray, bbox: Any, centroid: Any
+                    ) -> tuple[np.ndarray, np.ndarray, Any, Any]:
+    """Indices, pixel mask, bbox and centroid of an object given as a mask PNG (``kinrec.io.masks``)."""
+    from kinrec.io.masks import read_mask_image
+
+    if frame.shape is None:
+        raise InputError(f"ground truth gives a mask image for {ann.name!r} but the scene is not an image "
+                         "(organised) frame", frame.source)
+    pixels = read_mask_image(ann.mask_file, frame.shape).reshape(-1) & finite
+    indices = np.flatnonzero(pixels).astype(np.int64)
+    mask = pixels.reshape(frame.shape)
+    if bbox is None:
+        bbox = _bbox_of_mask(mask)
+    if centroid is None and len(indices):
+        centroid = frame.points[indices].astype(np.float64).mean(axis=0)
+    return indices, mask, bbox, centroid

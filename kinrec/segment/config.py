@@ -76,6 +76,14 @@ class SegmentConfig:
     plane_subsample: int = 6
     """Every 6th pixel both ways feeds the table RANSAC (~5k points, 9 mm apart at 0.8 m: the table still
     dominates, 36x less work); the plane is then refitted to those inliers."""
+    support_min_tilt: float = 15.0
+    """A support's normal points at least 15 degrees towards the image's top (a table or shelf floor seen by
+    a camera held level or tilted down); a wall facing the camera (along the optical axis) is never the
+    table. When no plane passes, the dominant one is used (a camera looking straight down at a tote)."""
+    support_candidates: int = 3
+    """Planes tried one after the other for the support (table, wall, floor are the usual three)."""
+    support_min_share: float = 0.1
+    """A support candidate holds at least 10% of the sampled points: smaller planes are box faces."""
     depth_jump: float = 0.012
     """Neighbouring pixels whose depths differ by more than 1.2% of the depth lie on different surfaces:
     a continuous surface steps z*tan(a)/f per pixel, which reaches 1.2% of z only beyond a = 81 degrees."""
@@ -105,9 +113,25 @@ class SegmentConfig:
     attach_distance: float = 0.04
     """A floating piece joins a piece within 4 cm whose height range holds it (the loop handle of a
     bottle leaves up to ~3 cm of hidden or missing depth between it and the body)."""
+    handle_max_area: float = 0.0015
+    """A floating piece joins a body only if it covers at most 15 cm^2 (a mug's handle seen from the side,
+    the visible part of a bottle's loop handle): an object stacked on others floats too, but is bigger.
+    Learn scores the same from 8 to 30 cm^2; 15 was chosen on dev (small stacked boxes), see bench."""
     join_top_tolerance: float = 0.01
     """Tops within 1 cm (the RANSAC tolerance) count as level when re-joining pieces; also the margin
     by which the inside of a container may reach past its outer wall's circle."""
+    colour_similarity: float = 0.3
+    """Two level-topped pieces re-join (across a gap, an occluder or a 2 cm seam) only if their colour
+    histograms intersect by at least this much: the two sides of one occluded box share their colours,
+    two touching boxes of the same height usually do not. Learn alone picks 0.2; 0.3 was chosen on learn
+    + dev (bench_segment's grid and leave-one-group-out table)."""
+    colour_split_distance: float = 70.0
+    """A piece splits in two by colour only if the two mean colours are more than 70 apart in OpenCV's
+    8-bit CIELAB (L* x 2.55, a*, b*; a red against a blue box is ~135, two shades of cardboard ~20);
+    0 switches the split off."""
+    colour_split_cover: float = 0.95
+    """... and the two largest single-coloured regions hold 95% of the piece (a printed box breaks into
+    many small regions instead)."""
     join_gap_px: int = 10
     """Pieces closer than 10 pixels in the image count as adjacent (a rim or crease between them)."""
     occluder_margin: float = 0.02

@@ -71,7 +71,7 @@ def test_scene_without_objects_exits_1(demo_db: Path, tmp_path: Path, capsys) ->
     rc = main(["recognize", str(tmp_path / "empty.pcd"), "--db", str(demo_db), "--json"])
     assert rc == 1
     recs = _lines(capsys.readouterr().out)
-    assert recs == [{"scene": "empty", "index": None, "ms": recs[0]["ms"]}]
+    assert recs == [{"scene": str(tmp_path / "empty.pcd"), "index": None, "ms": recs[0]["ms"]}]
 
 
 def test_corrupt_database_is_one_line_exit_2(tmp_path: Path, samples_dir: Path, capsys) -> None:
