@@ -432,10 +432,15 @@ class ModelDB:
             raise corrupt("/stats is not valid JSON") from None
         if not isinstance(stats, dict):
             raise corrupt(f"/stats holds a JSON {type(stats).__name__}, not an object")
+        verified = set()
         for col in _TEXT_COLUMNS:
             stored = views[col].attrs.get("sha256")
-            if stored is not None and str(stored) != _text_digest(views[col]):
-                raise corrupt(f"/views/{col} does not match its checksum: the file is damaged")
+            if stored is not None:
+                if str(stored) != _text_digest(views[col]):
+                    raise corrupt(f"/views/{col} does not match its checksum: the file is damaged")
+                verified.add(col)
+        if "meta" in verified:
+            return  # exactly what a writer stored (each row json.dumps of a dict): no need to parse it again
         for i, text in enumerate(views["meta"].asstr()[()].tolist()):
             try:
                 ok = isinstance(json.loads(text), dict)

@@ -60,6 +60,33 @@ def test_appends_become_shards_read_as_one_database(tmp_path: Path, rng, sharded
     assert back[2].meta == batches[1][2].meta
 
 
+def test_write_views_append_reaches_the_shards_with_stats_of_old_and_new_views(tmp_path: Path, rng,
+                                                                              sharded) -> None:
+    """``train --append`` writes through ``write_views``: on a sharded database it adds a shard (the
+    stored shards untouched) and calibrates on every stored view, old and new."""
+    path = tmp_path / "db.h5"
+    first = [make_view(rng, name="a", index=i) for i in range(3)]
+    ModelDB.write_views(path, first, mode="new", stats={"n": 3})
+    ModelDB(path).append([make_view(rng, name="b", index=0)])  # now sharded
+    with h5py.File(path, "r") as f:
+        before = manifest(f)
+    seen: list[list[str]] = []
+
+    def stats_of(models: ModelViews) -> dict:
+        seen.append(sorted(set(models.names.tolist())))
+        return {"n": len(models.names)}
+
+    later = [make_view(rng, name="c", index=i) for i in range(2)]
+    written = ModelDB.write_views(path, later, mode="append", stats=stats_of)
+    assert written.view_ids == [4, 5] and written.n_views == 6 and written.stats == {"n": 6}
+    assert seen == [["a", "b", "c"]]
+    with h5py.File(path, "r") as f:
+        after = manifest(f)
+    assert after[:len(before)] == before and [s["rows"] for s in after[len(before):]] == [2]
+    db = ModelDB(path)
+    assert db.stats == {"n": 6} and len(db.load().names) == 6
+
+
 def test_a_descriptor_added_later_is_nan_for_the_older_shards(tmp_path: Path, rng, sharded) -> None:
     db = ModelDB.create(tmp_path / "db.h5")
     db.append([make_view(rng, descriptors={"vfh": 308}, normals=False)])
