@@ -78,8 +78,10 @@ def command(
         from kinrec.db.index import load_indexes
         from kinrec.recognize import get_method
 
-        needs = get_method(method).descriptors
-        models = ModelDB(db).load(descriptors=needs)  # only what the method reads
+        spec = get_method(method)
+        needs = spec.descriptors
+        # only what the method reads (every key for a method combining whatever the database holds)
+        models = ModelDB(db).load(descriptors=None if spec.uses_every_descriptor else needs)
         load_indexes(models, db, needs)  # approximate kNN for large databases
         stats = models.stats
     elif db is not None:

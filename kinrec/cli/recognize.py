@@ -59,7 +59,8 @@ def command(
 
     method = resolve_method(method)  # an unknown name fails before the database is read
     spec = get_method(method)
-    models = ModelDB(db).load(descriptors=spec.descriptors)  # only what the method reads
+    # only what the method reads (every key for a method combining whatever the database holds)
+    models = ModelDB(db).load(descriptors=None if spec.uses_every_descriptor else spec.descriptors)
     load_indexes(models, db, spec.descriptors)  # approximate kNN for large databases (docs/scale.md)
     cfgs = load_method_configs(method, config, models.stats,
                                _known_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance}))
