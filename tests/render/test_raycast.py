@@ -122,8 +122,17 @@ def test_rays_outside_the_projected_window_would_all_miss(x, y, z, angle):
     scene._pixel_window = lambda cam, k: (0, 0, k.width, k.height)
     full = scene.render(CAMERA, intr)
     scene._pixel_window = full_window
-    assert np.array_equal(windowed.instance, full.instance)
-    # the windowed rays differ from the full image's in the last float bit: ~1e-7 m, up to ~1e-6 m
-    # on surfaces seen edge-on
-    assert np.allclose(windowed.depth, full.depth, rtol=0, atol=2e-5)
-    assert np.abs(windowed.rgb.astype(int) - full.rgb).max() <= 1
+    # The windowed rays differ from the full image's in the last float bit (~1e-7 m, up to ~1e-6 m
+    # on surfaces seen edge-on), so a ray grazing the silhouette may flip between hit and miss:
+    # allow that on silhouette pixels only, and nowhere inside.
+    differ = windowed.instance != full.instance
+    padded = np.pad(full.instance, 1, mode="edge")
+    on_silhouette = np.zeros_like(differ)
+    for dv, du in ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)):
+        shifted = padded[1 + dv:1 + dv + differ.shape[0], 1 + du:1 + du + differ.shape[1]]
+        on_silhouette |= shifted != full.instance
+    assert not (differ & ~on_silhouette).any()
+    assert differ.sum() <= 3
+    same = ~differ
+    assert np.allclose(windowed.depth[same], full.depth[same], rtol=0, atol=2e-5)
+    assert np.abs(windowed.rgb.astype(int)[same] - full.rgb[same]).max(initial=0) <= 1
