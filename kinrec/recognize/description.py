@@ -57,7 +57,8 @@ class DescriptorInput:
     or None; frame: the whole frame and mask: (H, W) bool the object's pixels, when known (scene
     objects of organised frames; None for training views given as clouds); computed: the
     descriptors already computed for this object, in registration order (e.g. ``fpfh_hue`` reuses
-    ``vfh``).
+    ``vfh``); shared: intermediate results several descriptors of this object derive from the same
+    input (e.g. its image form, ``image_object.described_image``), made once.
     """
 
     points: np.ndarray
@@ -67,6 +68,7 @@ class DescriptorInput:
     frame: Frame | None = None
     mask: np.ndarray | None = None
     computed: dict[str, np.ndarray] = field(default_factory=dict)
+    shared: dict[str, object] = field(default_factory=dict)
 
 
 DescriptorFunction = Callable[[DescriptorInput], np.ndarray]

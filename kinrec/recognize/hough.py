@@ -123,8 +123,15 @@ def object_spectra(obj: ImageObject, *, step: float = DEFAULT_STEP, points: int 
     return hs, cs, kept.ravel()
 
 
+def _spectra(d: DescriptorInput) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """``object_spectra`` of the described object, made once for its two stored keys."""
+    if "hough" not in d.shared:
+        d.shared["hough"] = object_spectra(described_image(d))
+    return d.shared["hough"]
+
+
 def _hs_descriptor(d: DescriptorInput) -> np.ndarray:
-    return object_spectra(described_image(d), with_contour=False)[0]
+    return _spectra(d)[0]
 
 
 def _cs_descriptor(d: DescriptorInput) -> np.ndarray:
@@ -132,7 +139,7 @@ def _cs_descriptor(d: DescriptorInput) -> np.ndarray:
 
 
 def _contour_descriptor(d: DescriptorInput) -> np.ndarray:
-    return object_spectra(described_image(d))[2]
+    return _spectra(d)[2]
 
 
 register_descriptor("hough_spectrum", _hs_descriptor)

@@ -117,7 +117,15 @@ def described_image(d) -> ImageObject:
     - a training view: ``d.frame`` is the view itself (its points, colours and pixels);
     - otherwise the described points alone (``points_image_object``: a silhouette and the
       colours, no grey image).
+
+    Made once per object and kept in ``d.shared``: the spectra and both keypoint kinds read it.
     """
+    if "image" not in d.shared:
+        d.shared["image"] = _described_image(d)
+    return d.shared["image"]
+
+
+def _described_image(d) -> ImageObject:
     frame, mask = d.frame, d.mask
     if frame is not None and mask is not None and frame.shape is not None:
         return image_object(frame, np.flatnonzero(np.asarray(mask).ravel()))
