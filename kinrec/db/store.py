@@ -195,6 +195,14 @@ class WriteResult:
     stats: dict[str, Any]
 
 
+def _make_parent(path: Path) -> None:
+    """Create the folder a new database goes in (one line naming ``path`` when that fails)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DatabaseError(f"cannot create its directory: {exc.strerror or exc}", path) from None
+
+
 class ModelDB:
     """A model database file. Opening checks that it is a kinrec database this version can read.
 
@@ -236,10 +244,7 @@ class ModelDB:
             # Guard against `--db scene.pcd` and the like: overwrite only replaces a model database.
             raise DatabaseError("exists and is not a kinrec model database; not overwriting it "
                                 "(delete it first if it should go)", path)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise DatabaseError(f"cannot create its directory: {exc.strerror or exc}", path) from None
+        _make_parent(path)
         db = cls.__new__(cls)
         db.path = path
         with db._writing(copy=False) as f:
@@ -272,10 +277,7 @@ class ModelDB:
         path = Path(path)
         if path.is_dir():
             raise DatabaseError("is a directory", path)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise DatabaseError(f"cannot create its directory: {exc.strerror or exc}", path) from None
+        _make_parent(path)
         db = cls.__new__(cls)
         db.path = path
         with db._write_lock():
