@@ -53,6 +53,8 @@ def command(
     no_plots: bool = typer.Option(False, "--no-plots", help="Skip the PNG plots."),
     jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes for scene datasets (0: one per "
                              "core, at most 4; 1: none)."),
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Run the scene work on this Dask cluster "
+                                         "(tcp://HOST:8786; needs kinrec\\[dask]); see docs/scale.md."),
     depth_scale: float | None = depth_scale_option(),
     intrinsics: str | None = intrinsics_option(),
     camera: Path | None = camera_option(),
@@ -74,8 +76,14 @@ def command(
         if db is None:
             raise InputError("give --db DB to score a database, or --split to train per fold")
         from kinrec.db import ModelDB
+        from kinrec.db.index import load_indexes
+        from kinrec.recognize import get_method
 
-        models = ModelDB(db).load()
+        spec = get_method(method)
+        needs = spec.descriptors
+        # only what the method reads (every key for a method combining whatever the database holds)
+        models = ModelDB(db).load(descriptors=None if spec.uses_every_descriptor else needs)
+        load_indexes(models, db, needs)  # approximate kNN for large databases
         stats = models.stats
     elif db is not None:
         note("--split builds the models per fold; --db is not used")
@@ -85,7 +93,7 @@ def command(
     options = EvalOptions(method=method, split=parsed_split, unknown=names, gt_masks=gt_masks,
                           vote=vote if vote > 1 else None, groundtruth=groundtruth, config=cfgs.pipeline,
                           describe=cfgs.describe, segment_method=segment_method, segment_config=cfgs.segment,
-                          use_file_normals=file_normals,
+                          use_file_normals=file_normals, scheduler=scheduler,
                           n_jobs=jobs if jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
     out_dir = out if out is not None else Path.cwd() / f"evaluate_{dataset.resolve().name}"
     run = _run_with_progress(dataset, models, options, quiet=json_out)

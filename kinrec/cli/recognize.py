@@ -55,11 +55,14 @@ def command(
 ) -> None:
     apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.db import ModelDB
+    from kinrec.db.index import load_indexes
     from kinrec.recognize import get_method, load_method_configs, make_recognizer
 
     method = resolve_method(method)  # an unknown name fails before the database is read
     spec = get_method(method)
-    models = ModelDB(db).load()
+    # only what the method reads (every key for a method combining whatever the database holds)
+    models = ModelDB(db).load(descriptors=None if spec.uses_every_descriptor else spec.descriptors)
+    load_indexes(models, db, spec.descriptors)  # approximate kNN for large databases (docs/scale.md)
     cfgs = load_method_configs(method, config, models.stats,
                                method_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance,
                                                                 "min_confidence": min_confidence}))

@@ -11,7 +11,16 @@ import math
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    ProgressColumn,
+    Task,
+    TextColumn,
+    TimeRemainingColumn,
+)
+from rich.text import Text
 
 from kinrec.cli.console import console, emit_json, note
 from kinrec.cli.input_options import (
@@ -32,6 +41,8 @@ def command(
                                    "without --append, an existing database is an error)."),
     groundtruth: Path | None = typer.Option(None, "--groundtruth", help="Ground-truth file of annotated scenes."),
     jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes (0: one per core, at most 4)."),
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Describe the views on this Dask cluster "
+                                         "(tcp://HOST:8786; needs kinrec\\[dask]); see docs/scale.md."),
     binning: str = typer.Option("paper", "--binning", help="VFH binning: paper or pcl."),
     normals: str = typer.Option("estimate", "--normals", help="estimate, or file: use the PCDs' own normals."),
     radius: float = typer.Option(0.015, "--radius", help="Normal estimation radius (m)."),
@@ -63,13 +74,15 @@ def command(
 
         for spec in mesh:  # the same views `kinrec render SPEC --out DATASET` writes
             render_views(model_or_mesh(spec), dataset, views=mesh_views)
-    with Progress(TextColumn("[bold]describing"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  console=console, transient=True, disable=json_out or not console.is_terminal) as bar:
+    with Progress(TextColumn("[bold]describing"), BarColumn(), MofNCompleteColumn(), RateColumn(),
+                  TimeRemainingColumn(), console=console, transient=True,
+                  disable=json_out or not console.is_terminal) as bar:
         task = bar.add_task("views", total=None)
         done = train_database(dataset, db, describe=cfg, append=append, groundtruth=groundtruth, n_jobs=jobs,
                               use_file_normals=normals == "file",
                               on_jobs=lambda n: bar.update(task, total=n),
-                              progress=lambda k: bar.advance(task, k), overwrite=overwrite)
+                              progress=lambda k: bar.advance(task, k), scheduler=scheduler,
+                              overwrite=overwrite)
     skipped = done.skipped
     summary = {"db": str(db), "views_added": done.views_added, "views_total": done.views_total,
                "objects": done.objects, "skipped": len(skipped),
@@ -89,6 +102,13 @@ def command(
     console.print(f"[bold green]trained[/] {done.views_added} views of {done.objects} objects into {db} "
                   f"in {done.seconds:.1f} s ({summary['views_per_second']} views/s); "
                   f"{len(skipped)} skipped" + (f" ({_reason_text(skipped)})" if skipped else ""))
+
+
+class RateColumn(ProgressColumn):
+    """Views described per second (rich's own speed columns count bytes)."""
+
+    def render(self, task: Task) -> Text:
+        return Text(f"{task.speed:.1f} views/s" if task.speed else "", style="progress.data.speed")
 
 
 def _reasons(skipped: list[tuple[str, str]]) -> dict[str, int]:

@@ -50,7 +50,7 @@ import json
 import os
 import re
 import shutil
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -59,13 +59,16 @@ from typing import IO, Any
 import h5py
 import numpy as np
 
-from kinrec.db import export, lock
+from kinrec.db import export, lock, shards
 from kinrec.db.views import DESCRIPTOR_SIZES, ModelViews, ViewRecord
 from kinrec.errors import DatabaseError
 from kinrec.io import atomic
 
 FORMAT = "kinrec-model-db"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: the rows may live in shard files (kinrec.db.shards); 1 is read as ever
+# A database file this large grows by shard files instead of copy-and-rename (kinrec.db.shards):
+# copying 64 MiB (~3,000 views with clouds) takes ~0.1-0.3 s, beyond it the copy dominates an append.
+SHARD_ABOVE_BYTES = 64 * 2**20
 
 _STR = h5py.string_dtype("utf-8")
 # What h5py/numpy raise on a file whose structure is damaged (datasets of the wrong kind or shape).
@@ -247,8 +250,10 @@ class ModelDB:
         _make_parent(path)
         db = cls.__new__(cls)
         db.path = path
-        with db._writing(copy=False) as f:
-            _init_layout(f)
+        with db._write_lock():
+            with db._writing(copy=False) as f:
+                _init_layout(f)
+            shards.remove_unlisted(db._target(), None)  # an overwritten database's shards
         return db
 
     @classmethod
@@ -290,6 +295,10 @@ class ModelDB:
             if exists and mode == "overwrite":
                 replaced = db._replaceable_views(target)
             copy = exists and mode == "append"
+            if copy and records and db._sharded_or_large():
+                # a large database grows by a shard (nothing stored is rewritten), still in the lock
+                ids, n_views, stored = db._append_shard(records, stats)
+                return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=0, stats=stored)
             with db._writing(copy=copy) as f:
                 if not copy:
                     _init_layout(f)
@@ -367,6 +376,12 @@ class ModelDB:
         missing = [g for g in ("views", "descriptors", "clouds", "stats") if g not in f]
         if missing:
             raise DatabaseError(f"corrupt model database (missing groups {missing})", self.path)
+        listed = shards.manifest(f)
+        if listed is not None:  # before reading through the virtual datasets into the shards
+            gone = shards.missing_shards(self._target(), listed)
+            if gone:
+                raise DatabaseError(f"corrupt model database (shard files missing from "
+                                    f"{shards.shard_dir(self._target()).name}/: {gone[:3]})", self.path)
         self._check_structure(f)
         n = f["views/view_id"].shape[0]
         lengths = {f"views/{k}": f[f"views/{k}"].shape[0] for k in f["views"]}
@@ -419,10 +434,15 @@ class ModelDB:
             raise corrupt("/stats is not valid JSON") from None
         if not isinstance(stats, dict):
             raise corrupt(f"/stats holds a JSON {type(stats).__name__}, not an object")
+        verified = set()
         for col in _TEXT_COLUMNS:
             stored = views[col].attrs.get("sha256")
-            if stored is not None and str(stored) != _text_digest(views[col]):
-                raise corrupt(f"/views/{col} does not match its checksum: the file is damaged")
+            if stored is not None:
+                if str(stored) != _text_digest(views[col]):
+                    raise corrupt(f"/views/{col} does not match its checksum: the file is damaged")
+                verified.add(col)
+        if "meta" in verified:
+            return  # exactly what a writer stored (each row json.dumps of a dict): no need to parse it again
         for i, text in enumerate(views["meta"].asstr()[()].tolist()):
             try:
                 ok = isinstance(json.loads(text), dict)
@@ -520,11 +540,86 @@ class ModelDB:
         if not records and stats is None:
             return []
         text = None if stats is None else _stats_json(stats)
-        with self._writing() as f:
-            ids = self._append_into(f, records) if records else []
-            if text is not None:
-                f["stats"].attrs["json"] = text
-            return ids
+        with self._write_lock():
+            if records and self._sharded_or_large():
+                return self._append_shard(records, stats)[0]
+            with self._writing() as f:  # a small database stays one file: copy, append, rename
+                ids = self._append_into(f, records) if records else []
+                if text is not None:
+                    f["stats"].attrs["json"] = text
+                return ids
+
+    def _sharded_or_large(self) -> bool:
+        """Whether an append goes to a shard: the database is sharded already, or so large that
+        copying it per append would cost more than ``SHARD_ABOVE_BYTES`` of writing."""
+        with self._open_read() as f:
+            sharded = shards.manifest(f) is not None
+        return sharded or self._target().stat().st_size >= SHARD_ABOVE_BYTES
+
+    def _append_shard(self, records: list[ViewRecord],
+                      stats: dict[str, Any] | Callable[[ModelViews], dict[str, Any]] | None = None
+                      ) -> tuple[list[int], int, dict[str, Any]]:
+        """The batch as a new shard, then the main file replaced (``kinrec.db.shards``), under the
+        write lock: a writer killed before the rename leaves the old database (its unlisted shard is
+        removed by the next write). ``stats``: as in ``write_views`` (a function sees old + new
+        views). Returns the new view ids, the number of views stored and the stats stored."""
+        target = self._target()
+        stats_json = stats if stats is None or callable(stats) else _stats_json(stats)
+        with self._write_lock(), self._open_read() as f:
+            listed = shards.manifest(f)
+            self._check_labels(f, records)
+            widths = {k: int(ds.shape[1]) for k, ds in f["descriptors"].items()}
+            next_id = int(f.attrs["next_view_id"])
+            n_rows = int(f["views/view_id"].shape[0])
+            offsets = f["clouds/offsets"][()]
+            attrs = {k: f.attrs[k] for k in ("created", "kinrec_version")}
+            if not isinstance(stats_json, str):
+                stats_json = str(f["stats"].attrs.get("json", "{}"))
+        for i, r in enumerate(records):
+            for k, v in r.descriptors.items():
+                if k in widths and len(v) != widths[k]:
+                    raise ValueError(f"record {i} ({r.source or r.name!r}): descriptor {k} has "
+                                     f"{len(v)} values, the database stores {widths[k]}")
+        folder = shards.shard_dir(target)
+        try:
+            atomic.remove_stale_temps(target)
+            shards.remove_unlisted(target, listed)  # shards of killed writers, or replaced by remove
+            folder.mkdir(exist_ok=True)
+            entries = list(listed or [])
+            if listed is None and n_rows:
+                # A file holding its rows inline becomes the first shard, by a hard link (no copy).
+                first = f"{0:012d}-inline.h5"
+                with contextlib.suppress(FileNotFoundError):
+                    (folder / first).unlink()
+                shards.link_or_copy(target, folder / first)
+                entries.append(shards.entry_of(folder / first, first))
+            name = f"{next_id:012d}.h5"
+            with atomic.replacing(folder / name) as tmp:
+                with h5py.File(tmp, "w") as g:
+                    _init_layout(g, created=str(attrs["created"]))
+                    g.attrs["next_view_id"] = np.int64(next_id)
+                    ids = self._append_into(g, records)
+            entries.append(shards.entry_of(folder / name, name))
+            counts = np.array([len(r.cloud) for r in records], np.int64)
+            new_offsets = np.concatenate([offsets, offsets[-1] + np.cumsum(counts)])
+            with atomic.replacing(target) as tmp:
+                with h5py.File(tmp, "w") as g:
+                    g.attrs["format"] = FORMAT
+                    g.attrs["schema_version"] = np.int64(SCHEMA_VERSION)
+                    g.attrs["created"] = attrs["created"]
+                    g.attrs["modified"] = _now()
+                    g.attrs["kinrec_version"] = _kinrec_version()
+                    g.attrs["next_view_id"] = np.int64(next_id + len(records))
+                    shards.write_main(g, entries, new_offsets, folder.name)
+                    g.create_group("stats").attrs["json"] = stats_json
+                    if callable(stats):  # calibrated on what the new version stores, before it is renamed in
+                        g.flush()
+                        stats_json = _stats_json(stats(_views_in(g)))
+                        g["stats"].attrs["json"] = stats_json
+                shutil.copymode(target, tmp)
+        except OSError as exc:
+            raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
+        return ids, n_rows + len(records), json.loads(stats_json)
 
     def _append_into(self, f: h5py.File, records: list[ViewRecord]) -> list[int]:
         views, descs, clouds = f["views"], f["descriptors"], f["clouds"]
@@ -619,7 +714,10 @@ class ModelDB:
         descriptor no remaining view has is dropped.
         """
         with self._write_lock():  # read and rewrite as one: no append may land in between
-            return self._remove(name)
+            n = self._remove(name)
+            if n:
+                shards.remove_unlisted(self._target(), None)  # the rows are inline again
+            return n
 
     def _remove(self, name: str) -> int:
         with self._open_read() as f:
@@ -677,10 +775,14 @@ class ModelDB:
         with self._open_read() as f:
             return json.loads(str(f["stats"].attrs.get("json", "{}")))
 
-    def load(self) -> ModelViews:
-        """Every view into memory as arrays (what the recognisers search)."""
+    def load(self, descriptors: Iterable[str] | None = None) -> ModelViews:
+        """Every view into memory as arrays (what the recognisers search).
+
+        descriptors: read only these keys (a pipeline's ``Method.descriptors``; keys the database
+        lacks are left out); None reads every key.
+        """
         with self._open_read() as f:
-            return _views_in(f)
+            return _views_in(f, None if descriptors is None else tuple(descriptors))
 
     def views_of(self, name: str) -> list[ViewRecord]:
         """The stored views of object ``name`` as records ([] if there is none)."""
@@ -743,7 +845,11 @@ class ModelDB:
                 "modified": str(f.attrs.get("modified", "")),
                 "stats": sorted(json.loads(str(f["stats"].attrs.get("json", "{}")))),
             }
-        out["size_bytes"] = self.path.stat().st_size
+            listed = shards.manifest(f)
+        folder = shards.shard_dir(self._target())
+        out["size_bytes"] = self.path.stat().st_size + sum(
+            (folder / s["file"]).stat().st_size for s in (listed or []))
+        out["shards"] = len(listed or [])
         return out
 
     def export_text(self, out: str | os.PathLike[str] | IO[str]) -> None:
@@ -793,9 +899,9 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"{type(obj).__name__} is not JSON-able")
 
 
-def _views_in(f: h5py.File) -> ModelViews:
-    """Every view of an open database file as ``ModelViews``."""
-    raw = _read_raw(f)
+def _views_in(f: h5py.File, keys: tuple[str, ...] | None = None) -> ModelViews:
+    """Every view of an open database file as ``ModelViews``; ``keys``: only these descriptors."""
+    raw = _read_raw(f, keys)
     stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
     v = raw["views"]
     normals = raw["normals"]
@@ -809,8 +915,9 @@ def _views_in(f: h5py.File) -> ModelViews:
     )
 
 
-def _read_raw(f: h5py.File) -> dict[str, Any]:
-    """Every dataset into memory (one read per dataset: what makes ``load`` fast)."""
+def _read_raw(f: h5py.File, keys: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """Every dataset into memory (one read per dataset: what makes ``load`` fast); ``keys``: only
+    these descriptors."""
     views: dict[str, np.ndarray] = {}
     for col in f["views"]:
         ds = f[f"views/{col}"]
@@ -820,7 +927,7 @@ def _read_raw(f: h5py.File) -> dict[str, Any]:
             views[col] = ds[()]
     return {
         "views": views,
-        "descriptors": {k: ds[()] for k, ds in f["descriptors"].items()},
+        "descriptors": {k: ds[()] for k, ds in f["descriptors"].items() if keys is None or k in keys},
         "points": f["clouds/points"][()],
         "normals": f["clouds/normals"][()] if "normals" in f["clouds"] else None,
         "offsets": f["clouds/offsets"][()],

@@ -4,14 +4,13 @@ frame and score it. The result (``EvaluationRun``) holds per-detection and per-o
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import time
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import Executor, ProcessPoolExecutor
+from collections.abc import Callable, Iterator
+from concurrent.futures import Executor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, TypeVar
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -34,6 +33,7 @@ from kinrec.io.naming import frame_stem
 from kinrec.recognize import RecognitionResult, describe_view, make_recognizer
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.detection import Detection
+from kinrec.recognize.parallel import open_executor
 from kinrec.recognize.registry import DEFAULT_METHOD
 from kinrec.recognize.training import build_models, table_plane, table_top_masks
 from kinrec.recognize.voting import MultiFrameVote, renamed_by_vote, vote_detections
@@ -45,7 +45,6 @@ from kinrec.workers import die_with_parent
 MIN_VIEW_POINTS = 10  # describe_points' own minimum: fewer cannot be described
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
-T = TypeVar("T")
 
 
 @dataclass
@@ -65,6 +64,7 @@ class EvalOptions:
     segment_config: SegmentConfig | None = None
     use_file_normals: bool = False
     n_jobs: int = 1  # worker processes for the test stage of scene folds (1: in this process)
+    scheduler: str | None = None  # a Dask scheduler (tcp://HOST:8786) running the scene work instead
 
 
 @dataclass
@@ -284,25 +284,13 @@ def _describe_in_worker(si: int) -> list[tuple[ViewRecord | str, float]]:
     return _TESTER.describe_scene(si)
 
 
-class _InProcess(Executor):
-    """``n_jobs=1``: tasks run here, lazily and in order, as they are consumed."""
-
-    def map(self, fn: Callable[..., T], *iterables: Iterable[Any], timeout: float | None = None,
-            chunksize: int = 1) -> Iterator[T]:
-        return map(fn, *iterables)
-
-
 @contextmanager
-def _executor(tester: _Tester, n_jobs: int) -> Iterator[tuple[Executor, bool]]:
+def _executor(tester: _Tester, n_jobs: int, scheduler: str | None = None) -> Iterator[tuple[Executor, bool]]:
     """(executor, in_process): a fork-started process pool whose workers share the loaded frames
-    (each gets ``tester``), or the in-process executor for ``n_jobs <= 1``."""
-    if n_jobs <= 1:
-        yield _InProcess(), True
-        return
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx, initializer=_init_worker,
-                             initargs=(tester,)) as pool:
-        yield pool, False
+    (each gets ``tester``), the Dask cluster at ``scheduler`` (each worker gets ``tester`` once), or
+    the in-process executor for ``n_jobs <= 1`` (``kinrec.recognize.parallel``)."""
+    with open_executor(n_jobs, scheduler, initializer=_init_worker, initargs=(tester,), fork=True) as pair:
+        yield pair
 
 
 def _run_tests(run: EvaluationRun, tester: _Tester, tasks: list[_TestTask], executor: Executor,
@@ -393,11 +381,11 @@ def _evaluate_scenes(root: Path, models: ModelViews | None, options: EvalOptions
         assert models is not None
         tasks, tester.models, known = _database_tasks(len(scenes), models, options, n_jobs)
         run.n_folds, run.model_names, run.n_train_views = 1, sorted(known), [len(tester.models)]
-        with _executor(tester, n_jobs) as (executor, in_process):
+        with _executor(tester, n_jobs, options.scheduler) as (executor, in_process):
             _run_tests(run, tester, tasks, executor, in_process, score, progress)
         return run
 
-    with _executor(tester, n_jobs) as (executor, in_process):
+    with _executor(tester, n_jobs, options.scheduler) as (executor, in_process):
         # Training views: every annotated object's mask, described once and shared by the folds.
         view_records: list[tuple[int, ViewRecord]] = []
         per_scene = executor.map(tester.describe_scene if in_process else _describe_in_worker,

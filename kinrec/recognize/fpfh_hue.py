@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from kinrec.db.index import index_of
 from kinrec.db.views import ModelViews
 from kinrec.recognize.calibration import calibrate_fpfh_hue
 from kinrec.recognize.config import DescribeConfig, FpfhHueConfig
@@ -24,6 +25,7 @@ class FpfhHuePipeline:
         self.models = models
         self.cfg = config or FpfhHueConfig()
         self.matrix = models.descriptors["fpfh_hue"]
+        self.index = index_of(models, "fpfh_hue")  # approximate kNN above IndexConfig.min_views views
         self.threshold = (self.cfg.unknown_distance if self.cfg.unknown_distance is not None
                           else models.stats.get("fpfh_hue_unknown", float("inf")))
 
@@ -33,7 +35,8 @@ class FpfhHuePipeline:
         dets = []
         for i, obj in enumerate(objects):
             t0 = time.perf_counter()
-            order, dists = nearest_views(obj.descriptors["fpfh_hue"], self.matrix)
+            order, dists = nearest_views(obj.descriptors["fpfh_hue"], self.matrix, self.index, m.view_ids,
+                                         self.cfg.k)
             hyps, seen = [], set()
             for v, d in zip(order, dists):
                 if m.names[v] in seen:

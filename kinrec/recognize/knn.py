@@ -5,18 +5,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinrec.features import chi_square_many
+from kinrec.db.index import HistogramIndex, nearest
 
 
-def nearest_views(query: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All views ordered by chi-square distance to ``query``.
+def nearest_views(query: np.ndarray, matrix: np.ndarray, index: HistogramIndex | None = None,
+                  view_ids: np.ndarray | None = None, k: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """Views ordered by chi-square distance to ``query``.
 
-    query: (D,); matrix: (V, D). Returns (order (V,) int64, distances (V,) float64 in that order).
-    An exact linear scan, as the VFH tutorial's FLANN linear index (docs/algorithms.md).
+    query: (D,); matrix: (V, D). Returns (order int64, distances float64 in that order). Without an
+    index: every view, an exact linear scan as the VFH tutorial's FLANN linear index
+    (docs/algorithms.md). With one (databases above ``IndexConfig.min_views``, ``kinrec.db.index``):
+    the head of that order, at least ``k`` views — the index's candidates re-ranked by exact
+    chi-square; view_ids: (V,) the rows' ids, the index's labels.
     """
-    d = chi_square_many(query, matrix)
-    order = np.argsort(d, kind="stable")
-    return order, d[order]
+    return nearest(query, matrix, index, view_ids, k)
 
 
 def knn_with_category_rule(order: np.ndarray, categories: np.ndarray, k: int = 5,

@@ -16,7 +16,6 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,6 +34,7 @@ from kinrec.io.groundtruth import (
 from kinrec.recognize.calibration import names_and_descriptors
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import describe_view
+from kinrec.recognize.parallel import open_executor
 from kinrec.recognize.registry import calibrate_all
 from kinrec.segment.geometry import fit_plane
 from kinrec.segment.types import Segmentation
@@ -184,19 +184,19 @@ def _describe_safe(args: tuple[ViewJob, DescribeConfig, bool]) -> ViewRecord | t
 
 def describe_jobs(jobs: list[ViewJob], config: DescribeConfig | None = None, *, n_jobs: int = 1,
                   use_file_normals: bool = False,
-                  progress: Callable[[int], None] | None = None) -> TrainResult:
-    """Describe every job (in ``n_jobs`` processes); unreadable views are skipped with their reason."""
+                  progress: Callable[[int], None] | None = None,
+                  scheduler: str | None = None) -> TrainResult:
+    """Describe every job (in ``n_jobs`` processes, or on the Dask cluster at ``scheduler``; see
+    ``kinrec.recognize.parallel``); unreadable views are skipped with their reason. Records come
+    back in job order wherever they were made, so every way gives the same database."""
     cfg = config or DescribeConfig()
     out = TrainResult(records=[])
     args = [(j, cfg, use_file_normals) for j in jobs]
-    if n_jobs <= 1 or len(jobs) < 8:
-        results: Iterable = map(_describe_safe, args)
-        for r in results:
+    local = 1 if len(jobs) < 8 else n_jobs
+    # a killed `train --jobs` leaves no local workers behind (a cluster's workers are its own)
+    with open_executor(local, scheduler, initializer=None if scheduler else die_with_parent) as (executor, _):
+        for r in executor.map(_describe_safe, args, chunksize=4):
             _collect(out, r, progress)
-    else:
-        with ProcessPoolExecutor(max_workers=n_jobs, initializer=die_with_parent) as pool:
-            for r in pool.map(_describe_safe, args, chunksize=4):
-                _collect(out, r, progress)
     return out
 
 
@@ -317,13 +317,15 @@ class TrainSummary:
 def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None = None, append: bool = False,
                    groundtruth: Path | None = None, n_jobs: int = 0, use_file_normals: bool = False,
                    progress: Callable[[int], None] | None = None,
-                   on_jobs: Callable[[int], None] | None = None, overwrite: bool = False) -> TrainSummary:
+                   on_jobs: Callable[[int], None] | None = None, scheduler: str | None = None,
+                   overwrite: bool = False) -> TrainSummary:
     """Describe every view of ``dataset`` (``find_view_jobs``), calibrate every registered method on
     the whole model set (old + new views with ``append``) and write views and thresholds to ``db``
     in one atomic step.
 
     n_jobs: worker processes (0: one per core, at most 4); progress(k): k more views described;
-    on_jobs(n): called once with the number of views found, before describing.
+    on_jobs(n): called once with the number of views found, before describing; scheduler: describe
+    on that Dask cluster instead (``tcp://HOST:8786``), the records merged here into one append.
     An existing database is extended with ``append``, replaced with ``overwrite`` (not one of a newer
     schema), else refused (``DatabaseError``) - checked before describing and again under the lock.
     """
@@ -339,7 +341,7 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
     if on_jobs is not None:
         on_jobs(len(view_jobs))
     result = describe_jobs(view_jobs, cfg, n_jobs=n_jobs or default_jobs(), use_file_normals=use_file_normals,
-                           progress=progress)
+                           progress=progress, scheduler=scheduler)
     skipped = skipped + result.skipped
     if not result.records:
         raise InputError(f"none of the {len(view_jobs)} views could be described "

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
+from kinrec.db.index import index_of
 from kinrec.db.views import ModelViews
 from kinrec.features import compare_hs
 from kinrec.recognize.alignment import Fit, coarse_poses, icp, score_fit, subsample
@@ -56,6 +57,7 @@ class VfhPipeline:
         key = "vfh" if self.describe_cfg.binning == "paper" else "vfh_pcl"
         self.matrix = models.descriptors[key]
         self.key = key
+        self.index = index_of(models, key)  # approximate kNN above IndexConfig.min_views views
         # Largest [width, depth, height] over each object's views, for the size constraint.
         self.object_size = {str(n): models.sizes[models.names == n].max(axis=0) for n in np.unique(models.names)}
         stats = models.stats
@@ -71,8 +73,9 @@ class VfhPipeline:
         cfg, m = self.cfg, self.models
         ms: dict[str, float] = {}
         t0 = time.perf_counter()
-        order, dists = nearest_views(obj.descriptors[self.key], self.matrix)
-        rank = np.empty(len(order), dtype=np.int64)
+        order, dists = nearest_views(obj.descriptors[self.key], self.matrix, self.index, m.view_ids,
+                                     cfg.k)
+        rank = np.empty(len(m), dtype=np.int64)  # an index gives only the head of the order
         rank[order] = np.arange(len(order))
         views = list(knn_with_category_rule(order, m.categories, cfg.k, cfg.category_rule))
         for v in best_per_object(order, m.names, cfg.candidates_per_object, cfg.max_objects):

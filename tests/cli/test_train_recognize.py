@@ -161,3 +161,26 @@ def test_ctrl_c_ends_live_recognition_as_usual(demo_db: Path) -> None:
     assert len(records) >= 3 and all("objects" in r for r in records)
     assert proc.returncode == 1, stderr  # the Dummy device shows no table: nothing recognised
     assert "Traceback" not in stderr and "interrupted" not in stderr
+
+
+def test_recognize_fused_loads_every_stored_descriptor(demo_db: Path, samples_dir: Path, tmp_path: Path,
+                                                      capsys, monkeypatch) -> None:
+    """``--method fused`` combines whatever the database holds: ``recognize`` loads every key for it
+    (other methods load only their own, docs/scale.md)."""
+    from kinrec.db import ModelDB
+
+    loaded: list[set[str]] = []
+    real_load = ModelDB.load
+
+    def spying_load(self, descriptors=None):
+        models = real_load(self, descriptors)
+        loaded.append(set(models.descriptors))
+        return models
+
+    monkeypatch.setattr(ModelDB, "load", spying_load)
+    stored = set(real_load(ModelDB(demo_db)).descriptors)
+    rc = main(["recognize", str(samples_dir / SCENE), "--db", str(demo_db), "--method", "fused", "--json",
+               "--out", str(tmp_path)])
+    assert rc == 0
+    assert loaded == [stored] and len(stored) > 2
+    assert any(r["name"] == "milk" for r in _lines(capsys.readouterr().out))

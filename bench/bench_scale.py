@@ -1,0 +1,420 @@
+"""Scale: kNN index and database growth from 10^3 to 2.5*10^5 views (issue 15).
+
+1. **Approximate kNN** (``kinrec.db.index``): synthetic VFH databases made from PCL's reference VFHs
+   of the 8 ``vfh_views`` objects (``kinrec.db.synthetic``, 300 synthetic objects as the Washington
+   dataset has); queries are 200 new views of the same objects (100 above 10^4 views, where each
+   exact answer costs a full scan). Recall@5 of the exact chi-square neighbours, query time (one
+   thread), build time (``--threads``) and size, against the exact scan; hnswlib, faiss-cpu and usearch
+   compared at ``COMPARE_AT`` views with the same HNSW settings.
+2. **Appends**: 1,000 whole views (every descriptor, 600-point clouds with normals: ~22 kB a view)
+   appended to a stored database of each size, three ways — the store's atomic copy + rename, HDF5
+   resizable datasets extended in place, and one shard file per append batch listed in a small main
+   file — and 30 SIGKILLs at random moments of each of the last two, checking that the database
+   read afterwards is the old or the new complete version.
+
+``KINREC_SCALE_SIZES=1000,10000`` runs a subset (a quick look); the report is written either way.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import REFERENCE, median_p90, write_section  # noqa: E402
+
+from kinrec.db import ModelDB  # noqa: E402
+from kinrec.db.index import HistogramIndex, IndexConfig, nearest  # noqa: E402
+from kinrec.db.synthetic import SyntheticViews, load_reference_seeds  # noqa: E402
+from kinrec.features import chi_square_many  # noqa: E402
+
+SIZES = tuple(int(s) for s in os.environ.get("KINREC_SCALE_SIZES", "1000,10000,100000,250000").split(","))
+N_OBJECTS = 300
+BUILD_THREADS = 2
+COMPARE_AT = 20_000
+APPEND = 1000
+KILLS = 30
+CONFIG = IndexConfig(min_views=0, threads=BUILD_THREADS)
+
+
+def _load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.1f} (5 min {five:.1f}) on {os.cpu_count()} cores"
+
+
+# -- 1. the index ------------------------------------------------------------------------------
+
+def _queries(gen: SyntheticViews, n: int) -> np.ndarray:
+    return gen.batch(10_000_000, 10_000_000 + n)["vfh"]  # views no database holds
+
+
+def _index_rows(gen: SyntheticViews, tmp: Path) -> list[str]:
+    rows = []
+    matrix = np.zeros((0, 308), np.float32)
+    for n in SIZES:
+        matrix = np.concatenate([matrix, gen.batch(len(matrix), n)["vfh"]])
+        queries = _queries(gen, 200 if n <= 10_000 else 100)
+        t0 = time.perf_counter()
+        truth = [np.argsort(chi_square_many(q, matrix), kind="stable")[:5] for q in queries]
+        scan_ms = 1e3 * (time.perf_counter() - t0) / len(queries)
+        ids = np.arange(n, dtype=np.int64)
+        t0 = time.perf_counter()
+        index = HistogramIndex.build(matrix, ids, CONFIG)
+        build_s = time.perf_counter() - t0
+        path = tmp / f"index_{n}.hnsw"
+        index.save(path)
+        size = path.stat().st_size
+        path.unlink()
+        times, hits = [], 0
+        for q, exact in zip(queries, truth):
+            t0 = time.perf_counter()
+            found, _ = nearest(q, matrix, index, ids, k=5)
+            times.append(time.perf_counter() - t0)
+            hits += len(set(found[:5].tolist()) & set(exact.tolist()))
+        med, p90 = median_p90(times)
+        rows.append(f"| {n:,} | {hits / (5 * len(queries)):.4f} | {1e3 * med:.2f} | {1e3 * p90:.2f} | "
+                    f"{scan_ms:.1f} | {build_s:.1f} | {size / 2**20:.0f} |")
+        print(rows[-1], flush=True)
+    return rows
+
+
+def _compare_libraries(gen: SyntheticViews, tmp: Path) -> list[str]:
+    """hnswlib, faiss-cpu and usearch, HNSW M = 16, ef_construction 200, ef_search 64, on one set."""
+    n = COMPARE_AT
+    matrix = gen.batch(0, n)["vfh"]
+    x = np.sqrt(matrix)
+    queries = _queries(gen, 200)
+    truth = [set(np.argsort(chi_square_many(q, matrix), kind="stable")[:5].tolist()) for q in queries]
+    cfg = IndexConfig()
+    rows = []
+
+    def hnswlib_index():
+        import hnswlib
+
+        idx = hnswlib.Index(space="l2", dim=x.shape[1])
+        idx.init_index(max_elements=n, ef_construction=cfg.ef_construction, M=cfg.m, random_seed=0)
+        idx.add_items(x, np.arange(n), num_threads=BUILD_THREADS)
+        idx.set_ef(cfg.ef_search)
+        idx.save_index(str(tmp / "lib.bin"))
+        return lambda v: idx.knn_query(v[None], k=cfg.candidates, num_threads=1)[0][0].astype(np.int64)
+
+    def faiss_index():
+        import faiss
+
+        faiss.omp_set_num_threads(BUILD_THREADS)
+        idx = faiss.IndexHNSWFlat(x.shape[1], cfg.m)
+        idx.hnsw.efConstruction = cfg.ef_construction
+        idx.add(x)
+        faiss.omp_set_num_threads(1)
+        idx.hnsw.efSearch = cfg.ef_search
+        faiss.write_index(idx, str(tmp / "lib.bin"))
+        return lambda v: idx.search(v[None], cfg.candidates)[1][0].astype(np.int64)
+
+    def usearch_index():
+        from usearch.index import Index
+
+        idx = Index(ndim=x.shape[1], metric="l2sq", dtype="f32", connectivity=cfg.m,
+                    expansion_add=cfg.ef_construction, expansion_search=cfg.ef_search)
+        idx.add(np.arange(n), x, threads=BUILD_THREADS)
+        idx.save(str(tmp / "lib.bin"))
+        return lambda v: np.asarray(idx.search(v, cfg.candidates, threads=1).keys, np.int64)
+
+    for name, make in (("hnswlib 0.8", hnswlib_index), ("faiss-cpu (IndexHNSWFlat)", faiss_index),
+                       ("usearch", usearch_index)):
+        try:
+            t0 = time.perf_counter()
+            search = make()
+            build_s = time.perf_counter() - t0
+        except ImportError:
+            rows.append(f"| {name} | not installed | | | |")
+            continue
+        size = (tmp / "lib.bin").stat().st_size
+        times, hits = [], 0
+        for q, exact in zip(queries, truth):
+            t0 = time.perf_counter()
+            cand = search(np.sqrt(q))
+            cand = cand[cand >= 0]
+            top = cand[np.argsort(chi_square_many(q, matrix[cand]), kind="stable")[:5]]
+            times.append(time.perf_counter() - t0)
+            hits += len(set(top.tolist()) & exact)
+        rows.append(f"| {name} | {hits / (5 * len(queries)):.4f} | {1e3 * median_p90(times)[0]:.2f} | "
+                    f"{build_s:.1f} | {size / 2**20:.0f} |")
+        print(rows[-1], flush=True)
+    return rows
+
+
+# -- 2. appends --------------------------------------------------------------------------------
+
+def _bulk_grow(path: Path, n_new: int, rng: np.random.Generator) -> None:
+    """Extend a database file in place by ``n_new`` rows of random data (fast set-up of the stored
+    part; the appends that are measured go through real ``ViewRecord``s)."""
+    from kinrec.db import DESCRIPTOR_SIZES
+
+    points = 600
+    if n_new <= 0:
+        return
+    with h5py.File(path, "r+") as f:
+        n_old = f["views/view_id"].shape[0]
+        new_ids = np.arange(n_old, n_old + n_new, dtype=np.int64)
+
+        def extend(name: str, values: np.ndarray) -> None:
+            ds = f[name]
+            ds.resize(ds.shape[0] + len(values), axis=0)
+            ds[-len(values):] = values
+
+        extend("views/view_id", new_ids)
+        for col in ("name", "category", "color", "source", "time", "meta"):
+            value = {"name": "object_bulk", "category": "kind_bulk", "color": "", "meta": "{}",
+                     "time": "2026-12-17T00:00:00+00:00"}.get(col, "synthetic/bulk.pcd")
+            extend(f"views/{col}", np.array([value] * n_new, dtype=object))
+        extend("views/centroid", rng.random((n_new, 3)))
+        extend("views/size", rng.random((n_new, 3)))
+        extend("views/n_points", np.full(n_new, 5000, np.int64))
+        extend("views/pose", np.tile(np.eye(4), (n_new, 1, 1)))
+        extend("views/has_normals", np.ones(n_new, bool))
+        for key, width in DESCRIPTOR_SIZES.items():
+            extend(f"descriptors/{key}", rng.random((n_new, width), dtype=np.float32))
+        offsets = f["clouds/offsets"]
+        last = int(offsets[-1])
+        extend("clouds/offsets", last + points * np.arange(1, n_new + 1, dtype=np.int64))
+        block = rng.random((points * 64, 3), dtype=np.float32)
+        for name in ("clouds/points", "clouds/normals"):
+            ds = f[name]
+            start = ds.shape[0]
+            ds.resize(start + points * n_new, axis=0)
+            for lo in range(0, points * n_new, len(block)):
+                hi = min(points * n_new, lo + len(block))
+                ds[start + lo:start + hi] = block[:hi - lo]
+        f.attrs["next_view_id"] = np.int64(n_old + n_new)
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def append_in_place(path: Path, records: list) -> None:
+    """Prototype A: extend the resizable datasets of the file itself (no copy), flush, fsync."""
+    db = ModelDB(path)
+    with h5py.File(path, "r+") as f:
+        db._append_into(f, records)
+    _fsync(path)
+
+
+def append_store(path: Path, records: list) -> None:
+    """B, as the store does it (``kinrec.db.shards``): the batch as a new shard file, then the small
+    main file of virtual datasets replaced; forced on for any size here."""
+    from kinrec.db import store
+
+    store.SHARD_ABOVE_BYTES = 0
+    ModelDB(path).append(records)
+
+
+_CHILD = """
+import sys, time
+sys.path.insert(0, {bench!r})
+import bench_scale as b
+from kinrec.db.synthetic import SyntheticViews, load_reference_seeds
+gen = SyntheticViews(load_reference_seeds({seeds!r}), n_objects=30, seed=9)
+records = gen.records(0, {n})
+print("ready", flush=True)
+sys.stdin.readline()
+getattr(b, {fn!r})(b.Path({path!r}), records)
+print("done", flush=True)
+"""
+
+
+def _kill_trials(strategy: str, base: Path, tmp: Path, expected_ms: float) -> tuple[int, int, int]:
+    """SIGKILL an append at a random moment ``KILLS`` times; (old, new, broken) outcomes, the
+    database read back by ``ModelDB.load`` (header and structure checks, every row)."""
+    rng = random.Random(15)
+    outcomes = [0, 0, 0]
+    n_old = ModelDB(base).info()["n_views"]
+    for _ in range(KILLS):
+        work = tmp / "kill"
+        shutil.rmtree(work, ignore_errors=True)
+        work.mkdir()
+        target = work / "db.h5"
+        shutil.copyfile(base, target)
+        code = _CHILD.format(bench=str(Path(__file__).resolve().parent), seeds=str(REFERENCE / "vfh_views"),
+                             n=APPEND, fn=strategy, path=str(target))
+        child = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                 text=True)
+        assert child.stdout is not None and child.stdin is not None
+        child.stdout.readline()  # ready: records made, kinrec imported
+        child.stdin.write("go\n")
+        child.stdin.flush()
+        time.sleep(rng.uniform(0, 1.2 * expected_ms / 1e3))
+        with contextlib.suppress(ProcessLookupError):
+            child.send_signal(signal.SIGKILL)
+        child.wait()
+        try:
+            n = len(ModelDB(target).load())
+            outcomes[0 if n == n_old else 1 if n == n_old + APPEND else 2] += 1
+        except Exception:  # noqa: BLE001 - any failure to read back is a broken database
+            outcomes[2] += 1
+    return tuple(outcomes)  # type: ignore[return-value]
+
+
+def _append_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
+    base = tmp / "base.h5"
+    batch = gen.records(0, APPEND)
+    ModelDB.create(base).append(batch)  # every dataset exists; the rest of the stored part is bulk data
+    rng = np.random.default_rng(0)
+    stored = APPEND
+    rows = []
+    kill_rows: list[str] = []
+    for n in SIZES:
+        _bulk_grow(base, n - stored, rng)
+        stored = n
+        size_gb = base.stat().st_size / 2**30
+        times = {}
+        # The store before: copy the file aside, append, fsync, rename (once: it copies n views).
+        work = tmp / "copy.h5"
+        shutil.copyfile(base, work)
+        t0 = time.perf_counter()
+        with ModelDB(work)._writing() as f:
+            ModelDB(work)._append_into(f, batch)
+        times["copy"] = time.perf_counter() - t0
+        work.unlink()
+        # A: in place (3 runs on one copy, each on the grown file).
+        shutil.copyfile(base, work)
+        runs = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            append_in_place(work, batch)
+            runs.append(time.perf_counter() - t0)
+        times["inplace"] = float(np.median(runs))
+        work.unlink()
+        # B: the store's shards (3 runs; the first links the stored file in as shard 0).
+        real = tmp / "real.h5"
+        os.link(base, real)
+        runs = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            append_store(real, batch)
+            runs.append(time.perf_counter() - t0)
+        times["shard"] = float(np.median(runs))
+        t0 = time.perf_counter()
+        assert ModelDB(real).info()["n_views"] == n + 3 * APPEND
+        open_s = time.perf_counter() - t0
+        shutil.rmtree(real.with_name(real.name + ".shards"))
+        real.unlink()
+        rows.append(f"| {n:,} | {size_gb:.2f} | {times['copy']:.2f} | {times['inplace']:.2f} | "
+                    f"{times['shard']:.2f} | {1e3 * open_s:.0f} |")
+        print(rows[-1], flush=True)
+        if n == SIZES[0]:
+            for strategy, label, t in (("append_in_place", "in place (A)", times["inplace"]),
+                                       ("append_store", "shard per batch (B, the store)", times["shard"])):
+                old, new, broken = _kill_trials(strategy, base, tmp, 1e3 * t)
+                kill_rows.append(f"| {label} | {KILLS} | {old} | {new} | {broken} |")
+                print(kill_rows[-1], flush=True)
+    return rows, kill_rows
+
+
+def _train_rows(tmp: Path) -> list[str]:
+    """``train --jobs 1`` and ``--jobs 2`` on the 134 real views of ``vfh_views`` (describe throughput)."""
+    from _common import DATA
+
+    from kinrec.recognize.training import train_database
+
+    rows = []
+    rates = {}
+    for jobs in (1, 2):
+        before = _load()
+        done = train_database(DATA / "vfh_views", tmp / f"train_{jobs}.h5", n_jobs=jobs)
+        rates[jobs] = done.views_added / done.describe_seconds
+        rows.append(f"| {jobs} | {done.views_added} | {done.describe_seconds:.1f} | {rates[jobs]:.1f} | "
+                    f"{rates[jobs] / rates[1]:.2f} | {before} |")
+        print(rows[-1], flush=True)
+    return rows
+
+
+def main() -> None:
+    seeds = load_reference_seeds(REFERENCE / "vfh_views")
+    gen = SyntheticViews(seeds, n_objects=N_OBJECTS, seed=1)
+    start_load = _load()
+    with tempfile.TemporaryDirectory(dir=os.environ.get("KINREC_SCALE_TMP")) as tmp_name:
+        tmp = Path(tmp_name)
+        libs = _compare_libraries(gen, tmp)
+        index_rows = _index_rows(gen, tmp)
+        append_rows, kill_rows = _append_rows(gen, tmp)
+        train_rows = _train_rows(tmp)
+    end_load = _load()
+    cfg = IndexConfig()
+    lines = [
+        "## Scale: approximate kNN and database growth",
+        "",
+        f"Synthetic databases from PCL's reference VFHs of the 8 `vfh_views` objects ({N_OBJECTS} synthetic "
+        "objects: real objects through smooth bin fields, views interpolated between turntable neighbours, "
+        "re-sampled as finite clouds; `kinrec.db.synthetic`). The index settings are `IndexConfig`'s "
+        f"defaults (M {cfg.m}, ef_construction {cfg.ef_construction}, ef_search {cfg.ef_search}, "
+        f"{cfg.candidates} Hellinger candidates re-ranked by exact chi-square), chosen on the "
+        f"{COMPARE_AT:,}-view set below; queries are new synthetic views. Machine load: {start_load} at "
+        f"the start, {end_load} at the end (other work was running: timings are upper bounds).",
+        "",
+        f"### Libraries ({COMPARE_AT:,} views, same HNSW settings, build with {BUILD_THREADS} threads)",
+        "",
+        "| library | recall@5 | query (ms) | build (s) | size (MiB) |",
+        "|---|---:|---:|---:|---:|",
+        *libs,
+        "",
+        f"### kinrec.db.index (hnswlib) by database size (build with {BUILD_THREADS} threads)",
+        "",
+        "recall@5: of the exact chi-square 5 nearest; query: index search + re-ranking, one thread, median "
+        "and p90; exact scan: `chi_square_many` + argsort per query.",
+        "",
+        "| views | recall@5 | query median (ms) | query p90 (ms) | exact scan (ms) | build (s) | index (MiB) |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
+        *index_rows,
+        "",
+        f"### Appending {APPEND:,} views (~22 kB each: every descriptor, 600-point clouds with normals)",
+        "",
+        "copy: the store below `SHARD_ABOVE_BYTES` and every write before (copy the file, append, fsync, "
+        "rename), one run; in place (A): HDF5 "
+        "resizable datasets extended in the file itself, median of 3; shard (B, what `ModelDB.append` does "
+        "above `SHARD_ABOVE_BYTES`): the batch written as a new shard file plus a rewritten small main file "
+        "of virtual datasets, median of 3 (the first links the stored file in as shard 0); open: "
+        "`ModelDB(path).info()` on the result (header checks over 1 + 3 shards).",
+        "",
+        "| stored views | file (GiB) | copy (s) | in place A (s) | shard B (s) | open B (ms) |",
+        "|---:|---:|---:|---:|---:|---:|",
+        *append_rows,
+        "",
+        f"SIGKILL at a random moment of an append of {APPEND:,} views to {SIZES[0]:,} (then the database "
+        "is read back as the store reads it):",
+        "",
+        "| strategy | kills | old version | new version | broken |",
+        "|---|---:|---:|---:|---:|",
+        *kill_rows,
+        "",
+        "### Training throughput (`train --jobs N`, the 134 real views of `vfh_views`)",
+        "",
+        "Views described per second (loading, normals, VFH, CRH, FPFH+hue, colour histograms); the load "
+        "average is the machine's before each run.",
+        "",
+        "| jobs | views | describe (s) | views/s | speed-up | load before |",
+        "|---:|---:|---:|---:|---:|---|",
+        *train_rows,
+    ]
+    markdown = "\n".join(lines)
+    print(markdown)
+    write_section("scale", markdown)
+
+
+if __name__ == "__main__":
+    main()
