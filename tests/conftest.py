@@ -49,3 +49,16 @@ def exactness_dirs() -> tuple[Path, Path]:
         return DATA, REFERENCE
     return CLONE_DATA / "data", CLONE_DATA / "reference"
 
+
+
+# Test files that load the OpenNI2 runtime into the test process. They run first: the runtime has been
+# seen to crash (SIGSEGV inside OpenNI2) when it is loaded after this process has started Dask worker
+# processes and SIGKILLed writer subprocesses, and a crash would end the whole run.
+_OPENNI_IN_PROCESS = {"test_openni.py", "test_capture.py"}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    first = [item for item in items if item.path.name in _OPENNI_IN_PROCESS]
+    if first:
+        rest = [item for item in items if item.path.name not in _OPENNI_IN_PROCESS]
+        items[:] = first + rest
