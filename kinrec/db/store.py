@@ -236,21 +236,21 @@ class ModelDB:
         ------
         DatabaseError
             the file exists and ``overwrite`` is False, or it exists and is not a kinrec
-            database (any schema; an empty file counts as none), or it cannot be written.
+            database (an empty file counts as none) or has a newer schema, or it cannot be written.
         """
         path = Path(path)
         if path.is_dir():
             raise DatabaseError("is a directory", path)
         if path.exists() and not overwrite:
             raise DatabaseError("already exists (remove it, or create with overwrite)", path)
-        if path.exists() and not _is_kinrec_file(path):
-            # Guard against `--db scene.pcd` and the like: overwrite only replaces a model database.
-            raise DatabaseError("exists and is not a kinrec model database; not overwriting it "
-                                "(delete it first if it should go)", path)
         _make_parent(path)
         db = cls.__new__(cls)
         db.path = path
         with db._write_lock():
+            if path.exists():
+                # `--db scene.pcd` and the like, or a newer kinrec's database: overwrite only
+                # replaces a model database this kinrec can write (a damaged one included).
+                db._replaceable_views(path)
             with db._writing(copy=False) as f:
                 _init_layout(f)
             shards.remove_unlisted(db._target(), None)  # an overwritten database's shards

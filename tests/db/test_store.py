@@ -124,10 +124,14 @@ def test_overwrite_replaces_only_a_model_database(tmp_path: Path, kind: str) -> 
     assert len(ModelDB.create(empty, overwrite=True).load()) == 0
 
 
-def test_overwrite_replaces_a_newer_schema(db_path: Path) -> None:
+def test_overwrite_refuses_a_newer_schema_but_replaces_an_older_one(db_path: Path) -> None:
     ModelDB.create(db_path)
     with h5py.File(db_path, "r+") as f:
         f.attrs["schema_version"] = np.int64(SCHEMA_VERSION + 1)
+    with pytest.raises(DatabaseError, match="newer than this kinrec writes"):
+        ModelDB.create(db_path, overwrite=True)
+    with h5py.File(db_path, "r+") as f:
+        f.attrs["schema_version"] = np.int64(1)
     assert ModelDB.create(db_path, overwrite=True).info()["schema_version"] == SCHEMA_VERSION
 
 

@@ -119,6 +119,7 @@ def test_a_newer_schema_is_refused_by_every_library_write(newer: Path, rng) -> N
         "append": lambda: db.append([make_view(rng, index=5)]),
         "set_stats": lambda: db.set_stats({"accept": 1.0}),
         "remove": lambda: db.remove("coke_can_1"),
+        "create overwrite": lambda: ModelDB.create(newer, overwrite=True),
         **{f"write_views {mode}": (lambda mode=mode: ModelDB.write_views(newer, [make_view(rng, index=6)],
                                                                          mode=mode))
            for mode in ("append", "new", "overwrite")},
