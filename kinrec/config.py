@@ -89,6 +89,10 @@ def apply_overrides(cfg: C, overrides: dict[str, Any], source: str = "command li
     return dataclasses.replace(cfg, **changes)  # type: ignore[type-var]
 
 
+CONFIG_LIMIT = 1 << 20
+"""Largest config file read (bytes): a real one is a few hundred."""
+
+
 def load_config(cls: type[C], path: Path | None = None, section: str | None = None,
                 overrides: dict[str, Any] | None = None, positive: tuple[str, ...] = ()) -> C:
     """``cls()`` with the TOML file's ``[section]`` table (or top level) and then ``overrides``.
@@ -98,7 +102,12 @@ def load_config(cls: type[C], path: Path | None = None, section: str | None = No
     cfg = cls()
     if path is not None:
         try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+            # Bounded read: a pipe (``--config <(...)``) or a device reports no size and could be endless.
+            with open(path, "rb") as f:
+                raw = f.read(CONFIG_LIMIT + 1)
+            if len(raw) > CONFIG_LIMIT:
+                raise InputError(f"is over {CONFIG_LIMIT} bytes; that is not a TOML config file", path)
+            data = tomllib.loads(raw.decode("utf-8"))
         except FileNotFoundError:
             raise InputError("config file not found", path) from None
         except IsADirectoryError:

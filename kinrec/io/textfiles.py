@@ -31,7 +31,12 @@ def read_text(path: str | Path, what: str, limit: int) -> str:
         size = path.stat().st_size
         if size > limit:
             raise InputError(f"{what} is {size} bytes; that is too large for a {what} (limit {limit})", path)
-        text = path.read_text(encoding="utf-8")
+        # Bounded read: a pipe (``--camera <(...)``) or a device reports size 0 and could be endless.
+        with open(path, "rb") as f:
+            raw = f.read(limit + 1)
+        if len(raw) > limit:
+            raise InputError(f"{what} is over {limit} bytes; that is too large for a {what}", path)
+        text = raw.decode("utf-8")
     except FileNotFoundError:
         raise InputError(f"{what} not found", path) from None
     except IsADirectoryError:

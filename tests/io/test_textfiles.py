@@ -57,3 +57,34 @@ def test_hostile_object_meta_gives_one_line(tmp_path, case):
     with pytest.raises(InputError) as info:
         read_object_meta(tmp_path)
     assert "object.json" in str(info.value) and "\n" not in str(info.value)
+
+
+def _fifo_fed(tmp_path, data: bytes):  # noqa: ANN001, ANN202
+    """A named pipe (what ``--camera <(...)`` hands over) with a thread writing ``data`` into it."""
+    import os
+    import threading
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+
+    def feed() -> None:
+        with open(fifo, "wb") as f:
+            try:
+                f.write(data)
+            except BrokenPipeError:  # the reader stopped at its limit
+                pass
+
+    thread = threading.Thread(target=feed, daemon=True)
+    thread.start()
+    return fifo, thread
+
+
+def test_a_pipe_is_read_and_an_endless_one_stops_at_the_limit(tmp_path) -> None:  # noqa: ANN001
+    fifo, thread = _fifo_fed(tmp_path, b"[1, 2]")
+    assert read_text(fifo, "camera file", 1000) == "[1, 2]"
+    thread.join(5)
+    fifo.unlink()
+    fifo, thread = _fifo_fed(tmp_path, b"[" + b" " * 1_000_000)  # a stat() of a pipe says size 0
+    with pytest.raises(InputError, match="over 1000 bytes"):
+        read_text(fifo, "camera file", 1000)
+    thread.join(5)
