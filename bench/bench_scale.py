@@ -32,7 +32,7 @@ import h5py
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import REFERENCE, median_p90, write_section  # noqa: E402
+from _common import REFERENCE, load_average, median_p90, write_section  # noqa: E402
 
 from kinrec.db import ModelDB  # noqa: E402
 from kinrec.db.index import HistogramIndex, IndexConfig, nearest  # noqa: E402
@@ -48,9 +48,7 @@ KILLS = 30
 CONFIG = IndexConfig(min_views=0, threads=BUILD_THREADS)
 
 
-def _load() -> str:
-    one, five, _ = os.getloadavg()
-    return f"load average {one:.1f} (5 min {five:.1f}) on {os.cpu_count()} cores"
+_load = load_average
 
 
 # -- 1. the index ------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, ROOT, machine, now  # noqa: E402
 
 ORDER = ["notes", "cli", "io", "segment", "render", "features", "db", "scale", "train", "recognize_views",
-         "recognize_scenes", "hough2d", "fused", "evaluate", "memory", "capture"]
+         "recognize_scenes", "hough2d", "stages", "fused", "evaluate", "memory", "capture"]
 
 
 def main() -> None:
