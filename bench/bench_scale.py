@@ -157,7 +157,7 @@ def _compare_libraries(gen: SyntheticViews, tmp: Path) -> list[str]:
 def _bulk_grow(path: Path, n_new: int, rng: np.random.Generator) -> None:
     """Extend a database file in place by ``n_new`` rows of random data (fast set-up of the stored
     part; the appends that are measured go through real ``ViewRecord``s)."""
-    from kinrec.db import DESCRIPTOR_SIZES
+    from kinrec.db import DESCRIPTOR_SIZES, store
 
     points = 600
     if n_new <= 0:
@@ -195,6 +195,7 @@ def _bulk_grow(path: Path, n_new: int, rng: np.random.Generator) -> None:
                 hi = min(points * n_new, lo + len(block))
                 ds[start + lo:start + hi] = block[:hi - lo]
         f.attrs["next_view_id"] = np.int64(n_old + n_new)
+        store._seal_text(f)  # the text columns' checksums, as every writer leaves them
 
 
 def _fsync(path: Path) -> None:

@@ -68,7 +68,9 @@ def entry_of(path: Path, name: str) -> dict[str, Any]:
         return {"file": name, "rows": int(s["views/view_id"].shape[0]),
                 "points": int(s["clouds/points"].shape[0]),
                 "descriptors": {k: int(ds.shape[1]) for k, ds in s["descriptors"].items()},
-                "normals": "normals" in s["clouds"]}
+                "normals": "normals" in s["clouds"],
+                # the shard's text checksums, checked through the main file's virtual columns
+                "sha256": {k: str(ds.attrs["sha256"]) for k, ds in s["views"].items() if "sha256" in ds.attrs}}
 
 
 def write_main(f: h5py.File, shards: list[dict[str, Any]], offsets: np.ndarray, folder: str) -> None:

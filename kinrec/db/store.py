@@ -108,10 +108,17 @@ def _resizable(group: h5py.Group, name: str, tail: tuple[int, ...], dtype: Any, 
 
 def _text_digest(ds: h5py.Dataset) -> str:
     """SHA-256 of a string dataset's values (each utf-8, NUL-terminated), for ``sha256`` attributes."""
-    h = hashlib.sha256()
-    for value in ds.asstr()[()].tolist() if ds.shape[0] else []:
-        h.update(value.encode("utf-8", "surrogatepass") + b"\0")
-    return h.hexdigest()
+    return _values_digest(ds[()] if ds.shape[0] else [])
+
+
+def _values_digest(values: Any) -> str:
+    """SHA-256 of stored string values (bytes, as h5py reads them), as ``_text_digest``."""
+    values = list(values)
+    if not values:
+        return hashlib.sha256().hexdigest()
+    # The stored bytes are the UTF-8 values: hash them joined in one call (a Python loop per row
+    # made every open of a 250,000-view database take a second per column).
+    return hashlib.sha256(b"\0".join(values) + b"\0").hexdigest()
 
 
 def _seal_text(f: h5py.File) -> None:
@@ -333,7 +340,10 @@ class ModelDB:
         return cls(path) if Path(path).exists() else cls.create(path)
 
     @contextlib.contextmanager
-    def _open_read(self) -> Iterator[h5py.File]:
+    def _open_read(self, verify_text: bool = True) -> Iterator[h5py.File]:
+        """The file, opened for reading after the header and structure checks. ``verify_text``
+        False: leave out re-hashing the stored text columns (an append, which neither reads nor
+        rewrites them, right after ``ModelDB(path)`` checked them)."""
         path = self.path
         if not path.exists():
             raise DatabaseError("no such model database (create one with `kinrec train`)", path)
@@ -350,14 +360,14 @@ class ModelDB:
         except OSError as exc:
             raise DatabaseError(f"cannot open as HDF5, truncated or corrupt ({_short(exc)})", path) from None
         try:
-            self._check_header(f)
+            self._check_header(f, verify_text)
             yield f
         except _CORRUPT as exc:
             raise DatabaseError(f"corrupt model database ({_short(exc)})", path) from None
         finally:
             f.close()
 
-    def _check_header(self, f: h5py.File) -> None:
+    def _check_header(self, f: h5py.File, verify_text: bool = True) -> None:
         fmt = f.attrs.get("format")
         if isinstance(fmt, bytes):
             fmt = fmt.decode("utf-8", "replace")
@@ -382,7 +392,7 @@ class ModelDB:
             if gone:
                 raise DatabaseError(f"corrupt model database (shard files missing from "
                                     f"{shards.shard_dir(self._target()).name}/: {gone[:3]})", self.path)
-        self._check_structure(f)
+        self._check_structure(f, listed, verify_text)
         n = f["views/view_id"].shape[0]
         lengths = {f"views/{k}": f[f"views/{k}"].shape[0] for k in f["views"]}
         lengths.update({f"descriptors/{k}": f[f"descriptors/{k}"].shape[0] for k in f["descriptors"]})
@@ -400,9 +410,11 @@ class ModelDB:
         if flat:
             raise DatabaseError(f"corrupt model database (descriptors {flat} are not 2-D)", self.path)
 
-    def _check_structure(self, f: h5py.File) -> None:
+    def _check_structure(self, f: h5py.File, listed: list[dict[str, Any]] | None = None,
+                         verify_text: bool = True) -> None:
         """Every dataset and attribute a reader needs, of the right kind and shape, and the text
-        checksums: a damaged file is reported when opened, not as a crash (or silently) later."""
+        checksums (of each shard's rows, for a sharded file): a damaged file is reported when
+        opened, not as a crash (or silently) later."""
         def corrupt(problem: str) -> DatabaseError:
             return DatabaseError(f"corrupt model database ({problem})", self.path)
 
@@ -434,8 +446,21 @@ class ModelDB:
             raise corrupt("/stats is not valid JSON") from None
         if not isinstance(stats, dict):
             raise corrupt(f"/stats holds a JSON {type(stats).__name__}, not an object")
+        if not verify_text:
+            return
         verified = set()
         for col in _TEXT_COLUMNS:
+            if listed is not None:  # virtual columns: each shard's rows against the shard's own hash
+                digests = [e.get("sha256", {}).get(col) for e in listed]
+                if all(digests):
+                    values, start = views[col][()], 0
+                    for e, digest in zip(listed, digests):
+                        if _values_digest(values[start:start + e["rows"]]) != digest:
+                            raise corrupt(f"/views/{col} of shard {e['file']} does not match its "
+                                          "checksum: the file is damaged")
+                        start += e["rows"]
+                    verified.add(col)
+                continue
             stored = views[col].attrs.get("sha256")
             if stored is not None:
                 if str(stored) != _text_digest(views[col]):
@@ -552,7 +577,7 @@ class ModelDB:
     def _sharded_or_large(self) -> bool:
         """Whether an append goes to a shard: the database is sharded already, or so large that
         copying it per append would cost more than ``SHARD_ABOVE_BYTES`` of writing."""
-        with self._open_read() as f:
+        with self._open_read(verify_text=False) as f:
             sharded = shards.manifest(f) is not None
         return sharded or self._target().stat().st_size >= SHARD_ABOVE_BYTES
 
@@ -565,7 +590,7 @@ class ModelDB:
         views). Returns the new view ids, the number of views stored and the stats stored."""
         target = self._target()
         stats_json = stats if stats is None or callable(stats) else _stats_json(stats)
-        with self._write_lock(), self._open_read() as f:
+        with self._write_lock(), self._open_read(verify_text=False) as f:
             listed = shards.manifest(f)
             self._check_labels(f, records)
             widths = {k: int(ds.shape[1]) for k, ds in f["descriptors"].items()}
@@ -599,6 +624,7 @@ class ModelDB:
                     _init_layout(g, created=str(attrs["created"]))
                     g.attrs["next_view_id"] = np.int64(next_id)
                     ids = self._append_into(g, records)
+                    _seal_text(g)
             entries.append(shards.entry_of(folder / name, name))
             counts = np.array([len(r.cloud) for r in records], np.int64)
             new_offsets = np.concatenate([offsets, offsets[-1] + np.cumsum(counts)])
@@ -692,12 +718,14 @@ class ModelDB:
 
     def _check_labels(self, f: h5py.File, records: list[ViewRecord]) -> None:
         """One object, one category and colour: refuse a record that contradicts the stored ones."""
-        names = f["views/name"].asstr()[()]
         known: dict[str, tuple[str, str]] = {}
-        if len(names):
-            cats, cols = f["views/category"].asstr()[()], f["views/color"].asstr()[()]
+        if f["views/name"].shape[0]:
+            # Each object's first row (what every later row must agree with), without a Python loop
+            # over the stored rows: a big database has few objects and many views.
+            names, first = np.unique(f["views/name"][()].astype(object), return_index=True)
+            cats, cols = f["views/category"][()][first], f["views/color"][()][first]
             for n, c, k in zip(names, cats, cols):
-                known.setdefault(n, (c, k))
+                known[n.decode()] = (c.decode(), k.decode())
         for r in records:
             label = known.setdefault(r.name, (r.category, r.color))
             if label != (r.category, r.color):

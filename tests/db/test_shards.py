@@ -179,3 +179,21 @@ def test_sigkill_at_random_moments_leaves_the_old_or_the_new_database(tmp_path: 
     ModelDB(path).append([make_view(rng, name="o0")])  # the next writer removes dead writers' files
     on_disk = {p.name for p in shard_dir(path).iterdir()}
     assert listed < on_disk and len(on_disk - listed) == 1
+
+
+@pytest.mark.parametrize("col", ["name", "meta"])
+def test_a_damaged_shard_text_column_is_a_corrupt_database(tmp_path: Path, rng, sharded, col) -> None:
+    """Each shard's text columns carry their own SHA-256 in the manifest, checked on every open
+    through the main file's virtual columns (a sharded file is checked as an inline one is)."""
+    from kinrec.errors import DatabaseError
+
+    path = tmp_path / "db.h5"
+    db = ModelDB.create(path)
+    for b in range(2):
+        db.append([make_view(rng, name=f"obj_{b}", index=i) for i in range(3)])
+    listed = manifest(h5py.File(path, "r"))
+    assert all(set(e["sha256"]) >= {"name", "meta"} for e in listed)
+    with h5py.File(shard_dir(path) / listed[1]["file"], "r+") as s:  # bit rot in the second shard
+        s[f"views/{col}"][1] = "obj_x" if col == "name" else '{"a": 1}'
+    with pytest.raises(DatabaseError, match=f"/views/{col} of shard {listed[1]['file']} does not match"):
+        ModelDB(path)
