@@ -216,11 +216,13 @@ def append_in_place(path: Path, records: list) -> None:
 
 def append_store(path: Path, records: list) -> None:
     """B, as the store does it (``kinrec.db.shards``): the batch as a new shard file, then the small
-    main file of virtual datasets replaced; forced on for any size here."""
+    main file of virtual datasets replaced; forced on for any size here. Through
+    ``ModelDB.write_views(mode="append")``, the call ``kinrec train --append`` makes (the lock, the
+    header and structure checks, the labels check, the shard, the main file)."""
     from kinrec.db import store
 
     store.SHARD_ABOVE_BYTES = 0
-    ModelDB(path).append(records)
+    ModelDB.write_views(path, records, mode="append")
 
 
 _CHILD = """
@@ -385,10 +387,12 @@ def main() -> None:
         "",
         "copy: the store below `SHARD_ABOVE_BYTES` and every write before (copy the file, append, fsync, "
         "rename), one run; in place (A): HDF5 "
-        "resizable datasets extended in the file itself, median of 3; shard (B, what `ModelDB.append` does "
-        "above `SHARD_ABOVE_BYTES`): the batch written as a new shard file plus a rewritten small main file "
-        "of virtual datasets, median of 3 (the first links the stored file in as shard 0); open: "
-        "`ModelDB(path).info()` on the result (header checks over 1 + 3 shards).",
+        "resizable datasets extended in the file itself, median of 3; shard (B, what the store does "
+        "above `SHARD_ABOVE_BYTES`): `ModelDB.write_views(mode=\"append\")`, the call of `kinrec train "
+        "--append` (lock, header and structure checks, labels, the batch as a new shard file, a rewritten "
+        "small main file of virtual datasets), median of 3 (the first links the stored file in as shard 0); "
+        "open: `ModelDB(path).info()` on the result (every check a reader makes, the text checksums of "
+        "each of the 1 + 3 shards included).",
         "",
         "| stored views | file (GiB) | copy (s) | in place A (s) | shard B (s) | open B (ms) |",
         "|---:|---:|---:|---:|---:|---:|",

@@ -438,7 +438,9 @@ class ModelDB:
         except (KeyError, TypeError, ValueError):
             raise corrupt("no valid next_view_id attribute") from None
         ids = views["view_id"][()]
-        if len(ids) and (int(ids.max()) >= next_id or len(np.unique(ids)) != len(ids)):
+        # Writers keep ids ascending (the cheap test); any other order must still be free of repeats.
+        if len(ids) and (int(ids.max()) >= next_id or not (
+                bool(np.all(ids[1:] > ids[:-1])) or len(np.unique(ids)) == len(ids))):
             raise corrupt("view ids are repeated or not below next_view_id")
         try:
             stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
@@ -722,10 +724,12 @@ class ModelDB:
         if f["views/name"].shape[0]:
             # Each object's first row (what every later row must agree with), without a Python loop
             # over the stored rows: a big database has few objects and many views.
-            names, first = np.unique(f["views/name"][()].astype(object), return_index=True)
-            cats, cols = f["views/category"][()][first], f["views/color"][()][first]
-            for n, c, k in zip(names, cats, cols):
-                known[n.decode()] = (c.decode(), k.decode())
+            names = f["views/name"][()].tolist()
+            first = dict(zip(reversed(names), range(len(names) - 1, -1, -1)))  # name -> its first row
+            rows = sorted(first.values())
+            cats, cols = f["views/category"][rows], f["views/color"][rows]
+            for row, c, k in zip(rows, cats, cols):
+                known[names[row].decode()] = (c.decode(), k.decode())
         for r in records:
             label = known.setdefault(r.name, (r.category, r.color))
             if label != (r.category, r.color):
