@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import random
 import shutil
@@ -32,7 +33,7 @@ import h5py
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import REFERENCE, load_average, median_p90, write_section  # noqa: E402
+from _common import REFERENCE, RESULTS, load_average, median_p90, now, write_section  # noqa: E402
 
 from kinrec.db import ModelDB  # noqa: E402
 from kinrec.db.index import HistogramIndex, IndexConfig, nearest  # noqa: E402
@@ -208,9 +209,12 @@ def _fsync(path: Path) -> None:
 
 def append_in_place(path: Path, records: list) -> None:
     """Prototype A: extend the resizable datasets of the file itself (no copy), flush, fsync."""
+    from kinrec.db import store
+
     db = ModelDB(path)
     with h5py.File(path, "r+") as f:
         db._append_into(f, records)
+        store._seal_text(f)  # the text columns' checksums cover the new rows (hashes every row)
     _fsync(path)
 
 
@@ -348,14 +352,35 @@ def _train_rows(tmp: Path) -> list[str]:
 def main() -> None:
     seeds = load_reference_seeds(REFERENCE / "vfh_views")
     gen = SyntheticViews(seeds, n_objects=N_OBJECTS, seed=1)
-    start_load = _load()
+    # Each part's rows are kept in results/scale_parts.json, so one part can be re-measured alone
+    # (KINREC_SCALE_PARTS=train, e.g. on a quiet machine) and the section re-assembled from all.
+    parts_file = RESULTS / "scale_parts.json"
+    parts = json.loads(parts_file.read_text()) if parts_file.exists() else {}
+    wanted = os.environ.get("KINREC_SCALE_PARTS", "index,append,train").split(",")
     with tempfile.TemporaryDirectory(dir=os.environ.get("KINREC_SCALE_TMP")) as tmp_name:
         tmp = Path(tmp_name)
-        libs = _compare_libraries(gen, tmp)
-        index_rows = _index_rows(gen, tmp)
-        append_rows, kill_rows = _append_rows(gen, tmp)
-        train_rows = _train_rows(tmp)
-    end_load = _load()
+        for part in wanted:
+            start = _load()
+            if part == "index":
+                rows = {"libs": _compare_libraries(gen, tmp), "index_rows": _index_rows(gen, tmp)}
+            elif part == "append":
+                append_rows, kill_rows = _append_rows(gen, tmp)
+                rows = {"append_rows": append_rows, "kill_rows": kill_rows}
+            elif part == "train":
+                rows = {"train_rows": _train_rows(tmp)}
+            else:
+                raise SystemExit(f"KINREC_SCALE_PARTS: unknown part {part!r} (index, append, train)")
+            parts[part] = {**rows, "load": f"{start} at the start, {_load()} at the end", "measured": now()}
+            parts_file.write_text(json.dumps(parts, indent=1))
+    missing = [p for p in ("index", "append", "train") if p not in parts]
+    if missing:
+        raise SystemExit(f"bench_scale: parts {missing} never measured (KINREC_SCALE_PARTS)")
+    libs, index_rows = parts["index"]["libs"], parts["index"]["index_rows"]
+    append_rows, kill_rows = parts["append"]["append_rows"], parts["append"]["kill_rows"]
+    train_rows = parts["train"]["train_rows"]
+
+    def measured(part: str) -> str:
+        return f"_This part measured {parts[part]['measured']}; machine load {parts[part]['load']}._"
     cfg = IndexConfig()
     lines = [
         "## Scale: approximate kNN and database growth",
@@ -365,8 +390,8 @@ def main() -> None:
         "re-sampled as finite clouds; `kinrec.db.synthetic`). The index settings are `IndexConfig`'s "
         f"defaults (M {cfg.m}, ef_construction {cfg.ef_construction}, ef_search {cfg.ef_search}, "
         f"{cfg.candidates} Hellinger candidates re-ranked by exact chi-square), chosen on the "
-        f"{COMPARE_AT:,}-view set below; queries are new synthetic views. Machine load: {start_load} at "
-        f"the start, {end_load} at the end (other work was running: timings are upper bounds).",
+        f"{COMPARE_AT:,}-view set below; queries are new synthetic views. Each part below gives its date "
+        "and the machine's load while it ran.",
         "",
         f"### Libraries ({COMPARE_AT:,} views, same HNSW settings, build with {BUILD_THREADS} threads)",
         "",
@@ -382,6 +407,8 @@ def main() -> None:
         "| views | recall@5 | query median (ms) | query p90 (ms) | exact scan (ms) | build (s) | index (MiB) |",
         "|---:|---:|---:|---:|---:|---:|---:|",
         *index_rows,
+        "",
+        measured("index"),
         "",
         f"### Appending {APPEND:,} views (~22 kB each: every descriptor, 600-point clouds with normals)",
         "",
@@ -399,11 +426,15 @@ def main() -> None:
         *append_rows,
         "",
         f"SIGKILL at a random moment of an append of {APPEND:,} views to {SIZES[0]:,} (then the database "
-        "is read back as the store reads it):",
+        "is read back as the store reads it; broken: it no longer opens — for A that is mostly a kill between "
+        "extending the rows and re-hashing the text columns, which the open then reports as damage, so A "
+        "would need a journal; B never rewrites what is stored):",
         "",
         "| strategy | kills | old version | new version | broken |",
         "|---|---:|---:|---:|---:|",
         *kill_rows,
+        "",
+        measured("append"),
         "",
         "### Training throughput (`train --jobs N`, the 134 real views of `vfh_views`)",
         "",
@@ -413,6 +444,8 @@ def main() -> None:
         "| jobs | views | describe (s) | views/s | speed-up | load before |",
         "|---:|---:|---:|---:|---:|---|",
         *train_rows,
+        "",
+        measured("train"),
     ]
     markdown = "\n".join(lines)
     print(markdown)
