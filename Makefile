@@ -35,6 +35,7 @@ demo: $(STAMP)
 	$(BIN)/kinrec recognize build/render_demo/scene/scene_000.pcd --db models/render_demo.h5
 
 bench: $(STAMP)
+	$(BIN)/pip install -q -e '.[test,bench]'
 	$(BIN)/python bench/run_all.py
 
 # Not part of `make test`: atheris over the PCD, RGB-D pair, camera and ground-truth readers, each for
