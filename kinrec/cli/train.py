@@ -50,6 +50,11 @@ def command(
     mesh: list[str] = typer.Option([], "--mesh", help="Render views of this mesh file or built-in model "
                                    "(box, can, mug, bowl, bottle, book) into DATASET first; repeatable."),
     mesh_views: int = typer.Option(80, "--mesh-views", help="Views rendered per --mesh (kinrec render --views)."),
+    methods: str | None = typer.Option(None, "--methods", help="Train for these --method names only, "
+                                       "comma-separated (e.g. vfh,fpfh-hue): store only the descriptors "
+                                       "they need and run only their calibrations (the fused combiner "
+                                       "only with fused); with --append, also those the database was "
+                                       "trained for. Default: every method."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary line."),
     depth_scale: float | None = depth_scale_option(),
     intrinsics: str | None = intrinsics_option(),
@@ -59,8 +64,10 @@ def command(
     apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.config import load_config
     from kinrec.recognize.config import DescribeConfig
+    from kinrec.recognize.registry import parse_methods
     from kinrec.recognize.training import train_database
 
+    chosen = parse_methods(methods)  # an unknown name fails before anything is read or rendered
     if binning not in ("paper", "pcl"):
         raise InputError(f"--binning must be paper or pcl, not {binning!r}")
     if normals not in ("estimate", "file"):
@@ -82,14 +89,15 @@ def command(
                               use_file_normals=normals == "file",
                               on_jobs=lambda n: bar.update(task, total=n),
                               progress=lambda k: bar.advance(task, k), scheduler=scheduler,
-                              overwrite=overwrite)
+                              overwrite=overwrite, methods=chosen)
     skipped = done.skipped
     summary = {"db": str(db), "views_added": done.views_added, "views_total": done.views_total,
                "objects": done.objects, "skipped": len(skipped),
                "skipped_reasons": _reasons(skipped), "seconds": round(done.seconds, 3),
                "views_per_second": round(done.views_added / max(done.describe_seconds, 1e-9), 1),
                "thresholds": {k: v for k, v in done.stats.items() if isinstance(v, float)},
-               "views_replaced": done.replaced}
+               "views_replaced": done.replaced,
+               "methods": list(done.methods) if done.methods is not None else "all"}
     if json_out:
         emit_json(summary)
         return
@@ -99,7 +107,8 @@ def command(
         note(f"skipped {path}: {reason}")
     if len(skipped) > 10:
         note(f"... and {len(skipped) - 10} more skipped")
-    console.print(f"[bold green]trained[/] {done.views_added} views of {done.objects} objects into {db} "
+    scope = f" for {','.join(done.methods)}" if done.methods is not None else ""
+    console.print(f"[bold green]trained[/] {done.views_added} views of {done.objects} objects into {db}{scope} "
                   f"in {done.seconds:.1f} s ({summary['views_per_second']} views/s); "
                   f"{len(skipped)} skipped" + (f" ({_reason_text(skipped)})" if skipped else ""))
 

@@ -251,13 +251,17 @@ def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: n
 
 def describe_view(frame: Frame, *, name: str, category: str = "", color: str = "", source: str = "",
                   config: DescribeConfig | None = None, use_file_normals: bool = False,
-                  table: np.ndarray | None = None, meta: dict[str, str] | None = None) -> ViewRecord:
-    """A database row for one training view: ``frame`` holds one object's points (NaNs are dropped)."""
+                  table: np.ndarray | None = None, meta: dict[str, str] | None = None,
+                  keys: Iterable[str] | None = None) -> ViewRecord:
+    """A database row for one training view: ``frame`` holds one object's points (NaNs are dropped).
+
+    ``keys``: store only these descriptors (and those they need), e.g. the ``Method.descriptors``
+    of the methods ``kinrec train --methods`` names; None: every registered descriptor."""
     frame = frame.dropna()
     src = source or str(frame.source or "")
     normals = frame.normals if use_file_normals else None
     d = describe_points(frame.points, frame.colors, normals=normals, table=table, config=config, source=src,
-                        frame=frame)  # the view itself: image descriptors rasterise it
+                        frame=frame, keys=keys)  # the view itself: image descriptors rasterise it
     return ViewRecord(
         name=name, category=category or name, color=color, descriptors=d.descriptors, cloud=d.cloud,
         cloud_normals=d.cloud_normals, centroid=d.centroid, size=d.size, n_points=len(d.points),

@@ -27,8 +27,8 @@ from kinrec.recognize.verification import SceneDepth
 from kinrec.segment.config import SegmentConfig
 
 __all__ = ["DEFAULT_METHOD", "Calibration", "Method", "MethodConfigs", "Pipeline", "SceneContext",
-           "calibrate_all", "get_method", "load_method_configs", "method_names", "methods", "register",
-           "unregister"]
+           "TRAINED_METHODS", "calibrate_all", "get_method", "load_method_configs", "method_descriptors",
+           "method_names", "methods", "parse_methods", "register", "unregister"]
 
 Calibration = dict[str, Any]
 """Figures stored in the database's ``/stats`` (floats, or nested JSON-able per-object figures)."""
@@ -89,11 +89,28 @@ class Method:
         return load_config(self.config, path, self.table, overrides)
 
     def check_models(self, models: ModelViews, source: str | Path | None = None) -> None:
-        """InputError when ``models`` lacks a descriptor this method needs."""
+        """InputError when ``models`` lacks a descriptor this method needs, or - for a method
+        calibrated at training - was trained (``kinrec train --methods``) without this method."""
         missing = [k for k in self.descriptors if k not in models.descriptors]
+        trained = models.stats.get(TRAINED_METHODS)
         if missing:
             raise InputError(f"the database has no {', '.join(missing)} descriptors, which --method "
-                             f"{self.name} needs; re-train it", source)
+                             f"{self.name} needs; re-train it with {_retrain_hint(trained, self.name)}", source)
+        if self.calibrate is not None and isinstance(trained, list) and self.name not in trained:
+            raise InputError(f"the database was trained for --methods {','.join(trained)}, without the "
+                             f"calibration of --method {self.name}; re-train it with "
+                             f"{_retrain_hint(trained, self.name)}", source)
+
+
+TRAINED_METHODS = "trained_methods"
+"""``/stats`` key: the methods ``kinrec train --methods`` described and calibrated the database for
+(absent in databases trained for every method before the option existed)."""
+
+
+def _retrain_hint(trained: object, name: str) -> str:
+    """``kinrec train --methods ...`` adding ``name`` to the methods a database was trained for."""
+    names = [str(n) for n in trained] if isinstance(trained, list) else []
+    return f"`kinrec train --methods {','.join(dict.fromkeys([*names, name]))}`"
 
 
 _METHODS: dict[str, Method] = {}
@@ -128,6 +145,32 @@ def get_method(name: str) -> Method:
         return _METHODS[name]
     except KeyError:
         raise InputError(f"unknown method {name!r}; choose one of {', '.join(method_names())}") from None
+
+
+def parse_methods(text: str | Iterable[str] | None) -> tuple[str, ...] | None:
+    """Method names from ``--methods vfh,fpfh-hue`` (comma-separated, or already a list), each
+    checked against the registry, in the registry's order; None (or "" / "all") for every method.
+
+    Raises:
+        InputError: an unknown name (listing the registered ones).
+    """
+    if text is None:
+        return None
+    parts = text.split(",") if isinstance(text, str) else list(text)
+    names = [p.strip() for p in parts if p.strip()]
+    if not names or names == ["all"]:
+        return None
+    for n in names:
+        get_method(n)
+    return tuple(n for n in method_names() if n in names)
+
+
+def method_descriptors(names: Iterable[str] | None = None) -> tuple[str, ...] | None:
+    """The database descriptor keys methods ``names`` need (``Method.descriptors``, in first-use
+    order); None for every method (``names`` None: every registered descriptor)."""
+    if names is None:
+        return None
+    return tuple(dict.fromkeys(k for n in names for k in get_method(n).descriptors))
 
 
 def calibrate_all(models: ModelViews, names: Iterable[str] | None = None) -> Calibration:

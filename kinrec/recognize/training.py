@@ -35,7 +35,7 @@ from kinrec.recognize.calibration import names_and_descriptors
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import describe_view
 from kinrec.recognize.parallel import open_executor
-from kinrec.recognize.registry import calibrate_all
+from kinrec.recognize.registry import TRAINED_METHODS, calibrate_all, method_descriptors
 from kinrec.segment.geometry import fit_plane
 from kinrec.segment.types import Segmentation
 from kinrec.workers import die_with_parent
@@ -150,8 +150,10 @@ def object_of_job(job: ViewJob, frame: Frame) -> tuple[Frame, np.ndarray | None]
     return frame.dropna(), None
 
 
-def describe_job(job: ViewJob, config: DescribeConfig, use_file_normals: bool = False) -> ViewRecord:
-    """Load and describe one view (runs in a worker process)."""
+def describe_job(job: ViewJob, config: DescribeConfig, use_file_normals: bool = False,
+                 keys: tuple[str, ...] | None = None) -> ViewRecord:
+    """Load and describe one view (runs in a worker process); ``keys``: only these descriptors
+    (``describe_view``)."""
     from kinrec.io import load_frame
 
     frame = load_frame(job.path)
@@ -159,7 +161,7 @@ def describe_job(job: ViewJob, config: DescribeConfig, use_file_normals: bool = 
     return describe_view(obj, name=job.name, category=job.category, color=job.color,
                          source=str(job.path) + _source_suffix(job),
                          config=config, use_file_normals=use_file_normals, table=table,
-                         meta=dict(job.meta))
+                         meta=dict(job.meta), keys=keys)
 
 
 def _source_suffix(job: ViewJob) -> str:
@@ -174,10 +176,11 @@ def _source_suffix(job: ViewJob) -> str:
     return ""
 
 
-def _describe_safe(args: tuple[ViewJob, DescribeConfig, bool]) -> ViewRecord | tuple[str, str]:
-    job, cfg, file_normals = args
+def _describe_safe(args: tuple[ViewJob, DescribeConfig, bool, tuple[str, ...] | None]
+                   ) -> ViewRecord | tuple[str, str]:
+    job, cfg, file_normals, keys = args
     try:
-        return describe_job(job, cfg, file_normals)
+        return describe_job(job, cfg, file_normals, keys)
     except InputError as exc:
         return (str(job.path), exc.message)
 
@@ -185,13 +188,17 @@ def _describe_safe(args: tuple[ViewJob, DescribeConfig, bool]) -> ViewRecord | t
 def describe_jobs(jobs: list[ViewJob], config: DescribeConfig | None = None, *, n_jobs: int = 1,
                   use_file_normals: bool = False,
                   progress: Callable[[int], None] | None = None,
-                  scheduler: str | None = None) -> TrainResult:
+                  scheduler: str | None = None, keys: Iterable[str] | None = None) -> TrainResult:
     """Describe every job (in ``n_jobs`` processes, or on the Dask cluster at ``scheduler``; see
     ``kinrec.recognize.parallel``); unreadable views are skipped with their reason. Records come
-    back in job order wherever they were made, so every way gives the same database."""
+    back in job order wherever they were made, so every way gives the same database.
+
+    ``keys``: store only these descriptor keys (``method_descriptors`` of the methods trained
+    for); None: every registered descriptor."""
     cfg = config or DescribeConfig()
     out = TrainResult(records=[])
-    args = [(j, cfg, use_file_normals) for j in jobs]
+    wanted = None if keys is None else tuple(keys)
+    args = [(j, cfg, use_file_normals, wanted) for j in jobs]
     local = 1 if len(jobs) < 8 else n_jobs
     # a killed `train --jobs` leaves no local workers behind (a cluster's workers are its own)
     with open_executor(local, scheduler, initializer=None if scheduler else die_with_parent) as (executor, _):
@@ -312,16 +319,24 @@ class TrainSummary:
     describe_seconds: float
     stats: dict
     replaced: int = 0  # views of the database an overwrite replaced (-1: it was damaged)
+    methods: tuple[str, ...] | None = None  # the methods described and calibrated for (None: every one)
 
 
 def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None = None, append: bool = False,
                    groundtruth: Path | None = None, n_jobs: int = 0, use_file_normals: bool = False,
                    progress: Callable[[int], None] | None = None,
                    on_jobs: Callable[[int], None] | None = None, scheduler: str | None = None,
-                   overwrite: bool = False) -> TrainSummary:
+                   overwrite: bool = False, methods: Iterable[str] | None = None) -> TrainSummary:
     """Describe every view of ``dataset`` (``find_view_jobs``), calibrate every registered method on
     the whole model set (old + new views with ``append``) and write views and thresholds to ``db``
     in one atomic step.
+
+    methods: train for these ``--method`` names only (``registry.parse_methods``): store only the
+    descriptor keys they need (``Method.descriptors``), run only their calibrations (the ``fused``
+    combiner is fitted only when ``fused`` is among them) and record them under the ``/stats`` key
+    ``trained_methods``, so that recognising with another method says what to re-train with. None:
+    every registered method. With ``append``, the methods the database was trained for are kept
+    (its new views get the same keys as the old ones).
 
     n_jobs: worker processes (0: one per core, at most 4); progress(k): k more views described;
     on_jobs(n): called once with the number of views found, before describing; scheduler: describe
@@ -336,24 +351,51 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
     mode = "append" if append else "overwrite" if overwrite else "new"
     if mode == "new" and db.exists() and not db.is_dir() and db.stat().st_size > 0:
         raise DatabaseError("already exists (use --append to add to it, or --overwrite to replace it)", db)
+    names = _methods_to_train(db, methods, append)
     t0 = time.perf_counter()
     view_jobs, skipped = find_view_jobs(dataset, groundtruth)
     if on_jobs is not None:
         on_jobs(len(view_jobs))
     result = describe_jobs(view_jobs, cfg, n_jobs=n_jobs or default_jobs(), use_file_normals=use_file_normals,
-                           progress=progress, scheduler=scheduler)
+                           progress=progress, scheduler=scheduler, keys=method_descriptors(names))
     skipped = skipped + result.skipped
     if not result.records:
         raise InputError(f"none of the {len(view_jobs)} views could be described "
                          f"(first problem: {skipped[0][1] if skipped else 'unknown'})", dataset)
     t_describe = time.perf_counter() - t0
     # Create-or-append, calibration and write under one lock: calibrated on exactly what is stored.
-    written = ModelDB.write_views(db, result.records, mode=mode,
-                                  stats=lambda stored: calibration_stats(_calibration_views(stored), cfg))
+
+    def stats(stored: ModelViews) -> dict:
+        out = calibration_stats(_calibration_views(stored), cfg, names)
+        if names is not None:
+            out[TRAINED_METHODS] = list(names)
+        return out
+
+    written = ModelDB.write_views(db, result.records, mode=mode, stats=stats)
     return TrainSummary(db=db, views_added=len(result.records), views_total=written.n_views,
                         objects=len(written.db.list_objects()), skipped=skipped,
                         seconds=time.perf_counter() - t0, describe_seconds=t_describe, stats=written.stats,
-                        replaced=written.replaced)
+                        replaced=written.replaced, methods=names)
+
+
+def _methods_to_train(db: Path, methods: Iterable[str] | None, append: bool) -> tuple[str, ...] | None:
+    """The methods a training run describes and calibrates for: ``methods`` (None: every one),
+    with ``append`` joined by those the existing database was trained for (every one when it
+    records none: it was trained before ``--methods``)."""
+    from kinrec.db import ModelDB
+    from kinrec.recognize.registry import get_method, method_names
+
+    if methods is None:
+        return None
+    names = list(dict.fromkeys(methods))
+    for n in names:
+        get_method(n)  # InputError for an unknown name
+    if append and db.exists() and not db.is_dir() and db.stat().st_size > 0:
+        before = ModelDB(db).stats.get(TRAINED_METHODS)
+        if not isinstance(before, list):
+            return None
+        names += [str(n) for n in before]
+    return tuple(n for n in method_names() if n in names)  # a method no longer registered drops out
 
 
 def _calibration_views(stored: ModelViews) -> ModelViews:
