@@ -194,12 +194,19 @@ faster (11 ms instead of 45 ms CPU for 400 descriptors) for fewer exact nearest 
 (measured on mosd/learn objects; brute-force Hamming takes 86 ms)."""
 
 
+_SEARCH = {"checks": 50}
+"""FLANN search parameters of a database index (OpenCV's matching tutorial)."""
+
+
 @dataclass(frozen=True)
 class KeypointIndex:
     """All database views' descriptors in one trained matcher (built once, by ``keypoint_index``).
 
-    kind: "sift" or "orb"; matcher: the trained ``cv2.FlannBasedMatcher`` (SIFT: randomised kd-trees;
-    ORB: multi-probe LSH in Hamming distance, ``LSH``);
+    kind: "sift" or "orb"; matcher: the built ``cv2.flann_Index`` over ``train`` (SIFT: randomised
+    kd-trees; ORB: multi-probe LSH in Hamming distance, ``LSH``), None when there are no descriptors.
+    It is the index ``cv2.FlannBasedMatcher`` builds and searches, with the same parameters, queried
+    directly so that neighbours come back as arrays instead of one Python ``DMatch`` each (2 ms of a
+    400-descriptor query);
     view_of: (N,) int32 the view of each stacked descriptor; local: (N,) int32 its index within the
     view; group_of_view: (V,) int32 the object (e.g. name code) of each view; xy: the (K_v, 2)
     float32 keypoints of each view.
@@ -231,16 +238,9 @@ def keypoint_index(views: list[tuple[np.ndarray, np.ndarray]], groups: np.ndarra
     train = np.ascontiguousarray(np.concatenate(descs) if descs else np.zeros((0, size), dtype))
     view_of = np.repeat(np.arange(len(descs), dtype=np.int32), counts)
     local = (np.arange(len(train)) - np.repeat(np.cumsum(counts) - counts, counts)).astype(np.int32)
-    if kind == "sift":
-        matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 5}, {"checks": 50})
-        if len(train):
-            matcher.add([train])
-            matcher.train()
-    else:
-        matcher = cv2.FlannBasedMatcher(dict(LSH), {"checks": 50})
-        if len(train):
-            matcher.add([train])
-            matcher.train()
+    params = {"algorithm": 1, "trees": 5} if kind == "sift" else dict(LSH)  # 1: FLANN_INDEX_KDTREE
+    # LSH: Hamming distance (OpenCV's flann picks it for the LSH algorithm, as the matcher does)
+    matcher = cv2.flann_Index(train, params) if len(train) else None
     return KeypointIndex(kind=kind, matcher=matcher, train=train, view_of=view_of, local=local,
                          group_of_view=np.asarray(groups, np.int32).ravel(),
                          xy=tuple(np.asarray(xy, np.float32).reshape(-1, 2) for xy, _ in views))
@@ -267,13 +267,14 @@ def index_matches(index: KeypointIndex, query: np.ndarray, *, ratio: float = RAT
     if len(query) == 0 or len(index.train) < 2:
         return np.zeros((0, 3), np.int32)
     k = int(min(max(neighbours, 2), len(index.train)))
-    rows = index.matcher.knnMatch(query, k=k)
-    idx = np.full((len(query), k), -1, np.int64)
-    dist = np.full((len(query), k), np.inf, np.float64)
-    for q, row in enumerate(rows):
-        for j, m in enumerate(row[:k]):
-            idx[q, j], dist[q, j] = m.trainIdx, m.distance
-    found = idx >= 0
+    found_idx, found_dist = index.matcher.knnSearch(query, k, params=dict(_SEARCH))
+    idx = np.asarray(found_idx, np.int64).reshape(len(query), k)
+    found = idx >= 0  # LSH leaves a slot -1 when fewer than k descriptors share the query's buckets
+    dist = np.asarray(found_dist).reshape(len(query), k)
+    if index.kind == "sift":
+        dist = np.sqrt(dist, dtype=np.float32)  # FLANN's L2 is squared; the matcher's DMatch gives sqrtf
+    dist = dist.astype(np.float64)
+    dist[~found] = np.inf
     group = np.where(found, index.group_of_view[index.view_of[np.where(found, idx, 0)]], -1)
     other = found & (group != group[:, :1])
     other[:, 0] = False

@@ -96,3 +96,53 @@ def test_orb_index_finds_the_same_view():
     index = keypoint_index([(xy, desc), (rng.random((400, 2)).astype(np.float32), noise)], np.array([0, 1]), "orb")
     m = index_matches(index, desc)
     assert len(m) > 0.8 * len(desc) and (m[:, 1] == 0).all() and (m[:, 2] == m[:, 0]).all()
+
+
+_NEIGHBOURS_SCRIPT = """
+import sys
+import numpy as np
+kind, how = sys.argv[1], sys.argv[2]
+rng = np.random.default_rng(5)
+if kind == "orb":
+    base = rng.integers(0, 256, (300, 32), dtype=np.uint8)
+    flip = rng.integers(0, 2, (3000, 32), dtype=np.uint8) << rng.integers(0, 8, (3000, 32), dtype=np.uint8)
+    train = np.repeat(base, 10, axis=0) ^ (flip * (rng.random((3000, 32)) < 0.1))
+    query = base[:200] ^ (flip[:200] * (rng.random((200, 32)) < 0.1))
+else:
+    base = rng.random((300, 128)).astype(np.float32)
+    train = np.repeat(base, 10, axis=0) + 0.05 * rng.random((3000, 128)).astype(np.float32)
+    query = base[:200] + 0.05 * rng.random((200, 128)).astype(np.float32)
+train, query = np.ascontiguousarray(train), np.ascontiguousarray(query)
+if how == "matcher":  # what kinrec's index did before: the matcher, one DMatch per neighbour
+    import cv2
+    from kinrec.features._keypoints import LSH
+    params = dict(LSH) if kind == "orb" else {"algorithm": 1, "trees": 5}
+    matcher = cv2.FlannBasedMatcher(params, {"checks": 50})
+    matcher.add([train])
+    matcher.train()
+    rows = [[(m.trainIdx, m.distance) for m in row] for row in matcher.knnMatch(query, k=8)]
+else:
+    from kinrec.features import keypoint_index
+    from kinrec.features._keypoints import _SEARCH
+    index = keypoint_index([(np.zeros((len(train), 2), np.float32), train)], np.zeros(1, int), kind)
+    idx, dist = index.matcher.knnSearch(query, 8, params=dict(_SEARCH))
+    dist = np.sqrt(dist, dtype=np.float32) if kind == "sift" else dist
+    rows = [[(int(i), float(d)) for i, d in zip(ri, rd) if i >= 0] for ri, rd in zip(idx, dist)]
+print(repr(rows))
+"""
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_database_index_finds_the_neighbours_and_distances_of_opencvs_matcher(kind, tmp_path):
+    """``keypoint_index`` searches FLANN directly (arrays, not one DMatch per neighbour): the same
+    index with the same parameters. FLANN's trees and hash tables are randomised by the C library's
+    generator, so each side builds its index first thing in a fresh process (same seed)."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "neighbours.py"
+    script.write_text(_NEIGHBOURS_SCRIPT)
+    out = [subprocess.run([sys.executable, str(script), kind, how], capture_output=True, text=True, check=True,
+                          timeout=120).stdout for how in ("matcher", "index")]
+    assert out[0] == out[1]
+    assert out[0].count("(") > 200 * 4  # neighbours were found (not two empty lists)
