@@ -11,6 +11,7 @@ itself lives as pure functions in ``kinrec.features``.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -200,7 +201,8 @@ def reduce_points(frame: Frame, max_points: int) -> tuple[Frame, float | None]:
 def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: np.ndarray | None = None,
                     table: np.ndarray | None = None, config: DescribeConfig | None = None,
                     source: str = "", frame: Frame | None = None,
-                    mask: np.ndarray | None = None, keys: Iterable[str] | None = None) -> ObjectDescription:
+                    mask: np.ndarray | None = None, keys: Iterable[str] | None = None,
+                    timings: dict[str, float] | None = None) -> ObjectDescription:
     """Describe an object given as (N, 3) float32 points (NaN-free) and optional (N, 3) uint8 colours.
 
     ``normals``: use these (N, 3) instead of estimating them (e.g. a PCD's own normals).
@@ -209,6 +211,8 @@ def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: n
     ``frame``, ``mask``: the whole frame and the object's (H, W) pixels, for image descriptors.
     ``keys``: compute only these descriptors (and those they need), e.g. a method's
     ``Method.descriptors`` for a query; None (training): every registered descriptor.
+    ``timings``: when given, each computed descriptor's CPU seconds (``time.process_time``) are
+    added to it under its key (the benches' per-descriptor breakdown).
     """
     cfg = config or DescribeConfig()
     points = np.ascontiguousarray(points, dtype=np.float32)
@@ -237,7 +241,10 @@ def describe_points(points: np.ndarray, colors: np.ndarray | None, *, normals: n
     wanted = None if keys is None else _with_needs(keys)
     for key, function in _DESCRIPTORS.items():
         if wanted is None or key in wanted:
+            t0 = time.process_time()
             desc[key] = function(view)
+            if timings is not None:
+                timings[key] = timings.get(key, 0.0) + time.process_time() - t0
     cloud, cloud_normals = voxel_downsample(points, normals, cfg.voxel)
     colors = None if colors is None or len(colors) != len(points) else colors
     on_table = table is not None
