@@ -17,7 +17,12 @@ from _common import DATA, REFERENCE, median_p90, need_shared, write_section  # n
 from kinrec.evaluate.metrics import roc_auc  # noqa: E402
 from kinrec.io import load_frame  # noqa: E402
 from kinrec.recognize import make_recognizer  # noqa: E402
+from kinrec.recognize.registry import method_descriptors  # noqa: E402
 from kinrec.recognize.training import ViewJob, build_models, describe_jobs  # noqa: E402
+
+TRAINED_FOR = ("vfh", "fpfh-hue")
+"""The methods this section scores: training describes their keys only (``kinrec train --methods
+vfh,fpfh-hue``), the work training did on 2026-12-15; every method's cost is in the train section."""
 
 
 def object_views(jobs: list[ViewJob]) -> dict[str, bool]:
@@ -40,8 +45,8 @@ def distractor_neighbours(train: list[ViewJob], test: list[ViewJob], own: dict[s
     median distance to it. Evidence that these labels cannot be learned from shape."""
     from kinrec.features import chi_square_many
 
-    tr = describe_jobs(train, n_jobs=2).records
-    te = describe_jobs([j for j in test if not own[str(j.path)]], n_jobs=2).records
+    tr = describe_jobs(train, n_jobs=2, keys=("vfh",)).records
+    te = describe_jobs([j for j in test if not own[str(j.path)]], n_jobs=2, keys=("vfh",)).records
     h_train = np.stack([r.descriptors["vfh"] for r in tr])
     other_folder = same_folder = 0
     dists = []
@@ -68,9 +73,9 @@ def run(method: str = "vfh", held_out: tuple[str, ...] = ()) -> dict:
     train, test = split_views()
     train = [j for j in train if j.name not in held_out]
     t0 = time.perf_counter()
-    trained = describe_jobs(train, n_jobs=2)
+    trained = describe_jobs(train, n_jobs=2, keys=method_descriptors(TRAINED_FOR))
     t_train = time.perf_counter() - t0
-    models = build_models(trained.records)
+    models = build_models(trained.records, methods=(method,))
     rec = make_recognizer(method, models)
     frames = [(j, load_frame(j.path)) for j in test]
     rec.recognize(frames[0][1], segment=False)  # warm-up (imports, first-call costs)
@@ -147,7 +152,8 @@ def main() -> None:
         f"| `fpfh-hue` top-1 accuracy (blue channel is noise on this set) | {figures['acc_fh']:.3f} | — |",
         f"| time per pre-segmented view (load excluded), median / p90 | {med:.1f} / {p90:.1f} ms | "
         f"median {pcl_ms['ms_view']['median']:.0f} / p90 {pcl_ms['ms_view']['p90']:.0f} ms |",
-        f"| training throughput (2 processes: load, voxel, normals, descriptors) | "
+        f"| training throughput (2 processes: load, voxel, normals, the descriptors of "
+        f"`--methods {','.join(TRAINED_FOR)}`; every method: the training speed section) | "
         f"{closed['views_per_s']:.0f} views/s | {1000 / pcl['ms_train_per_view']:.0f} views/s |",
     ]
     write_section("recognize_views", "\n".join(lines))
