@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import DATA, RESULTS, median_p90, need_shared, write_section  # noqa: E402
+from _common import DATA, RESULTS, machine, median_p90, need_shared, now, write_section  # noqa: E402
 
 from kinrec.features import (  # noqa: E402
     HIGHER_IS_BETTER,
@@ -269,6 +269,38 @@ def alpha_plot(acc_by_alpha: dict[float, dict[str, float]], path: Path) -> Path:
     return path
 
 
+def speed_lines(samples: list[Sample]) -> list[str]:
+    """The speed paragraph and table of the section (``speed``), with the load average."""
+    load = os.getloadavg()[0]
+    sp = speed(samples)
+    targets = {"hough": 10.0, "color-hist": 2.0, "orb": 20.0, "sift": float("nan")}
+    lines = ["", "Speed per object against a 100-view database (from mask and pixels to the best view, the "
+              "keypoint index built once per pipeline; the fastest of 3-5 calls per object, median and p90 "
+              f"over {len(samples) - 100} objects; ms; wall and process CPU time; load average {load:.1f} on "
+              f"{os.cpu_count()} cores, shared with other jobs, when it began):", "",
+              "| method | wall median | wall p90 | CPU median | CPU p90 | target |", "|---|---|---|---|---|---|"]
+    lines += [f"| {k} | {sp[k]['wall'][0]:.2f} | {sp[k]['wall'][1]:.2f} | {sp[k]['cpu'][0]:.2f} | "
+              f"{sp[k]['cpu'][1]:.2f} | {'-' if not np.isfinite(targets[k]) else f'<= {targets[k]:g}'} |"
+              for k in targets]
+    return lines
+
+
+SPEED_HEAD = "Speed per object against a 100-view database"
+
+
+def speed_only() -> None:
+    """``python bench/bench_hough2d.py --speed`` (about 30 s): re-measure only the speed table and
+    put it in place of the one in ``results/hough2d.md`` (the protocols take many minutes)."""
+    path = RESULTS / "hough2d.md"
+    table = speed_lines(load_samples())
+    print("\n".join(table))
+    old = path.read_text().split("\n")
+    start = next(i for i, line in enumerate(old) if line.startswith(SPEED_HEAD))
+    end = next(i for i in range(start + 3, len(old)) if not old[i].startswith("|"))
+    stamp = f"_The speed table re-measured {now()} on {machine()} (`bench_hough2d.py --speed`)._"
+    path.write_text("\n".join([*old[:start], *table[1:], "", stamp, *old[end:]]))
+
+
 def main() -> None:
     need_shared()
     t0 = time.perf_counter()
@@ -339,17 +371,7 @@ def main() -> None:
               f"{ch_thresholds['open-set']:.4f} (tried: each learn view once known, leave one scene out, and "
               "once unknown, leave its object out, weighed alike; `color-hist open-set` is that run; it "
               "lowered dev F1, so it is not the default)."]
-    load = os.getloadavg()[0]
-    sp = speed(samples)
-    targets = {"hough": 10.0, "color-hist": 2.0, "orb": 20.0, "sift": float("nan")}
-    lines += ["", "Speed per object against a 100-view database (from mask and pixels to the best view, the "
-              "keypoint index built once per pipeline; the fastest of 3-5 calls per object, median and p90 "
-              f"over {len(samples) - 100} objects; ms; wall and process CPU time; load average {load:.1f} on "
-              f"{os.cpu_count()} cores, shared with other jobs, when it began):", "",
-              "| method | wall median | wall p90 | CPU median | CPU p90 | target |", "|---|---|---|---|---|---|"]
-    lines += [f"| {k} | {sp[k]['wall'][0]:.2f} | {sp[k]['wall'][1]:.2f} | {sp[k]['cpu'][0]:.2f} | "
-              f"{sp[k]['cpu'][1]:.2f} | {'-' if not np.isfinite(targets[k]) else f'<= {targets[k]:g}'} |"
-              for k in targets]
+    lines += speed_lines(samples)
     lines += ["", f"Loading the 45 scenes with SIFT and ORB keypoints: {t_load:.1f} s; keypoint LOSO matching "
               f"(both kinds, one index per held-out scene): {t_kp:.1f} s."]
     text = "\n".join(lines)
@@ -358,4 +380,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    speed_only() if "--speed" in sys.argv[1:] else main()
