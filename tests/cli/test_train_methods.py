@@ -43,10 +43,12 @@ def test_an_unknown_method_name_is_one_line_exit_2(tmp_path: Path, samples_dir: 
 
 
 def test_methods_with_worker_processes_train_the_same_database(tmp_path: Path, samples_dir: Path) -> None:
-    assert _train(samples_dir, tmp_path / "one.h5", "--methods", "vfh,orb", "--jobs", "1") == 0
-    assert _train(samples_dir, tmp_path / "two.h5", "--methods", "vfh,orb", "--jobs", "2") == 0
+    """The per-view work is picklable with --methods: workers store what this process would."""
+    methods = ("vfh", "hough", "sift", "orb")
+    assert _train(samples_dir, tmp_path / "one.h5", "--methods", ",".join(methods), "--jobs", "1") == 0
+    assert _train(samples_dir, tmp_path / "two.h5", "--methods", ",".join(methods), "--jobs", "2") == 0
     one, two = ModelDB(tmp_path / "one.h5").load(), ModelDB(tmp_path / "two.h5").load()
-    assert sorted(one.descriptors) == sorted(two.descriptors) == sorted(method_descriptors(("vfh", "orb")))
+    assert sorted(one.descriptors) == sorted(two.descriptors) == sorted(method_descriptors(methods))
     for key in one.descriptors:
         np.testing.assert_array_equal(one.descriptors[key], two.descriptors[key], err_msg=key)
     np.testing.assert_array_equal(one.names, two.names)
