@@ -18,6 +18,7 @@ import numpy as np
 from kinrec.db.views import ModelViews
 from kinrec.features import pixels_mask, project_mask
 from kinrec.frame import Frame, Intrinsics
+from kinrec.recognize.description import _column_max, _column_min
 from kinrec.recognize.detection import Hypothesis
 
 
@@ -102,12 +103,13 @@ def points_image_object(points: np.ndarray, colors: np.ndarray | None, *, voxel:
 def _is_object_frame(frame: Frame, points: np.ndarray) -> bool:
     """True when ``frame``'s finite points span no more than ``points`` (+ 2 cm): the frame is the
     object's own view (a training view), not a whole scene."""
-    own = frame.points[frame.finite_mask]
+    finite = frame.finite_mask
+    own = frame.points if finite.all() else frame.points[finite]  # a training view has no NaN left
     if not len(own) or not len(points):
         return False
     margin = 0.02
-    return bool((own.min(axis=0) >= points.min(axis=0) - margin).all()
-                and (own.max(axis=0) <= points.max(axis=0) + margin).all())
+    return bool((_column_min(own) >= _column_min(points) - margin).all()
+                and (_column_max(own) <= _column_max(points) + margin).all())
 
 
 def described_image(d) -> ImageObject:

@@ -70,3 +70,15 @@ def test_a_query_computes_only_the_keys_asked_for_and_what_they_need() -> None:
     assert set(only.descriptors) == {"fpfh_hue", "vfh"}  # fpfh_hue reads the VFH's shape bins
     np.testing.assert_array_equal(only.descriptors["fpfh_hue"], everything.descriptors["fpfh_hue"])
     assert describe_points(pts, cols, keys=()).descriptors == {}
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 300), st.integers(1, 4), st.sampled_from([np.float32, np.float64, np.int64]),
+       st.integers(0, 2**32 - 1))
+def test_column_extremes_are_numpys_axis_reductions(n, c, dtype, seed):
+    """The per-column min / max describing uses (faster than a strided reduction) are the same values."""
+    from kinrec.recognize.description import _column_max, _column_min
+
+    a = (np.random.default_rng(seed).normal(size=(n, c)) * 1000).astype(dtype)
+    for mine, numpy in ((_column_min(a), a.min(axis=0)), (_column_max(a), a.max(axis=0))):
+        assert mine.dtype == numpy.dtype and np.array_equal(mine, numpy)
