@@ -87,7 +87,8 @@ def mask_contour(mask: np.ndarray, *, clean: bool = True) -> np.ndarray:
     """
     import cv2
 
-    full = np.asarray(mask) != 0
+    full = np.asarray(mask)
+    full = full if full.dtype == bool else full != 0  # a bool mask as it is: no full-frame copy
     rows, cols = np.flatnonzero(full.any(axis=1)), np.flatnonzero(full.any(axis=0))
     if not len(rows):
         return np.zeros((0, 2), np.int32)
