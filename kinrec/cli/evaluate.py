@@ -157,6 +157,11 @@ def _print_summary(report: dict, out_dir: Path) -> None:
                       f"R {fmt(sg['recall'])}, "
                       f"mean IoU {fmt(sg['mean_iou'])}); naming accuracy on matched known objects "
                       f"{fmt(report['accuracy_given_segmentation']['accuracy'])}.")
+    if report.get("pose_recall"):
+        pr = report["pose_recall"]
+        console.print(f"Pose recall (ADD-S < 0.1 d) {fmt(pr['recall'])} of {pr['n']} correctly named "
+                      f"objects with a ground-truth pose ({fmt(pr['recall_of_known_gt'])} of all known); "
+                      f"median ADD-S {fmt(pr['adds_rel_median'])} d, ADD {fmt(pr['add_rel_median'])} d.")
     bins = plain_table("By object distance")
     for col in ("distance (m)", "known GT", "TP", "recall", "named", "precision", "F1"):
         bins.add_column(col, justify="right")

@@ -31,6 +31,7 @@ import numpy as np
 
 from kinrec.evaluate import metrics as M
 from kinrec.evaluate.calibration import reliability
+from kinrec.evaluate.pose import POSE_RECALL_FRACTION
 from kinrec.evaluate.runner import EvaluationRun
 from kinrec.evaluate.scoring import DetectionRecord, TruthRecord, _clean
 
@@ -166,6 +167,33 @@ def _poses(dets: list[DetectionRecord]) -> dict[str, Any] | None:
             "correct_name_n": sum(d.correct for d in with_err)}
 
 
+def _pose_recall(dets: list[DetectionRecord], n_known_gt: int) -> dict[str, Any] | None:
+    """ADD-S / ADD of correctly named objects with a ground-truth pose (``kinrec.evaluate.pose``):
+    pose recall = share with ADD-S < 10 % of the diameter, a detection without a model pose a miss;
+    ``recall_of_known_gt`` the same count over every known ground-truth object."""
+    scored = [d for d in dets if d.diameter_m is not None]
+    if not scored:
+        return None
+    with_pose = [d for d in scored if d.adds_m is not None]
+    rel_s = np.array([d.adds_m / d.diameter_m for d in with_pose])
+    rel = np.array([d.add_m / d.diameter_m for d in with_pose])
+    correct = int((rel_s < POSE_RECALL_FRACTION).sum())
+    per_class: dict[str, Any] = {}
+    for name in sorted({d.truth for d in scored if d.truth is not None}):
+        mine = [d for d in scored if d.truth == name]
+        ok = sum(d.adds_m is not None and d.adds_m < POSE_RECALL_FRACTION * d.diameter_m for d in mine)
+        per_class[name] = {"n": len(mine), "correct": ok, "recall": M._ratio(ok, len(mine)),
+                           "diameter_m": mine[0].diameter_m}
+    return {"criterion": f"ADD-S < {POSE_RECALL_FRACTION:g} x model diameter (model points and diameter "
+                         "from the posed training views)",
+            "n": len(scored), "n_estimated": len(with_pose), "correct": correct,
+            "recall": M._ratio(correct, len(scored)), "recall_of_known_gt": M._ratio(correct, n_known_gt),
+            "adds_rel_median": float(np.median(rel_s)) if len(rel_s) else None,
+            "add_rel_median": float(np.median(rel)) if len(rel) else None,
+            "add_recall": M._ratio(int((rel < POSE_RECALL_FRACTION).sum()), len(scored)),
+            "per_class": per_class}
+
+
 def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.DISTANCE_BINS
               ) -> dict[str, Any]:
     """Every figure of the report as a JSON-ready dict (NaN -> null), records included."""
@@ -205,6 +233,7 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
         [d.candidate_correct for d in dets], n_known_gt)
     timing = _timing(run)
     total = timing.get("total", {})
+    pose_recall = _pose_recall(dets, n_known_gt)
     calibration = reliability(scores, positive)
     summary = {
         "precision": identity["precision"], "recall": identity["recall"], "f1": identity["f1"],
@@ -217,6 +246,9 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
         "ms_per_frame": total.get("mean"), "ms_per_frame_median": total.get("median"),
         "fps": total.get("fps"), "wall_s": run.wall_s, "ece": calibration["ece"],
     }
+    if pose_recall is not None:
+        summary["pose_recall"] = pose_recall["recall"]
+        summary["adds_rel_median"] = pose_recall["adds_rel_median"]
     report: dict[str, Any] = {
         "kinrec_report": 1,
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
@@ -248,6 +280,7 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
         "descriptor_distance": dist_stats,
         "timing_ms": timing,
         "poses": _poses(dets),
+        "pose_recall": pose_recall,
         "notes": run.notes,
         "detections": [d.to_json() for d in dets],
         "ground_truth": [t.to_json() for t in truths],
@@ -362,6 +395,16 @@ def report_markdown(report: dict[str, Any], plots: list[str] | None = None) -> s
                 _table(["n", "rotation error mean (deg)", "median", "translation error mean (m)", "median"],
                        [[ps["n"], ps["rotation_error_deg"]["mean"], ps["rotation_error_deg"]["median"],
                          ps["translation_error_m"]["mean"], ps["translation_error_m"]["median"]]]), ""]
+    if report.get("pose_recall"):
+        pr = report["pose_recall"]
+        out += [f"## Pose recall ({pr['criterion']})", "",
+                _table(["named right with GT pose", "pose estimated", "pose recall", "of known GT",
+                        "median ADD-S / d", "median ADD / d", "ADD recall"],
+                       [[pr["n"], pr["n_estimated"], pr["recall"], pr["recall_of_known_gt"],
+                         pr["adds_rel_median"], pr["add_rel_median"], pr["add_recall"]]]), "",
+                _table(["class", "diameter (m)", "n", "pose right", "recall"],
+                       [[c, v["diameter_m"], v["n"], v["correct"], v["recall"]]
+                        for c, v in pr["per_class"].items()]), ""]
     if plots:
         out += ["## Plots", "", *[f"![{Path(p).stem}]({Path(p).name})" for p in plots], ""]
     if report["notes"]:

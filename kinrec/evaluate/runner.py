@@ -17,6 +17,7 @@ import numpy as np
 from kinrec.db.views import ModelViews, ViewRecord
 from kinrec.errors import InputError
 from kinrec.evaluate.matching import MatchCriteria
+from kinrec.evaluate.pose import ObjectModel, estimated_model_pose, object_models, object_models_of, truth_pose
 from kinrec.evaluate.scoring import DetectionRecord, TruthRecord, score_frame
 from kinrec.evaluate.splits import (
     Split,
@@ -223,7 +224,8 @@ class _TestTask:
     records: tuple[ViewRecord, ...] | None  # the fold's training views; None: the database models
 
 
-FrameResult = tuple[list[Detection], dict[str, float]]
+# (detections, stage ms, each detection's estimated model -> camera pose or None: kinrec.evaluate.pose)
+FrameResult = tuple[list[Detection], dict[str, float], list[np.ndarray | None]]
 
 
 class _Tester:
@@ -237,17 +239,18 @@ class _Tester:
         self.models = models
         self._db_recognizer: FrameRecognizer | None = None
 
-    def recognizer(self, task: _TestTask) -> FrameRecognizer:
+    def recognizer(self, task: _TestTask) -> tuple[FrameRecognizer, ModelViews]:
         if task.records is not None:
             models = self.recognition.build_models(list(task.records), self.options)
-            return self.recognition.recognizer(models, self.options)
+            return self.recognition.recognizer(models, self.options), models
+        assert self.models is not None
         if self._db_recognizer is None:  # one per process over the shared database
-            assert self.models is not None
             self._db_recognizer = self.recognition.recognizer(self.models, self.options)
-        return self._db_recognizer
+        return self._db_recognizer, self.models
 
     def run(self, task: _TestTask) -> list[FrameResult]:
-        recognizer = self.recognizer(task)
+        recognizer, models = self.recognizer(task)
+        view_poses = getattr(models, "poses", None)
         out = []
         for i in task.items:
             item = self.frames[i]
@@ -256,7 +259,9 @@ class _Tester:
             else:
                 seg = gt_segmentation(item.frame, item.truths, item.plane) if self.options.gt_masks else None
                 result = recognizer.recognize(item.frame, segmentation=seg)
-            out.append((list(result.detections), dict(result.ms)))
+            dets = list(result.detections)
+            out.append((dets, dict(result.ms),
+                        [None if view_poses is None else estimated_model_pose(d, view_poses) for d in dets]))
         return out
 
     def describe_scene(self, si: int) -> list[tuple[ViewRecord | str, float]]:
@@ -372,8 +377,13 @@ def _evaluate_scenes(root: Path, models: ModelViews | None, options: EvalOptions
             progress("load", k + 1, len(scene_paths))
     voter = MultiFrameVote(window=options.vote) if options.vote and options.vote > 1 else None
 
+    fold_models: dict[str, dict[str, ObjectModel]] = {}  # fold -> object models, for pose errors
+
     def score(si: int, result: FrameResult, task: _TestTask) -> None:
-        _score_scene(run, scenes[si], result, task, options, voter)
+        if task.fold not in fold_models:
+            fold_models[task.fold] = (object_models_of(tester.models) if task.records is None else object_models(
+                [r.name for r in task.records], [r.cloud for r in task.records], [r.pose for r in task.records]))
+        _score_scene(run, scenes[si], result, task, options, voter, fold_models[task.fold])
 
     n_jobs = options.n_jobs if len(scenes) > 1 else 1
     tester = _Tester(scenes, options, recognition, None)
@@ -430,6 +440,8 @@ def _describe_scene(sc: _Scene, options: EvalOptions, describe: ViewDescriber
         try:
             rec = describe(sc.frame.select(g.indices), name=g.name, category=g.category or g.name,
                            color=g.color, source=f"{sc.path}#{gi}", table=sc.plane, options=options)
+            if rec.pose is None:  # the view's object pose (model -> this camera): pose errors need it
+                rec.pose = truth_pose(g)
         except InputError as exc:
             out.append((f"{sc.stem}: {g.name} not described ({exc.message})", 0.0))
             continue
@@ -438,13 +450,14 @@ def _describe_scene(sc: _Scene, options: EvalOptions, describe: ViewDescriber
 
 
 def _score_scene(run: EvaluationRun, sc: _Scene, result: FrameResult, task: _TestTask, options: EvalOptions,
-                 voter: MultiFrameVote | None) -> None:
-    dets, ms = result
+                 voter: MultiFrameVote | None, models: dict[str, ObjectModel] | None = None) -> None:
+    dets, ms, model_poses = result
     if voter is not None:
         dets = renamed_by_vote(dets, vote_detections(voter, dets, sc.frame.points))
     d_rec, t_rec = score_frame(sc.stem, dets, sc.truths, set(task.known), fold=task.fold,
                                valid=sc.frame.finite_mask, points=sc.frame.points, criteria=options.criteria,
-                               first_detection=len(run.detections))
+                               first_detection=len(run.detections), model_poses=model_poses,
+                               object_models=models)
     run.detections.extend(d_rec)
     run.truths.extend(t_rec)
     run.frame_ms.append({"load": sc.load_ms, **{k: float(v) for k, v in ms.items()}})
@@ -548,7 +561,7 @@ def _evaluate_views(root: Path, models: ModelViews | None, options: EvalOptions,
 
 def _score_view(run: EvaluationRun, v: _View, result: FrameResult, task: _TestTask,
                 options: EvalOptions) -> None:
-    dets, ms = result
+    dets, ms, _ = result
     d_rec, t_rec = score_frame(f"{v.obj}/{v.path.stem}", dets, [_view_truth(v.obj, v.frame)], set(task.known),
                                fold=task.fold, points=v.frame.points, criteria=options.criteria,
                                first_detection=len(run.detections))

@@ -10,6 +10,7 @@ import numpy as np
 
 from kinrec.evaluate.matching import MatchCriteria, match_regions
 from kinrec.evaluate.metrics import UNKNOWN, rotation_error, translation_error
+from kinrec.evaluate.pose import ObjectModel, pose_error, truth_pose
 from kinrec.io.groundtruth import GTObject
 
 if TYPE_CHECKING:  # importing kinrec.recognize loads every pipeline; records need only the type
@@ -33,6 +34,9 @@ class DetectionRecord:
         distance_m: Euclidean distance of the detection's centroid from the sensor (m).
         matched, iou, criterion: matching outcome ("mask", "box", "centroid", or "").
         rotation_error_deg, translation_error_m: pose errors when both poses exist.
+        adds_m, add_m, diameter_m: ADD-S, ADD of the estimated model pose and the model's diameter
+            (``kinrec.evaluate.pose``), for correctly named detections of objects with a
+            ground-truth pose; adds_m is None when no model pose could be estimated.
         pose: (4, 4) as nested lists, when the recogniser gave one.
         ms: the detection's own timings.
     """
@@ -60,6 +64,9 @@ class DetectionRecord:
     translation_error_m: float | None = None
     pose: list | None = None
     ms: dict[str, float] | None = None
+    adds_m: float | None = None
+    add_m: float | None = None
+    diameter_m: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         return _clean(asdict(self))
@@ -117,6 +124,16 @@ def _finite(x: float | None) -> float | None:
     return float(x) if x is not None and np.isfinite(x) else None
 
 
+def _add_pose_error(rec: DetectionRecord, pose_est: np.ndarray | None, gt: GTObject, model: ObjectModel) -> None:
+    pose_gt = truth_pose(gt)
+    if pose_gt is None:
+        return
+    rec.diameter_m = model.diameter
+    if pose_est is not None:
+        err = pose_error(pose_est, pose_gt, model)
+        rec.adds_m, rec.add_m = err.adds_m, err.add_m
+
+
 def _candidate(det: Detection) -> str | None:
     if det.name != UNKNOWN:
         return det.name
@@ -125,14 +142,19 @@ def _candidate(det: Detection) -> str | None:
 
 def score_frame(scene: str, detections: list[Detection], truths: list[GTObject], known_names: set[str], *,
                 fold: str = "", valid: np.ndarray | None = None, points: np.ndarray | None = None,
-                criteria: MatchCriteria = MatchCriteria(),
-                first_detection: int = 0) -> tuple[list[DetectionRecord], list[TruthRecord]]:
+                criteria: MatchCriteria = MatchCriteria(), first_detection: int = 0,
+                model_poses: list[np.ndarray | None] | None = None,
+                object_models: dict[str, ObjectModel] | None = None
+                ) -> tuple[list[DetectionRecord], list[TruthRecord]]:
     """Match one frame's detections to its ground-truth objects and score every name.
 
     known_names: names the models of this fold were trained on (an object outside it is unknown).
     valid: (N,) bool finite points of the frame (masks count valid pixels only); points: (N, 3) the
         frame's points, for the centroid of a detection that has none.
     first_detection: index the first detection will have in the report's list (for TruthRecord).
+    model_poses: per detection, its estimated (4, 4) model -> camera pose or None; object_models:
+        name -> ``ObjectModel``; with both, correctly named objects with a ground-truth pose get
+        ADD-S / ADD (``kinrec.evaluate.pose``).
     """
     m = match_regions(detections, truths, valid=valid, criteria=criteria)
     det_records: list[DetectionRecord] = []
@@ -163,6 +185,9 @@ def score_frame(scene: str, detections: list[Detection], truths: list[GTObject],
             rotation_error_deg=re, translation_error_m=te,
             pose=None if det.pose is None else np.asarray(det.pose, float).round(6).tolist(),
             ms={k: round(float(v), 3) for k, v in det.ms.items()} or None))
+        if gt is not None and det_records[-1].correct and object_models and gt.name in object_models:
+            _add_pose_error(det_records[-1], None if model_poses is None else model_poses[i], gt,
+                            object_models[gt.name])
     truth_records: list[TruthRecord] = []
     for j, gt in enumerate(truths):
         i = int(m.gt_to_det[j])
