@@ -92,6 +92,8 @@ def command(
     count: int = typer.Option(10, "--count", help="scene: number of scenes."),
     clutter: str = typer.Option("low", "--clutter", help="scene: low (apart) or high (touching, stacked)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON line per object / scene set."),
+    jobs: int = typer.Option(0, "--jobs", "-j", help="Views: views rendered at once (0: one per core, at most 4); "
+                             "the files are the same for any value."),
 ) -> None:
     from kinrec.render.models import model_or_mesh
 
@@ -125,12 +127,12 @@ def command(
         task = bar.add_task("views", total=views)
         result = render_views(mesh, out, views=views, elevations=elev, distance=_distances(distance or "0.8", 1)[0],
                               intrinsics=intr, noise=noise, seed=seed, table=not no_table,
-                              progress=lambda k: bar.advance(task, k))
-    rate = len(result.stems) / max(result.render_seconds, 1e-9)
+                              progress=lambda k: bar.advance(task, k), jobs=jobs)
+    rate = len(result.stems) / max(result.wall_seconds, 1e-9)  # wall clock, files included
     summary = {"object": mesh.name, "folder": str(result.folder), "views": len(result.stems),
                "views_per_second": round(rate, 1), "noise": noise}
     if json_out:
         emit_json(summary)
     else:
         console.print(f"[bold green]rendered[/] {len(result.stems)} views of {mesh.name} into {result.folder} "
-                      f"({rate:.1f} views/s rendering)")
+                      f"({rate:.1f} views/s, files included)")

@@ -104,7 +104,22 @@ def _edge_far_side(depth: np.ndarray, jump: float) -> np.ndarray:
 
     Neighbours wrap around the image border (as ``np.roll`` would); each difference of adjacent
     pixels is computed once and read from both sides (z_i - z_j = -(z_j - z_i) exactly in IEEE).
+    When the readings keep off the border, only their bounding window plus a one-pixel ring of no
+    reading is computed: a pixel's neighbours are the same there, so the result is too.
     """
+    rows, cols = np.flatnonzero((depth > 0).any(axis=1)), np.flatnonzero((depth > 0).any(axis=0))
+    h, w = depth.shape
+    if not len(rows):
+        return np.zeros(depth.shape, dtype=bool)
+    if rows[0] > 0 and cols[0] > 0 and rows[-1] < h - 1 and cols[-1] < w - 1:
+        v0, v1, u0, u1 = rows[0] - 1, rows[-1] + 2, cols[0] - 1, cols[-1] + 2
+        edge = np.zeros(depth.shape, dtype=bool)
+        edge[v0:v1, u0:u1] = _edge_far_side_full(depth[v0:v1, u0:u1], jump)
+        return edge
+    return _edge_far_side_full(depth, jump)
+
+
+def _edge_far_side_full(depth: np.ndarray, jump: float) -> np.ndarray:
     z = np.where(depth > 0, depth, np.inf)
     edge = np.zeros(depth.shape, dtype=bool)
     with np.errstate(invalid="ignore"):  # inf - inf where neither pixel has a reading

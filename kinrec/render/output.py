@@ -24,10 +24,26 @@ def _write_bytes(path: Path, data: bytes) -> None:
         raise InputError(f"cannot write file ({exc.strerror or exc})", path) from None
 
 
-def write_png(path: Path, image: np.ndarray) -> None:
-    """Write an image: (H, W, 3) uint8 RGB, (H, W) uint8 or uint16."""
+def _png_params(filter_name: str, strategy_name: str) -> list[int]:
+    # libpng filter / zlib strategy (lossless whatever they are); OpenCV < 4.10 lacks the filter flag
+    if not hasattr(cv2, "IMWRITE_PNG_FILTER"):
+        return []
+    return [cv2.IMWRITE_PNG_FILTER, getattr(cv2, filter_name), cv2.IMWRITE_PNG_STRATEGY, getattr(cv2, strategy_name)]
+
+
+# Encoder settings per image kind, the fastest of libpng's filters x zlib's strategies on rendered
+# 640 x 480 views (min of 12 encodes; same pixels decoded, sizes within 2 %): a noisy colour image
+# compresses little, so Huffman coding after the Sub filter (11.8 ms, 347 KB; OpenCV's default 14.3 ms,
+# 354 KB); a 0/255 mask is runs of equal bytes (0.7 ms against 1.1 ms). Depth keeps OpenCV's default
+# (3.2 ms, 46 KB; unfiltered is faster but 50 % larger).
+PNG_COLOR = _png_params("IMWRITE_PNG_FILTER_SUB", "IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY")
+PNG_MASK = _png_params("IMWRITE_PNG_FILTER_NONE", "IMWRITE_PNG_STRATEGY_RLE")
+
+
+def write_png(path: Path, image: np.ndarray, params: list[int] | None = None) -> None:
+    """Write an image: (H, W, 3) uint8 RGB, (H, W) uint8 or uint16; params: OpenCV encoder flags."""
     img = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image
-    ok, encoded = cv2.imencode(".png", img)
+    ok, encoded = cv2.imencode(".png", img, params or [])
     if not ok:
         raise InputError("cannot encode PNG", path)
     _write_bytes(path, encoded.tobytes())
@@ -49,11 +65,11 @@ def write_rgbd_view(stem_path: Path, rgb: np.ndarray, depth_m: np.ndarray, mask:
 
     mask: (H, W) bool (written 8-bit, 255 = object) or integer instance ids (written 16-bit).
     """
-    write_png(stem_path.with_name(stem_path.name + "_rgb.png"), rgb)
+    write_png(stem_path.with_name(stem_path.name + "_rgb.png"), rgb, PNG_COLOR)
     write_png(stem_path.with_name(stem_path.name + "_depth.png"), depth_units(depth_m))
     m = np.asarray(mask)
     m = (m.astype(np.uint8) * 255) if m.dtype == bool else m.astype(np.uint16)
-    write_png(stem_path.with_name(stem_path.name + "_mask.png"), m)
+    write_png(stem_path.with_name(stem_path.name + "_mask.png"), m, PNG_MASK if m.dtype == np.uint8 else None)
 
 
 def write_camera(folder: Path, intrinsics: Intrinsics, depth_scale: float = DEFAULT_DEPTH_SCALE) -> Path:

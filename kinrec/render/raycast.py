@@ -130,6 +130,10 @@ class MeshScene:
         self.has_interpolated = bool((self.texture_of != -3).any())  # else no hit needs barycentrics
         self._scene = None
 
+    def build(self) -> None:
+        """Build the BVH now (else on the first render): threads rendering one scene share it."""
+        self._raycasting_scene()
+
     def _raycasting_scene(self):  # noqa: ANN202 - open3d.t.geometry.RaycastingScene
         if self._scene is None:
             import open3d as o3d

@@ -16,7 +16,10 @@ By default the object stands on a grey turntable disc (0.3 m radius, nothing bey
 
 from __future__ import annotations
 
+import os
+import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -80,19 +83,28 @@ def sphere_viewpoints(n_views: int, distance: float = 0.8, target: np.ndarray = 
 
 @dataclass
 class ViewSet:
-    """What ``render_views`` wrote: the object folder, one stem per view, the seconds spent rendering."""
+    """What ``render_views`` wrote: the object folder, one stem per view, and the seconds spent:
+    rendering (ray casting + noise) and writing summed over the views (threads overlap them), and
+    the wall-clock time of the whole set."""
 
     folder: Path
     stems: list[str]
     render_seconds: float
     write_seconds: float
+    wall_seconds: float = 0.0
+
+
+def default_render_jobs() -> int:
+    """Views rendered at once: one per core, at most 4 (each view's ray casting, noise and PNG
+    encoding release the GIL for most of their time, so threads overlap them)."""
+    return max(1, min(4, os.cpu_count() or 1))
 
 
 def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
                  elevations: tuple[float, ...] | str = (30.0, 45.0, 60.0), distance: float = 0.8,
                  intrinsics: Intrinsics | None = None, noise: str = "kinect", seed: int = 0,
                  table: bool = True, noise_model: KinectNoise | None = None,
-                 progress: Callable[[int], None] | None = None) -> ViewSet:
+                 progress: Callable[[int], None] | None = None, jobs: int = 0) -> ViewSet:
     """Render a mesh's views into ``out/<mesh.name>/`` (layout: module doc), a ``kinrec train`` dataset.
 
     Args:
@@ -105,12 +117,12 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
         noise: ``"kinect"`` (``kinrec.render.noise``) or ``"none"`` (exact depth, rounded to mm).
         seed: the noise's random seed (view i uses seed + i): the same files on every run.
         table: stand the object on a turntable disc (``kinrec.render.models.turntable``).
-        progress: called with 1 after each view.
+        progress: called with 1 after each view, in view order.
+        jobs: views rendered at once by threads (0: ``default_render_jobs()``). Every view has its
+            own random generator (seed, i), so the files are the same for any ``jobs``.
 
     Raises ``InputError`` for an unknown noise name or bad counts.
     """
-    import time
-
     if noise not in ("kinect", "none"):
         raise InputError(f"--noise must be kinect or none, not {noise!r}")
     if views < 1:
@@ -137,8 +149,8 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
     write_camera(folder, intr)
     write_json(folder / "object.json", {"category": mesh.category or mesh.name, "color": mesh.color,
                                         "meta": {"rendered": "kinrec render", "noise": noise}})
-    stems, t_render, t_write = [], 0.0, 0.0
-    for i, cam in enumerate(cams):
+    def one_view(i: int) -> tuple[str, float, float]:
+        cam = cams[i]
         t0 = time.perf_counter()
         r = scene.render(cam.cam_pose, intr)
         depth, rgb = r.depth, r.rgb
@@ -152,9 +164,19 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
         pose.update(azimuth_deg=round(cam.azimuth_deg, 6), elevation_deg=cam.elevation_deg,
                     distance=cam.distance)
         write_json(folder / f"{stem}_pose.json", pose)
-        stems.append(stem)
-        t_render += t1 - t0
-        t_write += time.perf_counter() - t1
-        if progress:
-            progress(1)
-    return ViewSet(folder=folder, stems=stems, render_seconds=t_render, write_seconds=t_write)
+        return stem, t1 - t0, time.perf_counter() - t1
+
+    wall0 = time.perf_counter()
+    scene.build()  # the BVH once, before the threads share it
+    stems, t_render, t_write = [], 0.0, 0.0
+    n_jobs = min(jobs if jobs > 0 else default_render_jobs(), len(cams))
+    with ThreadPoolExecutor(max_workers=n_jobs) as pool:
+        # map keeps view order; at most a few views are in flight, each holding its own images
+        for stem, dt_render, dt_write in pool.map(one_view, range(len(cams))):
+            stems.append(stem)
+            t_render += dt_render
+            t_write += dt_write
+            if progress:
+                progress(1)
+    return ViewSet(folder=folder, stems=stems, render_seconds=t_render, write_seconds=t_write,
+                   wall_seconds=time.perf_counter() - wall0)
