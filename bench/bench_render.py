@@ -8,7 +8,8 @@
    noisy low-clutter scenes holding all six; identity F1 and pose recall (ADD-S < 10 % of the
    model diameter). Nothing here was tuned: every parameter is a default (renderer, noise, vfh).
 4. Segmentation, synthetic high clutter (touching, stacked, occluding): `segment(..., "auto")`
-   scored with bench/_segment_score.score_scene, the mOSD protocol.
+   scored with bench/_segment_score.score_scene, the mOSD protocol (bench/_synthetic_segment.py, the
+   same row bench_segment shows).
 
 Run: .venv/bin/python bench/bench_render.py [--quick | --speed-only]
 """
@@ -29,13 +30,13 @@ from _common import write_section  # noqa: E402
 
 from kinrec.frame import Intrinsics  # noqa: E402
 from kinrec.geometry import rigid_inverse, transform_points  # noqa: E402
-from kinrec.io import depth_to_points, read_pcd  # noqa: E402
+from kinrec.io import depth_to_points  # noqa: E402
 from kinrec.render.models import PARAMETRIC_MODELS, parametric_model, turntable  # noqa: E402
 from kinrec.render.noise import apply_kinect_noise  # noqa: E402
 from kinrec.render.output import pose_from_bop  # noqa: E402
 from kinrec.render.raycast import MeshScene, PlacedMesh  # noqa: E402
 from kinrec.render.scenes import SceneConfig, render_scenes  # noqa: E402
-from kinrec.render.views import render_views, ring_viewpoints  # noqa: E402
+from kinrec.render.views import default_render_jobs, render_views, ring_viewpoints  # noqa: E402
 
 QUICK = "--quick" in sys.argv  # a smoke run: fewer views and scenes, nothing written
 N_VIEWS = 12 if QUICK else 40
@@ -53,21 +54,6 @@ RANGE_TITLES = {
     "spec": "every object point 0.5-1.5 m deep (the issue's range; camera 0.5-1.5 m from the objects' centre)",
     "far": "every object point 1.0-1.5 m deep (the far half of the range)",
 }
-
-
-def synthetic_segment_scenes(out: str | Path, count: int = N_SCENES, seed: int = 2, clutter: str = "high"
-                             ) -> tuple[Path, dict]:
-    """Render the synthetic segmentation set (all six built-in models, Kinect noise) into ``out``.
-
-    Returns (folder, ground truth dict). Each scene ``<folder>/scene_NNN.pcd`` has the mOSD label
-    field, so bench_segment can score it as it scores mOSD::
-
-        frame = read_pcd(folder / f"{stem}.pcd")
-        score_scene(pred, frame.labels, [o["mask_labels"] for o in gt["scenes"][stem]["objects"]])
-    """
-    meshes = [parametric_model(n) for n in PARAMETRIC_MODELS]
-    gt_path = render_scenes(meshes, out, count=count, clutter=clutter, seed=seed)
-    return Path(out), json.loads(gt_path.read_text())
 
 
 def _timed(fn, n: int, passes: int = 3) -> tuple[float, float]:  # noqa: ANN001
@@ -94,30 +80,36 @@ def _speed() -> tuple[list[str], dict]:
     rays = [o3d.t.geometry.RaycastingScene.create_rays_pinhole(
         k, o3d.core.Tensor(rigid_inverse(c.cam_pose)), intr.width, intr.height) for c in cams]
     rows, out = [], {}
+
+    def row(label: str, wall: float, cpu: float) -> None:
+        out[label] = 1 / wall
+        rows.append(f"| {label} | {1 / wall:.1f} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} | {1 / cpu:.1f} |")
+
     cases = (
         ("Embree ray casting, all 640x480 rays (`cast_rays`; render casts only its window)",
          lambda i: scene._raycasting_scene().cast_rays(rays[i])),
-        ("views, exact (`MeshScene.render`)", lambda i: scene.render(cams[i].cam_pose, intr)),
-        ("views, Kinect noise", lambda i: apply_kinect_noise(
+        ("one view, exact (`MeshScene.render`)", lambda i: scene.render(cams[i].cam_pose, intr)),
+        ("one view, Kinect noise", lambda i: apply_kinect_noise(
             *(lambda r: (r.depth, r.rgb, r.cos_incidence))(scene.render(cams[i].cam_pose, intr)),
             np.random.default_rng(i))),
     )
     for label, fn in cases:
-        wall, cpu = _timed(fn, len(cams))
-        out[label] = 1 / wall
-        rows.append(f"| {label} | {1 / wall:.1f} | {wall * 1e3:.0f} | {cpu * 1e3:.0f} | {1 / cpu:.1f} |")
+        row(label, *_timed(fn, len(cams)))
     with tempfile.TemporaryDirectory() as tmp:
-        w0, c0 = time.perf_counter(), time.process_time()
-        render_views(mug, tmp, views=10)
-        wall, cpu = (time.perf_counter() - w0) / 10, (time.process_time() - c0) / 10
-        rows.append(f"| views + noise + PNG/JSON files (render_views) | {1 / wall:.1f} | {wall * 1e3:.0f} | "
-                    f"{cpu * 1e3:.0f} | {1 / cpu:.1f} |")
+        n = 40
+        for jobs in (1, 0):
+            best = (np.inf, np.inf)
+            for _ in range(2):
+                w0, c0 = time.perf_counter(), time.process_time()
+                render_views(mug, tmp, views=n, jobs=jobs)
+                best = min(best, ((time.perf_counter() - w0) / n, (time.process_time() - c0) / n))
+            what = "1 thread" if jobs == 1 else f"{default_render_jobs()} threads (the default)"
+            row(f"**`kinrec render mug --views {n}`**: noise + PNG/JSON files (render_views), {what}", *best)
         meshes = [parametric_model(n) for n in PARAMETRIC_MODELS]
         w0, c0 = time.perf_counter(), time.process_time()
         render_scenes(meshes, tmp, count=3)
-        wall, cpu = (time.perf_counter() - w0) / 3, (time.process_time() - c0) / 3
-        rows.append(f"| table scene of 6 objects + ground truth + files (render_scenes) | {1 / wall:.1f} | "
-                    f"{wall * 1e3:.0f} | {cpu * 1e3:.0f} | {1 / cpu:.1f} |")
+        row("table scene of 6 objects + ground truth + files (render_scenes)",
+            (time.perf_counter() - w0) / 3, (time.process_time() - c0) / 3)
     return rows, out
 
 
@@ -155,27 +147,8 @@ def _cube() -> tuple[float, float]:
     return float(np.mean(errs)), float(np.min(ious))
 
 
-def _match(det_masks: list[np.ndarray], gt_masks: list[np.ndarray]) -> dict[int, int]:
-    """detection index -> ground-truth index, one-to-one, pixel IoU >= 0.5 (greedy by IoU)."""
-    pairs = []
-    for i, d in enumerate(det_masks):
-        for j, g in enumerate(gt_masks):
-            inter = (d & g).sum()
-            if inter:
-                iou = inter / (d | g).sum()
-                if iou >= 0.5:
-                    pairs.append((iou, i, j))
-    out, used = {}, set()
-    for _, i, j in sorted(pairs, reverse=True):
-        if i not in out and j not in used:
-            out[i] = j
-            used.add(j)
-    return out
-
-
 def _recognition(tmp: Path) -> dict:
     from kinrec.evaluate.pose_error import diameter
-    from kinrec.recognize import make_recognizer
     from kinrec.recognize.training import build_models, describe_jobs, jobs_from_folders
 
     meshes = {n: parametric_model(n) for n in PARAMETRIC_MODELS}
@@ -185,18 +158,17 @@ def _recognition(tmp: Path) -> dict:
     t_render = time.perf_counter() - t0
     jobs, _ = jobs_from_folders(tmp / "views")
     trained = describe_jobs(jobs, n_jobs=2)
-    for rec in trained.records:
+    for rec in trained.records:  # each view's object pose (kinrec train does not read _pose.json yet)
         src = Path(rec.source)
         rec.pose = pose_from_bop(json.loads(src.with_name(src.name.replace("_rgb.png", "_pose.json")).read_text()))
     models = build_models(trained.records)
     per_object = {n: int((models.names == n).sum()) for n in meshes}
-    rec = make_recognizer("vfh", models)
     out = {}
     for key, config in RANGES.items():
         folder = tmp / f"scenes_{key}"
         gt = json.loads(render_scenes(list(meshes.values()), folder, count=N_SCENES, clutter="low", seed=1,
                                       config=config).read_text())
-        out[key] = _score(rec, models, meshes, gt, folder)
+        out[key] = _score(models, meshes, gt, folder)
         print(f"[{key}] F1 {out[key]['f1']:.3f}, pose recall {out[key]['pose_recall_tp']:.3f} of named, "
               f"{out[key]['pose_recall_all']:.3f} of all; missed {out[key]['missed']}", flush=True)
     out["views"], out["skipped"], out["render_s"] = per_object, len(trained.skipped), t_render
@@ -204,90 +176,46 @@ def _recognition(tmp: Path) -> dict:
     return out
 
 
-def _score(rec, models, meshes, gt: dict, folder: Path) -> dict:  # noqa: ANN001
-    from kinrec.evaluate.pose_error import adds, diameter
+def _score(models, meshes: dict, gt: dict, folder: Path) -> dict:  # noqa: ANN001 - ModelViews
+    """`kinrec evaluate`'s own scoring (evaluate_dataset + summarize: IoU >= 0.5 matching, identity,
+    pose recall from kinrec.evaluate.pose) of the scenes in ``folder``, plus the bench's tables."""
+    from kinrec.evaluate.report import summarize
+    from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
 
-    points = {n: m.sample_points(1000) for n, m in meshes.items()}
-    diam = {n: diameter(m.vertices) for n, m in meshes.items()}
-    tp = fp = fn = 0
-    pose_ok, pose_n = [], []
-    by_name: dict[str, list[int]] = {n: [0, 0, 0] for n in meshes}  # named right, poses right, present
-    wrong: list[str] = []
-    missed = {"not segmented": 0, "called unknown": 0, "wrong name": 0}
-    by_visibility: dict[str, list[int]] = {v: [0, 0] for v in ("full", "partial", "heavy")}  # named right, present
+    report = summarize(evaluate_dataset(folder, models=models, options=EvalOptions(method="vfh", n_jobs=2)))
+    idn, pr = report["identity"], report["pose_recall"] or {"recall": 0.0, "recall_of_known_gt": 0.0,
+                                                             "per_class": {}}
+    truths, dets = report["ground_truth"], report["detections"]
+    by_name = {n: [sum(t["correct"] for t in truths if t["name"] == n),
+                   pr["per_class"].get(n, {}).get("correct", 0),
+                   sum(t["name"] == n for t in truths), pr["per_class"].get(n, {}).get("diameter_m")]
+               for n in meshes}  # named right, pose right, present, diameter from the model views
+    by_visibility = {v: [sum(t["correct"] for t in truths if t["visibility"] == v),
+                         sum(t["visibility"] == v for t in truths)] for v in ("full", "partial", "heavy")}
+    wrong = [f"{d['scene']}: {d['predicted']} on {d['truth'] or 'no object'}" for d in dets
+             if d["predicted"] != "unknown" and not d["correct"]]
+    fnb = idn["fn_breakdown"]
     depth_lo, depth_hi, beyond = np.inf, 0.0, 0  # object points' depth range; objects reaching past 1.5 m
-    for stem, scene in sorted(gt["scenes"].items()):
-        frame = read_pcd(folder / f"{stem}.pcd")
-        labels = frame.labels.reshape(frame.shape)
-        objs = scene["objects"]
-        gt_masks = [np.isin(labels, o["mask_labels"]) for o in objs]
-        for o in objs:  # the model's depth span from its ground-truth pose (the pixels' depth is noisy)
+    for scene in gt["scenes"].values():
+        for o in scene["objects"]:  # the model's depth span from its ground-truth pose (the pixels' depth is noisy)
             z = transform_points(np.asarray(o["pose"]), meshes[o["name"]].vertices)[:, 2]
             depth_lo, depth_hi = min(depth_lo, float(z.min())), max(depth_hi, float(z.max()))
             beyond += bool(z.max() > 1.5)
-        dets = [d for d in rec.recognize(frame).detections if d.index is not None]
-        det_masks = []
-        for d in dets:
-            m = np.zeros(frame.shape[0] * frame.shape[1], bool)
-            if d.indices is not None:
-                m[d.indices] = True
-            det_masks.append(m.reshape(frame.shape) if d.mask is None else d.mask)
-        match = _match(det_masks, gt_masks)
-        named_right = set()
-        for i, d in enumerate(dets):
-            if not d.known:
-                continue
-            j = match.get(i)
-            if j is not None and objs[j]["name"] == d.name:
-                tp += 1
-                named_right.add(j)
-                hyp = next((h for h in d.hypotheses if h.pose is not None and d.pose is not None
-                            and np.allclose(h.pose, d.pose)), None)
-                err = np.nan
-                if hyp is not None and np.isfinite(models.poses[hyp.view_id]).all():
-                    est = d.pose @ models.poses[hyp.view_id]
-                    err = adds(est, np.asarray(objs[j]["pose"]), points[d.name])
-                ok = bool(err < 0.1 * diam[d.name])
-                pose_ok.append(ok)
-                by_name[d.name][1] += ok
-            else:
-                fp += 1
-                wrong.append(f"{stem}: {d.name} on {objs[j]['name'] if j is not None else 'no object'}")
-        matched = {j: dets[i] for i, j in match.items()}
-        for j, o in enumerate(objs):
-            by_name[o["name"]][2] += 1
-            by_visibility[o["visibility"]][1] += 1
-            by_visibility[o["visibility"]][0] += j in named_right
-            if j in named_right:
-                by_name[o["name"]][0] += 1
-            else:
-                fn += 1
-                d = matched.get(j)
-                missed["not segmented" if d is None else ("called unknown" if not d.known else "wrong name")] += 1
-        pose_n.append(len(objs))
-    f1 = 2 * tp / max(2 * tp + fp + fn, 1)
-    return {"f1": f1, "tp": tp, "fp": fp, "fn": fn, "pose_recall_tp": float(np.mean(pose_ok)) if pose_ok else 0.0,
-            "pose_recall_all": float(np.sum(pose_ok) / max(sum(pose_n), 1)), "by_name": by_name,
-            "wrong": wrong[:8], "missed": missed, "by_visibility": by_visibility,
-            "depth": (depth_lo, depth_hi), "beyond": beyond, "n_objects": sum(pose_n)}
+    return {"f1": report["summary"]["f1"], "tp": idn["tp"], "fp": idn["fp"], "fn": idn["fn"],
+            "pose_recall_tp": pr["recall"], "pose_recall_all": pr["recall_of_known_gt"], "by_name": by_name,
+            "wrong": wrong[:8], "by_visibility": by_visibility, "depth": (depth_lo, depth_hi), "beyond": beyond,
+            "n_objects": len(truths), "missed": {"not segmented": fnb["not_segmented"],
+                                                 "called unknown": fnb["reported_unknown"],
+                                                 "wrong name": fnb["wrong_name"]}}
 
 
-def _segmentation(tmp: Path) -> dict:
-    from _segment_score import Counts, score_scene
+def _segmentation() -> dict:
+    from _synthetic_segment import synthetic_segmentation
 
-    from kinrec.segment import segment
-
-    folder, gt = synthetic_segment_scenes(tmp / "seg_high")
-    total = Counts()
-    for stem, scene in sorted(gt["scenes"].items()):
-        frame = read_pcd(folder / f"{stem}.pcd")
-        seg = segment(frame)
-        pred = np.zeros(len(frame), np.int64)
-        for k, obj in enumerate(seg.objects):
-            pred[obj.indices] = k + 1
-        total += score_scene(pred, frame.labels, [o["mask_labels"] for o in scene["objects"]])
-    return {"f1": total.f1, "precision": total.precision, "recall": total.recall, "mean_iou": total.mean_iou,
-            "n_gt": total.n_gt}
+    r = synthetic_segmentation(N_SCENES)
+    c = r.counts
+    return {"f1": c.f1, "precision": c.precision, "recall": c.recall, "mean_iou": c.mean_iou, "n_gt": c.n_gt,
+            "under": c.under, "over": c.over, "median_ms": r.median_ms}
 
 
 def _recognition_lines(recog: dict, names: list[str]) -> list[str]:
@@ -301,10 +229,11 @@ def _recognition_lines(recog: dict, names: list[str]) -> list[str]:
             f"{r['pose_recall_all']:.3f} of all objects present. Model points' depth (ground-truth poses) "
             f"{r['depth'][0]:.3f}-{r['depth'][1]:.3f} m; {r['beyond']} of {r['n_objects']} objects reach past 1.5 m.",
             "",
-            "| object | diameter (m) | named right / present | pose right |",
-            "|---|---|---|---|",
-            *[f"| {n} | {recog['diameters'][n]:.3f} | {r['by_name'][n][0]} / {r['by_name'][n][2]} | "
-              f"{r['by_name'][n][1]} |" for n in names],
+            "| object | mesh diameter (m) | diameter from the model views (m) | named right / present | pose right |",
+            "|---|---|---|---|---|",
+            *[f"| {n} | {recog['diameters'][n]:.3f} | "
+              + ("-" if r['by_name'][n][3] is None else f"{r['by_name'][n][3]:.3f}")
+              + f" | {r['by_name'][n][0]} / {r['by_name'][n][2]} | {r['by_name'][n][1]} |" for n in names],
             "",
             "Named right / present by visibility (share of the object's unoccluded pixels seen: full >= 90 %, "
             "partial >= 50 %, heavy < 50 %): "
@@ -317,15 +246,20 @@ def _recognition_lines(recog: dict, names: list[str]) -> list[str]:
 
 
 def _speed_lines() -> list[str]:
-    load_before = os.getloadavg()[0]
+    load_before = os.getloadavg()
+    w0, c0 = time.perf_counter(), time.process_time()
     speed_rows, _ = _speed()
-    load_after = os.getloadavg()[0]
+    took = (time.perf_counter() - w0, time.process_time() - c0)
+    load_after = os.getloadavg()
     return [
-        "Open3D CPU ray casting (`RaycastingScene`), 640x480, Kinect v1 intrinsics; 20 views of the mug on its",
-        "turntable, best of 3 passes. Wall-clock figures are on this shared 2-core machine while other jobs ran",
-        f"(1-minute load average {load_before:.1f} before, {load_after:.1f} after, on 2 cores); CPU ms counts",
-        "every thread (Embree uses both cores), so views per CPU-second is the rate of one idle core doing all",
-        "the work.",
+        "Open3D CPU ray casting (`RaycastingScene`), 640x480, Kinect v1 intrinsics; the mug on its turntable",
+        "(20 views, best of 3 passes; render_views: 40 views, best of 2). Wall-clock figures depend on what else",
+        f"runs: load average (1 / 5 min) {load_before[0]:.1f} / {load_before[1]:.1f} before, "
+        f"{load_after[0]:.1f} / {load_after[1]:.1f} after, on {os.cpu_count()} cores. CPU ms counts",
+        "every thread of the process (Embree and the view threads use every core), so views per CPU-second is",
+        "the rate of one idle core doing all the work; on an idle machine the wall rate of the threaded row",
+        "approaches cores x that figure. The target (issue 13) is >= 20 views/s wall for `kinrec render`.",
+        f"This section took {took[0]:.0f} s wall, {took[1]:.0f} s CPU.",
         "",
         "| what | views/s (wall) | ms/view (wall) | CPU ms/view | views per CPU-second |",
         "|---|---|---|---|---|",
@@ -357,7 +291,7 @@ def main() -> None:
     cube_err, cube_iou = _cube()
     with tempfile.TemporaryDirectory() as tmp:
         recog = _recognition(Path(tmp))
-        seg = _segmentation(Path(tmp))
+    seg = _segmentation()
     names = list(PARAMETRIC_MODELS)
     lines = [
         "## Rendering (`kinrec render`, synthetic)",
@@ -373,9 +307,10 @@ def main() -> None:
         "model, read through `kinrec train`'s own path (table-top segmentation of each view): "
         + ", ".join(f"{n} {recog['views'][n]}" for n in names) + f" views described ({recog['skipped']} skipped).",
         f"Test: {N_SCENES} low-clutter noisy scenes, all six objects each, cameras 20-50 degrees down (two ranges):",
-        "`make_recognizer('vfh', models)` with its own segmentation; a detection matches a ground-truth object",
-        "at pixel IoU >= 0.5. Pose: estimated model pose = detection pose x the matched training view's",
-        "object pose; ADD-S < 10 % of the model diameter.",
+        "scored by `kinrec evaluate`'s own code (`evaluate_dataset` with the trained models, `vfh` defaults:",
+        "point IoU >= 0.5 one to one, identity F1; pose recall from `kinrec.evaluate.pose`: estimated model",
+        "pose = detection pose x the matched training view's object pose, ADD-S < 10 % of the diameter of",
+        "the model views' union of points in the object frame; the mesh's diameter is shown beside it).",
         "",
         *_recognition_lines(recog, names),
         "### Segmentation, synthetic high clutter (touching, stacked, occluding)",
@@ -383,7 +318,9 @@ def main() -> None:
         f"{N_SCENES} scenes of the six built-in models, Kinect noise, `segment()` defaults (auto), the mOSD",
         "protocol (bench/_segment_score.py): "
         f"F1 {seg['f1']:.3f}, precision {seg['precision']:.3f}, recall {seg['recall']:.3f}, "
-        f"mean best IoU {seg['mean_iou']:.3f} over {seg['n_gt']} objects.",
+        f"mean best IoU {seg['mean_iou']:.3f} over {seg['n_gt']} objects ({seg['under']} under-, {seg['over']} "
+        f"over-segmented; median {seg['median_ms']:.0f} ms per scene). The same row goes under bench_segment's "
+        "dev table (bench/_synthetic_segment.py).",
     ]
     text = "\n".join(lines)
     print(text)
