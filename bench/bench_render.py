@@ -33,7 +33,7 @@ from kinrec.geometry import rigid_inverse, transform_points  # noqa: E402
 from kinrec.io import depth_to_points  # noqa: E402
 from kinrec.render.models import PARAMETRIC_MODELS, parametric_model, turntable  # noqa: E402
 from kinrec.render.noise import apply_kinect_noise  # noqa: E402
-from kinrec.render.output import pose_from_bop  # noqa: E402
+from kinrec.render.output import view_pose  # noqa: E402
 from kinrec.render.raycast import MeshScene, PlacedMesh  # noqa: E402
 from kinrec.render.scenes import SceneConfig, render_scenes  # noqa: E402
 from kinrec.render.views import default_render_jobs, render_views, ring_viewpoints  # noqa: E402
@@ -159,8 +159,7 @@ def _recognition(tmp: Path) -> dict:
     jobs, _ = jobs_from_folders(tmp / "views")
     trained = describe_jobs(jobs, n_jobs=2)
     for rec in trained.records:  # each view's object pose (kinrec train does not read _pose.json yet)
-        src = Path(rec.source)
-        rec.pose = pose_from_bop(json.loads(src.with_name(src.name.replace("_rgb.png", "_pose.json")).read_text()))
+        rec.pose = view_pose(rec.source)
     models = build_models(trained.records)
     per_object = {n: int((models.names == n).sum()) for n in meshes}
     out = {}

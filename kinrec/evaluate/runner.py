@@ -383,6 +383,9 @@ def _evaluate_scenes(root: Path, models: ModelViews | None, options: EvalOptions
         if task.fold not in fold_models:
             fold_models[task.fold] = (object_models_of(tester.models) if task.records is None else object_models(
                 [r.name for r in task.records], [r.cloud for r in task.records], [r.pose for r in task.records]))
+            if not fold_models[task.fold] and any(truth_pose(t) is not None for c in scenes for t in c.truths):
+                run.notes.append(f"fold {task.fold}: the ground truth has poses but no training view has one; "
+                                 "no pose errors")
         _score_scene(run, scenes[si], result, task, options, voter, fold_models[task.fold])
 
     n_jobs = options.n_jobs if len(scenes) > 1 else 1

@@ -96,6 +96,20 @@ def pose_from_bop(obj: dict) -> np.ndarray:
     return t
 
 
+def view_pose(source: str | Path) -> np.ndarray | None:
+    """(4, 4) model -> camera pose of a rendered view from its ``<stem>_pose.json`` beside
+    ``<stem>_rgb.png`` / ``_depth.png`` (``source``: any of the view's files), or None without one."""
+    path = Path(source)
+    stem = path.name.rsplit("_", 1)[0] if path.name.endswith((".png", ".json")) else path.name
+    pose_file = path.with_name(f"{stem}_pose.json")
+    if not pose_file.is_file():
+        return None
+    try:
+        return pose_from_bop(json.loads(pose_file.read_text()))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"unreadable view pose ({exc})", pose_file) from None
+
+
 def organised_frame(rgb: np.ndarray, depth_m: np.ndarray, intrinsics: Intrinsics,
                     labels: np.ndarray | None = None, source: str | None = None) -> Frame:
     """The organised ``Frame`` a depth + colour image pair back-projects to (NaN where depth is 0).
