@@ -143,12 +143,15 @@ class MeshScene:
             self._scene = scene
         return self._scene
 
-    def render(self, cam_pose: np.ndarray, intrinsics: Intrinsics | None = None) -> RenderResult:
+    def render(self, cam_pose: np.ndarray, intrinsics: Intrinsics | None = None, *, ray_threads: int = 0
+               ) -> RenderResult:
         """Ray-cast the scene from a camera.
 
         Args:
             cam_pose: (4, 4) camera -> world transform (``look_at``), Kinect axes.
             intrinsics: the pinhole camera (default Kinect v1 at 640 x 480).
+            ray_threads: Embree threads casting the rays (0: every core); 1 when several views
+                render at once on threads, so that they do not oversubscribe the cores.
 
         Returns a ``RenderResult`` (depth exact along the optical axis, see the module doc).
         """
@@ -173,7 +176,7 @@ class MeshScene:
         k = np.array([[intr.fx, 0.0, intr.cx + 0.5 - u0], [0.0, intr.fy, intr.cy + 0.5 - v0], [0.0, 0.0, 1.0]])
         rays_t = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
             o3d.core.Tensor(k), o3d.core.Tensor(rigid_inverse(cam_pose)), ww, hh)
-        ans = self._raycasting_scene().cast_rays(rays_t)
+        ans = self._raycasting_scene().cast_rays(rays_t, nthreads=ray_threads)
         n = hh * ww
         t_hit = ans["t_hit"].numpy().reshape(n)
         # Everything below runs on the hit pixels only (gathered once, with np.take: several times

@@ -152,7 +152,7 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
     def one_view(i: int) -> tuple[str, float, float]:
         cam = cams[i]
         t0 = time.perf_counter()
-        r = scene.render(cam.cam_pose, intr)
+        r = scene.render(cam.cam_pose, intr, ray_threads=1 if n_jobs > 1 else 0)
         depth, rgb = r.depth, r.rgb
         if noise == "kinect":
             rng = np.random.default_rng([seed, i])
