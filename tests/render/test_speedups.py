@@ -46,3 +46,11 @@ def test_fast_png_settings_are_lossless():
     for image, params in ((rgb, PNG_COLOR), (mask, PNG_MASK)):
         ok, encoded = cv2.imencode(".png", image, params)
         assert ok and np.array_equal(cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED), image)
+
+
+def test_allocator_keeps_freed_memory_on_glibc():
+    import platform
+
+    from kinrec.render.views import retain_freed_memory
+
+    assert retain_freed_memory() is (platform.libc_ver()[0] == "glibc")
