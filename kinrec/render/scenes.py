@@ -38,7 +38,6 @@ from kinrec.render.models import table_plane
 from kinrec.render.noise import KinectNoise, apply_kinect_noise
 from kinrec.render.output import bop_pose, organised_frame, write_camera, write_json, write_rgbd_view
 from kinrec.render.raycast import MeshScene, PlacedMesh, look_at
-from kinrec.render.views import retain_freed_memory
 
 TABLE_LABEL = 1
 CLUTTER_LEVELS = ("low", "high")
@@ -343,7 +342,6 @@ def render_scenes(meshes: list[MeshModel], out: str | Path, *, count: int = 10, 
     if len(set(names)) != len(names):
         raise InputError(f"object names repeat ({', '.join(names)}): each object of a scene needs its own name")
     cfg = replace(config or SceneConfig(), clutter=clutter)
-    retain_freed_memory()  # each scene allocates and frees tens of MB of images (kinrec.render.views)
     intr = intrinsics or Intrinsics()
     out = Path(out)
     try:

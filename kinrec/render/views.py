@@ -16,13 +16,11 @@ By default the object stands on a grey turntable disc (0.3 m radius, nothing bey
 
 from __future__ import annotations
 
-import ctypes
 import os
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -94,27 +92,6 @@ class ViewSet:
     render_seconds: float
     write_seconds: float
     wall_seconds: float = 0.0
-
-
-# glibc gives every freed block above its mmap threshold back to the kernel and trims the heap's
-# top; a 640 x 480 view allocates and frees some 40 MB of images and ray buffers, so each view
-# page-faulted ~4000 pages back in (measured: 16-27 ms of system time per view of ~100 ms, more
-# with threads). Keeping freed memory for reuse removes that: the mmap threshold at 32 MB (glibc's
-# own dynamic maximum on 64-bit, reached here at once) and the trim threshold at 64 MB (at most that
-# much freed memory stays with the process). Process-wide, set once; a no-op without glibc.
-MALLOC_MMAP_THRESHOLD, MALLOC_TRIM_THRESHOLD = 32 << 20, 64 << 20
-
-
-@lru_cache(maxsize=1)
-def retain_freed_memory() -> bool:
-    """Tune glibc's allocator for render loops (see above); True when it was set."""
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
-        return bool(libc.mallopt(m_mmap_threshold, MALLOC_MMAP_THRESHOLD)
-                    and libc.mallopt(m_trim_threshold, MALLOC_TRIM_THRESHOLD))
-    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl without mallopt)
-        return False
 
 
 def default_render_jobs() -> int:
@@ -190,7 +167,6 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
         return stem, t1 - t0, time.perf_counter() - t1
 
     wall0 = time.perf_counter()
-    retain_freed_memory()
     scene.build()  # the BVH once, before the threads share it
     stems, t_render, t_write = [], 0.0, 0.0
     n_jobs = min(jobs if jobs > 0 else default_render_jobs(), len(cams))
