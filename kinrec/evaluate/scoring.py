@@ -126,7 +126,7 @@ def _finite(x: float | None) -> float | None:
 
 def _add_pose_error(rec: DetectionRecord, pose_est: np.ndarray | None, gt: GTObject, model: ObjectModel) -> None:
     pose_gt = truth_pose(gt)
-    if pose_gt is None:
+    if pose_gt is None or not model.diameter > 0:  # no truth, or a model of one point
         return
     rec.diameter_m = model.diameter
     if pose_est is not None:
