@@ -11,6 +11,7 @@ Instance ids are the index of the hit mesh + 1 (0 = nothing hit).
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -22,6 +23,27 @@ from kinrec.geometry import rigid_inverse
 from kinrec.render.mesh import DEFAULT_GREY, MeshModel
 
 AMBIENT = 0.55  # shading = AMBIENT + (1 - AMBIENT) |cos(incidence)|: a mild headlight, colours stay near the print
+
+
+# glibc gives every freed block above its mmap threshold back to the kernel and trims the heap's
+# top; a 640 x 480 view allocates and frees some 40 MB of images and ray buffers, so each view
+# page-faulted ~4000 pages back in (measured: 16-27 ms of system time per view of ~100 ms, more
+# with threads). Keeping freed memory for reuse removes that: the mmap threshold at 32 MB (glibc's
+# own dynamic maximum on 64-bit, reached here at once) and the trim threshold at 64 MB (at most that
+# much freed memory stays with the process). Process-wide, set once; a no-op without glibc.
+MALLOC_MMAP_THRESHOLD, MALLOC_TRIM_THRESHOLD = 32 << 20, 64 << 20
+
+
+@lru_cache(maxsize=1)
+def retain_freed_memory() -> bool:
+    """Tune glibc's allocator for render loops (see above); True when it was set."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
+        return bool(libc.mallopt(m_mmap_threshold, MALLOC_MMAP_THRESHOLD)
+                    and libc.mallopt(m_trim_threshold, MALLOC_TRIM_THRESHOLD))
+    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl without mallopt)
+        return False
 
 
 @dataclass(frozen=True)
@@ -130,21 +152,30 @@ class MeshScene:
         self.has_interpolated = bool((self.texture_of != -3).any())  # else no hit needs barycentrics
         self._scene = None
 
+    def build(self) -> None:
+        """Build the BVH now (else on the first render): threads rendering one scene share it."""
+        self._raycasting_scene()
+
     def _raycasting_scene(self):  # noqa: ANN202 - open3d.t.geometry.RaycastingScene
         if self._scene is None:
             import open3d as o3d
+
+            retain_freed_memory()  # before the first of many renders
 
             scene = o3d.t.geometry.RaycastingScene()
             scene.add_triangles(o3d.core.Tensor(self.vertices), o3d.core.Tensor(self.triangles))
             self._scene = scene
         return self._scene
 
-    def render(self, cam_pose: np.ndarray, intrinsics: Intrinsics | None = None) -> RenderResult:
+    def render(self, cam_pose: np.ndarray, intrinsics: Intrinsics | None = None, *, ray_threads: int = 0
+               ) -> RenderResult:
         """Ray-cast the scene from a camera.
 
         Args:
             cam_pose: (4, 4) camera -> world transform (``look_at``), Kinect axes.
             intrinsics: the pinhole camera (default Kinect v1 at 640 x 480).
+            ray_threads: Embree threads casting the rays (0: every core); 1 when several views
+                render at once on threads, so that they do not oversubscribe the cores.
 
         Returns a ``RenderResult`` (depth exact along the optical axis, see the module doc).
         """
@@ -169,7 +200,7 @@ class MeshScene:
         k = np.array([[intr.fx, 0.0, intr.cx + 0.5 - u0], [0.0, intr.fy, intr.cy + 0.5 - v0], [0.0, 0.0, 1.0]])
         rays_t = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
             o3d.core.Tensor(k), o3d.core.Tensor(rigid_inverse(cam_pose)), ww, hh)
-        ans = self._raycasting_scene().cast_rays(rays_t)
+        ans = self._raycasting_scene().cast_rays(rays_t, nthreads=ray_threads)
         n = hh * ww
         t_hit = ans["t_hit"].numpy().reshape(n)
         # Everything below runs on the hit pixels only (gathered once, with np.take: several times
