@@ -33,7 +33,6 @@ from kinrec.geometry import rigid_inverse, transform_points  # noqa: E402
 from kinrec.io import depth_to_points  # noqa: E402
 from kinrec.render.models import PARAMETRIC_MODELS, parametric_model, turntable  # noqa: E402
 from kinrec.render.noise import apply_kinect_noise  # noqa: E402
-from kinrec.render.output import view_pose  # noqa: E402
 from kinrec.render.raycast import MeshScene, PlacedMesh  # noqa: E402
 from kinrec.render.scenes import SceneConfig, render_scenes  # noqa: E402
 from kinrec.render.views import default_render_jobs, render_views, ring_viewpoints  # noqa: E402
@@ -157,9 +156,7 @@ def _recognition(tmp: Path) -> dict:
         render_views(m, tmp / "views", views=N_VIEWS, seed=100 + i)
     t_render = time.perf_counter() - t0
     jobs, _ = jobs_from_folders(tmp / "views")
-    trained = describe_jobs(jobs, n_jobs=2)
-    for rec in trained.records:  # each view's object pose (kinrec train does not read _pose.json yet)
-        rec.pose = view_pose(rec.source)
+    trained = describe_jobs(jobs, n_jobs=2)  # each view's object pose comes from its _pose.json
     models = build_models(trained.records)
     per_object = {n: int((models.names == n).sum()) for n in meshes}
     out = {}

@@ -55,8 +55,10 @@ class IndexConfig:
     ef_construction: int = 100
     """Build-time beam width (hnswlib's examples use 100-200): build time grows linearly with it;
     100 keeps recall@5 >= 0.99 on the synthetic databases (``bench/results/scale.md``)."""
-    ef_search: int = 64
-    """Query-time beam width (raised to ``candidates`` when smaller, as HNSW requires ef >= k)."""
+    ef_search: int = 128
+    """Query-time beam width (raised to ``candidates`` when smaller, as HNSW requires ef >= k). HNSW's
+    recall at a fixed width falls as the graph grows: 64 gave recall@5 0.990-0.996 at 250,000
+    synthetic views (bench_scale, two runs), 128 leaves a margin at about twice the search time."""
     threads: int = 1
     """Threads for building / adding. 1 inserts in view order, so an index built in one go and one
     grown append by append (within one process) are the same graph; more threads build faster."""

@@ -155,13 +155,19 @@ def describe_job(job: ViewJob, config: DescribeConfig, use_file_normals: bool = 
     """Load and describe one view (runs in a worker process); ``keys``: only these descriptors
     (``describe_view``)."""
     from kinrec.io import load_frame
+    from kinrec.render.output import view_pose
 
     frame = load_frame(job.path)
     obj, table = object_of_job(job, frame)
-    return describe_view(obj, name=job.name, category=job.category, color=job.color,
-                         source=str(job.path) + _source_suffix(job),
-                         config=config, use_file_normals=use_file_normals, table=table,
-                         meta=dict(job.meta), keys=keys)
+    rec = describe_view(obj, name=job.name, category=job.category, color=job.color,
+                        source=str(job.path) + _source_suffix(job),
+                        config=config, use_file_normals=use_file_normals, table=table,
+                        meta=dict(job.meta), keys=keys)
+    # The object's pose in the view when it is known (a ground-truth pose, or a rendered view's
+    # _pose.json), so that evaluate can report pose errors of what this view names.
+    ann = job.annotation
+    rec.pose = ann.pose if ann is not None and ann.pose is not None else view_pose(job.path)
+    return rec
 
 
 def _source_suffix(job: ViewJob) -> str:
