@@ -35,7 +35,7 @@ from kinrec.recognize import RecognitionResult, describe_view, make_recognizer
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.detection import Detection
 from kinrec.recognize.parallel import open_executor
-from kinrec.recognize.registry import DEFAULT_METHOD
+from kinrec.recognize.registry import DEFAULT_METHOD, get_method, method_descriptors
 from kinrec.recognize.training import build_models, table_plane, table_top_masks
 from kinrec.recognize.voting import MultiFrameVote, renamed_by_vote, vote_detections
 from kinrec.segment.config import SegmentConfig
@@ -108,9 +108,14 @@ class ViewDescriber(Protocol):
 
 def describe_training_view(frame: Frame, *, name: str, category: str, color: str, source: str,
                            table: np.ndarray | None, options: EvalOptions) -> ViewRecord:
-    """``describe_view`` with the evaluation's describe config and normal source."""
+    """``describe_view`` with the evaluation's describe config and normal source, computing only the
+    descriptors the evaluated method reads (a fold's database serves that one method; ``fused``
+    reads every one), as ``kinrec train --methods`` would store them."""
+    method = get_method(options.method)
+    keys = None if method.uses_every_descriptor else method_descriptors((options.method,))
     return describe_view(frame, name=name, category=category, color=color, source=source,
-                         config=options.describe, use_file_normals=options.use_file_normals, table=table)
+                         config=options.describe, use_file_normals=options.use_file_normals, table=table,
+                         keys=keys)
 
 
 def registry_recognizer(models: ModelViews, options: EvalOptions) -> FrameRecognizer:
