@@ -128,9 +128,27 @@ def dot3(points: np.ndarray, vector: np.ndarray) -> np.ndarray:
 
 def plane_coordinates(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     """(N, 2) float64 coordinates of the points' projections in the plane's (u, v) basis."""
-    p = np.asarray(points, dtype=np.float64)
+    return np.stack(plane_uv(points, plane), axis=1)
+
+
+def plane_uv(points: np.ndarray, plane: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two columns of ``plane_coordinates`` as separate contiguous (N,) float64 arrays (the same
+    floats: float32 points are widened column by column instead of as one (N, 3) copy)."""
     basis = plane_basis(plane[:3])
-    return np.stack([dot3(p, basis[0]), dot3(p, basis[1])], axis=1)
+    p = np.asarray(points)
+    if p.dtype != np.float32:
+        p = np.asarray(p, dtype=np.float64)
+    return _dot3_f64(p, basis[0]), _dot3_f64(p, basis[1])
+
+
+def _dot3_f64(points: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """``dot3`` of float32 or float64 (N, 3) points in float64 (a float32 column times a float64 scalar
+    is computed in float64, as after widening the points)."""
+    v = np.asarray(vector, dtype=np.float64)
+    out = points[:, 0] * v[0]
+    out += points[:, 1] * v[1]
+    out += points[:, 2] * v[2]
+    return out
 
 
 def convex_hull_on_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
@@ -171,17 +189,54 @@ def hull_equations(uv: np.ndarray) -> np.ndarray | None:
         return None
 
 
-def points_in_hull_2d(uv: np.ndarray, hull_uv: np.ndarray, equations: np.ndarray | None = None) -> np.ndarray:
+def points_in_hull_2d(uv: np.ndarray | tuple[np.ndarray, np.ndarray], hull_uv: np.ndarray,
+                      equations: np.ndarray | None = None) -> np.ndarray:
     """(N,) bool: 2-D points inside the convex polygon with vertices ``hull_uv`` (M, 2), any winding
-    (or, given, of the hull's ``hull_equations``)."""
+    (or, given, of the hull's ``hull_equations``). uv: (N, 2), or its two columns (``plane_uv``)."""
     eq = hull_equations(hull_uv) if equations is None else equations
     if eq is None:
         return np.zeros(len(uv), dtype=bool)
-    u, v = np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1])
-    inside = np.ones(len(uv), dtype=bool)
+    u, v = (uv if isinstance(uv, tuple) else (np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1])))
+    inside = np.ones(len(u), dtype=bool)
+    todo = None
+    if len(u) > 256:
+        # The points in a box well inside the polygon pass every facet test: only the rest are tested.
+        box = _box_in_facets(np.asarray(hull_uv, dtype=np.float64), eq)
+        if box is not None:
+            u0, u1, v0, v1 = box
+            todo = np.flatnonzero(~((u > u0) & (u < u1) & (v > v0) & (v < v1)))
+            u, v = u[todo], v[todo]
+    test = np.ones(len(u), dtype=bool)
     for a, b, c in eq:  # one facet at a time: far faster than an (N, F) array and a reduction
-        inside &= u * a + v * b <= 1e-9 - c
+        test &= u * a + v * b <= 1e-9 - c
+    if todo is None:
+        return test
+    inside[todo] = test
     return inside
+
+
+def _box_in_facets(vertices: np.ndarray, equations: np.ndarray) -> tuple[float, float, float, float] | None:
+    """(u0, u1, v0, v1) of an axis-aligned box inside the convex polygon of (F, 3) facets a u + b v + c
+    <= 0 by a margin of 1e-6 of its size at every corner, far above the rounding of the facet tests (so
+    every point in the box passes ``points_in_hull_2d``'s tests exactly), or None. The box is the
+    vertices' bounding box shrunk about its centre (``_BOX_SHRINK``, as little as the corners allow)."""
+    if len(vertices) < 3:
+        return None
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    size = float((hi - lo).max())
+    if not size > 0:
+        return None
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    b0 = centre - _BOX_SHRINK[:, None] * half
+    b1 = centre + _BOX_SHRINK[:, None] * half
+    cu = np.stack([b0[:, 0], b1[:, 0], b1[:, 0], b0[:, 0]], axis=1)[:, :, None]  # (S, 4, 1)
+    cv = np.stack([b0[:, 1], b0[:, 1], b1[:, 1], b1[:, 1]], axis=1)[:, :, None]
+    a, b, c = equations[:, 0], equations[:, 1], equations[:, 2]
+    ok = (cu * a + cv * b <= -c - 1e-6 * size).all(axis=(1, 2))
+    if not ok.any():
+        return None
+    k = int(np.argmax(ok))
+    return float(b0[k, 0]), float(b1[k, 0]), float(b0[k, 1]), float(b1[k, 1])
 
 
 def euclidean_clusters(points: np.ndarray, tolerance: float, min_size: int = 1,
@@ -279,9 +334,7 @@ def hull_candidates(uv: np.ndarray) -> np.ndarray:
     """
     if len(uv) < 64:
         return uv
-    dirs = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]], dtype=uv.dtype)
-    proj = uv @ dirs.T
-    octagon = uv[np.argmax(proj, axis=0)]  # counter-clockwise extremes
+    octagon = uv[_extremes_8(uv)]  # counter-clockwise extremes
     edges = [(octagon[k], octagon[(k + 1) % 8]) for k in range(8)]
     edges = [(a, b) for a, b in edges if not (a[0] == b[0] and a[1] == b[1])]
     u, v = uv[:, 0], uv[:, 1]
@@ -299,39 +352,59 @@ def hull_candidates(uv: np.ndarray) -> np.ndarray:
     return uv[todo[~strictly_inside]]
 
 
+def _extremes_8(uv: np.ndarray) -> np.ndarray:
+    """(8,) int indices of the first points of (N, 2) ``uv`` farthest along the directions (1, 0), (1, 1),
+    (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), counter-clockwise.
+
+    Along (-1, 1) the farthest point is the one with the least u - v, and so on: one pass per direction
+    over contiguous columns instead of an (N, 8) product (the sums are the same floats, ties go to the
+    first point either way)."""
+    u, v = np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1])
+    s, d = u + v, u - v
+    return np.array([u.argmax(), s.argmax(), v.argmax(), d.argmin(), u.argmin(), s.argmin(), v.argmin(),
+                     d.argmax()])
+
+
+_BOX_SHRINK = np.array([0.9, 0.8, 0.7, 0.6, 0.5, 0.4])
+
+
 def _box_inside(octagon: np.ndarray, edges: list) -> tuple[float, float, float, float] | None:
     """(u0, u1, v0, v1) of an axis-aligned box whose corners lie inside the (convex) octagon by a margin
     of 1e-6 of its size, so every point in the box is strictly inside it, or None. The box is the
-    octagon's bounding box shrunk about its centre, as little as the corners allow (a few halvings)."""
+    octagon's bounding box shrunk about its centre, as little as the corners allow (the shrink factors
+    ``_BOX_SHRINK`` all tested at once)."""
     lo, hi = octagon.min(axis=0), octagon.max(axis=0)
     size = float((hi - lo).max())
-    if not size > 0:
+    if not size > 0 or not edges:
         return None
     centre = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo)
-    for t in (0.9, 0.8, 0.7, 0.6, 0.5, 0.4):
-        b0, b1 = centre - t * half, centre + t * half
-        corners = np.array([[b0[0], b0[1]], [b1[0], b0[1]], [b1[0], b1[1]], [b0[0], b1[1]]])
-        ok = True
-        for a, b in edges:
-            cross = (b[0] - a[0]) * (corners[:, 1] - a[1]) - (b[1] - a[1]) * (corners[:, 0] - a[0])
-            if not (cross > 1e-6 * size * (abs(b[0] - a[0]) + abs(b[1] - a[1]))).all():
-                ok = False
-                break
-        if ok:
-            return float(b0[0]), float(b1[0]), float(b0[1]), float(b1[1])
-    return None
+    b0 = centre - _BOX_SHRINK[:, None] * half  # (S, 2) lower-left corner per shrink factor
+    b1 = centre + _BOX_SHRINK[:, None] * half
+    cu = np.stack([b0[:, 0], b1[:, 0], b1[:, 0], b0[:, 0]], axis=1)[:, :, None]  # (S, 4, 1)
+    cv = np.stack([b0[:, 1], b0[:, 1], b1[:, 1], b1[:, 1]], axis=1)[:, :, None]
+    a = np.array([e[0] for e in edges])  # (E, 2) edge starts and ends
+    b = np.array([e[1] for e in edges])
+    du, dv = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    cross = du * (cv - a[:, 1]) - dv * (cu - a[:, 0])  # (S, 4, E)
+    ok = (cross > 1e-6 * size * (np.abs(du) + np.abs(dv))).all(axis=(1, 2))
+    if not ok.any():
+        return None
+    k = int(np.argmax(ok))
+    return float(b0[k, 0]), float(b1[k, 0]), float(b0[k, 1]), float(b1[k, 1])
 
 
 def oriented_size(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     """(3,) float64 [width, depth, height] of an object on a plane: the minimum-area rectangle of the
     points projected on the plane (OpenCV ``minAreaRect``; width >= depth) and the highest point."""
-    p = np.asarray(points, dtype=np.float64)
+    p = np.asarray(points)
+    if p.dtype != np.float32:
+        p = np.asarray(p, dtype=np.float64)
     if len(p) == 0:
         return np.zeros(3)
     uv = hull_candidates(plane_coordinates(p, plane)).astype(np.float32)
     (_, _), (a, b), _ = cv2.minAreaRect(uv.reshape(-1, 1, 2))
-    h = float(max(0.0, (dot3(p, plane[:3]) + plane[3]).max()))
+    h = float(max(0.0, (_dot3_f64(p, plane[:3]) + plane[3]).max()))
     return np.array([max(a, b), min(a, b), h], dtype=np.float64)
 
 
@@ -347,8 +420,10 @@ def make_objects(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane
     order = sorted(range(len(groups)), key=lambda i: (-len(groups[i]), int(groups[i].min(initial=0))))
     objects = []
     for rank, i in enumerate(order):
-        idx = np.sort(np.asarray(groups[i], dtype=np.int64))
-        pts = frame.points[idx]
+        idx = np.asarray(groups[i], dtype=np.int64)
+        if len(idx) > 1 and not (idx[1:] > idx[:-1]).all():  # the segmenters mostly hand them sorted
+            idx = np.sort(idx)
+        pts = np.take(frame.points, idx, axis=0)
         t = table_of[i]
         plane = tables[t].coefficients if t is not None else None
         if plane is not None:
@@ -365,7 +440,7 @@ def make_objects(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane
             bbox = (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
         objects.append(SceneObject(
             index=rank, indices=idx, points=pts,
-            colors=None if frame.colors is None else frame.colors[idx],
+            colors=None if frame.colors is None else np.take(frame.colors, idx, axis=0),
             centroid=pts.astype(np.float64).mean(axis=0), size=size, table=t, mask=mask, bbox=bbox))
     return objects
 

@@ -49,6 +49,7 @@ from kinrec.segment.geometry import (
     hull_equations,
     make_objects,
     plane_coordinates,
+    plane_uv,
     points_in_hull_2d,
     project_to_plane,
     ransac_plane,
@@ -143,7 +144,7 @@ def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config:
         eq = hull_equations(hull_uv)
         if eq is not None and config.hull_margin > 0:
             eq = eq - np.array([0.0, 0.0, config.hull_margin])  # unit facet normals: each facet moves out
-        inside = points_in_hull_2d(plane_coordinates(frame.points[cand], table.coefficients), hull_uv, eq)
+        inside = points_in_hull_2d(plane_uv(np.take(frame.points, cand, axis=0), table.coefficients), hull_uv, eq)
         cand = cand[inside]
     mask = np.zeros(len(frame.points), dtype=bool)
     mask[cand] = True
@@ -224,14 +225,24 @@ class _Piece:
         hgt = height[self.frame_ix]
         self.bottom, self.top = (float(v) for v in np.percentile(hgt, [2, 98]))
         sub = self.frame_ix[:: max(1, len(pix) // 400)]
-        self.uv = plane_coordinates(frame.points[sub], table.coefficients)
+        sub_pts = np.take(frame.points, sub, axis=0)
+        self.uv = plane_coordinates(sub_pts, table.coefficients)
         bpix = pix[boundary.ravel()[pix]]
         self.bpx = np.stack([bpix % crop_w, bpix // crop_w], axis=1).astype(np.float64)
-        self.bxyz = frame.points[to_frame[bpix]].astype(np.float64)
-        self.z = float(np.median(frame.points[sub, 2]))
-        self.hist = colour_histogram(None if frame.colors is None else frame.colors[sub])
-        self.centre_px = np.array([np.mean(pix % crop_w), np.mean(pix // crop_w)])
+        self.bxyz = np.take(frame.points, to_frame[bpix], axis=0).astype(np.float64)
+        self.z = float(np.median(sub_pts[:, 2]))
+        self.hist = colour_histogram(None if frame.colors is None else np.take(frame.colors, sub, axis=0))
+        row, col = np.divmod(pix, crop_w)
+        self.centre_px = np.array([np.mean(col), np.mean(row)])
         self._tree3: cKDTree | None = None
+        self._tree_px: cKDTree | None = None
+
+    @property
+    def tree_px(self) -> cKDTree:
+        """kd-tree of the boundary pixels (u, v), built on first use."""
+        if self._tree_px is None:
+            self._tree_px = cKDTree(self.bpx)
+        return self._tree_px
 
     @property
     def tree3(self) -> cKDTree:
@@ -410,11 +421,10 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             i = parent[i]
         return i
 
-    trees = [cKDTree(p.bpx) if len(p.bpx) else None for p in pieces]
     for i in range(n):
         for j in range(i + 1, n):
             a, b = pieces[i], pieces[j]
-            if trees[i] is None or trees[j] is None:
+            if len(a.bpx) == 0 or len(b.bpx) == 0:
                 continue
             alike = colour_similarity(a.hist, b.hist) >= config.colour_similarity
             if abs(a.top - b.top) > config.join_top_tolerance:
@@ -424,7 +434,7 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
                 continue
             if not alike and _box_gap(a, b) > config.join_gap_px:
                 continue  # only the seam and occluder rules could join them, and both need alike colours
-            dist, near = trees[i].query(b.bpx, k=1)
+            dist, near = a.tree_px.query(b.bpx, k=1)
             k = int(np.argmin(dist))
             gap_px = float(dist[k])
             same = False
@@ -507,6 +517,14 @@ def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float
     return out
 
 
+def _stable_argsort(labels: np.ndarray, count: int) -> np.ndarray:
+    """``np.argsort(labels, kind="stable")`` of (N,) integer labels in [-1, count]: on 16-bit copies when
+    they fit (NumPy sorts those by radix, several times faster; a stable order is unique)."""
+    if count < np.iinfo(np.int16).max:
+        return np.argsort(labels.astype(np.int16), kind="stable")
+    return np.argsort(labels, kind="stable")
+
+
 def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one organised frame with kinrec's region growing ("auto")."""
     clock = StageClock()
@@ -552,11 +570,10 @@ def region_groups(frame: Frame, config: SegmentConfig,
     clock.lap("grow")
 
     cw = c1 - c0
-    vv, uu = np.mgrid[r0:r1, c0:c1]
-    to_frame = (vv * w + uu).ravel()
+    to_frame = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)).ravel()
     pixel_area = (z.ravel().astype(np.float64) / fx) ** 2  # m^2 a pixel covers, facing the camera
     flat = labels.ravel()
-    order = np.argsort(flat, kind="stable")
+    order = _stable_argsort(flat, count)
     sizes = np.bincount(flat + 1, minlength=count + 1)  # label -1 -> bin 0
     areas = np.bincount(flat + 1, weights=np.where(flat >= 0, pixel_area, 0), minlength=count + 1)
     bounds = np.cumsum(sizes)
@@ -564,22 +581,20 @@ def region_groups(frame: Frame, config: SegmentConfig,
     dilated = cv2.dilate((labels + 1).astype(np.float32), np.ones((3, 3), np.uint8))
     boundary = (eroded != labels + 1) | (dilated != labels + 1)
     pieces: list[_Piece] = []
-    for lab in range(count):
-        if areas[lab + 1] < config.piece_min_area:
-            continue
+    piece_labels = np.flatnonzero(areas[1:] >= config.piece_min_area)
+    for lab in piece_labels:
         pix = order[bounds[lab]:bounds[lab + 1]]
         pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
-    owner = np.full(fg.size, -1, dtype=np.int64)
-    for k, p in enumerate(pieces):
-        owner[p.pix] = k
-    owner = owner.reshape(fg.shape)
+    # Piece index per label (-1 for debris and unlabelled pixels), then per pixel.
+    piece_of = np.full(count + 1, -1, dtype=np.int64)
+    piece_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.arange(len(pieces))
+    owner = piece_of[labels + 1]
     roots = rejoin(pieces, z, fg, owner, config) if len(pieces) > 1 else np.zeros(len(pieces), dtype=np.int64)
     clock.lap("rejoin")
 
-    joined = np.zeros(fg.size, dtype=np.int32)
-    for k, p in enumerate(pieces):
-        joined[p.pix] = roots[k] + 1
-    joined = joined.reshape(fg.shape)
+    root_of = np.zeros(count + 1, dtype=np.int32)  # 0 none, root piece + 1
+    root_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.asarray(roots, dtype=np.int32) + 1
+    joined = root_of[labels + 1]
     # Crease pixels and debris: nearest object within the probe length, if still foreground.
     # The object's lowest centimetre (below height_min, above the table's noise) next to it, too.
     hc = height.reshape(h, w)[r0:r1, c0:c1]
@@ -591,7 +606,7 @@ def region_groups(frame: Frame, config: SegmentConfig,
     n_lab = int(jf.max()) + 1
     obj_area = np.bincount(jf, weights=np.where(base.ravel(), 0.0, pixel_area), minlength=n_lab)
     groups = []
-    order = np.argsort(jf, kind="stable")
+    order = _stable_argsort(jf, n_lab)
     bounds = np.cumsum(np.bincount(jf, minlength=n_lab))
     for lab in range(1, n_lab):
         if obj_area[lab] >= config.object_min_area:
