@@ -334,32 +334,40 @@ def hull_candidates(uv: np.ndarray) -> np.ndarray:
     """
     if len(uv) < 64:
         return uv
-    octagon = uv[_extremes_8(uv)]  # counter-clockwise extremes
+    return uv[_hull_candidate_index(np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1]))]
+
+
+def _hull_candidate_index(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(M,) ascending indices of the ``hull_candidates`` among the points (u, v) ((N,) contiguous
+    columns, N >= 64)."""
+    ext = _extremes_8(u, v)
+    octagon = np.stack([u[ext], v[ext]], axis=1)  # counter-clockwise extremes
     edges = [(octagon[k], octagon[(k + 1) % 8]) for k in range(8)]
     edges = [(a, b) for a, b in edges if not (a[0] == b[0] and a[1] == b[1])]
-    u, v = uv[:, 0], uv[:, 1]
-    todo = np.arange(len(uv))
+    todo = None
     box = _box_inside(octagon, edges)
     if box is not None:
         u0, u1, v0, v1 = box
         todo = np.flatnonzero(~((u > u0) & (u < u1) & (v > v0) & (v < v1)))
-    uu, vv = u[todo], v[todo]
-    strictly_inside = np.ones(len(todo), dtype=bool)
+        uu, vv = u[todo], v[todo]
+    else:
+        uu, vv = u, v
+    strictly_inside = np.ones(len(uu), dtype=bool)
     for a, b in edges:
         # Left of the edge a -> b (counter-clockwise polygon), with a margin for rounding.
         cross = (b[0] - a[0]) * (vv - a[1]) - (b[1] - a[1]) * (uu - a[0])
         strictly_inside &= cross > 1e-9 * (abs(b[0] - a[0]) + abs(b[1] - a[1]))
-    return uv[todo[~strictly_inside]]
+    keep = np.flatnonzero(~strictly_inside)
+    return keep if todo is None else todo[keep]
 
 
-def _extremes_8(uv: np.ndarray) -> np.ndarray:
-    """(8,) int indices of the first points of (N, 2) ``uv`` farthest along the directions (1, 0), (1, 1),
-    (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), counter-clockwise.
+def _extremes_8(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(8,) int indices of the first points (u, v) ((N,) columns) farthest along the directions (1, 0),
+    (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), counter-clockwise.
 
     Along (-1, 1) the farthest point is the one with the least u - v, and so on: one pass per direction
     over contiguous columns instead of an (N, 8) product (the sums are the same floats, ties go to the
     first point either way)."""
-    u, v = np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1])
     s, d = u + v, u - v
     return np.array([u.argmax(), s.argmax(), v.argmax(), d.argmin(), u.argmin(), s.argmin(), v.argmin(),
                      d.argmax()])
@@ -402,7 +410,11 @@ def oriented_size(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
         p = np.asarray(p, dtype=np.float64)
     if len(p) == 0:
         return np.zeros(3)
-    uv = hull_candidates(plane_coordinates(p, plane)).astype(np.float32)
+    u, v = plane_uv(p, plane)
+    if len(u) >= 64:
+        keep = _hull_candidate_index(u, v)
+        u, v = u[keep], v[keep]
+    uv = np.stack([u, v], axis=1).astype(np.float32)
     (_, _), (a, b), _ = cv2.minAreaRect(uv.reshape(-1, 1, 2))
     h = float(max(0.0, (_dot3_f64(p, plane[:3]) + plane[3]).max()))
     return np.array([max(a, b), min(a, b), h], dtype=np.float64)

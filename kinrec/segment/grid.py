@@ -47,7 +47,8 @@ def _fit_axis(slope: np.ndarray) -> tuple[float, float] | None:
     (f, c), *_ = np.linalg.lstsq(a, k, rcond=None)
     if not np.isfinite(f) or f <= 0:
         return None
-    resid = np.abs(f * slope + c - np.rint(f * slope + c))
+    pix = f * slope + c
+    resid = np.abs(pix - np.rint(pix))
     if np.mean(resid <= FIT_TOLERANCE_PX) < FIT_SHARE:
         return None
     return float(f), float(c)
@@ -60,18 +61,20 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
     The principal point is placed so that the points' pixels start at 0 unless the Kinect v1 defaults
     (fx = fy = 525, cx = 319.5, cy = 239.5) fit as well, which keeps mOSD clouds on their own pixels.
     """
-    p = np.asarray(points, dtype=np.float64)
+    # Column by column in float64 (no (N, 3) float64 copy; the same floats).
+    pts = np.asarray(points)
+    x, y, z = (np.asarray(pts[:, k], dtype=np.float64) for k in range(3))
     with np.errstate(invalid="ignore"):
-        ok = np.isfinite(p).all(axis=1) & (p[:, 2] > 0)
-    p = p[ok]
-    if len(p) < 100:
+        ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & (z > 0)
+    if not ok.all():
+        x, y, z = x[ok], y[ok], z[ok]
+    if len(x) < 100:
         return None
-    a, b = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
+    a, b = x / z, y / z
     fu, fv = _fit_axis(a), _fit_axis(b)
     if fu is None or fv is None:
         return None
     (fx, cu), (fy, cv) = fu, fv
-    u, v = np.rint(fx * a + cu), np.rint(fy * b + cv)
     kinect = Intrinsics()
     if abs(fx - kinect.fx) < 0.5 and abs(fy - kinect.fy) < 0.5:
         uk, vk = kinect.fx * a + kinect.cx, kinect.fy * b + kinect.cy
@@ -80,6 +83,7 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
         if on_grid >= FIT_SHARE and uk.min() > -0.5 and vk.min() > -0.5 \
                 and uk.max() < kinect.width - 0.5 and vk.max() < kinect.height - 0.5:
             return kinect
+    u, v = np.rint(fx * a + cu), np.rint(fy * b + cv)
     cx, cy = cu - u.min(), cv - v.min()
     width, height = int(u.max() - u.min()) + 1, int(v.max() - v.min()) + 1
     if width > MAX_SIDE or height > MAX_SIDE:
@@ -110,7 +114,7 @@ def project_to_grid(frame: Frame) -> Projection | None:
         if intr is None:
             return None
     with np.errstate(invalid="ignore", divide="ignore"):
-        uv = np.rint(intr.project(np.where(finite[:, None], p, 1.0))).astype(np.int64)
+        uv = np.rint(intr.project(p if finite.all() else np.where(finite[:, None], p, 1.0))).astype(np.int64)
     ok = finite & (uv[:, 0] >= 0) & (uv[:, 0] < intr.width) & (uv[:, 1] >= 0) & (uv[:, 1] < intr.height)
     return Projection(source, intr, _zbuffer(uv, p[:, 2], ok, intr))
 
@@ -136,14 +140,21 @@ def organised_frame(frame: Frame, projection: Projection) -> Frame:
     frame with the projection's intrinsics; ``labels`` and ``normals`` are not carried over."""
     h, w = projection.shape
     on = np.flatnonzero(projection.pixel >= 0)
+    pix = projection.pixel[on]
     pts = np.full((h * w, 3), np.nan, dtype=np.float32)
-    pts[projection.pixel[on]] = frame.points[on]
+    _rows(pts)[pix] = np.take(_rows(frame.points), on)
     colors = None
     if frame.colors is not None:
         colors = np.zeros((h * w, 3), dtype=np.uint8)
-        colors[projection.pixel[on]] = frame.colors[on]
+        _rows(colors)[pix] = np.take(_rows(frame.colors), on)
     return Frame(points=pts, colors=colors, shape=(h, w), intrinsics=projection.intrinsics,
                  source=frame.source, meta=dict(frame.meta))
+
+
+def _rows(a: np.ndarray) -> np.ndarray:
+    """(N,) view of a C-contiguous (N, 3) array with one opaque item per row: scattering whole rows
+    through it is several times faster than through the 2-D array (the same bytes move)."""
+    return np.ascontiguousarray(a).view(np.dtype((np.void, a.dtype.itemsize * a.shape[1]))).reshape(-1)
 
 
 def unproject_segmentation(frame: Frame, projection: Projection, config: SegmentConfig) -> Segmentation:
