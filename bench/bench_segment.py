@@ -22,6 +22,7 @@ import hashlib
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -293,58 +294,83 @@ def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[
     return lines
 
 
-SPEED_TITLE = "## Segmentation speed in CPU time (`auto`, mOSD learn and dev)"
+SPEED_TITLE = "## Segmentation speed in CPU and wall time (`auto`, mOSD learn and dev)"
+
+
+def _mosd_frames(split: str, scenes: list[str]):
+    """A loader of mOSD scenes ``scenes`` of ``split`` (learn, dev) as {name: Frame} without labels."""
+    def load() -> dict:
+        frames = {}
+        for s in scenes:
+            frame = read_pcd(DATA / "mosd" / split / f"{s}.pcd")
+            frame.labels = None
+            frames[s] = frame
+        return frames
+    return load
+
+
+SPEED_ROWS: list[tuple[str, Callable[[], dict]]] = [
+    ("learn", _mosd_frames("learn", LEARN_SCENES)),
+    ("dev", _mosd_frames("dev", DEV_SCENES)),
+]
+"""The rows of the speed table: (name, a function giving {scene name: Frame}). Append a row to time
+another set of frames (e.g. synthetic clutter) the same way; its digest is printed with the others."""
 
 
 def speed_section() -> list[str]:
-    """CPU time of ``auto`` per frame and per stage on the 56 scenes (``time.process_time`` in one
-    thread, median of ``REPEATS`` runs after a warm-up), and a digest of every scene's point labels, so
-    that a speed-up can be shown to leave the objects point for point unchanged."""
-    scenes = [("learn", s) for s in LEARN_SCENES] + [("dev", s) for s in DEV_SCENES]
-    frames = {}
-    for split, s in scenes:
-        frame = read_pcd(DATA / "mosd" / split / f"{s}.pcd")
-        frame.labels = None
-        frames[s] = (split, frame)
-    load = os.getloadavg()[0]
-    clock = timing.CLOCK
+    """CPU and wall time of ``auto`` per frame and per stage for each row of ``SPEED_ROWS`` (one thread:
+    OMP_NUM_THREADS=1 and OpenCV's pool set to 1, median of ``REPEATS`` runs after a warm-up), and a
+    digest of every scene's point labels, so that a speed-up can be shown to leave the objects point
+    for point unchanged."""
+    started = time.perf_counter()
+    rows = [(name, load()) for name, load in SPEED_ROWS]
+    load_before = os.getloadavg()[0]
+    clock, threads = timing.CLOCK, cv2.getNumThreads()
     timing.CLOCK = time.process_time  # the stage times in CPU time too
+    cv2.setNumThreads(1)
+    cpu, wall, stages, digest = {}, {}, {}, {}
     try:
-        segment(frames[LEARN_SCENES[0]][1])  # warm-up
-        cpu = {"learn": [], "dev": []}
-        stages = {"learn": [], "dev": []}
-        digest = {"learn": hashlib.sha256(), "dev": hashlib.sha256()}
-        for split, frame in frames.values():
-            runs = []
-            for _ in range(REPEATS):
-                t0 = time.process_time()
-                seg = segment(frame)
-                runs.append((time.process_time() - t0) * 1e3)
-            cpu[split].append(float(np.median(runs)))
-            stages[split].append(seg.ms)
-            digest[split].update(seg.point_labels(len(frame)).tobytes())
+        segment(next(iter(rows[0][1].values())))  # warm-up
+        for name, frames in rows:
+            cpu[name], wall[name], stages[name], digest[name] = [], [], [], hashlib.sha256()
+            for frame in frames.values():
+                runs_cpu, runs_wall = [], []
+                for _ in range(REPEATS):
+                    t0, c0 = time.perf_counter(), time.process_time()
+                    seg = segment(frame)
+                    runs_cpu.append((time.process_time() - c0) * 1e3)
+                    runs_wall.append((time.perf_counter() - t0) * 1e3)
+                cpu[name].append(float(np.median(runs_cpu)))
+                wall[name].append(float(np.median(runs_wall)))
+                stages[name].append(seg.ms)
+                digest[name].update(seg.point_labels(len(frame)).tobytes())
     finally:
         timing.CLOCK = clock
+        cv2.setNumThreads(threads)
     load_after = os.getloadavg()[0]
     lines = ["", SPEED_TITLE, "",
-             f"CPU time (`time.process_time`, one thread: OMP_NUM_THREADS=1) per 640x480 frame from the loaded "
-             f"frame to the object list, median of {REPEATS} runs per scene after one warm-up. The machine "
-             f"was shared with other jobs (load average {load:.1f} before, {load_after:.1f} after, on "
-             f"{os.cpu_count()} cores): CPU time leaves out the waiting, but not the slower caches of a "
-             "loaded machine.", "",
-             "| scenes | median ms | p90 ms | max ms | targets |", "|---|---|---|---|---|"]
-    for split in ("learn", "dev"):
-        med, p90 = median_p90(cpu[split])
-        lines.append(f"| {split} ({len(cpu[split])}) | {med:.1f} | {p90:.1f} | {max(cpu[split]):.1f} "
-                     "| median <= 30, p90 <= 60 |")
-    lines += ["", "Median stage CPU times (ms; `project` and `unproject` only on the two unorganised dev "
-              "scenes, their medians over those):", ""]
-    for split in ("learn", "dev"):
-        keys = list(dict.fromkeys(k for st in stages[split] for k in st))
-        parts = [f"{k} {np.median([st[k] for st in stages[split] if k in st]):.1f}" for k in keys]
-        lines.append(f"- {split}: " + ", ".join(parts))
-    lines += ["", "sha256 of the point labels of all scenes in order (objects point for point): learn "
-              f"`{digest['learn'].hexdigest()[:16]}`, dev `{digest['dev'].hexdigest()[:16]}`."]
+             "Time per 640x480 frame from the loaded frame to the object list, median of "
+             f"{REPEATS} runs per scene after one warm-up, in one thread (OMP_NUM_THREADS=1, "
+             "`cv2.setNumThreads(1)`, as PCL's reference run): CPU time (`time.process_time`) and wall "
+             f"time (`time.perf_counter`). Load average {load_before:.1f} before, {load_after:.1f} after, "
+             f"on {os.cpu_count()} cores: on a shared machine the wall time includes waiting for a core, "
+             "and neither figure is free of the slower caches of a loaded machine.", "",
+             "| scenes | CPU median ms | CPU p90 ms | CPU max ms | wall median ms | wall p90 ms | wall max ms "
+             "| targets |", "|---|---|---|---|---|---|---|---|"]
+    for name, _ in rows:
+        (cmed, cp90), (wmed, wp90) = median_p90(cpu[name]), median_p90(wall[name])
+        lines.append(f"| {name} ({len(cpu[name])}) | {cmed:.1f} | {cp90:.1f} | {max(cpu[name]):.1f} | "
+                     f"{wmed:.1f} | {wp90:.1f} | {max(wall[name]):.1f} | median <= 30, p90 <= 60 |")
+    lines += ["", "Median stage CPU times (ms; `project` and `unproject` only on the unorganised scenes, "
+              "their medians over those):", ""]
+    for name, _ in rows:
+        keys = list(dict.fromkeys(k for st in stages[name] for k in st))
+        parts = [f"{k} {np.median([st[k] for st in stages[name] if k in st]):.1f}" for k in keys]
+        lines.append(f"- {name}: " + ", ".join(parts))
+    lines += ["", "sha256 of the point labels of all scenes in order (objects point for point): "
+              + ", ".join(f"{name} `{digest[name].hexdigest()[:16]}`" for name, _ in rows)
+              + f". This section took {time.perf_counter() - started:.0f} s (`python bench/bench_segment.py "
+              "--speed` re-measures it alone)."]
     return lines
 
 
@@ -353,7 +379,7 @@ def update_speed_section() -> None:
     need_shared()
     path = RESULTS / "segment.md"
     old = path.read_text() if path.exists() else ""
-    head = old.split("\n" + SPEED_TITLE)[0].split("\n_Measured ")[0].rstrip()
+    head = old.split("\n## Segmentation speed")[0].split("\n_Measured ")[0].rstrip()
     markdown = head + "\n" + "\n".join(speed_section())
     print(markdown[len(head):])
     write_section("segment", markdown)

@@ -229,6 +229,8 @@ class _Piece:
         self.uv = plane_coordinates(sub_pts, table.coefficients)
         bpix = pix[boundary.ravel()[pix]]
         self.bpx = np.stack([bpix % crop_w, bpix // crop_w], axis=1).astype(np.float64)
+        if len(bpix):
+            self.bpx_lo, self.bpx_hi = self.bpx.min(axis=0), self.bpx.max(axis=0)
         self.bxyz = np.take(frame.points, to_frame[bpix], axis=0).astype(np.float64)
         self.z = float(np.median(sub_pts[:, 2]))
         self.hist = colour_histogram(None if frame.colors is None else np.take(frame.colors, sub, axis=0))
@@ -404,9 +406,28 @@ def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, o
 def _box_gap(a: _Piece, b: _Piece) -> float:
     """Pixel gap between the boundary boxes of two pieces (0 when they overlap): a lower bound of the gap
     between their pixels."""
-    lo_a, hi_a, lo_b, hi_b = a.bpx.min(axis=0), a.bpx.max(axis=0), b.bpx.min(axis=0), b.bpx.max(axis=0)
+    lo_a, hi_a, lo_b, hi_b = a.bpx_lo, a.bpx_hi, b.bpx_lo, b.bpx_hi
     gap = np.maximum(0.0, np.maximum(lo_a - hi_b, lo_b - hi_a))
     return float(math.hypot(gap[0], gap[1]))
+
+
+def _closest_boundary_pixels(a: _Piece, b: _Piece) -> tuple[int, int, float]:
+    """(index into ``a.bpx``, index into ``b.bpx``, pixel distance) of the closest pair of boundary pixels:
+    the first of ``b``'s nearest to ``a`` and its nearest in ``a`` (kd-tree), as if every pixel of ``b``
+    were queried.
+
+    Only the pixels of ``b`` that can be that near are queried: a pixel's distance to ``a``'s box is a
+    lower bound of its distance to ``a``, and the pixel nearest the box gives an upper bound of the
+    closest distance; the pixels left out are farther than the closest pair, so the first minimum is
+    the same."""
+    gap = np.maximum(0.0, np.maximum(a.bpx_lo - b.bpx, b.bpx - a.bpx_hi))
+    lower = np.sqrt((gap ** 2).sum(axis=1))
+    first = int(np.argmin(lower))
+    upper = a.tree_px.query(b.bpx[first], k=1)[0]
+    cand = np.flatnonzero(lower <= upper + 1e-6)  # a margin for the rounding of either square root
+    dist, near = a.tree_px.query(b.bpx[cand], k=1)
+    k = int(np.argmin(dist))
+    return int(near[k]), int(cand[k]), float(dist[k])
 
 
 def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarray,
@@ -434,9 +455,7 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
                 continue
             if not alike and _box_gap(a, b) > config.join_gap_px:
                 continue  # only the seam and occluder rules could join them, and both need alike colours
-            dist, near = a.tree_px.query(b.bpx, k=1)
-            k = int(np.argmin(dist))
-            gap_px = float(dist[k])
+            ka, k, gap_px = _closest_boundary_pixels(a, b)
             same = False
             if gap_px <= config.join_gap_px:
                 if alike:
@@ -448,7 +467,7 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             elif alike:
                 # The gap along the closest pixels and along the line between the centroids.
                 z_near = min(a.z, b.z)
-                occluded = max(_occluded_gap(a.bpx[near[k]], b.bpx[k], z, fg, owner, (i, j), z_near, config),
+                occluded = max(_occluded_gap(a.bpx[ka], b.bpx[k], z, fg, owner, (i, j), z_near, config),
                                _occluded_gap(a.centre_px, b.centre_px, z, fg, owner, (i, j), z_near, config))
                 same = occluded >= config.occluded_fraction
             if same:
