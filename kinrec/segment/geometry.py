@@ -123,7 +123,13 @@ def dot3(points: np.ndarray, vector: np.ndarray) -> np.ndarray:
     matmul for a 3-vector), in the points' dtype."""
     v = np.asarray(vector, dtype=np.float64)
     dt = points.dtype.type
-    return points[:, 0] * dt(v[0]) + points[:, 1] * dt(v[1]) + points[:, 2] * dt(v[2])
+    # (x a + y b) + z c, as written out, with one temporary instead of four.
+    out = points[:, 0] * dt(v[0])
+    tmp = points[:, 1] * dt(v[1])
+    out += tmp
+    np.multiply(points[:, 2], dt(v[2]), out=tmp)
+    out += tmp
+    return out
 
 
 def plane_coordinates(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
@@ -156,7 +162,10 @@ def convex_hull_on_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     (PCL ``ConvexHull`` with ``setDimension(2)``; SciPy's Qhull in plane coordinates)."""
     p = np.asarray(points, dtype=np.float64)
     basis = plane_basis(plane[:3])
-    uv = plane_coordinates(p, plane)
+    u, v = plane_uv(p, plane)
+    uv = np.stack([u, v], axis=1)
+    if len(uv) >= 64:  # Qhull on the points that can be vertices only (the same polygon)
+        uv = uv[_hull_candidate_index(u, v)]
     try:
         hull = ConvexHull(uv)
     except (QhullError, ValueError):
