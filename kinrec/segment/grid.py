@@ -110,7 +110,7 @@ def project_to_grid(frame: Frame) -> Projection | None:
             return Projection("pixels", intr, _zbuffer(uv, p[:, 2], ok, intr))
     source, intr = "intrinsics", frame.intrinsics
     if intr is None:
-        source, intr = "pinhole fit", fit_pinhole(p[finite])
+        source, intr = "pinhole fit", fit_pinhole(p if finite.all() else p[finite])
         if intr is None:
             return None
     with np.errstate(invalid="ignore", divide="ignore"):
