@@ -291,18 +291,21 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
     offset by 128), and their hue histograms intersect less than
     ``colour_similarity``. A textured box breaks into many small regions, two boxes into two big ones.
     """
-    lab_img = cv2.cvtColor(np.ascontiguousarray(colours, dtype=np.uint8), cv2.COLOR_RGB2LAB)
-    flat = labels.ravel()
-    area = np.bincount(flat + 1, weights=pixel_area.ravel(), minlength=count + 1)[1:]
+    colours = np.asarray(colours, dtype=np.uint8)
+    lab1 = labels + 1  # >= 0
+    area = np.bincount(lab1.ravel(), weights=pixel_area.ravel(), minlength=count + 1)[1:]
     out = labels.copy()
     new = count
-    boxes = find_objects(labels + 1)  # the pixel box of each piece (label + 1 >= 1)
+    boxes = find_objects(lab1)  # the pixel box of each piece (label + 1 >= 1)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 1.0)
     for lab in np.flatnonzero(area >= 2 * config.object_min_area):
         box = boxes[lab]  # find_objects lists value k at k - 1: piece lab has value lab + 1
         r0, r1, c0, c1 = box[0].start, box[0].stop, box[1].start, box[1].stop
         mask = labels[r0:r1, c0:c1] == lab
-        pix = lab_img[r0:r1, c0:c1][mask].astype(np.float32)
+        # CIELAB of the piece's pixels only (OpenCV converts each pixel on its own: the same values as
+        # converting the whole image).
+        rgb_pix = np.ascontiguousarray(colours[r0:r1, c0:c1][mask]).reshape(-1, 1, 3)
+        pix = cv2.cvtColor(rgb_pix, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float32)
         # 2-means on at most ~2000 of the pixels (seeded), then every pixel to its nearer centre.
         cv2.setRNGSeed(int(config.seed))
         _, _, centres = cv2.kmeans(np.ascontiguousarray(pix[:: max(1, len(pix) // 2000)]), 2, None,
@@ -594,12 +597,13 @@ def region_groups(frame: Frame, config: SegmentConfig,
     pixel_area = (z.ravel().astype(np.float64) / fx) ** 2  # m^2 a pixel covers, facing the camera
     flat = labels.ravel()
     order = _stable_argsort(flat, count)
-    sizes = np.bincount(flat + 1, minlength=count + 1)  # label -1 -> bin 0
-    areas = np.bincount(flat + 1, weights=np.where(flat >= 0, pixel_area, 0), minlength=count + 1)
+    lab1 = labels + 1  # label -1 -> 0
+    sizes = np.bincount(lab1.ravel(), minlength=count + 1)
+    areas = np.bincount(lab1.ravel(), weights=pixel_area, minlength=count + 1)  # bin 0 (no piece) unused
     bounds = np.cumsum(sizes)
-    eroded = cv2.erode((labels + 1).astype(np.float32), np.ones((3, 3), np.uint8))
-    dilated = cv2.dilate((labels + 1).astype(np.float32), np.ones((3, 3), np.uint8))
-    boundary = (eroded != labels + 1) | (dilated != labels + 1)
+    lab1f = lab1.astype(np.float32)  # exact: fewer than 2^24 labels
+    boundary = cv2.erode(lab1f, np.ones((3, 3), np.uint8)) != lab1f
+    boundary |= cv2.dilate(lab1f, np.ones((3, 3), np.uint8)) != lab1f
     pieces: list[_Piece] = []
     piece_labels = np.flatnonzero(areas[1:] >= config.piece_min_area)
     for lab in piece_labels:
@@ -608,13 +612,13 @@ def region_groups(frame: Frame, config: SegmentConfig,
     # Piece index per label (-1 for debris and unlabelled pixels), then per pixel.
     piece_of = np.full(count + 1, -1, dtype=np.int64)
     piece_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.arange(len(pieces))
-    owner = piece_of[labels + 1]
+    owner = piece_of[lab1]
     roots = rejoin(pieces, z, fg, owner, config) if len(pieces) > 1 else np.zeros(len(pieces), dtype=np.int64)
     clock.lap("rejoin")
 
     root_of = np.zeros(count + 1, dtype=np.int32)  # 0 none, root piece + 1
     root_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.asarray(roots, dtype=np.int32) + 1
-    joined = root_of[labels + 1]
+    joined = root_of[lab1]
     # Crease pixels and debris: nearest object within the probe length, if still foreground.
     # The object's lowest centimetre (below height_min, above the table's noise) next to it, too.
     hc = height.reshape(h, w)[r0:r1, c0:c1]
