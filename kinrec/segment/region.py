@@ -540,12 +540,16 @@ def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float
     return out
 
 
-def _stable_argsort(labels: np.ndarray, count: int) -> np.ndarray:
-    """``np.argsort(labels, kind="stable")`` of (N,) integer labels in [-1, count]: on 16-bit copies when
-    they fit (NumPy sorts those by radix, several times faster; a stable order is unique)."""
-    if count < np.iinfo(np.int16).max:
-        return np.argsort(labels.astype(np.int16), kind="stable")
-    return np.argsort(labels, kind="stable")
+def _members(flat: np.ndarray, wanted: np.ndarray, count: int) -> list[np.ndarray]:
+    """(K,) ascending indices of the pixels of each label in ``wanted``, for (N,) integer labels in
+    [-1, count]: one pass per label for a few labels, else one stable sort (on 16-bit copies when they
+    fit: NumPy sorts those by radix)."""
+    if len(wanted) <= 6:
+        return [np.flatnonzero(flat == lab) for lab in wanted]
+    order = np.argsort(flat.astype(np.int16) if count < np.iinfo(np.int16).max else flat, kind="stable")
+    # Label l's pixels are order[start[l + 1]:start[l + 2]], start = [0, cumulative counts of -1, 0, ...].
+    start = np.concatenate([[0], np.cumsum(np.bincount(flat + 1, minlength=count + 2))])
+    return [order[start[lab + 1]:start[lab + 2]] for lab in wanted]
 
 
 def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
@@ -595,19 +599,14 @@ def region_groups(frame: Frame, config: SegmentConfig,
     cw = c1 - c0
     to_frame = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)).ravel()
     pixel_area = (z.ravel().astype(np.float64) / fx) ** 2  # m^2 a pixel covers, facing the camera
-    flat = labels.ravel()
-    order = _stable_argsort(flat, count)
     lab1 = labels + 1  # label -1 -> 0
-    sizes = np.bincount(lab1.ravel(), minlength=count + 1)
     areas = np.bincount(lab1.ravel(), weights=pixel_area, minlength=count + 1)  # bin 0 (no piece) unused
-    bounds = np.cumsum(sizes)
     lab1f = lab1.astype(np.float32)  # exact: fewer than 2^24 labels
     boundary = cv2.erode(lab1f, np.ones((3, 3), np.uint8)) != lab1f
     boundary |= cv2.dilate(lab1f, np.ones((3, 3), np.uint8)) != lab1f
     pieces: list[_Piece] = []
     piece_labels = np.flatnonzero(areas[1:] >= config.piece_min_area)
-    for lab in piece_labels:
-        pix = order[bounds[lab]:bounds[lab + 1]]
+    for lab, pix in zip(piece_labels, _members(labels.ravel(), piece_labels, count)):
         pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
     # Piece index per label (-1 for debris and unlabelled pixels), then per pixel.
     piece_of = np.full(count + 1, -1, dtype=np.int64)
@@ -629,12 +628,8 @@ def region_groups(frame: Frame, config: SegmentConfig,
     jf = joined.ravel()
     n_lab = int(jf.max()) + 1
     obj_area = np.bincount(jf, weights=np.where(base.ravel(), 0.0, pixel_area), minlength=n_lab)
-    groups = []
-    order = _stable_argsort(jf, n_lab)
-    bounds = np.cumsum(np.bincount(jf, minlength=n_lab))
-    for lab in range(1, n_lab):
-        if obj_area[lab] >= config.object_min_area:
-            groups.append(to_frame[order[bounds[lab - 1]:bounds[lab]]])
+    keep = [lab for lab in range(1, n_lab) if obj_area[lab] >= config.object_min_area]
+    groups = [to_frame[pix] for pix in _members(jf, np.array(keep, dtype=np.int64), n_lab)]
     clock.lap("fill")
     return table, groups
 
