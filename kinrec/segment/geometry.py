@@ -457,8 +457,8 @@ def make_objects(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane
             mask = np.zeros(h * w, dtype=bool)
             mask[idx] = True
             mask = mask.reshape(h, w)
-            rows, cols = idx // w, idx % w
-            bbox = (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
+            cols = idx % w  # idx ascending: the first and last rows are those of idx[0] and idx[-1]
+            bbox = (int(cols.min()), int(idx[0] // w), int(cols.max()), int(idx[-1] // w))
         objects.append(SceneObject(
             index=rank, indices=idx, points=pts,
             colors=None if frame.colors is None else np.take(frame.colors, idx, axis=0),
