@@ -325,7 +325,9 @@ def groups_by_label(labels: np.ndarray, min_size: int = 1, max_size: int | None 
     if len(idx) == 0:
         return []
     lab = labels[idx]
-    order = np.argsort(lab, kind="stable")
+    # A stable order is unique: sort 16-bit copies when they fit (NumPy sorts those by radix).
+    small = lab.dtype.kind in "iu" and int(lab.max()) < np.iinfo(np.int16).max
+    order = np.argsort(lab.astype(np.int16) if small else lab, kind="stable")
     lab_sorted = lab[order]
     starts = np.flatnonzero(np.r_[True, lab_sorted[1:] != lab_sorted[:-1]])
     groups = np.split(idx[order], starts[1:])
