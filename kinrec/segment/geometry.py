@@ -464,8 +464,19 @@ def make_objects(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane
         objects.append(SceneObject(
             index=rank, indices=idx, points=pts,
             colors=None if frame.colors is None else np.take(frame.colors, idx, axis=0),
-            centroid=pts.astype(np.float64).mean(axis=0), size=size, table=t, mask=mask, bbox=bbox))
+            centroid=_mean_rows(pts), size=size, table=t, mask=mask, bbox=bbox))
     return objects
+
+
+def _mean_rows(points: np.ndarray) -> np.ndarray:
+    """(3,) float64 mean of (N, 3) points: the same floats as ``points.astype(np.float64).mean(axis=0)``,
+    which adds the rows one after the other in float64 (NumPy sums pairwise only along the contiguous
+    axis), here as three running sums over the columns, several times faster than that strided
+    reduction."""
+    if len(points) == 0:
+        return points.astype(np.float64).mean(axis=0)
+    total = np.array([np.cumsum(points[:, k], dtype=np.float64)[-1] for k in range(3)])
+    return total / len(points)
 
 
 def voxel_centroids(points: np.ndarray, leaf: float) -> np.ndarray:
