@@ -131,3 +131,53 @@ def test_euclidean_clusters_exact_sparse_and_dense(seed, n, dims, tol, dense):
         pts = rng.random((n, dims))
     got = sorted(sorted(c.tolist()) for c in euclidean_clusters(pts, tol))
     assert got == _brute_clusters(pts, tol)
+
+
+# The fast paths below must give the same floats / booleans as their plain definitions (issue 10: the
+# segmentation was made faster without moving a single label).
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 20_000), scale=st.sampled_from([1e-3, 1.0, 1e3]))
+def test_mean_rows_is_numpy_mean_over_rows(seed, n, scale):
+    from kinrec.segment.geometry import _mean_rows
+
+    rng = np.random.default_rng(seed)
+    pts = (rng.normal(size=(n, 3)) * scale + rng.normal(size=3)).astype(np.float32)
+    assert np.array_equal(_mean_rows(pts), pts.astype(np.float64).mean(axis=0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 5000), sides=st.integers(3, 40),
+       margin=st.sampled_from([0.0, 0.05]))
+def test_points_in_hull_2d_box_shortcut_matches_every_facet(seed, n, sides, margin):
+    from kinrec.segment.geometry import hull_equations
+
+    rng = np.random.default_rng(seed)
+    poly = rng.normal(size=(sides, 2)) * [1.0, rng.uniform(0.1, 3.0)]
+    uv = rng.uniform(-2.5, 2.5, size=(n, 2))
+    eq = hull_equations(poly)
+    if eq is None:
+        return
+    eq = eq - np.array([0.0, 0.0, margin])
+    plain = np.ones(n, dtype=bool)
+    for a, b, c in eq:
+        plain &= uv[:, 0] * a + uv[:, 1] * b <= 1e-9 - c
+    assert np.array_equal(points_in_hull_2d(uv, poly, eq), plain)
+    assert np.array_equal(points_in_hull_2d((uv[:, 0].copy(), uv[:, 1].copy()), poly, eq), plain)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(64, 4000))
+def test_plane_uv_and_dot3_are_the_plain_formulas(seed, n):
+    from kinrec.segment.geometry import plane_basis, plane_coordinates
+
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(n, 3)).astype(np.float32)
+    p64 = pts.astype(np.float64)
+    basis = plane_basis(TABLE[:3])
+    plain = np.stack([p64[:, 0] * basis[k, 0] + p64[:, 1] * basis[k, 1] + p64[:, 2] * basis[k, 2]
+                      for k in range(2)], axis=1)
+    assert np.array_equal(plane_coordinates(pts, TABLE), plain)
+    v = TABLE[:3].astype(np.float32)
+    assert np.array_equal(dot3(pts, TABLE[:3]), pts[:, 0] * v[0] + pts[:, 1] * v[1] + pts[:, 2] * v[2])

@@ -298,3 +298,37 @@ def test_object_past_the_visible_table_edge_is_kept_but_not_things_behind_the_ta
     # PCL's prism (no margin, the default) cuts the box at the visible table's edge.
     cut = segment(frame, "auto").point_labels(len(label))
     assert np.count_nonzero(cut[label == 2]) < 0.95 * np.count_nonzero(label == 2)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 5000), count=st.integers(1, 40_000),
+       wanted=st.integers(1, 20))
+def test_members_are_the_ascending_pixels_of_each_label(seed, n, count, wanted):
+    from kinrec.segment.region import _members
+
+    rng = np.random.default_rng(seed)
+    flat = rng.integers(-1, min(count, 60) + 1, n)
+    labels = rng.choice(np.arange(min(count, 60) + 1), min(wanted, min(count, 60) + 1), replace=False)
+    got = _members(flat, labels, count)
+    assert all(np.array_equal(g, np.flatnonzero(flat == lab)) for g, lab in zip(got, labels))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), na=st.integers(1, 400), nb=st.integers(1, 400), shift=st.integers(0, 60))
+def test_closest_boundary_pixels_is_the_full_query(seed, na, nb, shift):
+    from types import SimpleNamespace
+
+    from scipy.spatial import cKDTree
+
+    from kinrec.segment.region import _closest_boundary_pixels
+
+    rng = np.random.default_rng(seed)
+
+    def piece(n, off):
+        bpx = rng.integers(0, 40, size=(n, 2)).astype(np.float64) + off
+        return SimpleNamespace(bpx=bpx, bpx_lo=bpx.min(axis=0), bpx_hi=bpx.max(axis=0), tree_px=cKDTree(bpx))
+
+    a, b = piece(na, 0), piece(nb, shift)
+    dist, near = a.tree_px.query(b.bpx, k=1)
+    k = int(np.argmin(dist))
+    assert _closest_boundary_pixels(a, b) == (int(near[k]), k, float(dist[k]))
