@@ -123,7 +123,8 @@ def _zbuffer(uv: np.ndarray, z: np.ndarray, ok: np.ndarray, intr: Intrinsics) ->
     """(N,) int64 flat pixel of each point with ``ok``, -1 where a nearer point took the pixel (or not ok);
     equal depths: the first point wins."""
     idx = np.flatnonzero(ok)
-    flat = uv[idx, 1] * intr.width + uv[idx, 0]
+    use = uv if len(idx) == len(uv) else uv[idx]  # every point on the grid: no gather
+    flat = use[:, 1] * intr.width + use[:, 0]
     pixel = np.full(len(z), -1, dtype=np.int64)
     if len(flat) == 0 or np.bincount(flat, minlength=1).max() == 1:  # one point per pixel: nothing hidden
         pixel[idx] = flat
