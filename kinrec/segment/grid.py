@@ -47,11 +47,16 @@ def _fit_axis(slope: np.ndarray) -> tuple[float, float] | None:
     (f, c), *_ = np.linalg.lstsq(a, k, rcond=None)
     if not np.isfinite(f) or f <= 0:
         return None
-    pix = f * slope + c
-    resid = np.abs(pix - np.rint(pix))
-    if np.mean(resid <= FIT_TOLERANCE_PX) < FIT_SHARE:
+    if np.mean(_off_grid(f * slope + c) <= FIT_TOLERANCE_PX) < FIT_SHARE:
         return None
     return float(f), float(c)
+
+
+def _off_grid(pix: np.ndarray) -> np.ndarray:
+    """|pix - rint(pix)| of (N,) float64 pixel coordinates, computed in one scratch array."""
+    out = np.rint(pix)
+    np.subtract(pix, out, out=out)
+    return np.abs(out, out=out)
 
 
 def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
@@ -61,16 +66,16 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
     The principal point is placed so that the points' pixels start at 0 unless the Kinect v1 defaults
     (fx = fy = 525, cx = 319.5, cy = 239.5) fit as well, which keeps mOSD clouds on their own pixels.
     """
-    # Column by column in float64 (no (N, 3) float64 copy; the same floats).
+    # Column by column, the ray slopes in float64 (no (N, 3) float64 copy; the same floats).
     pts = np.asarray(points)
-    x, y, z = (np.asarray(pts[:, k], dtype=np.float64) for k in range(3))
+    x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
     with np.errstate(invalid="ignore"):
         ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & (z > 0)
     if not ok.all():
         x, y, z = x[ok], y[ok], z[ok]
     if len(x) < 100:
         return None
-    a, b = x / z, y / z
+    a, b = np.divide(x, z, dtype=np.float64), np.divide(y, z, dtype=np.float64)
     fu, fv = _fit_axis(a), _fit_axis(b)
     if fu is None or fv is None:
         return None
@@ -78,8 +83,7 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
     kinect = Intrinsics()
     if abs(fx - kinect.fx) < 0.5 and abs(fy - kinect.fy) < 0.5:
         uk, vk = kinect.fx * a + kinect.cx, kinect.fy * b + kinect.cy
-        on_grid = np.mean((np.abs(uk - np.rint(uk)) <= FIT_TOLERANCE_PX)
-                          & (np.abs(vk - np.rint(vk)) <= FIT_TOLERANCE_PX))
+        on_grid = np.mean((_off_grid(uk) <= FIT_TOLERANCE_PX) & (_off_grid(vk) <= FIT_TOLERANCE_PX))
         if on_grid >= FIT_SHARE and uk.min() > -0.5 and vk.min() > -0.5 \
                 and uk.max() < kinect.width - 0.5 and vk.max() < kinect.height - 0.5:
             return kinect
