@@ -123,13 +123,7 @@ def dot3(points: np.ndarray, vector: np.ndarray) -> np.ndarray:
     matmul for a 3-vector), in the points' dtype."""
     v = np.asarray(vector, dtype=np.float64)
     dt = points.dtype.type
-    # (x a + y b) + z c, as written out, with one temporary instead of four.
-    out = points[:, 0] * dt(v[0])
-    tmp = points[:, 1] * dt(v[1])
-    out += tmp
-    np.multiply(points[:, 2], dt(v[2]), out=tmp)
-    out += tmp
-    return out
+    return points[:, 0] * dt(v[0]) + points[:, 1] * dt(v[1]) + points[:, 2] * dt(v[2])
 
 
 def plane_coordinates(points: np.ndarray, plane: np.ndarray) -> np.ndarray:

@@ -86,8 +86,7 @@ def table_from_grid(frame: Frame, config: SegmentConfig,
     if len(sub) < 3:
         raise ValueError("no plane in an empty work space")
     plane, inliers = support_plane(sub, config)
-    height = dot3(pts, plane[:3])
-    height += np.float32(plane[3])  # NaN propagates
+    height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
     with np.errstate(invalid="ignore"):
         on_plane = (np.abs(height) <= config.plane_distance) & work
     n_inliers = int(np.count_nonzero(on_plane))
