@@ -223,19 +223,22 @@ class _Piece:
         self.area = area  # m^2 of visible surface
         self.frame_ix = to_frame[pix]
         hgt = height[self.frame_ix]
-        self.bottom, self.top = (float(v) for v in np.percentile(hgt, [2, 98]))
+        self.bottom, self.top = (float(v) for v in percentiles(hgt, (2, 98)))
         sub = self.frame_ix[:: max(1, len(pix) // 400)]
         sub_pts = np.take(frame.points, sub, axis=0)
         self.uv = plane_coordinates(sub_pts, table.coefficients)
         bpix = pix[boundary.ravel()[pix]]
-        self.bpx = np.stack([bpix % crop_w, bpix // crop_w], axis=1).astype(np.float64)
-        if len(bpix):
-            self.bpx_lo, self.bpx_hi = self.bpx.min(axis=0), self.bpx.max(axis=0)
+        bv, bu = np.divmod(bpix, crop_w)
+        self.bpx = np.stack([bu, bv], axis=1).astype(np.float64)
+        if len(bpix):  # the box of the boundary pixels (whole numbers: the same as over the float columns)
+            self.bpx_lo = np.array([bu.min(), bv.min()], dtype=np.float64)
+            self.bpx_hi = np.array([bu.max(), bv.max()], dtype=np.float64)
         self.bxyz = np.take(frame.points, to_frame[bpix], axis=0).astype(np.float64)
         self.z = float(np.median(sub_pts[:, 2]))
         self.hist = colour_histogram(None if frame.colors is None else np.take(frame.colors, sub, axis=0))
+        # Mean pixel: exact integer sums over the count (what the float64 means of whole numbers give).
         row, col = np.divmod(pix, crop_w)
-        self.centre_px = np.array([np.mean(col), np.mean(row)])
+        self.centre_px = np.array([int(col.sum()), int(row.sum())], dtype=np.float64) / len(pix)
         self._tree3: cKDTree | None = None
         self._tree_px: cKDTree | None = None
 
@@ -252,6 +255,32 @@ class _Piece:
         if self._tree3 is None:
             self._tree3 = cKDTree(self.bxyz)
         return self._tree3
+
+
+def percentiles(values: np.ndarray, q: tuple[float, ...]) -> np.ndarray:
+    """``np.percentile(values, q)`` (linear interpolation, float64) of (N >= 1,) real values, the same
+    floats by the same steps (virtual index (N - 1) q / 100, one partition, NumPy's two-sided lerp)
+    without ``np.percentile``'s generic machinery, which costs more than the partition on a piece."""
+    arr = np.asarray(values).ravel()
+    n = len(arr)
+    quantiles = np.true_divide(np.asarray(q), 100)
+    virtual = (n - 1) * quantiles
+    prev = np.floor(virtual)
+    nxt = prev + 1
+    above = virtual >= n - 1
+    prev[above], nxt[above] = -1, -1
+    below = virtual < 0
+    prev[below], nxt[below] = 0, 0
+    prev, nxt = prev.astype(np.intp), nxt.astype(np.intp)
+    arr = np.partition(arr, np.unique(np.concatenate(([0, -1], prev, nxt))))
+    if arr.dtype.kind == "f" and np.isnan(arr[-1]):
+        return np.percentile(values, q)  # NaN sorts last: NumPy's answer is NaN
+    a, b = arr[prev], arr[nxt]
+    gamma = np.asarray(virtual - prev, dtype=virtual.dtype)
+    diff = b - a
+    out = np.add(a, diff * gamma)
+    np.subtract(b, diff * (1 - gamma), out=out, where=gamma >= 0.5, casting="unsafe", dtype=out.dtype)
+    return out
 
 
 def colour_histogram(colors: np.ndarray | None) -> np.ndarray | None:

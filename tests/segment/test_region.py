@@ -332,3 +332,17 @@ def test_closest_boundary_pixels_is_the_full_query(seed, na, nb, shift):
     dist, near = a.tree_px.query(b.bpx, k=1)
     k = int(np.argmin(dist))
     assert _closest_boundary_pixels(a, b) == (int(near[k]), k, float(dist[k]))
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 3000), ties=st.booleans(), f32=st.booleans(),
+       q=st.sampled_from([(2, 98), (50,), (0, 100), (10, 37.5, 90)]))
+def test_percentiles_are_numpys(seed, n, ties, f32, q):
+    from kinrec.segment.region import percentiles
+
+    rng = np.random.default_rng(seed)
+    values = rng.integers(0, 7, n) * 0.003 if ties else rng.normal(size=n) * 0.05
+    values = values.astype(np.float32 if f32 else np.float64)
+    expected = np.percentile(values, q)
+    got = percentiles(values, q)
+    assert got.dtype == expected.dtype and np.array_equal(got, expected)
