@@ -49,6 +49,7 @@ from kinrec.segment.geometry import (
     hull_equations,
     make_objects,
     plane_coordinates,
+    plane_uv,
     points_in_hull_2d,
     project_to_plane,
     ransac_plane,
@@ -143,7 +144,7 @@ def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config:
         eq = hull_equations(hull_uv)
         if eq is not None and config.hull_margin > 0:
             eq = eq - np.array([0.0, 0.0, config.hull_margin])  # unit facet normals: each facet moves out
-        inside = points_in_hull_2d(plane_coordinates(frame.points[cand], table.coefficients), hull_uv, eq)
+        inside = points_in_hull_2d(plane_uv(np.take(frame.points, cand, axis=0), table.coefficients), hull_uv, eq)
         cand = cand[inside]
     mask = np.zeros(len(frame.points), dtype=bool)
     mask[cand] = True
@@ -222,16 +223,31 @@ class _Piece:
         self.area = area  # m^2 of visible surface
         self.frame_ix = to_frame[pix]
         hgt = height[self.frame_ix]
-        self.bottom, self.top = (float(v) for v in np.percentile(hgt, [2, 98]))
+        self.bottom, self.top = (float(v) for v in percentiles(hgt, (2, 98)))
         sub = self.frame_ix[:: max(1, len(pix) // 400)]
-        self.uv = plane_coordinates(frame.points[sub], table.coefficients)
+        sub_pts = np.take(frame.points, sub, axis=0)
+        self.uv = plane_coordinates(sub_pts, table.coefficients)
         bpix = pix[boundary.ravel()[pix]]
-        self.bpx = np.stack([bpix % crop_w, bpix // crop_w], axis=1).astype(np.float64)
-        self.bxyz = frame.points[to_frame[bpix]].astype(np.float64)
-        self.z = float(np.median(frame.points[sub, 2]))
-        self.hist = colour_histogram(None if frame.colors is None else frame.colors[sub])
-        self.centre_px = np.array([np.mean(pix % crop_w), np.mean(pix // crop_w)])
+        bv, bu = np.divmod(bpix, crop_w)
+        self.bpx = np.stack([bu, bv], axis=1).astype(np.float64)
+        if len(bpix):  # the box of the boundary pixels (whole numbers: the same as over the float columns)
+            self.bpx_lo = np.array([bu.min(), bv.min()], dtype=np.float64)
+            self.bpx_hi = np.array([bu.max(), bv.max()], dtype=np.float64)
+        self.bxyz = np.take(frame.points, to_frame[bpix], axis=0).astype(np.float64)
+        self.z = float(np.median(sub_pts[:, 2]))
+        self.hist = colour_histogram(None if frame.colors is None else np.take(frame.colors, sub, axis=0))
+        # Mean pixel: exact integer sums over the count (what the float64 means of whole numbers give).
+        row, col = np.divmod(pix, crop_w)
+        self.centre_px = np.array([int(col.sum()), int(row.sum())], dtype=np.float64) / len(pix)
         self._tree3: cKDTree | None = None
+        self._tree_px: cKDTree | None = None
+
+    @property
+    def tree_px(self) -> cKDTree:
+        """kd-tree of the boundary pixels (u, v), built on first use."""
+        if self._tree_px is None:
+            self._tree_px = cKDTree(self.bpx)
+        return self._tree_px
 
     @property
     def tree3(self) -> cKDTree:
@@ -239,6 +255,32 @@ class _Piece:
         if self._tree3 is None:
             self._tree3 = cKDTree(self.bxyz)
         return self._tree3
+
+
+def percentiles(values: np.ndarray, q: tuple[float, ...]) -> np.ndarray:
+    """``np.percentile(values, q)`` (linear interpolation, float64) of (N >= 1,) real values, the same
+    floats by the same steps (virtual index (N - 1) q / 100, one partition, NumPy's two-sided lerp)
+    without ``np.percentile``'s generic machinery, which costs more than the partition on a piece."""
+    arr = np.asarray(values).ravel()
+    n = len(arr)
+    quantiles = np.true_divide(np.asarray(q), 100)
+    virtual = (n - 1) * quantiles
+    prev = np.floor(virtual)
+    nxt = prev + 1
+    above = virtual >= n - 1
+    prev[above], nxt[above] = -1, -1
+    below = virtual < 0
+    prev[below], nxt[below] = 0, 0
+    prev, nxt = prev.astype(np.intp), nxt.astype(np.intp)
+    arr = np.partition(arr, np.unique(np.concatenate(([0, -1], prev, nxt))))
+    if arr.dtype.kind == "f" and np.isnan(arr[-1]):
+        return np.percentile(values, q)  # NaN sorts last: NumPy's answer is NaN
+    a, b = arr[prev], arr[nxt]
+    gamma = np.asarray(virtual - prev, dtype=virtual.dtype)
+    diff = b - a
+    out = np.add(a, diff * gamma)
+    np.subtract(b, diff * (1 - gamma), out=out, where=gamma >= 0.5, casting="unsafe", dtype=out.dtype)
+    return out
 
 
 def colour_histogram(colors: np.ndarray | None) -> np.ndarray | None:
@@ -277,18 +319,21 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
     offset by 128), and their hue histograms intersect less than
     ``colour_similarity``. A textured box breaks into many small regions, two boxes into two big ones.
     """
-    lab_img = cv2.cvtColor(np.ascontiguousarray(colours, dtype=np.uint8), cv2.COLOR_RGB2LAB)
-    flat = labels.ravel()
-    area = np.bincount(flat + 1, weights=pixel_area.ravel(), minlength=count + 1)[1:]
+    colours = np.asarray(colours, dtype=np.uint8)
+    lab1 = labels + 1  # >= 0
+    area = np.bincount(lab1.ravel(), weights=pixel_area.ravel(), minlength=count + 1)[1:]
     out = labels.copy()
     new = count
-    boxes = find_objects(labels + 1)  # the pixel box of each piece (label + 1 >= 1)
+    boxes = find_objects(lab1)  # the pixel box of each piece (label + 1 >= 1)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 1.0)
     for lab in np.flatnonzero(area >= 2 * config.object_min_area):
         box = boxes[lab]  # find_objects lists value k at k - 1: piece lab has value lab + 1
         r0, r1, c0, c1 = box[0].start, box[0].stop, box[1].start, box[1].stop
         mask = labels[r0:r1, c0:c1] == lab
-        pix = lab_img[r0:r1, c0:c1][mask].astype(np.float32)
+        # CIELAB of the piece's pixels only (OpenCV converts each pixel on its own: the same values as
+        # converting the whole image).
+        rgb_pix = np.ascontiguousarray(colours[r0:r1, c0:c1][mask]).reshape(-1, 1, 3)
+        pix = cv2.cvtColor(rgb_pix, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float32)
         # 2-means on at most ~2000 of the pixels (seeded), then every pixel to its nearer centre.
         cv2.setRNGSeed(int(config.seed))
         _, _, centres = cv2.kmeans(np.ascontiguousarray(pix[:: max(1, len(pix) // 2000)]), 2, None,
@@ -393,9 +438,28 @@ def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, o
 def _box_gap(a: _Piece, b: _Piece) -> float:
     """Pixel gap between the boundary boxes of two pieces (0 when they overlap): a lower bound of the gap
     between their pixels."""
-    lo_a, hi_a, lo_b, hi_b = a.bpx.min(axis=0), a.bpx.max(axis=0), b.bpx.min(axis=0), b.bpx.max(axis=0)
+    lo_a, hi_a, lo_b, hi_b = a.bpx_lo, a.bpx_hi, b.bpx_lo, b.bpx_hi
     gap = np.maximum(0.0, np.maximum(lo_a - hi_b, lo_b - hi_a))
     return float(math.hypot(gap[0], gap[1]))
+
+
+def _closest_boundary_pixels(a: _Piece, b: _Piece) -> tuple[int, int, float]:
+    """(index into ``a.bpx``, index into ``b.bpx``, pixel distance) of the closest pair of boundary pixels:
+    the first of ``b``'s nearest to ``a`` and its nearest in ``a`` (kd-tree), as if every pixel of ``b``
+    were queried.
+
+    Only the pixels of ``b`` that can be that near are queried: a pixel's distance to ``a``'s box is a
+    lower bound of its distance to ``a``, and the pixel nearest the box gives an upper bound of the
+    closest distance; the pixels left out are farther than the closest pair, so the first minimum is
+    the same."""
+    gap = np.maximum(0.0, np.maximum(a.bpx_lo - b.bpx, b.bpx - a.bpx_hi))
+    lower = np.sqrt((gap ** 2).sum(axis=1))
+    first = int(np.argmin(lower))
+    upper = a.tree_px.query(b.bpx[first], k=1)[0]
+    cand = np.flatnonzero(lower <= upper + 1e-6)  # a margin for the rounding of either square root
+    dist, near = a.tree_px.query(b.bpx[cand], k=1)
+    k = int(np.argmin(dist))
+    return int(near[k]), int(cand[k]), float(dist[k])
 
 
 def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarray,
@@ -410,11 +474,10 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             i = parent[i]
         return i
 
-    trees = [cKDTree(p.bpx) if len(p.bpx) else None for p in pieces]
     for i in range(n):
         for j in range(i + 1, n):
             a, b = pieces[i], pieces[j]
-            if trees[i] is None or trees[j] is None:
+            if len(a.bpx) == 0 or len(b.bpx) == 0:
                 continue
             alike = colour_similarity(a.hist, b.hist) >= config.colour_similarity
             if abs(a.top - b.top) > config.join_top_tolerance:
@@ -424,9 +487,7 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
                 continue
             if not alike and _box_gap(a, b) > config.join_gap_px:
                 continue  # only the seam and occluder rules could join them, and both need alike colours
-            dist, near = trees[i].query(b.bpx, k=1)
-            k = int(np.argmin(dist))
-            gap_px = float(dist[k])
+            ka, k, gap_px = _closest_boundary_pixels(a, b)
             same = False
             if gap_px <= config.join_gap_px:
                 if alike:
@@ -438,7 +499,7 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             elif alike:
                 # The gap along the closest pixels and along the line between the centroids.
                 z_near = min(a.z, b.z)
-                occluded = max(_occluded_gap(a.bpx[near[k]], b.bpx[k], z, fg, owner, (i, j), z_near, config),
+                occluded = max(_occluded_gap(a.bpx[ka], b.bpx[k], z, fg, owner, (i, j), z_near, config),
                                _occluded_gap(a.centre_px, b.centre_px, z, fg, owner, (i, j), z_near, config))
                 same = occluded >= config.occluded_fraction
             if same:
@@ -507,6 +568,18 @@ def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float
     return out
 
 
+def _members(flat: np.ndarray, wanted: np.ndarray, count: int) -> list[np.ndarray]:
+    """(K,) ascending indices of the pixels of each label in ``wanted``, for (N,) integer labels in
+    [-1, count]: one pass per label for a few labels, else one stable sort (on 16-bit copies when they
+    fit: NumPy sorts those by radix)."""
+    if len(wanted) <= 6:
+        return [np.flatnonzero(flat == lab) for lab in wanted]
+    order = np.argsort(flat.astype(np.int16) if count < np.iinfo(np.int16).max else flat, kind="stable")
+    # Label l's pixels are order[start[l + 1]:start[l + 2]], start = [0, cumulative counts of -1, 0, ...].
+    start = np.concatenate([[0], np.cumsum(np.bincount(flat + 1, minlength=count + 2))])
+    return [order[start[lab + 1]:start[lab + 2]] for lab in wanted]
+
+
 def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one organised frame with kinrec's region growing ("auto")."""
     clock = StageClock()
@@ -552,34 +625,27 @@ def region_groups(frame: Frame, config: SegmentConfig,
     clock.lap("grow")
 
     cw = c1 - c0
-    vv, uu = np.mgrid[r0:r1, c0:c1]
-    to_frame = (vv * w + uu).ravel()
+    to_frame = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)).ravel()
     pixel_area = (z.ravel().astype(np.float64) / fx) ** 2  # m^2 a pixel covers, facing the camera
-    flat = labels.ravel()
-    order = np.argsort(flat, kind="stable")
-    sizes = np.bincount(flat + 1, minlength=count + 1)  # label -1 -> bin 0
-    areas = np.bincount(flat + 1, weights=np.where(flat >= 0, pixel_area, 0), minlength=count + 1)
-    bounds = np.cumsum(sizes)
-    eroded = cv2.erode((labels + 1).astype(np.float32), np.ones((3, 3), np.uint8))
-    dilated = cv2.dilate((labels + 1).astype(np.float32), np.ones((3, 3), np.uint8))
-    boundary = (eroded != labels + 1) | (dilated != labels + 1)
+    lab1 = labels + 1  # label -1 -> 0
+    areas = np.bincount(lab1.ravel(), weights=pixel_area, minlength=count + 1)  # bin 0 (no piece) unused
+    lab1f = lab1.astype(np.float32)  # exact: fewer than 2^24 labels
+    boundary = cv2.erode(lab1f, np.ones((3, 3), np.uint8)) != lab1f
+    boundary |= cv2.dilate(lab1f, np.ones((3, 3), np.uint8)) != lab1f
     pieces: list[_Piece] = []
-    for lab in range(count):
-        if areas[lab + 1] < config.piece_min_area:
-            continue
-        pix = order[bounds[lab]:bounds[lab + 1]]
+    piece_labels = np.flatnonzero(areas[1:] >= config.piece_min_area)
+    for lab, pix in zip(piece_labels, _members(labels.ravel(), piece_labels, count)):
         pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
-    owner = np.full(fg.size, -1, dtype=np.int64)
-    for k, p in enumerate(pieces):
-        owner[p.pix] = k
-    owner = owner.reshape(fg.shape)
+    # Piece index per label (-1 for debris and unlabelled pixels), then per pixel.
+    piece_of = np.full(count + 1, -1, dtype=np.int64)
+    piece_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.arange(len(pieces))
+    owner = piece_of[lab1]
     roots = rejoin(pieces, z, fg, owner, config) if len(pieces) > 1 else np.zeros(len(pieces), dtype=np.int64)
     clock.lap("rejoin")
 
-    joined = np.zeros(fg.size, dtype=np.int32)
-    for k, p in enumerate(pieces):
-        joined[p.pix] = roots[k] + 1
-    joined = joined.reshape(fg.shape)
+    root_of = np.zeros(count + 1, dtype=np.int32)  # 0 none, root piece + 1
+    root_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.asarray(roots, dtype=np.int32) + 1
+    joined = root_of[lab1]
     # Crease pixels and debris: nearest object within the probe length, if still foreground.
     # The object's lowest centimetre (below height_min, above the table's noise) next to it, too.
     hc = height.reshape(h, w)[r0:r1, c0:c1]
@@ -590,12 +656,8 @@ def region_groups(frame: Frame, config: SegmentConfig,
     jf = joined.ravel()
     n_lab = int(jf.max()) + 1
     obj_area = np.bincount(jf, weights=np.where(base.ravel(), 0.0, pixel_area), minlength=n_lab)
-    groups = []
-    order = np.argsort(jf, kind="stable")
-    bounds = np.cumsum(np.bincount(jf, minlength=n_lab))
-    for lab in range(1, n_lab):
-        if obj_area[lab] >= config.object_min_area:
-            groups.append(to_frame[order[bounds[lab - 1]:bounds[lab]]])
+    keep = [lab for lab in range(1, n_lab) if obj_area[lab] >= config.object_min_area]
+    groups = [to_frame[pix] for pix in _members(jf, np.array(keep, dtype=np.int64), n_lab)]
     clock.lap("fill")
     return table, groups
 
