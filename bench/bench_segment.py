@@ -268,6 +268,9 @@ def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[
         lines.append(f"| {name} | {total.f1:.3f} | {total.precision:.3f} | {total.recall:.3f} | "
                      + " | ".join(f"{groups[g].f1:.3f}" for g in DEV_GROUPS)
                      + f" | {total.under} | {total.over} | {med:.1f} | {p90:.1f} | {paths} |")
+    from _synthetic_segment import synthetic_segment_line
+
+    lines.append(synthetic_segment_line())  # rendered scenes (kinrec.render), clearly labelled synthetic
     lines += ["", "The two parameters set for clutter: `colour_similarity` (two level-topped pieces re-join "
               "across a seam or an occluder only if their hue histograms intersect this much) and "
               "`handle_max_area` (the largest floating piece that joins a body as its handle). Learn F1 / "

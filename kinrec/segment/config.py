@@ -138,6 +138,11 @@ class SegmentConfig:
     colour_split_cover: float = 0.95
     """... and the two largest single-coloured regions hold 95% of the piece (a printed box breaks into
     many small regions instead)."""
+    colour_split_outline: float = 0.25
+    """... and each of the two regions runs along the piece's outer outline for at least a quarter of
+    its own boundary: two boxes side by side each do (0.6-0.75 measured), a print band or label inside
+    one face does not (0-0.13). Set from rendered synthetic scenes (a book's title band was split off
+    and named a second book); it changes no split on mosd/learn and one on dev (F1 unchanged)."""
     join_gap_px: int = 10
     """Pieces closer than 10 pixels in the image count as adjacent (a rim or crease between them)."""
     occluder_margin: float = 0.02

@@ -306,6 +306,21 @@ def colour_similarity(a: np.ndarray | None, b: np.ndarray | None) -> float:
     return float(np.minimum(a, b).sum())
 
 
+def outline_share(mask: np.ndarray, region: np.ndarray) -> float:
+    """Share of ``region``'s boundary pixels that lie within 2 px of the outer outline of ``mask``
+    (its holes filled): ~0.5 and more for a surface beside another, ~0 for a patch inside one.
+
+    mask, region: (H, W) bool, region inside mask.
+    """
+    k3 = np.ones((3, 3), np.uint8)
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = cv2.drawContours(np.zeros(mask.shape, np.uint8), contours, -1, 1, thickness=cv2.FILLED)
+    outline = filled.astype(bool) & ~cv2.erode(filled, k3, borderValue=0).astype(bool)
+    near = cv2.dilate(outline.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    edge = region & ~cv2.erode(region.astype(np.uint8), k3, borderValue=0).astype(bool)
+    return float((edge & near).sum() / max(edge.sum(), 1))
+
+
 def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_area: np.ndarray,
                     config: SegmentConfig) -> tuple[int, np.ndarray]:
     """Split pieces that are two differently coloured surfaces meeting without a depth cue (two boxes of
@@ -317,7 +332,9 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
     together they hold ``colour_split_cover`` of the piece, their mean colours are more than
     ``colour_split_distance`` apart (Euclidean, in OpenCV's 8-bit CIELAB: L* scaled to 0-255, a* and b*
     offset by 128), and their hue histograms intersect less than
-    ``colour_similarity``. A textured box breaks into many small regions, two boxes into two big ones.
+    ``colour_similarity``, and each region runs along the piece's outline (``outline_share`` at least
+    ``colour_split_outline``: a print band inside one face does not). A textured box breaks into many
+    small regions, two boxes into two big ones.
     """
     colours = np.asarray(colours, dtype=np.uint8)
     lab1 = labels + 1  # >= 0
@@ -362,6 +379,8 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
         if colour_similarity(colour_histogram(rgb[regions[0]]), colour_histogram(rgb[regions[1]])) \
                 >= config.colour_similarity:
             continue
+        if min(outline_share(mask, r) for r in regions) < config.colour_split_outline:
+            continue  # one colour lies inside the other (a print on a face), not beside it
         sub = out[r0:r1, c0:c1]
         sub[mask & ~regions[0] & ~regions[1]] = -1  # mixed border pixels: filled from the nearest later
         sub[regions[1]] = new

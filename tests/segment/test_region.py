@@ -346,3 +346,27 @@ def test_percentiles_are_numpys(seed, n, ties, f32, q):
     expected = np.percentile(values, q)
     got = percentiles(values, q)
     assert got.dtype == expected.dtype and np.array_equal(got, expected)
+
+
+def test_a_print_inside_one_face_is_not_split_off():
+    """A dark band printed inside a box's top (a book's title) is two colours without a depth cue,
+    like two boxes side by side, but it does not reach the outline: one object. Without the outline
+    rule the same frame splits, so the test exercises the rule."""
+    from dataclasses import replace
+
+    from kinrec.segment.region import outline_share
+
+    frame, label = render([((-0.12, -0.08, 0), (0.12, 0.08, 0.05))], width=640, height=480,
+                          colors=[(230, 220, 190)])
+    img = label.reshape(frame.shape) == 2
+    rows, cols = np.flatnonzero(img.any(axis=1)), np.flatnonzero(img.any(axis=0))
+    r0, r1, c0, c1 = rows[0], rows[-1], cols[0], cols[-1]
+    band = np.zeros_like(img)
+    band[r0 + (r1 - r0) // 4: r1 - (r1 - r0) // 4, c0 + (c1 - c0) // 4: c1 - (c1 - c0) // 4] = True
+    band &= img
+    colours = frame.colors.reshape(*frame.shape, 3).copy()
+    colours[band] = (40, 30, 120)
+    frame = replace(frame, colors=colours.reshape(-1, 3))
+    assert outline_share(img, band) == 0.0 and outline_share(img, img & ~band) > 0.5
+    assert len(segment(frame, "auto").objects) == 1
+    assert len(segment(frame, "auto", config=SegmentConfig(colour_split_outline=0.0)).objects) == 2
