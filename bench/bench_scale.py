@@ -339,11 +339,19 @@ def _train_rows(tmp: Path) -> list[str]:
 
     rows = []
     rates = {}
-    for jobs in (1, 2):
+    # One untimed run first (first-call costs: OpenCV, Open3D and SciPy set-up, file cache), then
+    # jobs 1 / 2 alternated twice, the faster of each kept.
+    train_database(DATA / "vfh_views", tmp / "warm.h5", n_jobs=1)
+    best: dict[int, tuple[float, int, str]] = {}
+    for jobs in (1, 2, 1, 2):
         before = _load()
-        done = train_database(DATA / "vfh_views", tmp / f"train_{jobs}.h5", n_jobs=jobs)
-        rates[jobs] = done.views_added / done.describe_seconds
-        rows.append(f"| {jobs} | {done.views_added} | {done.describe_seconds:.1f} | {rates[jobs]:.1f} | "
+        done = train_database(DATA / "vfh_views", tmp / f"train_{jobs}.h5", n_jobs=jobs, overwrite=True)
+        if jobs not in best or done.describe_seconds < best[jobs][0]:
+            best[jobs] = (done.describe_seconds, done.views_added, before)
+    for jobs in (1, 2):
+        seconds, views, before = best[jobs]
+        rates[jobs] = views / seconds
+        rows.append(f"| {jobs} | {views} | {seconds:.1f} | {rates[jobs]:.1f} | "
                     f"{rates[jobs] / rates[1]:.2f} | {before} |")
         print(rows[-1], flush=True)
     return rows
@@ -438,8 +446,9 @@ def main() -> None:
         "",
         "### Training throughput (`train --jobs N`, the 134 real views of `vfh_views`)",
         "",
-        "Views described per second (loading, normals, VFH, CRH, FPFH+hue, colour histograms); the load "
-        "average is the machine's before each run.",
+        "Views described per second (loading and every registered descriptor: normals, VFH, CRH, FPFH+hue, "
+        "colour histograms, Hough and colour spectra, SIFT, ORB), after one untimed run, the faster of two "
+        "runs each (alternated); the load average is the machine's before the kept run.",
         "",
         "| jobs | views | describe (s) | views/s | speed-up | load before |",
         "|---:|---:|---:|---:|---:|---|",

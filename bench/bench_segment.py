@@ -144,7 +144,12 @@ def main() -> None:
               "learn scenes (as PCL's LCCP settings were), except `colour_similarity` and `handle_max_area` (chosen "
               "on learn + dev, see the dev section). The colour split's two thresholds were chosen on learn "
               "among four settings (delta E 40 or 70, cover 0.85 or 0.95: learn F1 0.949, 0.966, 0.982, "
-              "0.987); dev was looked at too (0.929 to 0.950)."]
+              "0.987); dev was looked at too (0.929 to 0.950). Its outline rule (`colour_split_outline` 0.25: "
+              "each colour must run along the piece's outline, so a print band inside one face is not "
+              "split off) came from rendered synthetic scenes, where a book's title band was named a "
+              "second book; measured there before it was set: two boxes side by side score 0.6-0.75, print "
+              "bands 0-0.13. It changes no split on learn and one on dev (test46; dev F1 unchanged, the "
+              "dev labels' digest changed from `637998bd2758ca27`)."]
     lines += dev_section(frames, labels, gt)
     lines += speed_section()
     markdown = "\n".join(lines)

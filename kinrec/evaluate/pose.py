@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kinrec.evaluate.pose_error import add, adds, diameter
+from kinrec.evaluate.pose_error import add, adds, diameter, mspd, mssd
 from kinrec.geometry import rigid_inverse, transform_points
 
 POSE_RECALL_FRACTION = 0.1  # ADD-S < 10 % of the diameter (Hinterstoisser et al., ACCV 2012)
@@ -52,11 +52,14 @@ class ObjectModel:
 
 @dataclass(frozen=True)
 class PoseError:
-    """The pose errors of one detection: ADD-S and ADD in metres, and the model's diameter."""
+    """The pose errors of one detection: ADD-S, ADD and BOP's MSSD in metres, MSPD in pixels (None
+    without the camera), and the model's diameter."""
 
     adds_m: float
     add_m: float
     diameter_m: float
+    mssd_m: float = float("nan")
+    mspd_px: float | None = None
 
     @property
     def correct(self) -> bool:
@@ -122,10 +125,14 @@ def estimated_model_pose(detection, view_poses: np.ndarray) -> np.ndarray | None
     return np.asarray(detection.pose, np.float64) @ np.asarray(view_poses[hyp.view_id], np.float64)
 
 
-def pose_error(pose_est: np.ndarray, pose_gt: np.ndarray, model: ObjectModel) -> PoseError:
-    """ADD-S, ADD (m) of an estimated model pose against the ground truth's, over the model's points."""
+def pose_error(pose_est: np.ndarray, pose_gt: np.ndarray, model: ObjectModel,
+               camera_k: np.ndarray | None = None) -> PoseError:
+    """ADD-S, ADD, MSSD (m) and, given the (3, 3) camera matrix, MSPD (px) of an estimated model pose
+    against the ground truth's, over the model's points (no symmetries are known for stored models:
+    MSSD/MSPD treat every object as asymmetric, ADD-S is the symmetry-blind bound)."""
     return PoseError(adds_m=adds(pose_est, pose_gt, model.points), add_m=add(pose_est, pose_gt, model.points),
-                     diameter_m=model.diameter)
+                     diameter_m=model.diameter, mssd_m=mssd(pose_est, pose_gt, model.points),
+                     mspd_px=None if camera_k is None else mspd(pose_est, pose_gt, model.points, camera_k))
 
 
 def truth_pose(truth) -> np.ndarray | None:  # noqa: ANN001 - a kinrec.io.groundtruth.GTObject

@@ -191,7 +191,29 @@ def _pose_recall(dets: list[DetectionRecord], n_known_gt: int) -> dict[str, Any]
             "adds_rel_median": float(np.median(rel_s)) if len(rel_s) else None,
             "add_rel_median": float(np.median(rel)) if len(rel) else None,
             "add_recall": M._ratio(int((rel < POSE_RECALL_FRACTION).sum()), len(scored)),
+            **_bop_recalls(scored),
             "per_class": per_class}
+
+
+# BOP 2019's thresholds (Hodan et al., ECCV 2020 workshops): MSSD 0.05-0.50 of the diameter, MSPD 5-50 px
+# (for 640-px-wide images, r = 1).
+MSSD_FRACTIONS = tuple(np.arange(0.05, 0.51, 0.05))
+MSPD_PIXELS = tuple(np.arange(5.0, 51.0, 5.0))
+
+
+def _bop_recalls(scored: list[DetectionRecord]) -> dict[str, Any]:
+    """BOP's average recalls: AR_MSSD and AR_MSPD, the recall (a detection without a model pose a
+    miss) averaged over the thresholds; None where no error of that kind was computed."""
+    out: dict[str, Any] = {}
+    mssd = [d.mssd_m / d.diameter_m if d.mssd_m is not None else np.inf for d in scored]
+    if any(d.mssd_m is not None for d in scored):
+        out["ar_mssd"] = float(np.mean([np.mean(np.array(mssd) < t) for t in MSSD_FRACTIONS]))
+        out["mssd_rel_median"] = float(np.median([x for x in mssd if np.isfinite(x)]))
+    if any(d.mspd_px is not None for d in scored):
+        mspd = np.array([d.mspd_px if d.mspd_px is not None else np.inf for d in scored])
+        out["ar_mspd"] = float(np.mean([np.mean(mspd < t) for t in MSPD_PIXELS]))
+        out["mspd_px_median"] = float(np.median(mspd[np.isfinite(mspd)]))
+    return out
 
 
 def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.DISTANCE_BINS
@@ -249,6 +271,9 @@ def summarize(run: EvaluationRun, *, bins: tuple[tuple[float, float], ...] = M.D
     if pose_recall is not None:
         summary["pose_recall"] = pose_recall["recall"]
         summary["adds_rel_median"] = pose_recall["adds_rel_median"]
+        for key in ("ar_mssd", "ar_mspd"):
+            if key in pose_recall:
+                summary[key] = pose_recall[key]
     report: dict[str, Any] = {
         "kinrec_report": 1,
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
@@ -402,6 +427,9 @@ def report_markdown(report: dict[str, Any], plots: list[str] | None = None) -> s
                         "median ADD-S / d", "median ADD / d", "ADD recall"],
                        [[pr["n"], pr["n_estimated"], pr["recall"], pr["recall_of_known_gt"],
                          pr["adds_rel_median"], pr["add_rel_median"], pr["add_recall"]]]), "",
+                _table(["BOP AR_MSSD", "median MSSD / d", "BOP AR_MSPD", "median MSPD (px)"],
+                       [[pr.get("ar_mssd"), pr.get("mssd_rel_median"), pr.get("ar_mspd"),
+                         pr.get("mspd_px_median")]]), "",
                 _table(["class", "diameter (m)", "n", "pose right", "recall"],
                        [[c, v["diameter_m"], v["n"], v["correct"], v["recall"]]
                         for c, v in pr["per_class"].items()]), ""]

@@ -465,7 +465,8 @@ def _score_scene(run: EvaluationRun, sc: _Scene, result: FrameResult, task: _Tes
     d_rec, t_rec = score_frame(sc.stem, dets, sc.truths, set(task.known), fold=task.fold,
                                valid=sc.frame.finite_mask, points=sc.frame.points, criteria=options.criteria,
                                first_detection=len(run.detections), model_poses=model_poses,
-                               object_models=models)
+                               object_models=models,
+                               camera_k=None if sc.frame.intrinsics is None else sc.frame.intrinsics.K)
     run.detections.extend(d_rec)
     run.truths.extend(t_rec)
     run.frame_ms.append({"load": sc.load_ms, **{k: float(v) for k, v in ms.items()}})

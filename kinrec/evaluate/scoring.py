@@ -34,7 +34,8 @@ class DetectionRecord:
         distance_m: Euclidean distance of the detection's centroid from the sensor (m).
         matched, iou, criterion: matching outcome ("mask", "box", "centroid", or "").
         rotation_error_deg, translation_error_m: pose errors when both poses exist.
-        adds_m, add_m, diameter_m: ADD-S, ADD of the estimated model pose and the model's diameter
+        adds_m, add_m, mssd_m, mspd_px, diameter_m: ADD-S, ADD, BOP's MSSD (m) and MSPD (px) of the
+            estimated model pose, and the model's diameter
             (``kinrec.evaluate.pose``), for correctly named detections of objects with a
             ground-truth pose; adds_m is None when no model pose could be estimated.
         pose: (4, 4) as nested lists, when the recogniser gave one.
@@ -66,6 +67,8 @@ class DetectionRecord:
     ms: dict[str, float] | None = None
     adds_m: float | None = None
     add_m: float | None = None
+    mssd_m: float | None = None
+    mspd_px: float | None = None
     diameter_m: float | None = None
 
     def to_json(self) -> dict[str, Any]:
@@ -124,14 +127,15 @@ def _finite(x: float | None) -> float | None:
     return float(x) if x is not None and np.isfinite(x) else None
 
 
-def _add_pose_error(rec: DetectionRecord, pose_est: np.ndarray | None, gt: GTObject, model: ObjectModel) -> None:
+def _add_pose_error(rec: DetectionRecord, pose_est: np.ndarray | None, gt: GTObject, model: ObjectModel,
+                    camera_k: np.ndarray | None) -> None:
     pose_gt = truth_pose(gt)
     if pose_gt is None or not model.diameter > 0:  # no truth, or a model of one point
         return
     rec.diameter_m = model.diameter
     if pose_est is not None:
-        err = pose_error(pose_est, pose_gt, model)
-        rec.adds_m, rec.add_m = err.adds_m, err.add_m
+        err = pose_error(pose_est, pose_gt, model, camera_k)
+        rec.adds_m, rec.add_m, rec.mssd_m, rec.mspd_px = err.adds_m, err.add_m, err.mssd_m, err.mspd_px
 
 
 def _candidate(det: Detection) -> str | None:
@@ -144,7 +148,7 @@ def score_frame(scene: str, detections: list[Detection], truths: list[GTObject],
                 fold: str = "", valid: np.ndarray | None = None, points: np.ndarray | None = None,
                 criteria: MatchCriteria = MatchCriteria(), first_detection: int = 0,
                 model_poses: list[np.ndarray | None] | None = None,
-                object_models: dict[str, ObjectModel] | None = None
+                object_models: dict[str, ObjectModel] | None = None, camera_k: np.ndarray | None = None
                 ) -> tuple[list[DetectionRecord], list[TruthRecord]]:
     """Match one frame's detections to its ground-truth objects and score every name.
 
@@ -154,7 +158,7 @@ def score_frame(scene: str, detections: list[Detection], truths: list[GTObject],
     first_detection: index the first detection will have in the report's list (for TruthRecord).
     model_poses: per detection, its estimated (4, 4) model -> camera pose or None; object_models:
         name -> ``ObjectModel``; with both, correctly named objects with a ground-truth pose get
-        ADD-S / ADD (``kinrec.evaluate.pose``).
+        ADD-S / ADD / MSSD (``kinrec.evaluate.pose``), and MSPD given ``camera_k`` (3, 3).
     """
     m = match_regions(detections, truths, valid=valid, criteria=criteria)
     det_records: list[DetectionRecord] = []
@@ -187,7 +191,7 @@ def score_frame(scene: str, detections: list[Detection], truths: list[GTObject],
             ms={k: round(float(v), 3) for k, v in det.ms.items()} or None))
         if gt is not None and det_records[-1].correct and object_models and gt.name in object_models:
             _add_pose_error(det_records[-1], None if model_poses is None else model_poses[i], gt,
-                            object_models[gt.name])
+                            object_models[gt.name], camera_k)
     truth_records: list[TruthRecord] = []
     for j, gt in enumerate(truths):
         i = int(m.gt_to_det[j])

@@ -80,6 +80,14 @@ def test_perfect_pose_has_zero_error_and_a_shift_adds_itself(rendered):
     far = np.eye(4)
     far[:3, 3] = [0.5 * model.diameter, 0.0, 0.0]
     assert not pose_error(far @ gt, gt, model).correct
+    # BOP's MSSD is the largest point distance (the shift again); MSPD that shift in pixels, as far
+    # as the farthest-projecting point moves (between f * 3 cm / z_max and f * 3 cm / z_min).
+    k = np.array([[525.0, 0, 319.5], [0, 525.0, 239.5], [0, 0, 1]])
+    bop = pose_error(shift @ gt, gt, model, camera_k=k)
+    assert bop.mssd_m == pytest.approx(0.03, abs=1e-9) and perfect.mspd_px is None
+    z = (model.points @ gt[:3, :3].T + gt[:3, 3])[:, 2]
+    assert 525.0 * 0.03 / z.max() - 1e-6 <= bop.mspd_px <= 525.0 * 0.03 / z.min() + 1e-6
+    assert pose_error(gt, gt, model, camera_k=k).mspd_px == 0.0
 
 
 def test_estimated_model_pose_composes_the_detection_and_its_view_pose():
@@ -132,6 +140,7 @@ def test_evaluate_json_reports_pose_recall_on_rendered_scenes(tmp_path, capsys):
     report = json.loads((tmp_path / "ev" / "report.json").read_text())
     pr = report["pose_recall"]
     assert pr["n"] == s["tp"] and pr["n"] >= pr["n_estimated"] >= pr["correct"] > 0
+    assert 0.0 < pr["ar_mssd"] <= 1.0 and 0.0 < pr["ar_mspd"] <= 1.0 and s["ar_mssd"] == pr["ar_mssd"]
     named = [d for d in report["detections"] if d["correct"]]
     assert all(d["diameter_m"] > 0.1 for d in named)
     assert "Pose recall" in (tmp_path / "ev" / "report.md").read_text()
