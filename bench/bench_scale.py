@@ -351,8 +351,26 @@ def _train_rows(tmp: Path) -> list[str]:
     for jobs in (1, 2):
         seconds, views, before = best[jobs]
         rates[jobs] = views / seconds
-        rows.append(f"| {jobs} | {views} | {seconds:.1f} | {rates[jobs]:.1f} | "
-                    f"{rates[jobs] / rates[1]:.2f} | {before} |")
+        rows.append(f"| `train_database(n_jobs={jobs})`, warm process | {jobs} | {views} | {seconds:.1f} | "
+                    f"{rates[jobs]:.1f} | {rates[jobs] / rates[1]:.2f} | {before} |")
+        print(rows[-1], flush=True)
+    # The command as a user runs it: a fresh process each time (its first-call costs included, in
+    # every worker too), the views/s it prints; alternated, the faster of two runs each.
+    kinrec = Path(sys.executable).with_name("kinrec")
+    cli: dict[int, tuple[float, int, str]] = {}
+    for jobs in (1, 2, 1, 2):
+        before = _load()
+        out = subprocess.run([str(kinrec), "train", str(DATA / "vfh_views"), "--db", str(tmp / f"cli_{jobs}.h5"),
+                              "--overwrite", "--jobs", str(jobs), "--json"], capture_output=True, text=True,
+                             check=True).stdout
+        summary = json.loads(out.strip().splitlines()[-1])
+        rate = float(summary["views_per_second"])
+        if jobs not in cli or rate > cli[jobs][0]:
+            cli[jobs] = (rate, int(summary["views_added"]), before)
+    for jobs in (1, 2):
+        rate, views, before = cli[jobs]
+        rows.append(f"| `kinrec train --jobs {jobs}`, fresh process | {jobs} | {views} | {views / rate:.1f} | "
+                    f"{rate:.1f} | {rate / cli[1][0]:.2f} | {before} |")
         print(rows[-1], flush=True)
     return rows
 
@@ -447,11 +465,13 @@ def main() -> None:
         "### Training throughput (`train --jobs N`, the 134 real views of `vfh_views`)",
         "",
         "Views described per second (loading and every registered descriptor: normals, VFH, CRH, FPFH+hue, "
-        "colour histograms, Hough and colour spectra, SIFT, ORB), after one untimed run, the faster of two "
-        "runs each (alternated); the load average is the machine's before the kept run.",
+        "colour histograms, Hough and colour spectra, SIFT, ORB), the faster of two runs each (alternated): "
+        "in one warm process (after one untimed run), and as the command a user runs (a fresh process "
+        "each time, its first-call costs in every worker included; the views/s it prints). The load "
+        "average is the machine's before the kept run.",
         "",
-        "| jobs | views | describe (s) | views/s | speed-up | load before |",
-        "|---:|---:|---:|---:|---:|---|",
+        "| run | jobs | views | describe (s) | views/s | speed-up | load before |",
+        "|---|---:|---:|---:|---:|---:|---|",
         *train_rows,
         "",
         measured("train"),
