@@ -17,7 +17,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "kinrec"
 
-RANK = {"__init__": 0, "config": 0, "errors": 0, "frame": 0, "geometry": 0, "workers": 0,
+RANK = {"__init__": 0, "allocator": 0, "config": 0, "errors": 0, "frame": 0, "geometry": 0, "workers": 0,
         "io": 1, "render": 1, "segment": 2, "features": 3, "db": 4, "recognize": 5, "evaluate": 6, "cli": 7}
 
 

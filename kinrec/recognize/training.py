@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from kinrec.allocator import retain_freed_memory
 from kinrec.db.views import ModelViews, ViewRecord
 from kinrec.errors import InputError
 from kinrec.frame import Frame
@@ -204,6 +205,7 @@ def describe_jobs(jobs: list[ViewJob], config: DescribeConfig | None = None, *, 
     cfg = config or DescribeConfig()
     out = TrainResult(records=[])
     wanted = None if keys is None else tuple(keys)
+    retain_freed_memory()  # per-view arrays reuse freed memory (kinrec.allocator); forked workers inherit it
     args = [(j, cfg, use_file_normals, wanted) for j in jobs]
     local = 1 if len(jobs) < 8 else n_jobs
     # a killed `train --jobs` leaves no local workers behind (a cluster's workers are its own)

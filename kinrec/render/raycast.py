@@ -11,39 +11,18 @@ Instance ids are the index of the hit mesh + 1 (0 = nothing hit).
 
 from __future__ import annotations
 
-import ctypes
 from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
 import numpy as np
 
+from kinrec.allocator import retain_freed_memory
 from kinrec.frame import Intrinsics
 from kinrec.geometry import rigid_inverse
 from kinrec.render.mesh import DEFAULT_GREY, MeshModel
 
 AMBIENT = 0.55  # shading = AMBIENT + (1 - AMBIENT) |cos(incidence)|: a mild headlight, colours stay near the print
-
-
-# glibc gives every freed block above its mmap threshold back to the kernel and trims the heap's
-# top; a 640 x 480 view allocates and frees some 40 MB of images and ray buffers, so each view
-# page-faulted ~4000 pages back in (measured: 16-27 ms of system time per view of ~100 ms, more
-# with threads). Keeping freed memory for reuse removes that: the mmap threshold at 32 MB (glibc's
-# own dynamic maximum on 64-bit, reached here at once) and the trim threshold at 64 MB (at most that
-# much freed memory stays with the process). Process-wide, set once; a no-op without glibc.
-MALLOC_MMAP_THRESHOLD, MALLOC_TRIM_THRESHOLD = 32 << 20, 64 << 20
-
-
-@lru_cache(maxsize=1)
-def retain_freed_memory() -> bool:
-    """Tune glibc's allocator for render loops (see above); True when it was set."""
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
-        return bool(libc.mallopt(m_mmap_threshold, MALLOC_MMAP_THRESHOLD)
-                    and libc.mallopt(m_trim_threshold, MALLOC_TRIM_THRESHOLD))
-    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl without mallopt)
-        return False
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,6 @@ def test_fast_png_settings_are_lossless():
 def test_allocator_keeps_freed_memory_on_glibc():
     import platform
 
-    from kinrec.render.raycast import retain_freed_memory
+    from kinrec.allocator import retain_freed_memory
 
     assert retain_freed_memory() is (platform.libc_ver()[0] == "glibc")
