@@ -192,6 +192,17 @@ def _describe_safe(args: tuple[ViewJob, DescribeConfig, bool, tuple[str, ...] | 
         return (str(job.path), exc.message)
 
 
+def _local_worker() -> None:
+    """A ``--jobs`` worker: dies with its parent (a killed ``train`` leaves none behind)."""
+    die_with_parent()
+    retain_freed_memory()
+
+
+def _cluster_worker() -> None:
+    """A Dask worker (its own process, not forked from here): the allocator setting only."""
+    retain_freed_memory()
+
+
 def describe_jobs(jobs: list[ViewJob], config: DescribeConfig | None = None, *, n_jobs: int = 1,
                   use_file_normals: bool = False,
                   progress: Callable[[int], None] | None = None,
@@ -209,7 +220,7 @@ def describe_jobs(jobs: list[ViewJob], config: DescribeConfig | None = None, *, 
     args = [(j, cfg, use_file_normals, wanted) for j in jobs]
     local = 1 if len(jobs) < 8 else n_jobs
     # a killed `train --jobs` leaves no local workers behind (a cluster's workers are its own)
-    with open_executor(local, scheduler, initializer=None if scheduler else die_with_parent) as (executor, _):
+    with open_executor(local, scheduler, initializer=_cluster_worker if scheduler else _local_worker) as (executor, _):
         for r in executor.map(_describe_safe, args, chunksize=4):
             _collect(out, r, progress)
     return out
