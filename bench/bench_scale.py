@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 import h5py
@@ -39,6 +40,7 @@ from kinrec.db import ModelDB  # noqa: E402
 from kinrec.db.index import HistogramIndex, IndexConfig, nearest  # noqa: E402
 from kinrec.db.synthetic import SyntheticViews, load_reference_seeds  # noqa: E402
 from kinrec.features import chi_square_many  # noqa: E402
+from kinrec.io import atomic  # noqa: E402
 
 SIZES = tuple(int(s) for s in os.environ.get("KINREC_SCALE_SIZES", "1000,10000,100000,250000").split(","))
 N_OBJECTS = 300
@@ -199,14 +201,6 @@ def _bulk_grow(path: Path, n_new: int, rng: np.random.Generator) -> None:
         store._seal_text(f)  # the text columns' checksums, as every writer leaves them
 
 
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def append_in_place(path: Path, records: list) -> None:
     """Prototype A: extend the resizable datasets of the file itself (no copy), flush, fsync."""
     from kinrec.db import store
@@ -215,7 +209,7 @@ def append_in_place(path: Path, records: list) -> None:
     with h5py.File(path, "r+") as f:
         db._append_into(f, records)
         store._seal_text(f)  # the text columns' checksums cover the new rows (hashes every row)
-    _fsync(path)
+    atomic.fsync_path(path)
 
 
 def append_store(path: Path, records: list) -> None:
@@ -275,6 +269,16 @@ def _kill_trials(strategy: str, base: Path, tmp: Path, expected_ms: float) -> tu
     return tuple(outcomes)  # type: ignore[return-value]
 
 
+def _median_seconds(fn, repeat: int = 3) -> float:  # noqa: ANN001
+    """Median wall seconds of ``repeat`` calls of ``fn`` (each on what the previous one left)."""
+    runs = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        runs.append(time.perf_counter() - t0)
+    return float(np.median(runs))
+
+
 def _append_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
     base = tmp / "base.h5"
     batch = gen.records(0, APPEND)
@@ -298,22 +302,12 @@ def _append_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
         work.unlink()
         # A: in place (3 runs on one copy, each on the grown file).
         shutil.copyfile(base, work)
-        runs = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            append_in_place(work, batch)
-            runs.append(time.perf_counter() - t0)
-        times["inplace"] = float(np.median(runs))
+        times["inplace"] = _median_seconds(partial(append_in_place, work, batch))
         work.unlink()
         # B: the store's shards (3 runs; the first links the stored file in as shard 0).
         real = tmp / "real.h5"
         os.link(base, real)
-        runs = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            append_store(real, batch)
-            runs.append(time.perf_counter() - t0)
-        times["shard"] = float(np.median(runs))
+        times["shard"] = _median_seconds(partial(append_store, real, batch))
         t0 = time.perf_counter()
         assert ModelDB(real).info()["n_views"] == n + 3 * APPEND
         open_s = time.perf_counter() - t0
@@ -337,41 +331,39 @@ def _train_rows(tmp: Path) -> list[str]:
 
     from kinrec.recognize.training import train_database
 
-    rows = []
-    rates = {}
-    # One untimed run first (first-call costs: OpenCV, Open3D and SciPy set-up, file cache), then
-    # jobs 1 / 2 alternated twice, the faster of each kept.
-    train_database(DATA / "vfh_views", tmp / "warm.h5", n_jobs=1)
-    best: dict[int, tuple[float, int, str]] = {}
-    for jobs in (1, 2, 1, 2):
-        before = _load()
+    def in_process(jobs: int) -> tuple[float, int]:
         done = train_database(DATA / "vfh_views", tmp / f"train_{jobs}.h5", n_jobs=jobs, overwrite=True)
-        if jobs not in best or done.describe_seconds < best[jobs][0]:
-            best[jobs] = (done.describe_seconds, done.views_added, before)
-    for jobs in (1, 2):
-        seconds, views, before = best[jobs]
-        rates[jobs] = views / seconds
-        rows.append(f"| `train_database(n_jobs={jobs})`, warm process | {jobs} | {views} | {seconds:.1f} | "
-                    f"{rates[jobs]:.1f} | {rates[jobs] / rates[1]:.2f} | {before} |")
-        print(rows[-1], flush=True)
+        return done.describe_seconds, done.views_added
+
     # The command as a user runs it: a fresh process each time (its first-call costs included, in
-    # every worker too), the views/s it prints; alternated, the faster of two runs each.
+    # every worker too), the views/s it prints.
     kinrec = Path(sys.executable).with_name("kinrec")
-    cli: dict[int, tuple[float, int, str]] = {}
-    for jobs in (1, 2, 1, 2):
-        before = _load()
+
+    def command(jobs: int) -> tuple[float, int]:
         out = subprocess.run([str(kinrec), "train", str(DATA / "vfh_views"), "--db", str(tmp / f"cli_{jobs}.h5"),
                               "--overwrite", "--jobs", str(jobs), "--json"], capture_output=True, text=True,
                              check=True).stdout
         summary = json.loads(out.strip().splitlines()[-1])
-        rate = float(summary["views_per_second"])
-        if jobs not in cli or rate > cli[jobs][0]:
-            cli[jobs] = (rate, int(summary["views_added"]), before)
-    for jobs in (1, 2):
-        rate, views, before = cli[jobs]
-        rows.append(f"| `kinrec train --jobs {jobs}`, fresh process | {jobs} | {views} | {views / rate:.1f} | "
-                    f"{rate:.1f} | {rate / cli[1][0]:.2f} | {before} |")
-        print(rows[-1], flush=True)
+        views = int(summary["views_added"])
+        return views / float(summary["views_per_second"]), views
+
+    # One untimed run first (first-call costs: OpenCV, Open3D and SciPy set-up, file cache); then each
+    # way with jobs 1 / 2 alternated twice, the faster run of each kept.
+    train_database(DATA / "vfh_views", tmp / "warm.h5", n_jobs=1)
+    rows = []
+    for label, measure in (("`train_database(n_jobs={})`, warm process", in_process),
+                           ("`kinrec train --jobs {}`, fresh process", command)):
+        best: dict[int, tuple[float, int, str]] = {}
+        for jobs in (1, 2, 1, 2):
+            before = _load()
+            seconds, views = measure(jobs)
+            if jobs not in best or seconds < best[jobs][0]:
+                best[jobs] = (seconds, views, before)
+        for jobs in (1, 2):
+            seconds, views, before = best[jobs]
+            rows.append(f"| {label.format(jobs)} | {jobs} | {views} | {seconds:.1f} | {views / seconds:.1f} | "
+                        f"{best[1][0] / seconds:.2f} | {before} |")
+            print(rows[-1], flush=True)
     return rows
 
 

@@ -108,7 +108,7 @@ def _resizable(group: h5py.Group, name: str, tail: tuple[int, ...], dtype: Any, 
 
 def _text_digest(ds: h5py.Dataset) -> str:
     """SHA-256 of a string dataset's values (each utf-8, NUL-terminated), for ``sha256`` attributes."""
-    return _values_digest(ds[()] if ds.shape[0] else [])
+    return _values_digest(ds[()])
 
 
 def _values_digest(values: Any) -> str:

@@ -15,7 +15,7 @@ import re
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["fsync_dir", "remove_stale_temps", "replacing", "temp_path", "write_bytes"]
+__all__ = ["fsync_dir", "fsync_path", "remove_stale_temps", "replacing", "temp_path", "write_bytes"]
 
 
 def temp_path(path: str | os.PathLike[str]) -> Path:
@@ -24,22 +24,19 @@ def temp_path(path: str | os.PathLike[str]) -> Path:
     return path.with_name(f"{path.name}.tmp-{os.getpid()}")
 
 
-def fsync_dir(directory: str | os.PathLike[str]) -> None:
-    """Flush a folder's entries (a rename into it) to disk; a no-op where that is not possible."""
-    with contextlib.suppress(OSError):  # not every filesystem lets a directory be fsync'ed
-        fd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def _fsync_file(path: Path) -> None:
+def fsync_path(path: str | os.PathLike[str]) -> None:
+    """Flush a file's content (or a folder's entries) to disk; ``OSError`` when that fails."""
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def fsync_dir(directory: str | os.PathLike[str]) -> None:
+    """Flush a folder's entries (a rename into it) to disk; a no-op where that is not possible."""
+    with contextlib.suppress(OSError):  # not every filesystem lets a directory be fsync'ed
+        fsync_path(directory)
 
 
 @contextlib.contextmanager
@@ -69,7 +66,7 @@ def replacing(path: str | os.PathLike[str], *, durable: bool = True) -> Iterator
     try:
         yield tmp
         if durable:
-            _fsync_file(tmp)
+            fsync_path(tmp)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
