@@ -3,27 +3,10 @@ database from ``samples/train``, recognise PCL's real table scene."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from kinrec.io import load_frame
 from kinrec.recognize import FpfhHueConfig, FpfhHuePipeline, get_method, make_recognizer
-from kinrec.recognize.training import build_models, describe_jobs, jobs_from_folders
-
-SCENE = "milk_cartoon_all_small_clorox.pcd"
-
-
-@pytest.fixture(scope="module")
-def models(samples_dir: Path):
-    jobs, _ = jobs_from_folders(samples_dir / "train")
-    return build_models(describe_jobs(jobs).records)
-
-
-@pytest.fixture(scope="module")
-def scene(samples_dir: Path):
-    return load_frame(samples_dir / SCENE)
 
 
 def _milk_first(dets, models):

@@ -5,29 +5,13 @@ probabilities (recognize/voting.py)."""
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from kinrec.io import load_frame
 from kinrec.recognize import UNKNOWN, Detection, Hypothesis, get_method, make_recognizer
 from kinrec.recognize.fused import STATS_KEY, FusedConfig, FusedPipeline
-from kinrec.recognize.training import build_models, describe_jobs, jobs_from_folders
 from kinrec.recognize.voting import MultiFrameVote, detection_probabilities, mean_log_probability
-
-SAMPLES = Path(__file__).resolve().parents[2] / "samples"
-
-
-@pytest.fixture(scope="module")
-def models():
-    jobs, _ = jobs_from_folders(SAMPLES / "train")
-    return build_models(describe_jobs(jobs).records)
-
-
-@pytest.fixture(scope="module")
-def scene():
-    return load_frame(SAMPLES / "milk_cartoon_all_small_clorox.pcd")
 
 
 def test_training_stores_the_combiner(models) -> None:

@@ -19,24 +19,13 @@ from kinrec.recognize.color_hist import ColorHistConfig
 from kinrec.recognize.hough import HoughConfig, HoughDetection
 from kinrec.recognize.image_object import image_object
 from kinrec.recognize.keypoints import CAPACITY, KeypointConfig
-from kinrec.recognize.training import build_models, describe_jobs, jobs_from_folders
+from kinrec.recognize.training import describe_jobs, jobs_from_folders
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "features"))
 from image_views import milk_view  # noqa: E402
 
 SAMPLES = Path(__file__).resolve().parents[2] / "samples"
 IMAGE_METHODS = ("hough", "color-hist", "sift", "orb")
-
-
-@pytest.fixture(scope="module")
-def models():
-    jobs, _ = jobs_from_folders(SAMPLES / "train")
-    return build_models(describe_jobs(jobs).records)
-
-
-@pytest.fixture(scope="module")
-def scene():
-    return load_frame(SAMPLES / "milk_cartoon_all_small_clorox.pcd")
 
 
 @pytest.fixture(scope="module")
