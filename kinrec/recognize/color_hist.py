@@ -154,7 +154,7 @@ class ColorHistPipeline:
                             confidence=float(np.clip(conf, 0.0, 1.0)), centroid=obj.centroid, size=obj.size,
                             hypotheses=hyps)
             if (score >= self.threshold) if higher else (score <= self.threshold):
-                det.name, det.category, det.color = best.name, best.category, best.color
+                det.accept(best)
             t2 = time.perf_counter()
             det.ms = {"projection": (t1 - t0) * 1e3, "classification": (t2 - t1) * 1e3}
             dets.append(det)

@@ -67,6 +67,10 @@ class Detection:
     def known(self) -> bool:
         return self.name != UNKNOWN
 
+    def accept(self, hypothesis: Hypothesis) -> None:
+        """Name the object after ``hypothesis`` (its instance, category and colour)."""
+        self.name, self.category, self.color = hypothesis.name, hypothesis.category, hypothesis.color
+
     def to_json(self, scene: str) -> dict:
         """One JSON Lines record (the ``recognize --json`` format)."""
         vec = (lambda a: None if a is None else np.asarray(a, dtype=float).round(6).tolist())

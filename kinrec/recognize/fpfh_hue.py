@@ -54,7 +54,7 @@ class FpfhHuePipeline:
                             centroid=obj.centroid, size=obj.size, hypotheses=hyps,
                             ms={"knn": (time.perf_counter() - t0) * 1e3})
             if best is not None and dist <= self.threshold:
-                det.name, det.category, det.color = best.name, best.category, best.color
+                det.accept(best)
             dets.append(det)
         return dets
 

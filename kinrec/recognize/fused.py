@@ -125,7 +125,7 @@ class FusedPipeline:
                 det.confidence = float(p[order[0]])
                 det.distance = best.distance
                 if det.confidence >= self.min_confidence:
-                    det.name, det.category, det.color = best.name, best.category, best.color
+                    det.accept(best)
                     if self.cfg.pose:
                         det.pose = best.pose = self._pose(obj, best.view_id)
             t2 = time.perf_counter()

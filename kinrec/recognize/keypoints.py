@@ -144,7 +144,7 @@ class KeypointPipeline:
                             confidence=best / (best + max(cfg.min_inliers, 1)), centroid=obj.centroid,
                             size=obj.size, hypotheses=hyps)
             if hyps and best >= cfg.min_inliers:
-                det.name, det.category, det.color = hyps[0].name, hyps[0].category, hyps[0].color
+                det.accept(hyps[0])
             t3 = time.perf_counter()
             det.ms = {"projection": (t1 - t0) * 1e3, "keypoints": (t2 - t1) * 1e3,
                       "classification": (t3 - t2) * 1e3}
