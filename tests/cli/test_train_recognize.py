@@ -116,12 +116,19 @@ def test_train_skips_descriptor_files(samples_dir: Path, tmp_path: Path, capsys)
 def test_recognize_oni_stream(demo_db: Path, tmp_path: Path, capsys) -> None:
     """`recognize --oni` runs to completion on a real OpenNI2 recording of the Dummy device."""
     pytest.importorskip("openni", reason="needs the 'openni' Python bindings")
-    from kinrec.io.openni import OpenNIUnavailable, record_oni
+    import subprocess
+    import sys
 
-    try:
-        n = record_oni(tmp_path / "dummy.oni", 6)
-    except OpenNIUnavailable as exc:
-        pytest.skip(f"needs the OpenNI2 runtime (libopenni2-0): {exc.message}")
+    # Recorded in a fresh process: the Dummy device, opened again after the OpenNI2 tests that ran
+    # in this one, has hung inside oniWaitForAnyStream (a CI run stopped there for 10 minutes).
+    code = ("import sys\nfrom kinrec.io.openni import OpenNIUnavailable, record_oni\n"
+            "try:\n    print(record_oni(sys.argv[1], 6))\n"
+            "except OpenNIUnavailable as exc:\n    print('unavailable', exc.message)\n")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "dummy.oni")], capture_output=True,
+                         text=True, timeout=120, check=True).stdout.strip()
+    if out.startswith("unavailable"):
+        pytest.skip(f"needs the OpenNI2 runtime (libopenni2-0): {out}")
+    n = int(out.splitlines()[-1])
     rc = main(["recognize", "--oni", str(tmp_path / "dummy.oni"), "--db", str(demo_db), "--json", "--vote", "3"])
     recs = _lines(capsys.readouterr().out)
     assert rc == 1  # the Dummy device shows no table: nothing recognised
