@@ -67,6 +67,14 @@ def _timed(fn, n: int, passes: int = 3) -> tuple[float, float]:  # noqa: ANN001
     return best
 
 
+def _cpu_with_children() -> float:
+    """CPU seconds of this process and of its ended children (render_views' worker processes)."""
+    import resource
+
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + kids.ru_utime + kids.ru_stime
+
+
 def _speed() -> tuple[list[str], dict]:
     import open3d as o3d
 
@@ -95,14 +103,14 @@ def _speed() -> tuple[list[str], dict]:
     for label, fn in cases:
         row(label, *_timed(fn, len(cams)))
     with tempfile.TemporaryDirectory() as tmp:
-        n = 40
-        for jobs in (1, 0):
+        for n, jobs in ((40, 1), (40, 0), (80, 0)):
             best = (np.inf, np.inf)
             for _ in range(2):
-                w0, c0 = time.perf_counter(), time.process_time()
+                w0, c0 = time.perf_counter(), _cpu_with_children()
                 render_views(mug, tmp, views=n, jobs=jobs)
-                best = min(best, ((time.perf_counter() - w0) / n, (time.process_time() - c0) / n))
-            what = "1 thread" if jobs == 1 else f"{default_render_jobs()} threads (the default)"
+                best = min(best, ((time.perf_counter() - w0) / n, (_cpu_with_children() - c0) / n))
+            what = ("1 process" if jobs == 1 else
+                    f"{default_render_jobs()} processes (the default; the worker's start-up included)")
             row(f"**`kinrec render mug --views {n}`**: noise + PNG/JSON files (render_views), {what}", *best)
         meshes = [parametric_model(n) for n in PARAMETRIC_MODELS]
         w0, c0 = time.perf_counter(), time.process_time()
@@ -249,12 +257,14 @@ def _speed_lines() -> list[str]:
     load_after = os.getloadavg()
     return [
         "Open3D CPU ray casting (`RaycastingScene`), 640x480, Kinect v1 intrinsics; the mug on its turntable",
-        "(20 views, best of 3 passes; render_views: 40 views, best of 2). Wall-clock figures depend on what else",
-        f"runs: load average (1 / 5 min) {load_before[0]:.1f} / {load_before[1]:.1f} before, "
+        "(20 views, best of 3 passes; render_views: 40 and 80 views (80 is `kinrec render`'s default), best of",
+        "2, each call starting its worker process afresh). Wall-clock figures depend on what else runs: load",
+        f"average (1 / 5 min) {load_before[0]:.1f} / {load_before[1]:.1f} before, "
         f"{load_after[0]:.1f} / {load_after[1]:.1f} after, on {os.cpu_count()} cores. CPU ms counts",
-        "every thread of the process (Embree and the view threads use every core), so views per CPU-second is",
-        "the rate of one idle core doing all the work; on an idle machine the wall rate of the threaded row",
-        "approaches cores x that figure. The target (issue 13) is >= 20 views/s wall for `kinrec render`.",
+        "every thread of the process and of its worker processes (Embree uses every core in the first three",
+        "rows), so views per CPU-second is the rate of one idle core doing all the work. With several",
+        "processes the views are shared through one pipe of view numbers: this process renders while the",
+        "worker starts (~0.5-1 s). The target (issue 13) is >= 20 views/s wall for `kinrec render`.",
         f"This section took {took[0]:.0f} s wall, {took[1]:.0f} s CPU.",
         "",
         "| what | views/s (wall) | ms/view (wall) | CPU ms/view | views per CPU-second |",

@@ -19,10 +19,11 @@ Formulas and sources (also in ``docs/render.md``):
   more than ``edge_jump`` drop with ``edge_drop`` probability (the correlation window straddles two
   depths), the far side of the edge only; and the Kinect's 0.5 m near limit (``min_depth``).
 - **Colour**: a Gaussian blur of ``color_blur_sigma`` px (the Bayer demosaic and JPEG-like softness
-  of the Kinect's RGB camera) and Gaussian sensor noise of ``color_noise`` grey levels.
+  of the Kinect's RGB camera) and Gaussian sensor noise of ``color_noise`` grey levels (OpenCV's
+  generator, seeded from the caller's).
 
-All randomness comes from one ``numpy.random.Generator`` seeded by the caller: a seed gives the same
-noisy frame on every run.
+All randomness comes from one ``numpy.random.Generator`` seeded by the caller (the colour noise's
+OpenCV generator is seeded from it): a seed gives the same noisy frame on every run, in any thread.
 """
 
 from __future__ import annotations
@@ -191,8 +192,12 @@ def apply_kinect_noise(depth: np.ndarray, rgb: np.ndarray, cos_incidence: np.nda
     if p.color_blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), p.color_blur_sigma)
     if p.color_noise > 0:
-        sensor = rng.standard_normal(img.shape, dtype=np.float32)
-        sensor *= np.float32(p.color_noise)
+        # OpenCV's Gaussian generator (Marsaglia's ziggurat on its thread-local multiply-with-carry
+        # RNG) draws these 921,600 numbers 3x faster than numpy's; seeded from ``rng`` after every
+        # depth draw, so the frame is still one function of the caller's seed (in any thread).
+        sensor = np.empty(img.shape, dtype=np.float32)
+        cv2.setRNGSeed(int(rng.integers(1, 2**31)))
+        cv2.randn(sensor.reshape(h, -1), 0.0, float(p.color_noise))  # one channel: sigma for all three
         img += sensor
     img += np.float32(0.5)  # round when truncating to uint8
     np.clip(img, 0, 255, out=img)

@@ -17,6 +17,11 @@ By default the object stands on a grey turntable disc (0.3 m radius, nothing bey
 from __future__ import annotations
 
 import os
+import pickle
+import subprocess
+import sys
+import tempfile
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -84,7 +89,7 @@ def sphere_viewpoints(n_views: int, distance: float = 0.8, target: np.ndarray = 
 @dataclass
 class ViewSet:
     """What ``render_views`` wrote: the object folder, one stem per view, and the seconds spent:
-    rendering (ray casting + noise) and writing summed over the views (threads overlap them), and
+    rendering (ray casting + noise) and writing summed over the views (views run side by side), and
     the wall-clock time of the whole set."""
 
     folder: Path
@@ -95,9 +100,143 @@ class ViewSet:
 
 
 def default_render_jobs() -> int:
-    """Views rendered at once: one per core, at most 4 (each view's ray casting, noise and PNG
-    encoding release the GIL for most of their time, so threads overlap them)."""
+    """Views rendered at once: one per core, at most 4."""
     return max(1, min(4, os.cpu_count() or 1))
+
+
+# From this many views on, ``jobs - 1`` worker processes share the views with this process; fewer
+# views go to threads. Processes, because Open3D's ray casting and most of the noise model's numpy
+# indexing hold the GIL, so threads barely overlap. A worker is a fresh interpreter
+# (``kinrec.render.view_worker``; Embree's TBB state does not survive a fork): its ~0.5-1 s start-up
+# is hidden because this process renders meanwhile and every process takes the next free view.
+PROCESS_MIN_VIEWS = 24
+
+
+@dataclass(frozen=True)
+class ViewJob:
+    """Everything a view needs, picklable (a worker process gets it once)."""
+
+    placed: list[PlacedMesh]
+    cams: list[Viewpoint]
+    intrinsics: Intrinsics
+    noise: str
+    noise_model: KinectNoise | None
+    seed: int
+    folder: Path
+
+
+def render_view(job: ViewJob, scene: MeshScene, i: int) -> tuple[str, float, float]:
+    """Render, add noise to and write view i of ``job`` (``scene`` built from ``job.placed``).
+    Returns (stem, seconds rendering, seconds writing)."""
+    cam = job.cams[i]
+    t0 = time.perf_counter()
+    # one Embree thread per view: the views themselves run side by side
+    r = scene.render(cam.cam_pose, job.intrinsics, ray_threads=1)
+    depth, rgb = r.depth, r.rgb
+    if job.noise == "kinect":
+        rng = np.random.default_rng([job.seed, i])
+        depth, rgb = apply_kinect_noise(depth, rgb, r.cos_incidence, rng, job.noise_model)
+    t1 = time.perf_counter()
+    stem = f"view_{i:03d}"
+    write_rgbd_view(job.folder / stem, rgb, depth, r.instance == 1)
+    pose = bop_pose(rigid_inverse(cam.cam_pose))
+    pose.update(azimuth_deg=round(cam.azimuth_deg, 6), elevation_deg=cam.elevation_deg, distance=cam.distance)
+    write_json(job.folder / f"{stem}_pose.json", pose)
+    return stem, t1 - t0, time.perf_counter() - t1
+
+
+def take_view(fd: int) -> int | None:
+    """The next view number from the shared pipe ``fd`` (4-byte little-endian integers), None when
+    it is empty. A pipe read of 4 bytes is atomic, so every view is taken by exactly one process."""
+    data = os.read(fd, 4)
+    return int.from_bytes(data, "little") if len(data) == 4 else None
+
+
+def _feed_views(fd: int, n: int) -> None:
+    try:  # a thread: more than a pipe's buffer (16,384 views) blocks until readers take some
+        for start in range(0, n, 1024):
+            os.write(fd, np.arange(start, min(n, start + 1024), dtype="<u4").tobytes())
+    except OSError:
+        pass  # the readers are gone (an error): nothing more to hand out
+    finally:
+        os.close(fd)
+
+
+class _Worker:
+    """One ``kinrec.render.view_worker`` process and the result lines it has printed so far."""
+
+    def __init__(self, job_file: Path, fd: int, log: Path) -> None:
+        self.log = log
+        with open(log, "wb") as err:
+            self.proc = subprocess.Popen([sys.executable, "-m", "kinrec.render.view_worker", str(job_file), str(fd)],
+                                         pass_fds=(fd,), stdout=subprocess.PIPE, stderr=err)
+        self.stdout = self.proc.stdout
+        os.set_blocking(self.stdout.fileno(), False)
+        self.buffer = b""
+        self.results: list[tuple[int, str, float, float]] = []
+        self.error: str | None = None
+
+    def poll(self) -> int:
+        """Read what the worker printed; returns the number of views it finished since the last call."""
+        before = len(self.results)
+        while chunk := self.stdout.read() or b"":
+            self.buffer += chunk
+        *lines, self.buffer = self.buffer.split(b"\n")
+        for line in lines:  # other lines (a library's message on stdout) are not ours
+            text = line.decode(errors="replace")
+            if text.startswith("kinrec-error "):
+                self.error = text.split(" ", 1)[1]
+            elif text.startswith("kinrec-view "):
+                _, i, stem, t_render, t_write = text.split()
+                self.results.append((int(i), stem, float(t_render), float(t_write)))
+        return len(self.results) - before
+
+    def finish(self) -> int:
+        """Wait for the worker to end; raises what went wrong in it. Returns views finished since the last poll."""
+        os.set_blocking(self.stdout.fileno(), True)
+        self.buffer += self.stdout.read()
+        self.buffer += b"\n"
+        code = self.proc.wait()
+        done = self.poll()
+        if self.error is not None:
+            raise InputError(self.error)
+        if code != 0:
+            tail = self.log.read_text(errors="replace").strip().splitlines()[-1:] or [f"exit code {code}"]
+            raise RuntimeError(f"a render worker process failed: {tail[0]}")
+        return done
+
+
+def _render_in_processes(job: ViewJob, scene: MeshScene, n_jobs: int,
+                         progress: Callable[[int], None] | None) -> list[tuple[int, str, float, float]]:
+    """Views shared by this process and ``n_jobs - 1`` worker processes through one pipe of view
+    numbers: each takes the next when it is free, so the workers' start-up costs no time here."""
+    read_fd, write_fd = os.pipe()
+    threading.Thread(target=_feed_views, args=(write_fd, len(job.cams)), daemon=True).start()
+    results: list[tuple[int, str, float, float]] = []
+    workers: list[_Worker] = []
+    with tempfile.TemporaryDirectory(prefix="kinrec-render-") as tmp:
+        job_file = Path(tmp) / "job.pickle"
+        job_file.write_bytes(pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL))
+        try:
+            workers = [_Worker(job_file, read_fd, Path(tmp) / f"worker{k}.log") for k in range(n_jobs - 1)]
+            while (i := take_view(read_fd)) is not None:
+                results.append((i, *render_view(job, scene, i)))
+                done = 1 + sum(w.poll() for w in workers)
+                if progress:
+                    progress(done)
+            for w in workers:
+                done = w.finish()
+                if progress and done:
+                    progress(done)
+                results += w.results
+        finally:
+            os.close(read_fd)  # a feeder still writing (after an error) stops
+            for w in workers:
+                if w.proc.poll() is None:
+                    w.proc.kill()
+                w.proc.wait()
+                w.stdout.close()
+    return sorted(results)
 
 
 def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
@@ -117,8 +256,9 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
         noise: ``"kinect"`` (``kinrec.render.noise``) or ``"none"`` (exact depth, rounded to mm).
         seed: the noise's random seed (view i uses seed + i): the same files on every run.
         table: stand the object on a turntable disc (``kinrec.render.models.turntable``).
-        progress: called with 1 after each view, in view order.
-        jobs: views rendered at once by threads (0: ``default_render_jobs()``). Every view has its
+        progress: called with k after k more views are written.
+        jobs: views rendered at once (0: ``default_render_jobs()``): by ``jobs - 1`` worker processes
+            beside this one from ``PROCESS_MIN_VIEWS`` views on, else by threads. Every view has its
             own random generator (seed, i), so the files are the same for any ``jobs``.
 
     Raises ``InputError`` for an unknown noise name or bad counts.
@@ -149,34 +289,19 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
     write_camera(folder, intr)
     write_json(folder / "object.json", {"category": mesh.category or mesh.name, "color": mesh.color,
                                         "meta": {"rendered": "kinrec render", "noise": noise}})
-    def one_view(i: int) -> tuple[str, float, float]:
-        cam = cams[i]
-        t0 = time.perf_counter()
-        r = scene.render(cam.cam_pose, intr, ray_threads=1 if n_jobs > 1 else 0)
-        depth, rgb = r.depth, r.rgb
-        if noise == "kinect":
-            rng = np.random.default_rng([seed, i])
-            depth, rgb = apply_kinect_noise(depth, rgb, r.cos_incidence, rng, noise_model)
-        t1 = time.perf_counter()
-        stem = f"view_{i:03d}"
-        write_rgbd_view(folder / stem, rgb, depth, r.instance == 1)
-        pose = bop_pose(rigid_inverse(cam.cam_pose))
-        pose.update(azimuth_deg=round(cam.azimuth_deg, 6), elevation_deg=cam.elevation_deg,
-                    distance=cam.distance)
-        write_json(folder / f"{stem}_pose.json", pose)
-        return stem, t1 - t0, time.perf_counter() - t1
-
+    job = ViewJob(placed, cams, intr, noise, noise_model, seed, folder)
     wall0 = time.perf_counter()
     scene.build()  # the BVH once, before the threads share it
-    stems, t_render, t_write = [], 0.0, 0.0
     n_jobs = min(jobs if jobs > 0 else default_render_jobs(), len(cams))
-    with ThreadPoolExecutor(max_workers=n_jobs) as pool:
-        # map keeps view order; at most a few views are in flight, each holding its own images
-        for stem, dt_render, dt_write in pool.map(one_view, range(len(cams))):
-            stems.append(stem)
-            t_render += dt_render
-            t_write += dt_write
-            if progress:
-                progress(1)
-    return ViewSet(folder=folder, stems=stems, render_seconds=t_render, write_seconds=t_write,
-                   wall_seconds=time.perf_counter() - wall0)
+    if n_jobs > 1 and len(cams) >= PROCESS_MIN_VIEWS:
+        results = _render_in_processes(job, scene, n_jobs, progress)
+    else:
+        results = []
+        with ThreadPoolExecutor(max_workers=n_jobs) as pool:
+            # map keeps view order; at most a few views are in flight, each holding its own images
+            for i, r in enumerate(pool.map(lambda i: render_view(job, scene, i), range(len(cams)))):
+                results.append((i, *r))
+                if progress:
+                    progress(1)
+    return ViewSet(folder=folder, stems=[r[1] for r in results], render_seconds=sum(r[2] for r in results),
+                   write_seconds=sum(r[3] for r in results), wall_seconds=time.perf_counter() - wall0)
