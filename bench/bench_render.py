@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -112,6 +113,24 @@ def _speed() -> tuple[list[str], dict]:
             what = ("1 process" if jobs == 1 else
                     f"{default_render_jobs()} processes (the default; the worker's start-up included)")
             row(f"**`kinrec render mug --views {n}`**: noise + PNG/JSON files (render_views), {what}", *best)
+        # The command itself, as a user runs it: its own --json rate, and the whole command's time
+        # (interpreter start-up and imports too), best of 2.
+        kinrec = Path(sys.executable).with_name("kinrec")
+        best_cmd = None
+        for _ in range(2):
+            w0, c0 = time.perf_counter(), _cpu_with_children()
+            done = subprocess.run([str(kinrec), "render", "mug", "--out", tmp, "--json"], check=True,
+                                  capture_output=True, text=True)
+            wall, cpu = time.perf_counter() - w0, _cpu_with_children() - c0
+            rate = json.loads(done.stdout.strip().splitlines()[-1])["views_per_second"]
+            if best_cmd is None or rate > best_cmd[0]:
+                best_cmd = (rate, wall, cpu)
+        rate, wall, cpu = best_cmd
+        out["command"] = rate
+        rows.append(f"| **`kinrec render mug --out DIR --json`** (80 views, the defaults): the rate it prints; "
+                    f"the whole command took {wall:.1f} s wall, {cpu:.1f} s CPU with start-up "
+                    f"({80 / wall:.1f} views/s) | {rate:.1f} | {1e3 / rate:.0f} | {cpu / 80 * 1e3:.0f} | "
+                    f"{80 / cpu:.1f} |")
         meshes = [parametric_model(n) for n in PARAMETRIC_MODELS]
         w0, c0 = time.perf_counter(), time.process_time()
         render_scenes(meshes, tmp, count=3)
