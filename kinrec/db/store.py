@@ -60,6 +60,7 @@ import h5py
 import numpy as np
 
 from kinrec.db import export, lock, shards
+from kinrec.db.clouds import CloudPart, LazyClouds
 from kinrec.db.views import DESCRIPTOR_SIZES, ModelViews, ViewRecord
 from kinrec.errors import DatabaseError
 from kinrec.io import atomic
@@ -69,6 +70,12 @@ SCHEMA_VERSION = 2  # 2: the rows may live in shard files (kinrec.db.shards); 1 
 # A database file this large grows by shard files instead of copy-and-rename (kinrec.db.shards):
 # copying 64 MiB (~3,000 views with clouds) takes ~0.1-0.3 s, beyond it the copy dominates an append.
 SHARD_ABOVE_BYTES = 64 * 2**20
+# ``load`` leaves the clouds on disk (read per candidate, ``kinrec.db.clouds``) above this many bytes
+# of points and normals (~5,000 views of 600 points with normals): below it one read of the whole
+# datasets is faster than a read per candidate, and recognition memory is small either way.
+LAZY_CLOUDS_ABOVE_BYTES = 64 * 2**20
+# Views a streamed write (``StagedViews``) buffers before writing them to its staging file.
+STAGE_BATCH = 256
 
 _STR = h5py.string_dtype("utf-8")
 # What h5py/numpy raise on a file whose structure is damaged (datasets of the wrong kind or shape).
@@ -232,6 +239,7 @@ class ModelDB:
         with self._open_read():
             pass
         atomic.remove_stale_temps(self._target(), own=False)  # a killed writer's full copy
+        atomic.remove_stale_temps(stage_base(self._target()), own=False)  # a killed streamed write's
 
     # -- opening -----------------------------------------------------------------------------
 
@@ -281,26 +289,12 @@ class ModelDB:
         once both land (the second appends to the first's). Raises ``DatabaseError`` for a newer
         schema, a foreign or corrupt file (``append``), an existing one (``new``), or a write error.
         """
-        if mode not in ("append", "new", "overwrite"):
-            raise ValueError(f"mode must be append, new or overwrite, not {mode!r}")
         records = list(records)
         for i, r in enumerate(records):
             _check_record(r, i)
-        path = Path(path)
-        if path.is_dir():
-            raise DatabaseError("is a directory", path)
-        _make_parent(path)
-        db = cls.__new__(cls)
-        db.path = path
+        db = cls._for_writing(path, mode)
         with db._write_lock():
-            target = db._target()
-            exists = target.exists() and target.stat().st_size > 0
-            replaced = 0
-            if exists and mode == "new":
-                raise DatabaseError("already exists (use --append to add to it, or --overwrite to replace it)",
-                                    path)
-            if exists and mode == "overwrite":
-                replaced = db._replaceable_views(target)
+            exists, replaced = db._decide(mode)
             copy = exists and mode == "append"
             if copy and records and db._sharded_or_large():
                 # a large database grows by a shard (nothing stored is rewritten), still in the lock
@@ -311,11 +305,67 @@ class ModelDB:
                     _init_layout(f)
                 ids = db._append_into(f, records) if records else []
                 if stats is not None:
-                    value = stats(_views_in(f)) if callable(stats) else stats
+                    value = stats(_views_in(f, clouds="borrow")) if callable(stats) else stats
                     f["stats"].attrs["json"] = _stats_json(value)
                 n_views = int(f["views/view_id"].shape[0])
                 stored = json.loads(str(f["stats"].attrs["json"]))
         return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=replaced, stats=stored)
+
+    @classmethod
+    def write_staged(cls, staged: StagedViews, *, mode: str = "append",
+                     stats: dict[str, Any] | Callable[[ModelViews], dict[str, Any]] | None = None) -> WriteResult:
+        """``write_views`` for streamed views (``StagedViews``): the same database, view for view,
+        without holding the views in memory. Under the lock, ``new``/``overwrite`` (or an append
+        with no database there yet) renames the staged file in as the database; an append adds it
+        as a new shard, or copies its rows into a database that stays one file below
+        ``SHARD_ABOVE_BYTES`` (as ``write_views`` does). ``staged`` is used up either way."""
+        db = cls._for_writing(staged.db_path, mode)
+        with staged, db._write_lock():
+            exists, replaced = db._decide(mode)
+            target = db._target()
+            if exists and mode == "append":
+                if db._sharded_or_large() or target.stat().st_size + staged.nbytes() >= SHARD_ABOVE_BYTES:
+                    ids, n_views, stored = db._commit_shard(staged, stats)
+                    return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=0, stats=stored)
+                with db._writing(copy=True) as f:
+                    db._check_labels(f, staged.labels())
+                    ids = _extend_columns(f, staged.columns())
+                    if stats is not None:
+                        value = stats(_views_in(f, clouds="borrow")) if callable(stats) else stats
+                        f["stats"].attrs["json"] = _stats_json(value)
+                    n_views = int(f["views/view_id"].shape[0])
+                    stored = json.loads(str(f["stats"].attrs["json"]))
+                return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=replaced, stats=stored)
+            atomic.remove_stale_temps(target)
+            atomic.remove_stale_temps(stage_base(target), own=False)
+            text = None if stats is None or callable(stats) else _stats_json(stats)
+            ids, stored_json = staged.finish(target, first_id=0, stats=stats if callable(stats) else text)
+            shards.remove_unlisted(target, None)  # an overwritten database's shards
+        return WriteResult(db=db, view_ids=ids, n_views=len(ids), replaced=replaced,
+                           stats=json.loads(stored_json))
+
+    @classmethod
+    def _for_writing(cls, path: str | os.PathLike[str], mode: str) -> ModelDB:
+        """A ``ModelDB`` for a write in ``mode`` to ``path`` (its folder made), not opened yet."""
+        if mode not in ("append", "new", "overwrite"):
+            raise ValueError(f"mode must be append, new or overwrite, not {mode!r}")
+        path = Path(path)
+        if path.is_dir():
+            raise DatabaseError("is a directory", path)
+        _make_parent(path)
+        db = cls.__new__(cls)
+        db.path = path
+        return db
+
+    def _decide(self, mode: str) -> tuple[bool, int]:
+        """Under the write lock: whether a database is there, and how many views an ``overwrite``
+        replaces (-1: a damaged file); refuses ``new`` onto an existing one."""
+        target = self._target()
+        exists = target.exists() and target.stat().st_size > 0
+        if exists and mode == "new":
+            raise DatabaseError("already exists (use --append to add to it, or --overwrite to replace it)",
+                                self.path)
+        return exists, self._replaceable_views(target) if exists and mode == "overwrite" else 0
 
     def _replaceable_views(self, target: Path) -> int:
         """The number of views of the database ``overwrite`` replaces (-1: unreadable); refuses a
@@ -516,6 +566,7 @@ class ModelDB:
                     pass
             target = self._target()
             atomic.remove_stale_temps(target)
+            atomic.remove_stale_temps(stage_base(target), own=False)
             try:
                 # libver "latest": checksummed metadata (object headers, attributes), HDF5 >= 1.10.
                 # No HDF5 file lock: the file is only read into memory (readers may hold it open).
@@ -590,11 +641,20 @@ class ModelDB:
         write lock: a writer killed before the rename leaves the old database (its unlisted shard is
         removed by the next write). ``stats``: as in ``write_views`` (a function sees old + new
         views). Returns the new view ids, the number of views stored and the stats stored."""
+        with self._write_lock(), StagedViews(self._target()) as staged:
+            staged.add_many(records)
+            return self._commit_shard(staged, stats)
+
+    def _commit_shard(self, staged: StagedViews,
+                      stats: dict[str, Any] | Callable[[ModelViews], dict[str, Any]] | None
+                      ) -> tuple[list[int], int, dict[str, Any]]:
+        """``staged`` (closed afterwards) renamed in as the database's next shard, then the main file
+        replaced; under the write lock. Returns what ``_append_shard`` does."""
         target = self._target()
         stats_json = stats if stats is None or callable(stats) else _stats_json(stats)
         with self._write_lock(), self._open_read(verify_text=False) as f:
             listed = shards.manifest(f)
-            self._check_labels(f, records)
+            self._check_labels(f, staged.labels())
             widths = {k: int(ds.shape[1]) for k, ds in f["descriptors"].items()}
             next_id = int(f.attrs["next_view_id"])
             n_rows = int(f["views/view_id"].shape[0])
@@ -602,14 +662,13 @@ class ModelDB:
             attrs = {k: f.attrs[k] for k in ("created", "kinrec_version")}
             if not isinstance(stats_json, str):
                 stats_json = str(f["stats"].attrs.get("json", "{}"))
-        for i, r in enumerate(records):
-            for k, v in r.descriptors.items():
-                if k in widths and len(v) != widths[k]:
-                    raise ValueError(f"record {i} ({r.source or r.name!r}): descriptor {k} has "
-                                     f"{len(v)} values, the database stores {widths[k]}")
+        for k, width in staged.widths().items():
+            if k in widths and width != widths[k]:
+                raise ValueError(f"descriptor {k} has {width} values, the database stores {widths[k]}")
         folder = shards.shard_dir(target)
         try:
             atomic.remove_stale_temps(target)
+            atomic.remove_stale_temps(stage_base(target), own=False)
             shards.remove_unlisted(target, listed)  # shards of killed writers, or replaced by remove
             folder.mkdir(exist_ok=True)
             entries = list(listed or [])
@@ -621,14 +680,9 @@ class ModelDB:
                 shards.link_or_copy(target, folder / first)
                 entries.append(shards.entry_of(folder / first, first))
             name = f"{next_id:012d}.h5"
-            with atomic.replacing(folder / name) as tmp:
-                with h5py.File(tmp, "w") as g:
-                    _init_layout(g, created=str(attrs["created"]))
-                    g.attrs["next_view_id"] = np.int64(next_id)
-                    ids = self._append_into(g, records)
-                    _seal_text(g)
+            counts = staged.counts()
+            ids, _ = staged.finish(folder / name, first_id=next_id, created=str(attrs["created"]))
             entries.append(shards.entry_of(folder / name, name))
-            counts = np.array([len(r.cloud) for r in records], np.int64)
             new_offsets = np.concatenate([offsets, offsets[-1] + np.cumsum(counts)])
             with atomic.replacing(target) as tmp:
                 with h5py.File(tmp, "w") as g:
@@ -637,89 +691,26 @@ class ModelDB:
                     g.attrs["created"] = attrs["created"]
                     g.attrs["modified"] = _now()
                     g.attrs["kinrec_version"] = _kinrec_version()
-                    g.attrs["next_view_id"] = np.int64(next_id + len(records))
+                    g.attrs["next_view_id"] = np.int64(next_id + len(ids))
                     shards.write_main(g, entries, new_offsets, folder.name)
                     g.create_group("stats").attrs["json"] = stats_json
                     if callable(stats):  # calibrated on what the new version stores, before it is renamed in
                         g.flush()
-                        stats_json = _stats_json(stats(_views_in(g)))
+                        stats_json = _stats_json(stats(_views_in(g, clouds="borrow")))
                         g["stats"].attrs["json"] = stats_json
                 shutil.copymode(target, tmp)
         except OSError as exc:
             raise DatabaseError(f"cannot write: {_short(exc)}", self.path) from None
-        return ids, n_rows + len(records), json.loads(stats_json)
+        return ids, n_rows + len(ids), json.loads(stats_json)
 
     def _append_into(self, f: h5py.File, records: list[ViewRecord]) -> list[int]:
-        views, descs, clouds = f["views"], f["descriptors"], f["clouds"]
-        n_old = views["view_id"].shape[0]
-        self._check_labels(f, records)
-        # Widths of the descriptors: the stored dataset's, else the first record carrying the key.
-        widths = {k: descs[k].shape[1] for k in descs}
-        for i, r in enumerate(records):
-            for k, v in r.descriptors.items():
-                width = widths.setdefault(k, len(v))
-                if len(v) != width:
-                    raise ValueError(f"record {i} ({r.source or r.name!r}): descriptor {k} has "
-                                     f"{len(v)} values, the database stores {width}")
-        first_id = int(f.attrs["next_view_id"])
-        ids = list(range(first_id, first_id + len(records)))
-        now = _now()
-        _extend(views["view_id"], np.array(ids, np.int64))
-        columns = {
-            "name": [r.name for r in records],
-            "category": [r.category for r in records],
-            "color": [r.color for r in records],
-            "source": [r.source for r in records],
-            "time": [r.time or now for r in records],
-            "meta": [json.dumps({str(k): v for k, v in r.meta.items()}, sort_keys=True,
-                                ensure_ascii=False, default=str) for r in records],
-        }
-        for col, values in columns.items():
-            _extend(views[col], np.array(values, dtype=object))
-        _extend(views["centroid"], np.array([r.centroid for r in records], np.float64))
-        _extend(views["size"], np.array([r.size for r in records], np.float64))
-        _extend(views["n_points"], np.array([r.n_points for r in records], np.int64))
-        poses = np.full((len(records), 4, 4), np.nan)
-        for i, r in enumerate(records):
-            if r.pose is not None:
-                poses[i] = r.pose
-        _extend(views["pose"], poses)
-        has_normals = np.array([r.cloud_normals is not None for r in records])
-        _extend(views["has_normals"], has_normals)
-        for k, width in widths.items():
-            if k not in descs:
-                ds = _resizable(descs, k, (width,), np.float32, _descriptor_chunk(width),
-                                fill=np.nan)
-                ds.resize(n_old, axis=0)  # NaN rows (the fill value) for views stored before the key
-            block = np.full((len(records), width), np.nan, np.float32)
-            for i, r in enumerate(records):
-                if k in r.descriptors:
-                    block[i] = np.asarray(r.descriptors[k], np.float32)
-            _extend(descs[k], block)
-        # Clouds: ragged, appended after the last stored point.
-        points = clouds["points"]
-        n_pts_old = points.shape[0]
-        counts = np.array([len(r.cloud) for r in records], np.int64)
-        _extend(clouds["offsets"], n_pts_old + np.cumsum(counts))
-        new_points = (np.concatenate([np.asarray(r.cloud, np.float32) for r in records])
-                      if counts.sum() else np.zeros((0, 3), np.float32))
-        _extend(points, new_points)
-        if has_normals.any() or "normals" in clouds:
-            if "normals" not in clouds:
-                normals_ds = _resizable(clouds, "normals", (3,), np.float32, _POINT_CHUNK, fill=np.nan)
-                normals_ds.resize(n_pts_old, axis=0)
-            block = np.full((int(counts.sum()), 3), np.nan, np.float32)
-            start = 0
-            for r, c in zip(records, counts):
-                if r.cloud_normals is not None:
-                    block[start:start + c] = np.asarray(r.cloud_normals, np.float32)
-                start += c
-            _extend(clouds["normals"], block)
-        f.attrs["next_view_id"] = np.int64(first_id + len(records))
-        return ids
+        """Add ``records`` to the open file ``f`` (labels checked against the stored ones)."""
+        self._check_labels(f, _labels_of(records))
+        return _extend_columns(f, _columns_of(records))
 
-    def _check_labels(self, f: h5py.File, records: list[ViewRecord]) -> None:
-        """One object, one category and colour: refuse a record that contradicts the stored ones."""
+    def _check_labels(self, f: h5py.File, labels: Iterable[tuple[str, str, str, str]]) -> None:
+        """One object, one category and colour: refuse a view that contradicts the stored ones.
+        ``labels``: (name, category, color, source) per new view (``_labels_of``)."""
         known: dict[str, tuple[str, str]] = {}
         if f["views/name"].shape[0]:
             # Each object's first row (what every later row must agree with), without a Python loop
@@ -730,12 +721,12 @@ class ModelDB:
             cats, cols = f["views/category"][rows], f["views/color"][rows]
             for row, c, k in zip(rows, cats, cols):
                 known[names[row].decode()] = (c.decode(), k.decode())
-        for r in records:
-            label = known.setdefault(r.name, (r.category, r.color))
-            if label != (r.category, r.color):
+        for name, category, color, source in labels:
+            label = known.setdefault(name, (category, color))
+            if label != (category, color):
                 raise DatabaseError(
-                    f"object {r.name!r} is stored as category {label[0]!r} colour {label[1]!r}; "
-                    f"a view ({r.source or 'no source'}) says {r.category!r} {r.color!r} — remove the "
+                    f"object {name!r} is stored as category {label[0]!r} colour {label[1]!r}; "
+                    f"a view ({source or 'no source'}) says {category!r} {color!r} — remove the "
                     "object first to relabel it", self.path)
 
     def remove(self, name: str) -> int:
@@ -807,14 +798,24 @@ class ModelDB:
         with self._open_read() as f:
             return json.loads(str(f["stats"].attrs.get("json", "{}")))
 
-    def load(self, descriptors: Iterable[str] | None = None) -> ModelViews:
-        """Every view into memory as arrays (what the recognisers search).
+    def load(self, descriptors: Iterable[str] | None = None, clouds: str = "auto") -> ModelViews:
+        """Every view as arrays (what the recognisers search).
 
         descriptors: read only these keys (a pipeline's ``Method.descriptors``; keys the database
         lacks are left out); None reads every key.
+        clouds: ``memory`` reads the clouds into memory too; ``lazy`` leaves them in the file, read
+        per view when asked for (``ModelViews.cloud``, ``kinrec.db.clouds``: the loaded version stays
+        readable whatever writers do meanwhile); ``auto``: lazy above ``LAZY_CLOUDS_ABOVE_BYTES``.
         """
+        if clouds not in ("auto", "memory", "lazy"):
+            raise ValueError(f"clouds must be auto, memory or lazy, not {clouds!r}")
         with self._open_read() as f:
-            return _views_in(f, None if descriptors is None else tuple(descriptors))
+            if clouds == "auto":
+                n_points = int(f["clouds/points"].shape[0])
+                size = 12 * n_points * (2 if "normals" in f["clouds"] else 1)
+                clouds = "lazy" if size > LAZY_CLOUDS_ABOVE_BYTES else "memory"
+            return _views_in(f, None if descriptors is None else tuple(descriptors), clouds,
+                             self._target())
 
     def views_of(self, name: str) -> list[ViewRecord]:
         """The stored views of object ``name`` as records ([] if there is none)."""
@@ -931,25 +932,182 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"{type(obj).__name__} is not JSON-able")
 
 
-def _views_in(f: h5py.File, keys: tuple[str, ...] | None = None) -> ModelViews:
-    """Every view of an open database file as ``ModelViews``; ``keys``: only these descriptors."""
-    raw = _read_raw(f, keys)
+def _labels_of(records: Iterable[ViewRecord]) -> list[tuple[str, str, str, str]]:
+    """(name, category, color, source) of each record, what ``_check_labels`` compares."""
+    return [(r.name, r.category, r.color, r.source) for r in records]
+
+
+def _columns_of(records: list[ViewRecord]) -> dict[str, Any]:
+    """Records as the column blocks ``_extend_columns`` appends (the layout of ``_read_raw``):
+    ``views`` column -> (n, ...) array (no ``view_id``: ids are given when the rows are stored),
+    ``descriptors`` key -> (n, D) float32 (NaN rows for records lacking the key), ``counts`` (n,)
+    int64 points per view, ``points`` (sum counts, 3) float32, ``normals`` the same or None."""
+    now = _now()
+    keys = list(dict.fromkeys(k for r in records for k in r.descriptors))
+    width_of = {k: next(len(r.descriptors[k]) for r in records if k in r.descriptors) for k in keys}
+    descriptors = {}
+    for k, width in width_of.items():
+        block = np.full((len(records), width), np.nan, np.float32)
+        for i, r in enumerate(records):
+            if k in r.descriptors:
+                value = np.asarray(r.descriptors[k], np.float32)
+                if len(value) != width:
+                    raise ValueError(f"record {i} ({r.source or r.name!r}): descriptor {k} has "
+                                     f"{len(value)} values, the database stores {width}")
+                block[i] = value
+        descriptors[k] = block
+    poses = np.full((len(records), 4, 4), np.nan)
+    for i, r in enumerate(records):
+        if r.pose is not None:
+            poses[i] = r.pose
+    has_normals = np.array([r.cloud_normals is not None for r in records], np.bool_)
+    counts = np.array([len(r.cloud) for r in records], np.int64)
+    points = (np.concatenate([np.asarray(r.cloud, np.float32) for r in records])
+              if counts.sum() else np.zeros((0, 3), np.float32))
+    normals = None
+    if has_normals.any():
+        normals = np.full((int(counts.sum()), 3), np.nan, np.float32)
+        start = 0
+        for r, c in zip(records, counts):
+            if r.cloud_normals is not None:
+                normals[start:start + c] = np.asarray(r.cloud_normals, np.float32)
+            start += c
+    views = {
+        "name": [r.name for r in records], "category": [r.category for r in records],
+        "color": [r.color for r in records], "source": [r.source for r in records],
+        "time": [r.time or now for r in records],
+        "meta": [json.dumps({str(k): v for k, v in r.meta.items()}, sort_keys=True, ensure_ascii=False,
+                            default=str) for r in records],
+        "centroid": np.array([r.centroid for r in records], np.float64).reshape(-1, 3),
+        "size": np.array([r.size for r in records], np.float64).reshape(-1, 3),
+        "n_points": np.array([r.n_points for r in records], np.int64),
+        "pose": poses, "has_normals": has_normals,
+    }
+    return {"views": views, "descriptors": descriptors, "counts": counts, "points": points,
+            "normals": normals}
+
+
+def _extend_columns(f: h5py.File, columns: dict[str, Any]) -> list[int]:
+    """Append column blocks (``_columns_of``, or ``_read_raw`` of another file: its ``view_id`` is
+    ignored) to the open database ``f``, giving the rows the next view ids; returns them.
+
+    A descriptor key ``f`` lacks gets a new dataset, NaN for the views stored before; a stored key
+    the blocks lack is NaN for the new rows (the dataset's fill value)."""
+    views, descs, clouds = f["views"], f["descriptors"], f["clouds"]
+    n_old = views["view_id"].shape[0]
+    cols = columns["views"]
+    n_new = len(cols["name"])
+    if n_new == 0:
+        return []
+    for k, block in columns["descriptors"].items():
+        if k in descs and block.shape[1] != descs[k].shape[1]:
+            raise ValueError(f"descriptor {k} has {block.shape[1]} values, the database stores "
+                             f"{descs[k].shape[1]}")
+    first_id = int(f.attrs["next_view_id"])
+    ids = list(range(first_id, first_id + n_new))
+    _extend(views["view_id"], np.array(ids, np.int64))
+    for col in _TEXT_COLUMNS:
+        _extend(views[col], np.array(list(cols[col]), dtype=object))
+    for col in ("centroid", "size", "n_points", "pose", "has_normals"):
+        _extend(views[col], np.asarray(cols[col]))
+    for k in descs:
+        if k not in columns["descriptors"]:
+            descs[k].resize(n_old + n_new, axis=0)  # NaN rows (the fill value)
+    for k, block in columns["descriptors"].items():
+        if k not in descs:
+            ds = _resizable(descs, k, (block.shape[1],), np.float32, _descriptor_chunk(block.shape[1]),
+                            fill=np.nan)
+            ds.resize(n_old, axis=0)  # NaN rows (the fill value) for views stored before the key
+        _extend(descs[k], block)
+    # Clouds: ragged, appended after the last stored point.
+    points = clouds["points"]
+    n_pts_old = points.shape[0]
+    counts = np.asarray(columns["counts"], np.int64)
+    _extend(clouds["offsets"], n_pts_old + np.cumsum(counts))
+    _extend(points, columns["points"])
+    normals = columns["normals"]
+    if normals is not None or "normals" in clouds:
+        if "normals" not in clouds:
+            normals_ds = _resizable(clouds, "normals", (3,), np.float32, _POINT_CHUNK, fill=np.nan)
+            normals_ds.resize(n_pts_old, axis=0)
+        if normals is None:
+            clouds["normals"].resize(n_pts_old + int(counts.sum()), axis=0)  # NaN: no normals
+        else:
+            _extend(clouds["normals"], normals)
+    f.attrs["next_view_id"] = np.int64(first_id + n_new)
+    return ids
+
+
+
+def _views_in(f: h5py.File, keys: tuple[str, ...] | None = None, clouds: str = "memory",
+              path: Path | None = None) -> ModelViews:
+    """Every view of an open database file as ``ModelViews``; ``keys``: only these descriptors.
+
+    clouds: ``memory`` reads every cloud into the arrays; ``borrow`` reads them on demand through
+    ``f`` (valid while ``f`` is open: a stats callback); ``lazy`` on demand through files of its own,
+    opened now (``kinrec.db.clouds``; ``path``: the database file ``f`` is)."""
+    raw = _read_raw(f, keys, clouds=clouds == "memory")
     stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
     v = raw["views"]
-    normals = raw["normals"]
-    if normals is not None and not bool(np.all(v["has_normals"])):
-        normals = None  # ModelViews holds normals for all views or none
+    has_normals = "normals" in f["clouds"] and bool(np.all(v["has_normals"]))
+    normals = raw["normals"] if has_normals else None  # ModelViews holds normals for all views or none
+    lazy = None
+    if clouds == "borrow":
+        part = CloudPart(path=Path(f.filename), identity=(0, 0), first=0, rows=len(v["name"]),
+                         point_base=0)
+        lazy = LazyClouds.of_parts([part], [f], raw["offsets"], has_normals, borrowed=True)
+    elif clouds == "lazy":
+        assert path is not None
+        lazy = _open_clouds(f, path, raw["offsets"], has_normals)
+    elif clouds != "memory":
+        raise ValueError(f"clouds must be memory, borrow or lazy, not {clouds!r}")
     return ModelViews(
         names=v["name"], categories=v["category"], colors=v["color"], sources=v["source"],
         descriptors=raw["descriptors"], centroids=v["centroid"], sizes=v["size"],
         n_points=v["n_points"], cloud_points=raw["points"], cloud_offsets=raw["offsets"],
-        cloud_normals=normals, poses=v["pose"], stats=stats, view_ids=v["view_id"],
+        cloud_normals=normals, poses=v["pose"], stats=stats, view_ids=v["view_id"], lazy_clouds=lazy,
     )
 
 
-def _read_raw(f: h5py.File, keys: tuple[str, ...] | None = None) -> dict[str, Any]:
+def _open_clouds(f: h5py.File, path: Path, offsets: np.ndarray, has_normals: bool) -> LazyClouds:
+    """``LazyClouds`` over the files of the open database ``f`` at ``path``: ``f``'s own file
+    re-opened (the same inode, through its descriptor) when it holds its rows, else each shard."""
+    listed = shards.manifest(f)
+    handles: list[h5py.File] = []
+    parts: list[CloudPart] = []
+    try:
+        if listed is None:
+            handles.append(h5py.File(f"/proc/self/fd/{f.id.get_vfd_handle()}", "r")
+                           if os.path.exists("/proc/self/fd") else h5py.File(path, "r"))
+            paths = [path]
+            rows = [int(f["views/view_id"].shape[0])]
+        else:
+            folder = shards.shard_dir(path)
+            paths = [folder / e["file"] for e in listed]
+            rows = [int(e["rows"]) for e in listed]
+            handles.extend(h5py.File(p, "r") for p in paths)
+        first = 0
+        for p, h, n in zip(paths, handles, rows):
+            if h["views/view_id"].shape[0] != n:
+                raise DatabaseError("changed while it was being loaded; load it again", path)
+            parts.append(CloudPart(path=p, identity=_file_identity(h), first=first, rows=n,
+                                   point_base=int(offsets[first])))
+            first += n
+    except OSError as exc:
+        for h in handles:
+            h.close()
+        raise DatabaseError(f"cannot open for its clouds ({_short(exc)}); load it again", path) from None
+    return LazyClouds.of_parts(parts, handles, offsets, has_normals)
+
+
+def _file_identity(h: h5py.File) -> tuple[int, int]:
+    st = os.fstat(h.id.get_vfd_handle())
+    return (st.st_dev, st.st_ino)
+
+
+def _read_raw(f: h5py.File, keys: tuple[str, ...] | None = None, clouds: bool = True) -> dict[str, Any]:
     """Every dataset into memory (one read per dataset: what makes ``load`` fast); ``keys``: only
-    these descriptors."""
+    these descriptors; ``clouds`` False: not the points and normals (None), only the offsets."""
     views: dict[str, np.ndarray] = {}
     for col in f["views"]:
         ds = f[f"views/{col}"]
@@ -960,7 +1118,160 @@ def _read_raw(f: h5py.File, keys: tuple[str, ...] | None = None) -> dict[str, An
     return {
         "views": views,
         "descriptors": {k: ds[()] for k, ds in f["descriptors"].items() if keys is None or k in keys},
-        "points": f["clouds/points"][()],
-        "normals": f["clouds/normals"][()] if "normals" in f["clouds"] else None,
+        "points": f["clouds/points"][()] if clouds else None,
+        "normals": f["clouds/normals"][()] if clouds and "normals" in f["clouds"] else None,
         "offsets": f["clouds/offsets"][()],
     }
+
+
+def stage_path(target: Path) -> Path:
+    """The staging file of a streamed write to ``target`` by this process: ``NAME.stage.tmp-<pid>``
+    beside it (``atomic.remove_stale_temps(stage_base(target))`` removes a killed writer's)."""
+    return atomic.temp_path(stage_base(target))
+
+
+def stage_base(target: Path) -> Path:
+    """What staging files are named after (``stage_path``): ``NAME.stage`` beside ``target``."""
+    return target.with_name(target.name + ".stage")
+
+
+class StagedViews:
+    """A streamed write: views written to a staging file beside the database as they come, in
+    batches of ``batch``, so that neither their clouds nor their descriptors stay in memory; the
+    staged file becomes the database (``ModelDB.write_staged``: a new or overwritten database, or
+    one new shard of an append) in one atomic rename.
+
+    The staging file is a complete schema-1 database (``NAME.stage.tmp-<pid>``, see ``stage_path``);
+    its view ids are given when it is committed. Leaving the ``with`` block without committing, or
+    ``discard``, deletes it; after a kill, the next writer or reader of the database removes it.
+    What stays in memory: each object's labels (name -> category, colour: a contradiction is an
+    error as soon as it is added) and up to ``batch`` records.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], batch: int = STAGE_BATCH) -> None:
+        self.db_path = Path(path)
+        target = self.db_path.resolve() if self.db_path.is_symlink() else self.db_path
+        _make_parent(target)
+        self.path = stage_path(target)
+        self._batch = batch
+        self._buffer: list[ViewRecord] = []
+        self._labels: dict[str, tuple[str, str, str]] = {}  # name -> (category, color, first source)
+        self.n_views = 0
+        try:
+            # libver "latest", as every database file (checksummed metadata)
+            self._file: h5py.File | None = h5py.File(self.path, "w", libver="latest", locking=False)
+            _init_layout(self._file)
+        except OSError as exc:
+            raise DatabaseError(f"cannot write its staging file {self.path.name}: {_short(exc)}",
+                                self.db_path) from None
+
+    def __enter__(self) -> StagedViews:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.discard()
+
+    def add(self, record: ViewRecord) -> None:
+        """Stage one view (shapes checked: ValueError; a label contradicting an earlier view of the
+        same object: DatabaseError)."""
+        _check_record(record, self.n_views)
+        first = self._labels.setdefault(record.name, (record.category, record.color, record.source))
+        if first[:2] != (record.category, record.color):
+            raise DatabaseError(
+                f"object {record.name!r} is labelled category {first[0]!r} colour {first[1]!r} by "
+                f"{first[2] or 'one view'} and {record.category!r} {record.color!r} by "
+                f"{record.source or 'another'}", self.db_path)
+        self._buffer.append(record)
+        self.n_views += 1
+        if len(self._buffer) >= self._batch:
+            self.flush()
+
+    def add_many(self, records: Iterable[ViewRecord]) -> None:
+        for r in records:
+            self.add(r)
+
+    def flush(self) -> None:
+        """Write the buffered views to the staging file."""
+        if not self._buffer:
+            return
+        f = self._open()
+        try:
+            _extend_columns(f, _columns_of(self._buffer))
+        except OSError as exc:
+            raise DatabaseError(f"cannot write its staging file: {_short(exc)}", self.db_path) from None
+        self._buffer = []
+
+    def _open(self) -> h5py.File:
+        if self._file is None:
+            raise RuntimeError("the staged views were committed or discarded")
+        return self._file
+
+    def labels(self) -> list[tuple[str, str, str, str]]:
+        """(name, category, color, source) of each staged object (for ``_check_labels``)."""
+        return [(n, c, k, s) for n, (c, k, s) in self._labels.items()]
+
+    def widths(self) -> dict[str, int]:
+        """Descriptor key -> values per view, of the staged views."""
+        self.flush()
+        return {k: int(ds.shape[1]) for k, ds in self._open()["descriptors"].items()}
+
+    def counts(self) -> np.ndarray:
+        """(n_views,) int64 cloud points per staged view."""
+        self.flush()
+        return np.diff(self._open()["clouds/offsets"][()])
+
+    def nbytes(self) -> int:
+        """Size of the staging file so far."""
+        self.flush()
+        self._open().flush()
+        return self.path.stat().st_size
+
+    def columns(self) -> dict[str, Any]:
+        """Every staged row as the column blocks ``_extend_columns`` appends (read into memory:
+        for appending to a small database)."""
+        self.flush()
+        raw = _read_raw(self._open())
+        normals = raw["normals"] if bool(np.any(raw["views"]["has_normals"])) else None
+        return {"views": raw["views"], "descriptors": raw["descriptors"],
+                "counts": np.diff(raw["offsets"]), "points": raw["points"], "normals": normals}
+
+    def finish(self, dest: Path, first_id: int, created: str | None = None,
+               stats: Callable[[ModelViews], dict[str, Any]] | str | None = None) -> tuple[list[int], str]:
+        """Number the staged views from ``first_id``, store ``stats`` (JSON text, or a function of
+        the staged views, called before the rename), seal the file and rename it to ``dest``
+        atomically (fsync'ed). Returns the view ids and the stats JSON stored; the staged views are
+        gone afterwards."""
+        self.flush()
+        f = self._open()
+        try:
+            n = int(f["views/view_id"].shape[0])
+            ids = list(range(first_id, first_id + n))
+            if n:
+                f["views/view_id"][:] = np.arange(first_id, first_id + n, dtype=np.int64)
+            f.attrs["next_view_id"] = np.int64(first_id + n)
+            if created is not None:
+                f.attrs["created"] = created
+            if callable(stats):
+                f.flush()
+                stats = _stats_json(stats(_views_in(f, clouds="borrow")))
+            if stats is not None:
+                f["stats"].attrs["json"] = stats
+            text = str(f["stats"].attrs["json"])
+            f.attrs["modified"] = _now()
+            _seal_text(f)
+            f.close()
+            self._file = None
+            with atomic.replacing(dest) as tmp:
+                os.replace(self.path, tmp)
+        except OSError as exc:
+            raise DatabaseError(f"cannot write: {exc.strerror or _short(exc)}", self.db_path) from None
+        return ids, text
+
+    def discard(self) -> None:
+        """Delete the staging file (nothing of it reaches the database)."""
+        if self._file is not None:
+            with contextlib.suppress(Exception):
+                self._file.close()
+            self._file = None
+        with contextlib.suppress(OSError):
+            self.path.unlink()

@@ -9,9 +9,12 @@ in memory, e.g. for leave-one-scene-out evaluation without writing 45 files).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from kinrec.db.clouds import LazyClouds
 
 # Descriptor datasets and their lengths. Later pipelines (Hough spectrum, colour spectrum) add keys.
 DESCRIPTOR_SIZES: dict[str, int] = {
@@ -64,11 +67,16 @@ class ModelViews:
         centroids: (V, 3) float64; sizes: (V, 3) float64; n_points: (V,) int64.
         cloud_points: (sum M, 3) float32, cloud_offsets: (V + 1,) int64 — view i's cloud is
             ``cloud_points[cloud_offsets[i]:cloud_offsets[i + 1]]`` (ragged, as stored in HDF5);
-            cloud_normals: same shape as cloud_points, or None.
+            cloud_normals: same shape as cloud_points, or None. Read the clouds through
+            ``cloud(i)`` / ``normals(i)``: with ``lazy_clouds`` (a large database, see
+            ``kinrec.db.clouds``) cloud_points and cloud_normals are None and the views' clouds are
+            read from the file on demand.
         poses: (V, 4, 4) float64, NaN where unknown.
         stats: per-database calibration figures (e.g. leave-one-view-out chi-square thresholds;
             JSON-able values, possibly nested, as stored by ``ModelDB.set_stats``).
         view_ids: (V,) int64 stable ids of the views in the database, or None when built in memory.
+        lazy_clouds: the clouds read on demand (``kinrec.db.clouds.LazyClouds``), or None when
+            they are in cloud_points / cloud_normals.
     """
 
     names: np.ndarray
@@ -79,21 +87,28 @@ class ModelViews:
     centroids: np.ndarray
     sizes: np.ndarray
     n_points: np.ndarray
-    cloud_points: np.ndarray
+    cloud_points: np.ndarray | None
     cloud_offsets: np.ndarray
     cloud_normals: np.ndarray | None
     poses: np.ndarray
     stats: dict[str, Any] = field(default_factory=dict)
     view_ids: np.ndarray | None = None
+    lazy_clouds: LazyClouds | None = None
 
     def __len__(self) -> int:
         return len(self.names)
 
     def cloud(self, i: int) -> np.ndarray:
         """(M, 3) float32 voxelised cloud of view i."""
+        if self.lazy_clouds is not None:
+            return self.lazy_clouds.points(i)
+        assert self.cloud_points is not None
         return self.cloud_points[self.cloud_offsets[i]:self.cloud_offsets[i + 1]]
 
     def normals(self, i: int) -> np.ndarray | None:
+        """(M, 3) float32 normals of view i's cloud, or None when the views have no normals."""
+        if self.lazy_clouds is not None:
+            return self.lazy_clouds.normals(i)
         if self.cloud_normals is None:
             return None
         return self.cloud_normals[self.cloud_offsets[i]:self.cloud_offsets[i + 1]]
@@ -140,19 +155,22 @@ class ModelViews:
             idx = np.flatnonzero(keep)
         else:
             idx = keep.astype(np.int64).reshape(-1)  # an empty list arrives as float64
-        chunks = [self.cloud(i) for i in idx]
-        offsets = np.concatenate([[0], np.cumsum([len(c) for c in chunks])]).astype(np.int64)
-        normals = None
-        if self.cloud_normals is not None:
-            normals = (np.concatenate([self.normals(i) for i in idx]) if len(idx)
-                       else np.zeros((0, 3), np.float32))
+        lazy = None if self.lazy_clouds is None else self.lazy_clouds.subset(idx)
+        points = normals = None
+        if lazy is None:
+            chunks = [self.cloud(i) for i in idx]
+            points = np.concatenate(chunks) if chunks else np.zeros((0, 3), np.float32)
+            if self.cloud_normals is not None:
+                normals = (np.concatenate([self.normals(i) for i in idx]) if len(idx)
+                           else np.zeros((0, 3), np.float32))
+        counts = np.diff(self.cloud_offsets)[idx]
+        offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         return ModelViews(
             names=self.names[idx], categories=self.categories[idx], colors=self.colors[idx],
             sources=self.sources[idx],
             descriptors={k: v[idx] for k, v in self.descriptors.items()},
             centroids=self.centroids[idx], sizes=self.sizes[idx], n_points=self.n_points[idx],
-            cloud_points=(np.concatenate(chunks) if chunks else np.zeros((0, 3), np.float32)),
-            cloud_offsets=offsets, cloud_normals=normals, poses=self.poses[idx],
+            cloud_points=points, cloud_offsets=offsets, cloud_normals=normals, poses=self.poses[idx],
             stats={},  # calibration belongs to the full set; recompute for a subset
-            view_ids=None if self.view_ids is None else self.view_ids[idx],
+            view_ids=None if self.view_ids is None else self.view_ids[idx], lazy_clouds=lazy,
         )
