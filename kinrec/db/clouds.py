@@ -18,6 +18,7 @@ they are still the files that were loaded (device and inode), else ``DatabaseErr
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 from collections import OrderedDict
@@ -47,7 +48,7 @@ class CloudPart:
     point_base: int
 
 
-def _identity(st: os.stat_result) -> tuple[int, int]:
+def identity(st: os.stat_result) -> tuple[int, int]:
     return (st.st_dev, st.st_ino)
 
 
@@ -55,12 +56,15 @@ class _OpenParts:
     """The h5py handles of the parts, one set per process (re-opened after a fork or unpickling)."""
 
     def __init__(self, parts: list[CloudPart], handles: list[h5py.File] | None = None,
-                 borrowed: bool = False) -> None:
+                 borrowed: bool = False, fds: list[int | None] | None = None) -> None:
         self.parts = parts
         self.borrowed = borrowed  # handles owned by the caller (valid while it keeps them open)
         self._pid = os.getpid()
         self._handles: list[h5py.File | None] = list(handles) if handles else [None] * len(parts)
-        self._fds: list[int | None] = [_vfd(h) for h in self._handles]
+        # a descriptor of each part's file (its handle's, or ``fds``): what a forked child re-opens
+        self._fds: list[int | None] = [
+            (fds[i] if fds is not None and fds[i] is not None else _vfd(h)) for i, h in enumerate(self._handles)]
+        self._owned = [fd for fd in fds or [] if fd is not None]  # closed with this object
         self._lock = threading.Lock()
 
     def handle(self, p: int) -> h5py.File:
@@ -89,29 +93,32 @@ class _OpenParts:
                 h.close()
             fds.append(kept)
         self._fds, self._handles = fds, [None] * len(self.parts)
+        self._owned = [fd for fd in fds if fd is not None]
 
     def _reopen(self, p: int) -> h5py.File:
         part, fd = self.parts[p], self._fds[p]
-        if fd is not None and os.path.exists(f"/proc/self/fd/{fd}"):
-            try:  # the descriptor kept since the database was loaded: the very file it loaded
-                if _identity(os.fstat(fd)) == part.identity:
-                    return h5py.File(f"/proc/self/fd/{fd}", "r")
-            except OSError:
-                pass
+        if fd is not None:
+            with contextlib.suppress(OSError):
+                if identity(os.fstat(fd)) == part.identity:  # the very file that was loaded
+                    return open_same_file(fd, part.path)
+        gone = DatabaseError("was replaced or removed after the database was loaded; load it again",
+                             part.path)
+        if not part.path.is_file():
+            raise gone
         try:
             h = h5py.File(part.path, "r")
         except OSError as exc:
             raise DatabaseError(f"cannot re-open for its clouds: {exc}", part.path) from None
         fd = _vfd(h)
-        if fd is None or _identity(os.fstat(fd)) != part.identity:
+        if fd is None or identity(os.fstat(fd)) != part.identity:
             h.close()
-            raise DatabaseError("was replaced after the database was loaded; load it again", part.path)
+            raise gone
         return h
 
     def __getstate__(self) -> dict[str, Any]:
         if self.borrowed:
             raise TypeError("clouds borrowed from an open file cannot leave this process")
-        return {"parts": self.parts}
+        return {"parts": self.parts}  # a descriptor means nothing in another process
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(state["parts"])  # type: ignore[misc]  # handles open on first use
@@ -123,6 +130,26 @@ class _OpenParts:
             if h is not None:
                 h.close()
         self._handles = [None] * len(self.parts)
+
+    def __del__(self) -> None:
+        for fd in getattr(self, "_owned", ()):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+
+def open_same_file(fd: int, path: Path) -> h5py.File:
+    """The file open as descriptor ``fd`` (named ``path``), opened again for reading with an offset
+    of its own: on Linux through ``/proc/self/fd`` (the same inode even when ``path`` has been
+    replaced or deleted since; HDF5 cannot open a deleted file by name, so it reads through a Python
+    file object), elsewhere by ``path`` checked to be the same inode. Raises ``OSError``."""
+    proc = f"/proc/self/fd/{fd}"
+    if os.path.exists(proc):
+        return h5py.File(open(proc, "rb"), "r")  # noqa: SIM115 - h5py holds it open, closes it with the file
+    h = h5py.File(path, "r")
+    if identity(os.fstat(_vfd(h) or -1)) != identity(os.fstat(fd)):
+        h.close()
+        raise FileNotFoundError(f"{path} was replaced")
+    return h
 
 
 def _vfd(h: h5py.File | None) -> int | None:
@@ -158,9 +185,11 @@ class LazyClouds:
 
     @classmethod
     def of_parts(cls, parts: list[CloudPart], handles: list[h5py.File], offsets: np.ndarray,
-                 has_normals: bool, *, borrowed: bool = False) -> LazyClouds:
-        """Clouds of the files ``parts`` (open as ``handles``, in order of their first view)."""
-        return cls(_OpenParts(parts, handles, borrowed), offsets, has_normals)
+                 has_normals: bool, *, borrowed: bool = False, fds: list[int | None] | None = None
+                 ) -> LazyClouds:
+        """Clouds of the files ``parts`` (open as ``handles``, in order of their first view;
+        ``fds``: descriptors of those files where the handle has none of its own, kept open)."""
+        return cls(_OpenParts(parts, handles, borrowed, fds), offsets, has_normals)
 
     def _stored_row(self, i: int) -> int:
         return int(i if self._rows is None else self._rows[i])

@@ -60,7 +60,7 @@ import h5py
 import numpy as np
 
 from kinrec.db import export, lock, shards
-from kinrec.db.clouds import CloudPart, LazyClouds
+from kinrec.db.clouds import CloudPart, LazyClouds, identity, open_same_file
 from kinrec.db.views import DESCRIPTOR_SIZES, ModelViews, ViewRecord
 from kinrec.errors import DatabaseError
 from kinrec.io import atomic
@@ -309,6 +309,8 @@ class ModelDB:
                     f["stats"].attrs["json"] = _stats_json(value)
                 n_views = int(f["views/view_id"].shape[0])
                 stored = json.loads(str(f["stats"].attrs["json"]))
+            if not copy:
+                shards.remove_unlisted(db._target(), None)  # an overwritten database's shards
         return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=replaced, stats=stored)
 
     @classmethod
@@ -1075,34 +1077,38 @@ def _open_clouds(f: h5py.File, path: Path, offsets: np.ndarray, has_normals: boo
     listed = shards.manifest(f)
     handles: list[h5py.File] = []
     parts: list[CloudPart] = []
+    fds: list[int | None] = []
     try:
         if listed is None:
-            handles.append(h5py.File(f"/proc/self/fd/{f.id.get_vfd_handle()}", "r")
-                           if os.path.exists("/proc/self/fd") else h5py.File(path, "r"))
-            paths = [path]
-            rows = [int(f["views/view_id"].shape[0])]
+            # this very file, whatever a writer renames over ``path`` meanwhile: a descriptor of it
+            # kept for the clouds' lifetime (a forked worker re-opens the file from it)
+            fd = os.dup(f.id.get_vfd_handle())
+            fds.append(fd)
+            handles.append(open_same_file(fd, path))
+            parts.append(CloudPart(path=path, identity=identity(os.fstat(fd)), first=0,
+                                   rows=int(f["views/view_id"].shape[0]), point_base=0))
         else:
             folder = shards.shard_dir(path)
-            paths = [folder / e["file"] for e in listed]
-            rows = [int(e["rows"]) for e in listed]
-            handles.extend(h5py.File(p, "r") for p in paths)
-        first = 0
-        for p, h, n in zip(paths, handles, rows):
-            if h["views/view_id"].shape[0] != n:
-                raise DatabaseError("changed while it was being loaded; load it again", path)
-            parts.append(CloudPart(path=p, identity=_file_identity(h), first=first, rows=n,
-                                   point_base=int(offsets[first])))
-            first += n
-    except OSError as exc:
+            first = 0
+            for e in listed:
+                h = h5py.File(folder / e["file"], "r")
+                handles.append(h)
+                fds.append(None)
+                if h["views/view_id"].shape[0] != e["rows"]:
+                    raise DatabaseError("changed while it was being loaded; load it again", path)
+                parts.append(CloudPart(path=folder / e["file"], identity=identity(os.fstat(h.id.get_vfd_handle())),
+                                       first=first, rows=int(e["rows"]), point_base=int(offsets[first])))
+                first += int(e["rows"])
+    except (OSError, DatabaseError) as exc:
         for h in handles:
             h.close()
+        for fd in fds:
+            if fd is not None:
+                os.close(fd)
+        if isinstance(exc, DatabaseError):
+            raise
         raise DatabaseError(f"cannot open for its clouds ({_short(exc)}); load it again", path) from None
-    return LazyClouds.of_parts(parts, handles, offsets, has_normals)
-
-
-def _file_identity(h: h5py.File) -> tuple[int, int]:
-    st = os.fstat(h.id.get_vfd_handle())
-    return (st.st_dev, st.st_ino)
+    return LazyClouds.of_parts(parts, handles, offsets, has_normals, fds=fds)
 
 
 def _read_raw(f: h5py.File, keys: tuple[str, ...] | None = None, clouds: bool = True) -> dict[str, Any]:

@@ -206,13 +206,15 @@ def _cluster_worker() -> None:
 def describe_jobs(jobs: list[ViewJob], config: DescribeConfig | None = None, *, n_jobs: int = 1,
                   use_file_normals: bool = False,
                   progress: Callable[[int], None] | None = None,
-                  scheduler: str | None = None, keys: Iterable[str] | None = None) -> TrainResult:
+                  scheduler: str | None = None, keys: Iterable[str] | None = None,
+                  sink: Callable[[ViewRecord], None] | None = None) -> TrainResult:
     """Describe every job (in ``n_jobs`` processes, or on the Dask cluster at ``scheduler``; see
     ``kinrec.recognize.parallel``); unreadable views are skipped with their reason. Records come
     back in job order wherever they were made, so every way gives the same database.
 
     ``keys``: store only these descriptor keys (``method_descriptors`` of the methods trained
-    for); None: every registered descriptor."""
+    for); None: every registered descriptor. ``sink``: each record is handed to it as it comes
+    (in job order; e.g. ``StagedViews.add``) instead of being kept in ``TrainResult.records``."""
     cfg = config or DescribeConfig()
     out = TrainResult(records=[])
     wanted = None if keys is None else tuple(keys)
@@ -222,13 +224,14 @@ def describe_jobs(jobs: list[ViewJob], config: DescribeConfig | None = None, *, 
     # a killed `train --jobs` leaves no local workers behind (a cluster's workers are its own)
     with open_executor(local, scheduler, initializer=_cluster_worker if scheduler else _local_worker) as (executor, _):
         for r in executor.map(_describe_safe, args, chunksize=4):
-            _collect(out, r, progress)
+            _collect(out, r, progress, sink)
     return out
 
 
-def _collect(out: TrainResult, r: ViewRecord | tuple[str, str], progress: Callable[[int], None] | None) -> None:
+def _collect(out: TrainResult, r: ViewRecord | tuple[str, str], progress: Callable[[int], None] | None,
+             sink: Callable[[ViewRecord], None] | None = None) -> None:
     if isinstance(r, ViewRecord):
-        out.records.append(r)
+        (out.records.append if sink is None else sink)(r)
     else:
         out.skipped.append(r)
     if progress:
@@ -345,7 +348,8 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
                    groundtruth: Path | None = None, n_jobs: int = 0, use_file_normals: bool = False,
                    progress: Callable[[int], None] | None = None,
                    on_jobs: Callable[[int], None] | None = None, scheduler: str | None = None,
-                   overwrite: bool = False, methods: Iterable[str] | None = None) -> TrainSummary:
+                   overwrite: bool = False, methods: Iterable[str] | None = None,
+                   stream: bool = True) -> TrainSummary:
     """Describe every view of ``dataset`` (``find_view_jobs``), calibrate every registered method on
     the whole model set (old + new views with ``append``) and write views and thresholds to ``db``
     in one atomic step.
@@ -362,8 +366,16 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
     on that Dask cluster instead (``tcp://HOST:8786``), the records merged here into one append.
     An existing database is extended with ``append``, replaced with ``overwrite`` (not one of a newer
     schema), else refused (``DatabaseError``) - checked before describing and again under the lock.
+
+    stream: write the views as they are described, in batches, to a staging file beside ``db``
+    (``kinrec.db.store.StagedViews``), so that memory does not grow with the dataset (the clouds
+    and descriptors are not kept; calibration reads the descriptors back); it becomes the database
+    (or a shard of it) in one atomic rename, as the views of the in-memory path (False: every record
+    in memory, then ``ModelDB.write_views``) would. A killed ``train`` leaves the old database or
+    none, and a staging file the next writer removes.
     """
     from kinrec.db import ModelDB
+    from kinrec.db.store import StagedViews
     from kinrec.errors import DatabaseError
 
     cfg = describe or DescribeConfig()
@@ -375,14 +387,6 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
     view_jobs, skipped = find_view_jobs(dataset, groundtruth)
     if on_jobs is not None:
         on_jobs(len(view_jobs))
-    result = describe_jobs(view_jobs, cfg, n_jobs=n_jobs or default_jobs(), use_file_normals=use_file_normals,
-                           progress=progress, scheduler=scheduler, keys=method_descriptors(names))
-    skipped = skipped + result.skipped
-    if not result.records:
-        raise InputError(f"none of the {len(view_jobs)} views could be described "
-                         f"(first problem: {skipped[0][1] if skipped else 'unknown'})", dataset)
-    t_describe = time.perf_counter() - t0
-    # Create-or-append, calibration and write under one lock: calibrated on exactly what is stored.
 
     def stats(stored: ModelViews) -> dict:
         out = calibration_stats(_calibration_views(stored), cfg, names)
@@ -390,9 +394,33 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
             out[TRAINED_METHODS] = list(names)
         return out
 
-    written = ModelDB.write_views(db, result.records, mode=mode, stats=stats)
-    return TrainSummary(db=db, views_added=len(result.records), views_total=written.n_views,
-                        objects=len(written.db.list_objects()), skipped=skipped,
+    def describe_all(sink: Callable[[ViewRecord], None] | None) -> TrainResult:
+        return describe_jobs(view_jobs, cfg, n_jobs=n_jobs or default_jobs(), use_file_normals=use_file_normals,
+                             progress=progress, scheduler=scheduler, keys=method_descriptors(names), sink=sink)
+
+    def nothing_described(result: TrainResult) -> InputError:
+        problems = skipped + result.skipped
+        return InputError(f"none of the {len(view_jobs)} views could be described "
+                          f"(first problem: {problems[0][1] if problems else 'unknown'})", dataset)
+
+    # Create-or-append, calibration and write under one lock: calibrated on exactly what is stored.
+    if stream:
+        with StagedViews(db) as staged:
+            result = describe_all(staged.add)
+            if not staged.n_views:
+                raise nothing_described(result)
+            t_describe = time.perf_counter() - t0
+            n_added = staged.n_views
+            written = ModelDB.write_staged(staged, mode=mode, stats=stats)
+    else:
+        result = describe_all(None)
+        if not result.records:
+            raise nothing_described(result)
+        t_describe = time.perf_counter() - t0
+        n_added = len(result.records)
+        written = ModelDB.write_views(db, result.records, mode=mode, stats=stats)
+    return TrainSummary(db=db, views_added=n_added, views_total=written.n_views,
+                        objects=len(written.db.list_objects()), skipped=skipped + result.skipped,
                         seconds=time.perf_counter() - t0, describe_seconds=t_describe, stats=written.stats,
                         replaced=written.replaced, methods=names)
 
