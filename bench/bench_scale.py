@@ -11,8 +11,14 @@
    resizable datasets extended in place, and one shard file per append batch listed in a small main
    file — and 30 SIGKILLs at random moments of each of the last two, checking that the database
    read afterwards is the old or the new complete version.
+3. **Training throughput**: ``train --jobs 1`` against ``--jobs 2`` on the real ``vfh_views``.
+4. **Memory**: peak RSS of training 1x-8x those views, streamed (the staging file of
+   ``kinrec.db.store.StagedViews``) against every record in memory; the memory ``load`` adds for a
+   database of 10^4 / 10^5 views with clouds read on demand (``kinrec.db.clouds``) against read whole.
 
-``KINREC_SCALE_SIZES=1000,10000`` runs a subset (a quick look); the report is written either way.
+``KINREC_SCALE_PARTS=memory`` measures one part (index, append, train, memory; the others' rows are
+kept in ``results/scale_parts.json``). ``KINREC_SCALE_SIZES=1000,10000`` runs a subset (a quick
+look); the report is written either way.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from _common import REFERENCE, RESULTS, load_average, median_p90, now, write_sec
 
 from kinrec.db import ModelDB  # noqa: E402
 from kinrec.db.index import HistogramIndex, IndexConfig, nearest  # noqa: E402
+from kinrec.db.store import LAZY_CLOUDS_ABOVE_BYTES, STAGE_BATCH  # noqa: E402
 from kinrec.db.synthetic import SyntheticViews, load_reference_seeds  # noqa: E402
 from kinrec.features import chi_square_many  # noqa: E402
 from kinrec.io import atomic  # noqa: E402
@@ -367,6 +374,95 @@ def _train_rows(tmp: Path) -> list[str]:
     return rows
 
 
+# -- 4. memory: streamed training, clouds read on demand -------------------------------------------
+
+TRAIN_COPIES = (1, 2, 4, 8)  # the 134 vfh_views views, repeated (file names made distinct)
+LOAD_VIEWS = (10_000, 100_000)
+CANDIDATES = 200  # clouds asked for after a lazy load (a scene's ICP / verification candidates)
+
+# A fresh process per run: its own peak RSS (getrusage), CPU and wall time.
+_TRAIN_RSS = """
+import json, resource, sys, time
+from pathlib import Path
+from kinrec.recognize.training import train_database
+t0, c0 = time.perf_counter(), time.process_time()
+done = train_database(Path(sys.argv[1]), Path(sys.argv[2]), n_jobs=1, overwrite=True, stream=sys.argv[3] == "1")
+print(json.dumps({"views": done.views_added, "wall": time.perf_counter() - t0, "cpu": time.process_time() - c0,
+                  "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**10}))
+"""
+
+_LOAD_RSS = """
+import json, os, sys, time
+import numpy as np
+from kinrec.db import ModelDB
+def rss():
+    return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+db = ModelDB(sys.argv[1])
+before = rss()
+t0, c0 = time.perf_counter(), time.process_time()
+models = db.load(descriptors=("vfh",), clouds=sys.argv[2])
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+after = rss()
+rows = np.random.default_rng(0).choice(len(models), int(sys.argv[3]), replace=False)
+t0 = time.perf_counter()
+points = sum(len(models.cloud(int(i))) + len(models.normals(int(i))) for i in rows)
+per_view = 1e3 * (time.perf_counter() - t0) / len(rows)
+print(json.dumps({"views": len(models), "before": before, "after": after, "wall": wall, "cpu": cpu,
+                  "per_view_ms": per_view, "points": points}))
+"""
+
+
+def _repeated_dataset(source: Path, copies: int, out: Path) -> Path:
+    """``source`` (a folder per object) with every file linked ``copies`` times under distinct names."""
+    for obj in sorted(p for p in source.iterdir() if p.is_dir()):
+        folder = out / obj.name
+        folder.mkdir(parents=True)
+        for f in sorted(obj.iterdir()):
+            for c in range(copies):
+                (folder / f"r{c}_{f.name}").symlink_to(f)
+    return out
+
+
+def _child_json(code: str, *args: str) -> dict:
+    out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _memory_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
+    """Peak RSS of training 1x..8x the vfh_views views, streamed and in memory; RSS after ``load``
+    of 10^4 / 10^5-view databases, clouds lazily and whole."""
+    from _common import DATA
+
+    train_rows = []
+    for copies in TRAIN_COPIES:
+        dataset = _repeated_dataset(DATA / "vfh_views", copies, tmp / f"views_x{copies}")
+        for stream, label in ((True, "streamed (default)"), (False, "in memory (before)")):
+            before = _load()
+            r = _child_json(_TRAIN_RSS, str(dataset), str(tmp / "train_rss.h5"), "1" if stream else "0")
+            train_rows.append(f"| {copies}x | {r['views']} | {label} | {r['peak_mib']:.0f} | {r['wall']:.1f} | "
+                              f"{r['cpu']:.1f} | {before} |")
+            print(train_rows[-1], flush=True)
+        shutil.rmtree(dataset)
+    load_rows = []
+    base = tmp / "load.h5"
+    ModelDB.create(base).append(gen.records(0, 1000))
+    stored = 1000
+    rng = np.random.default_rng(0)
+    for n in LOAD_VIEWS:
+        _bulk_grow(base, n - stored, rng)
+        stored = n
+        with h5py.File(base, "r") as f:
+            cloud_gib = 12 * 2 * f["clouds/points"].shape[0] / 2**30
+        for clouds in ("lazy", "memory"):
+            before = _load()
+            r = _child_json(_LOAD_RSS, str(base), clouds, str(CANDIDATES))
+            load_rows.append(f"| {n:,} | {cloud_gib:.2f} | {clouds} | {r['after'] - r['before']:.0f} | "
+                             f"{r['wall']:.2f} | {r['cpu']:.2f} | {r['per_view_ms']:.3f} | {before} |")
+            print(load_rows[-1], flush=True)
+    base.unlink()
+    return train_rows, load_rows
+
+
 def main() -> None:
     seeds = load_reference_seeds(REFERENCE / "vfh_views")
     gen = SyntheticViews(seeds, n_objects=N_OBJECTS, seed=1)
@@ -374,7 +470,7 @@ def main() -> None:
     # (KINREC_SCALE_PARTS=train, e.g. on a quiet machine) and the section re-assembled from all.
     parts_file = RESULTS / "scale_parts.json"
     parts = json.loads(parts_file.read_text()) if parts_file.exists() else {}
-    wanted = os.environ.get("KINREC_SCALE_PARTS", "index,append,train").split(",")
+    wanted = os.environ.get("KINREC_SCALE_PARTS", "index,append,train,memory").split(",")
     with tempfile.TemporaryDirectory(dir=os.environ.get("KINREC_SCALE_TMP")) as tmp_name:
         tmp = Path(tmp_name)
         for part in wanted:
@@ -386,11 +482,17 @@ def main() -> None:
                 rows = {"append_rows": append_rows, "kill_rows": kill_rows}
             elif part == "train":
                 rows = {"train_rows": _train_rows(tmp)}
+            elif part == "memory":
+                t0, c0 = time.perf_counter(), time.process_time()
+                train_rss, load_rss = _memory_rows(gen, tmp)
+                rows = {"train_rss": train_rss, "load_rss": load_rss,
+                        "took": f"{time.perf_counter() - t0:.0f} s wall, {time.process_time() - c0:.0f} s CPU "
+                                "in the bench process (the runs are child processes)"}
             else:
-                raise SystemExit(f"KINREC_SCALE_PARTS: unknown part {part!r} (index, append, train)")
+                raise SystemExit(f"KINREC_SCALE_PARTS: unknown part {part!r} (index, append, train, memory)")
             parts[part] = {**rows, "load": f"{start} at the start, {_load()} at the end", "measured": now()}
             parts_file.write_text(json.dumps(parts, indent=1))
-    missing = [p for p in ("index", "append", "train") if p not in parts]
+    missing = [p for p in ("index", "append", "train", "memory") if p not in parts]
     if missing:
         raise SystemExit(f"bench_scale: parts {missing} never measured (KINREC_SCALE_PARTS)")
     libs, index_rows = parts["index"]["libs"], parts["index"]["index_rows"]
@@ -467,6 +569,34 @@ def main() -> None:
         *train_rows,
         "",
         measured("train"),
+        "",
+        "### Memory: streamed training and clouds read on demand",
+        "",
+        "Peak resident set (`getrusage`) of `train_database(..., n_jobs=1, overwrite=True)` (what `kinrec "
+        "train` runs) in a fresh process, on the 134 real views of `vfh_views` repeated 1x-8x (the files "
+        "linked under new names): streamed (`stream=True`, the default: views written to a staging file "
+        f"in batches of {STAGE_BATCH}, clouds and descriptors not kept) against the in-memory path "
+        "(`stream=False`: every `ViewRecord` held until the write, as before). No parameter was chosen on "
+        "this data.",
+        "",
+        "| views | n | path | peak RSS (MiB) | wall (s) | CPU (s) | load before |",
+        "|---|---:|---|---:|---:|---:|---|",
+        *parts["memory"]["train_rss"],
+        "",
+        "Resident memory that `ModelDB(path).load(descriptors=(\"vfh\",), clouds=...)` adds (from "
+        "`/proc/self/statm`, in a fresh process after `ModelDB(path)`), on a one-file database of "
+        "synthetic rows (600-point clouds with normals, every descriptor stored; only `vfh` loaded, as "
+        f"the vfh pipeline does): `lazy` (above `LAZY_CLOUDS_ABOVE_BYTES` = {LAZY_CLOUDS_ABOVE_BYTES / 2**20:.0f} "
+        "MiB of points and normals, what `auto` does) against `memory` (every cloud read, as before); "
+        f"then the time to get {CANDIDATES} random views' clouds and normals (`ModelViews.cloud/normals`, "
+        "a read from the file each when lazy).",
+        "",
+        "| views | clouds on disk (GiB) | clouds | RSS added by load (MiB) | load wall (s) | load CPU (s) | "
+        "per cloud (ms) | load before |",
+        "|---:|---:|---|---:|---:|---:|---:|---|",
+        *parts["memory"]["load_rss"],
+        "",
+        measured("memory") + f" The part took {parts['memory']['took']}.",
     ]
     markdown = "\n".join(lines)
     print(markdown)

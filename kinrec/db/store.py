@@ -50,7 +50,7 @@ import json
 import os
 import re
 import shutil
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -74,8 +74,10 @@ SHARD_ABOVE_BYTES = 64 * 2**20
 # of points and normals (~5,000 views of 600 points with normals): below it one read of the whole
 # datasets is faster than a read per candidate, and recognition memory is small either way.
 LAZY_CLOUDS_ABOVE_BYTES = 64 * 2**20
-# Views a streamed write (``StagedViews``) buffers before writing them to its staging file.
+# Views a streamed write (``StagedViews``) buffers before writing them to its staging file, and the
+# bytes of arrays (a real view with SIFT and ORB rows is ~0.25 MB: 64 of them).
 STAGE_BATCH = 256
+STAGE_BATCH_BYTES = 16 * 2**20
 
 _STR = h5py.string_dtype("utf-8")
 # What h5py/numpy raise on a file whose structure is damaged (datasets of the wrong kind or shape).
@@ -1048,7 +1050,9 @@ def _views_in(f: h5py.File, keys: tuple[str, ...] | None = None, clouds: str = "
     clouds: ``memory`` reads every cloud into the arrays; ``borrow`` reads them on demand through
     ``f`` (valid while ``f`` is open: a stats callback); ``lazy`` on demand through files of its own,
     opened now (``kinrec.db.clouds``; ``path``: the database file ``f`` is)."""
-    raw = _read_raw(f, keys, clouds=clouds == "memory")
+    raw = _read_raw(f, keys, clouds=clouds == "memory", descriptors=clouds != "borrow")
+    if clouds == "borrow":  # a stats callback reads the keys it calibrates on, not every one
+        raw["descriptors"] = DescriptorsOnDemand(f["descriptors"], keys)
     stats = json.loads(str(f["stats"].attrs.get("json", "{}")))
     v = raw["views"]
     has_normals = "normals" in f["clouds"] and bool(np.all(v["has_normals"]))
@@ -1111,9 +1115,41 @@ def _open_clouds(f: h5py.File, path: Path, offsets: np.ndarray, has_normals: boo
     return LazyClouds.of_parts(parts, handles, offsets, has_normals, fds=fds)
 
 
-def _read_raw(f: h5py.File, keys: tuple[str, ...] | None = None, clouds: bool = True) -> dict[str, Any]:
+class DescriptorsOnDemand(Mapping):
+    """Key -> (V, D) float32 descriptors of an open file, each read when first asked for (then kept):
+    what a stats callback gets, so that calibration reads the keys it uses (``vfh``, ...) and not the
+    large ones nothing calibrates on (``sift``, ``orb``: ~0.2 MB a view). Valid while the file is open."""
+
+    def __init__(self, group: h5py.Group, keys: tuple[str, ...] | None = None) -> None:
+        self._group = group
+        self._keys = [k for k in group if keys is None or k in keys]
+        self._read: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key not in self._keys:
+            raise KeyError(key)
+        if key not in self._read:
+            self._read[key] = self._group[key][()]
+        return self._read[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+    def complete(self, key: str) -> bool:
+        """Whether every view has ``key`` (no all-NaN row), read in blocks of ~16 MB."""
+        ds = self._group[key]
+        step = max(1, 2**24 // (4 * max(1, ds.shape[1])))
+        return not any(np.isnan(ds[lo:lo + step]).all(axis=1).any() for lo in range(0, ds.shape[0], step))
+
+
+def _read_raw(f: h5py.File, keys: tuple[str, ...] | None = None, clouds: bool = True,
+              descriptors: bool = True) -> dict[str, Any]:
     """Every dataset into memory (one read per dataset: what makes ``load`` fast); ``keys``: only
-    these descriptors; ``clouds`` False: not the points and normals (None), only the offsets."""
+    these descriptors; ``clouds`` False: not the points and normals (None), only the offsets;
+    ``descriptors`` False: no descriptor ({})."""
     views: dict[str, np.ndarray] = {}
     for col in f["views"]:
         ds = f[f"views/{col}"]
@@ -1123,7 +1159,8 @@ def _read_raw(f: h5py.File, keys: tuple[str, ...] | None = None, clouds: bool = 
             views[col] = ds[()]
     return {
         "views": views,
-        "descriptors": {k: ds[()] for k, ds in f["descriptors"].items() if keys is None or k in keys},
+        "descriptors": {k: ds[()] for k, ds in f["descriptors"].items()
+                        if descriptors and (keys is None or k in keys)},
         "points": f["clouds/points"][()] if clouds else None,
         "normals": f["clouds/normals"][()] if clouds and "normals" in f["clouds"] else None,
         "offsets": f["clouds/offsets"][()],
@@ -1141,17 +1178,24 @@ def stage_base(target: Path) -> Path:
     return target.with_name(target.name + ".stage")
 
 
+def _record_bytes(r: ViewRecord) -> int:
+    """Bytes of a record's arrays (descriptors, cloud, normals): what its buffering costs."""
+    return (sum(np.asarray(v).nbytes for v in r.descriptors.values()) + np.asarray(r.cloud).nbytes
+            + (0 if r.cloud_normals is None else np.asarray(r.cloud_normals).nbytes))
+
+
 class StagedViews:
     """A streamed write: views written to a staging file beside the database as they come, in
-    batches of ``batch``, so that neither their clouds nor their descriptors stay in memory; the
-    staged file becomes the database (``ModelDB.write_staged``: a new or overwritten database, or
-    one new shard of an append) in one atomic rename.
+    batches of ``batch`` (or ``STAGE_BATCH_BYTES``), so that neither their clouds nor their
+    descriptors stay in memory; the staged file becomes the database (``ModelDB.write_staged``: a
+    new or overwritten database, or one new shard of an append) in one atomic rename.
 
     The staging file is a complete schema-1 database (``NAME.stage.tmp-<pid>``, see ``stage_path``);
     its view ids are given when it is committed. Leaving the ``with`` block without committing, or
     ``discard``, deletes it; after a kill, the next writer or reader of the database removes it.
     What stays in memory: each object's labels (name -> category, colour: a contradiction is an
-    error as soon as it is added) and up to ``batch`` records.
+    error as soon as it is added) and up to ``batch`` records (fewer when they hold more than
+    ``STAGE_BATCH_BYTES`` of arrays).
     """
 
     def __init__(self, path: str | os.PathLike[str], batch: int = STAGE_BATCH) -> None:
@@ -1161,6 +1205,7 @@ class StagedViews:
         self.path = stage_path(target)
         self._batch = batch
         self._buffer: list[ViewRecord] = []
+        self._buffered_bytes = 0
         self._labels: dict[str, tuple[str, str, str]] = {}  # name -> (category, color, first source)
         self.n_views = 0
         try:
@@ -1188,8 +1233,9 @@ class StagedViews:
                 f"{first[2] or 'one view'} and {record.category!r} {record.color!r} by "
                 f"{record.source or 'another'}", self.db_path)
         self._buffer.append(record)
+        self._buffered_bytes += _record_bytes(record)
         self.n_views += 1
-        if len(self._buffer) >= self._batch:
+        if len(self._buffer) >= self._batch or self._buffered_bytes >= STAGE_BATCH_BYTES:
             self.flush()
 
     def add_many(self, records: Iterable[ViewRecord]) -> None:
@@ -1205,7 +1251,7 @@ class StagedViews:
             _extend_columns(f, _columns_of(self._buffer))
         except OSError as exc:
             raise DatabaseError(f"cannot write its staging file: {_short(exc)}", self.db_path) from None
-        self._buffer = []
+        self._buffer, self._buffered_bytes = [], 0
 
     def _open(self) -> h5py.File:
         if self._file is None:

@@ -448,7 +448,11 @@ def _methods_to_train(db: Path, methods: Iterable[str] | None, append: bool) -> 
 def _calibration_views(stored: ModelViews) -> ModelViews:
     """The stored views as calibration reads them: the descriptor keys every view has (a key added
     after some views were trained is NaN for them and is left out, as before), names and descriptors."""
-    keys = {k: v for k, v in stored.descriptors.items() if not np.isnan(v).all(axis=1).any()}
-    if len(keys) == len(stored.descriptors):
+    descs = stored.descriptors
+    # a database's descriptors are read when a calibration asks for them (DescriptorsOnDemand): the
+    # check reads each key in blocks, not whole
+    complete = getattr(descs, "complete", lambda k: not np.isnan(descs[k]).all(axis=1).any())
+    keys = [k for k in descs if complete(k)]
+    if len(keys) == len(descs):
         return stored
-    return names_and_descriptors(keys, np.asarray(stored.names))
+    return names_and_descriptors({k: descs[k] for k in keys}, np.asarray(stored.names))
