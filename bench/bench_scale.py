@@ -388,6 +388,7 @@ from kinrec.recognize.training import train_database
 t0, c0 = time.perf_counter(), time.process_time()
 done = train_database(Path(sys.argv[1]), Path(sys.argv[2]), n_jobs=1, overwrite=True, stream=sys.argv[3] == "1")
 print(json.dumps({"views": done.views_added, "wall": time.perf_counter() - t0, "cpu": time.process_time() - c0,
+                  "describe": done.describe_seconds, "write": done.seconds - done.describe_seconds,
                   "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**10}))
 """
 
@@ -440,7 +441,7 @@ def _memory_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
             before = _load()
             r = _child_json(_TRAIN_RSS, str(dataset), str(tmp / "train_rss.h5"), "1" if stream else "0")
             train_rows.append(f"| {copies}x | {r['views']} | {label} | {r['peak_mib']:.0f} | {r['wall']:.1f} | "
-                              f"{r['cpu']:.1f} | {before} |")
+                              f"{r['cpu']:.1f} | {r['describe']:.1f} | {r['write']:.1f} | {before} |")
             print(train_rows[-1], flush=True)
         shutil.rmtree(dataset)
     load_rows = []
@@ -577,10 +578,11 @@ def main() -> None:
         "linked under new names): streamed (`stream=True`, the default: views written to a staging file "
         f"in batches of {STAGE_BATCH}, clouds and descriptors not kept) against the in-memory path "
         "(`stream=False`: every `ViewRecord` held until the write, as before). No parameter was chosen on "
-        "this data.",
+        "this data. wall / CPU: the whole call (CPU of the process); describe: finding and describing "
+        "the views (streamed: staging them too); write: calibration on every view and the database write.",
         "",
-        "| views | n | path | peak RSS (MiB) | wall (s) | CPU (s) | load before |",
-        "|---|---:|---|---:|---:|---:|---|",
+        "| views | n | path | peak RSS (MiB) | wall (s) | CPU (s) | describe (s) | write (s) | load before |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---|",
         *parts["memory"]["train_rss"],
         "",
         "Resident memory that `ModelDB(path).load(descriptors=(\"vfh\",), clouds=...)` adds (from "

@@ -40,6 +40,14 @@ one database both land). Readers take no lock: they see the file as it was befor
 never during one. Opening checks the structure, and checksums (Fletcher32 on numeric datasets, a
 SHA-256 per text column, HDF5's own on metadata) report silent damage. The text export
 (``export_text``) is ``kinrec.db.export``.
+
+Streamed writes (``StagedViews``, ``ModelDB.write_staged``; what ``kinrec train`` does): the views
+are written in batches, as they are described, to ``NAME.stage.tmp-<pid>`` beside the database (a
+complete schema-1 file), and under the lock that file is renamed in as the new database, or as the
+next shard of an append (copied into a database that stays one small file), after the calibration
+has run on old + new views; memory does not grow with the views. ``load`` leaves the clouds of a
+large database in the file (``kinrec.db.clouds``): read per view, for the few candidates
+recognition aligns and verifies.
 """
 
 from __future__ import annotations
@@ -227,6 +235,8 @@ class ModelDB:
 
     Nothing is held open between calls: every read opens the file, every write goes through an
     atomic copy-modify-rename (see the module docstring), so readers never see a half-written file.
+    (A ``load`` with its clouds left on disk keeps its files open for the ``ModelViews``' lifetime,
+    so it keeps reading the version it loaded.)
 
     Raises
     ------
