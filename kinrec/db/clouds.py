@@ -49,6 +49,7 @@ class CloudPart:
 
 
 def identity(st: os.stat_result) -> tuple[int, int]:
+    """(st_dev, st_ino): which file a path or descriptor is, whatever its name now."""
     return (st.st_dev, st.st_ino)
 
 
@@ -89,7 +90,7 @@ class _OpenParts:
                     kept = os.dup(fd)
                 except OSError:
                     kept = None
-            if h is not None:
+            if h is not None and not self.borrowed:
                 h.close()
             fds.append(kept)
         self._fds, self._handles = fds, [None] * len(self.parts)

@@ -338,7 +338,8 @@ class ModelDB:
             exists, replaced = db._decide(mode)
             target = db._target()
             if exists and mode == "append":
-                if db._sharded_or_large() or target.stat().st_size + staged.nbytes() >= SHARD_ABOVE_BYTES:
+                if staged.n_views and (db._sharded_or_large()
+                                       or target.stat().st_size + staged.nbytes() >= SHARD_ABOVE_BYTES):
                     ids, n_views, stored = db._commit_shard(staged, stats)
                     return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=0, stats=stored)
                 with db._writing(copy=True) as f:
