@@ -321,6 +321,10 @@ def outline_share(mask: np.ndarray, region: np.ndarray) -> float:
     return float((edge & near).sum() / max(edge.sum(), 1))
 
 
+_KMEANS_SAMPLE = 2000
+_KMEANS_ATTEMPTS = 2
+
+
 def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_area: np.ndarray,
                     config: SegmentConfig) -> tuple[int, np.ndarray]:
     """Split pieces that are two differently coloured surfaces meeting without a depth cue (two boxes of
@@ -337,6 +341,10 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
     small regions, two boxes into two big ones.
     """
     colours = np.asarray(colours, dtype=np.uint8)
+    if colours.strides[-1] != 1:
+        colours = np.ascontiguousarray(colours)
+    # One 3-byte item per pixel: a masked gather of whole pixels is several times faster than of bytes.
+    items = colours.view(np.dtype((np.void, 3)))[..., 0]
     lab1 = labels + 1  # >= 0
     area = np.bincount(lab1.ravel(), weights=pixel_area.ravel(), minlength=count + 1)[1:]
     out = labels.copy()
@@ -347,17 +355,16 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
         box = boxes[lab]  # find_objects lists value k at k - 1: piece lab has value lab + 1
         r0, r1, c0, c1 = box[0].start, box[0].stop, box[1].start, box[1].stop
         mask = labels[r0:r1, c0:c1] == lab
-        # CIELAB of the piece's pixels only (OpenCV converts each pixel on its own: the same values as
-        # converting the whole image).
-        rgb_pix = np.ascontiguousarray(colours[r0:r1, c0:c1][mask]).reshape(-1, 1, 3)
-        pix = cv2.cvtColor(rgb_pix, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float32)
-        # 2-means on at most ~2000 of the pixels (seeded), then every pixel to its nearer centre.
+        rgb_pix = items[r0:r1, c0:c1][mask].view(np.uint8).reshape(-1, 3)
+        # 2-means on every step-th of the piece's pixels in raster order (seeded), in CIELAB (OpenCV
+        # converts each pixel on its own: the sample's values are those of the whole image's).
         cv2.setRNGSeed(int(config.seed))
-        _, _, centres = cv2.kmeans(np.ascontiguousarray(pix[:: max(1, len(pix) // 2000)]), 2, None,
-                                   criteria, 2, cv2.KMEANS_PP_CENTERS)
+        sample = _lab(rgb_pix[:: max(1, len(rgb_pix) // _KMEANS_SAMPLE)])
+        _, _, centres = cv2.kmeans(sample, 2, None, criteria, _KMEANS_ATTEMPTS, cv2.KMEANS_PP_CENTERS)
         if np.linalg.norm(centres[0] - centres[1]) <= config.colour_split_distance:
             continue
-        assign = (((pix - centres[1]) ** 2).sum(axis=1) < ((pix - centres[0]) ** 2).sum(axis=1)).astype(np.uint8)
+        pix = _lab(rgb_pix)  # then every pixel to its nearer centre
+        assign = (_square_distance(pix, centres[1]) < _square_distance(pix, centres[0])).astype(np.uint8)
         cluster = np.zeros(mask.shape, dtype=np.uint8)
         cluster[mask] = assign + 1
         cluster = cv2.medianBlur(cluster, 5)
@@ -386,6 +393,25 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
         sub[regions[1]] = new
         new += 1
     return new, out
+
+
+def _lab(rgb: np.ndarray) -> np.ndarray:
+    """(N, 3) float32 OpenCV 8-bit CIELAB of (N, 3) uint8 RGB colours."""
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb).reshape(-1, 1, 3), cv2.COLOR_RGB2LAB)
+    return lab.reshape(-1, 3).astype(np.float32)
+
+
+def _square_distance(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """(N,) float32 squared distances of (N, 3) float32 points to a (3,) float32 centre: the floats of
+    ``((points - centre) ** 2).sum(axis=1)`` (the three squares added left to right), column by column
+    (a reduction over a 3-long axis costs several times more)."""
+    out = np.subtract(points[:, 0], centre[0])
+    out *= out
+    for k in (1, 2):
+        d = np.subtract(points[:, k], centre[k])
+        d *= d
+        out += d
+    return out
 
 
 def circle_fit(uv: np.ndarray) -> tuple[np.ndarray, float, float]:

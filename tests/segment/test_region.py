@@ -370,3 +370,16 @@ def test_a_print_inside_one_face_is_not_split_off():
     assert outline_share(img, band) == 0.0 and outline_share(img, img & ~band) > 0.5
     assert len(segment(frame, "auto").objects) == 1
     assert len(segment(frame, "auto", config=SegmentConfig(colour_split_outline=0.0)).objects) == 2
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 3000), scale=st.sampled_from([1.0, 255.0, 1e4]))
+def test_square_distance_is_the_row_sum_of_squares(seed, n, scale):
+    from kinrec.segment.region import _square_distance
+
+    rng = np.random.default_rng(seed)
+    points = (rng.random((n, 3)) * scale).astype(np.float32)
+    centre = (rng.random(3) * scale).astype(np.float32)
+    expected = ((points - centre) ** 2).sum(axis=1)
+    got = _square_distance(points, centre)
+    assert got.dtype == expected.dtype and np.array_equal(got, expected)
