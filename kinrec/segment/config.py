@@ -143,6 +143,13 @@ class SegmentConfig:
     its own boundary: two boxes side by side each do (0.6-0.75 measured), a print band or label inside
     one face does not (0-0.13). Set from rendered synthetic scenes (a book's title band was split off
     and named a second book); it changes no split on mosd/learn and one on dev (F1 unchanged)."""
+    colour_split_sample: int = 500
+    """The 2-means runs on every k-th pixel of a piece, 500 to 1000 of them (then every pixel goes to its
+    nearer centre): learn F1 is the same (0.987) at 250, 500, 1000 and 2000 (the previous default), and
+    500 makes the k-means ~3x cheaper than 2000; see bench_segment's k-means table."""
+    colour_split_attempts: int = 2
+    """Two k-means runs from k-means++ seeds (OpenCV), the more compact kept: one scores the same on learn
+    but 0.004-0.008 lower on the rendered synthetic scenes (bench_segment's k-means table)."""
     join_gap_px: int = 10
     """Pieces closer than 10 pixels in the image count as adjacent (a rim or crease between them)."""
     occluder_margin: float = 0.02

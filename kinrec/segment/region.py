@@ -321,16 +321,13 @@ def outline_share(mask: np.ndarray, region: np.ndarray) -> float:
     return float((edge & near).sum() / max(edge.sum(), 1))
 
 
-_KMEANS_SAMPLE = 2000
-_KMEANS_ATTEMPTS = 2
-
-
 def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_area: np.ndarray,
                     config: SegmentConfig) -> tuple[int, np.ndarray]:
     """Split pieces that are two differently coloured surfaces meeting without a depth cue (two boxes of
     one height side by side): (count, (H, W) int64 labels), the new pieces numbered from ``count`` on.
 
-    Per piece of at least twice ``object_min_area``: 2-means of its CIELAB colours (OpenCV, seeded);
+    Per piece of at least twice ``object_min_area``: 2-means of its CIELAB colours (OpenCV, seeded, on
+    every k-th pixel, ``colour_split_sample`` to twice as many, ``colour_split_attempts`` runs);
     the cluster map is median-filtered (5 px) so that print and texture do not count; the piece is
     split when the largest connected region of each cluster covers at least ``object_min_area`` and
     together they hold ``colour_split_cover`` of the piece, their mean colours are more than
@@ -359,8 +356,9 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
         # 2-means on every step-th of the piece's pixels in raster order (seeded), in CIELAB (OpenCV
         # converts each pixel on its own: the sample's values are those of the whole image's).
         cv2.setRNGSeed(int(config.seed))
-        sample = _lab(rgb_pix[:: max(1, len(rgb_pix) // _KMEANS_SAMPLE)])
-        _, _, centres = cv2.kmeans(sample, 2, None, criteria, _KMEANS_ATTEMPTS, cv2.KMEANS_PP_CENTERS)
+        sample = _lab(rgb_pix[:: max(1, len(rgb_pix) // int(config.colour_split_sample))])
+        _, _, centres = cv2.kmeans(sample, 2, None, criteria, int(config.colour_split_attempts),
+                                   cv2.KMEANS_PP_CENTERS)
         if np.linalg.norm(centres[0] - centres[1]) <= config.colour_split_distance:
             continue
         pix = _lab(rgb_pix)  # then every pixel to its nearer centre

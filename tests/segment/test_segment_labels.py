@@ -13,12 +13,14 @@ from kinrec.segment import segment
 
 # sha256 (first 16 hex digits) of ``Segmentation.point_labels`` (uint16 per point) of "auto" with the
 # default config, recorded before the speed work of issue 10: a stacked and an occluded learn scene, a
-# cluttered dev scene and a dev scene stored unorganised (projected onto the Kinect grid).
+# cluttered dev scene and a dev scene stored unorganised (projected onto the Kinect grid). test56's was
+# "2e77f2f75c8c6ee1" until the colour split's k-means ran on 500 instead of 2000 pixels per piece
+# (SegmentConfig.colour_split_sample; learn and dev F1 unchanged, see bench/results/segment.md).
 DIGESTS = {
     ("learn", "learn20"): "5c848b1abcf93acb",
     ("learn", "learn30"): "abc726c4ac366fa1",
     ("dev", "test64"): "764410c73eceb061",
-    ("dev", "test56"): "2e77f2f75c8c6ee1",
+    ("dev", "test56"): "5aa6da89ea1e6bbd",
 }
 
 
