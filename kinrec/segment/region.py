@@ -505,6 +505,42 @@ def _closest_boundary_pixels(a: _Piece, b: _Piece) -> tuple[int, int, float]:
     return int(near[k]), int(cand[k]), float(dist[k])
 
 
+def _candidate_pairs(pieces: list[_Piece], config: SegmentConfig) -> list[tuple[int, int]]:
+    """The pairs (i < j, in the order of the loops over i then j) that a re-joining rule could join: both
+    with boundary pixels, and either with tops not level and the smaller piece passing ``_hangs_on``'s
+    size and height tests, or with level tops and alike colours or boxes within ``join_gap_px``. The
+    tests on arrays of all pairs at once, with margins (colour, gap) so that no pair the rules would
+    join is left out; ``rejoin`` tests each pair left as before."""
+    n = len(pieces)
+    has_boundary = np.array([len(p.bpx) > 0 for p in pieces])
+    top = np.array([p.top for p in pieces])
+    bottom = np.array([p.bottom for p in pieces])
+    area = np.array([p.area for p in pieces])
+    size = np.array([len(p.pix) for p in pieces])
+    tol = config.join_top_tolerance
+    level = np.abs(top[:, None] - top[None, :]) <= tol
+    # _hangs_on(small, big): small is i when it has fewer pixels than j, else j.
+    i_small = size[:, None] < size[None, :]
+    s_area, s_bottom, s_top = (np.where(i_small, v[:, None], v[None, :]) for v in (area, bottom, top))
+    b_bottom, b_top = (np.where(i_small, v[None, :], v[:, None]) for v in (bottom, top))
+    hangs = ((s_area <= config.handle_max_area) & (s_bottom >= config.float_height) & (s_bottom >= b_bottom)
+             & (s_top <= b_top + tol))
+    hists = [p.hist for p in pieces]
+    if any(h is None for h in hists):
+        alike = np.ones((n, n), dtype=bool)
+    else:
+        h = np.stack(hists)
+        alike = np.minimum(h[:, None, :], h[None, :, :]).sum(axis=2) >= config.colour_similarity - 1e-9
+    boxes = [(p.bpx_lo, p.bpx_hi) if len(p.bpx) else (np.zeros(2), np.zeros(2)) for p in pieces]
+    lo = np.array([b[0] for b in boxes])
+    hi = np.array([b[1] for b in boxes])
+    gap = np.maximum(0.0, np.maximum(lo[:, None] - hi[None, :], lo[None, :] - hi[:, None]))
+    near = np.hypot(gap[..., 0], gap[..., 1]) <= config.join_gap_px + 1e-6
+    maybe = np.where(level, alike | near, hangs) & has_boundary[:, None] & has_boundary[None, :]
+    ii, jj = np.nonzero(np.triu(maybe, k=1))  # row-major: i ascending, then j
+    return list(zip(ii.tolist(), jj.tolist()))
+
+
 def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarray,
            config: SegmentConfig) -> np.ndarray:
     """(P,) int root piece of each piece after the re-joining rules (see the module docstring)."""
@@ -517,36 +553,33 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             i = parent[i]
         return i
 
-    for i in range(n):
-        for j in range(i + 1, n):
-            a, b = pieces[i], pieces[j]
-            if len(a.bpx) == 0 or len(b.bpx) == 0:
-                continue
-            alike = colour_similarity(a.hist, b.hist) >= config.colour_similarity
-            if abs(a.top - b.top) > config.join_top_tolerance:
-                small, big = (a, b) if len(a.pix) < len(b.pix) else (b, a)
-                if _hangs_on(small, big, config):
-                    parent[find(i)] = find(j)
-                continue
-            if not alike and _box_gap(a, b) > config.join_gap_px:
-                continue  # only the seam and occluder rules could join them, and both need alike colours
-            ka, k, gap_px = _closest_boundary_pixels(a, b)
-            same = False
-            if gap_px <= config.join_gap_px:
-                if alike:
-                    d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
-                    same = d3 <= config.join_distance
-                if not same:
-                    near_p, far_p = (a, b) if a.z < b.z else (b, a)
-                    same = _inside_container(far_p, near_p, config)
-            elif alike:
-                # The gap along the closest pixels and along the line between the centroids.
-                z_near = min(a.z, b.z)
-                occluded = max(_occluded_gap(a.bpx[ka], b.bpx[k], z, fg, owner, (i, j), z_near, config),
-                               _occluded_gap(a.centre_px, b.centre_px, z, fg, owner, (i, j), z_near, config))
-                same = occluded >= config.occluded_fraction
-            if same:
+    for i, j in _candidate_pairs(pieces, config):
+        a, b = pieces[i], pieces[j]
+        alike = colour_similarity(a.hist, b.hist) >= config.colour_similarity
+        if abs(a.top - b.top) > config.join_top_tolerance:
+            small, big = (a, b) if len(a.pix) < len(b.pix) else (b, a)
+            if _hangs_on(small, big, config):
                 parent[find(i)] = find(j)
+            continue
+        if not alike and _box_gap(a, b) > config.join_gap_px:
+            continue  # only the seam and occluder rules could join them, and both need alike colours
+        ka, k, gap_px = _closest_boundary_pixels(a, b)
+        same = False
+        if gap_px <= config.join_gap_px:
+            if alike:
+                d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
+                same = d3 <= config.join_distance
+            if not same:
+                near_p, far_p = (a, b) if a.z < b.z else (b, a)
+                same = _inside_container(far_p, near_p, config)
+        elif alike:
+            # The gap along the closest pixels and along the line between the centroids.
+            z_near = min(a.z, b.z)
+            occluded = max(_occluded_gap(a.bpx[ka], b.bpx[k], z, fg, owner, (i, j), z_near, config),
+                           _occluded_gap(a.centre_px, b.centre_px, z, fg, owner, (i, j), z_near, config))
+            same = occluded >= config.occluded_fraction
+        if same:
+            parent[find(i)] = find(j)
     # Nested: a group whose footprint lies inside another's, not above its top, is inside it (the bottom
     # of a bowl or pot seen over the rim). A stacked object is inside the footprint too, but above the top.
     # Hull facets per group, kept until the group changes; a pair is tried only when the inner group's

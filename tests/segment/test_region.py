@@ -383,3 +383,25 @@ def test_square_distance_is_the_row_sum_of_squares(seed, n, scale):
     expected = ((points - centre) ** 2).sum(axis=1)
     got = _square_distance(points, centre)
     assert got.dtype == expected.dtype and np.array_equal(got, expected)
+
+
+@pytest.mark.parametrize("scene", [20, 28, 38])
+def test_the_pair_prefilter_of_rejoin_leaves_out_no_join(load_scene, monkeypatch, scene):
+    """``rejoin`` tests only the pairs ``_candidate_pairs`` lets through: with every pair tested instead,
+    the objects are the same (real scenes, and a few settings that make more pairs join)."""
+    from dataclasses import replace
+
+    import kinrec.segment.region as region
+
+    frame, _ = load_scene(scene)
+    configs = [SegmentConfig(), replace(SegmentConfig(), colour_similarity=0.0, handle_max_area=0.003),
+               replace(SegmentConfig(), join_top_tolerance=0.03, occluded_fraction=0.5)]
+    fast = [segment(frame, "auto", cfg).label_image(frame.shape) for cfg in configs]
+
+    def every_pair(pieces, config):
+        has = [len(p.bpx) > 0 for p in pieces]
+        return [(i, j) for i in range(len(pieces)) for j in range(i + 1, len(pieces)) if has[i] and has[j]]
+
+    monkeypatch.setattr(region, "_candidate_pairs", every_pair)
+    for cfg, labels in zip(configs, fast):
+        np.testing.assert_array_equal(segment(frame, "auto", cfg).label_image(frame.shape), labels)
