@@ -35,6 +35,7 @@ concave boundaries; convex ones hold an object together):
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -233,14 +234,28 @@ class _Piece:
         if len(bpix):  # the box of the boundary pixels (whole numbers: the same as over the float columns)
             self.bpx_lo = np.array([bu.min(), bv.min()], dtype=np.float64)
             self.bpx_hi = np.array([bu.max(), bv.max()], dtype=np.float64)
-        self.bxyz = np.take(frame.points, to_frame[bpix], axis=0).astype(np.float64)
-        self.z = float(np.median(sub_pts[:, 2]))
         self.hist = colour_histogram(None if frame.colors is None else np.take(frame.colors, sub, axis=0))
-        # Mean pixel: exact integer sums over the count (what the float64 means of whole numbers give).
-        row, col = np.divmod(pix, crop_w)
-        self.centre_px = np.array([int(col.sum()), int(row.sum())], dtype=np.float64) / len(pix)
+        # What only some pairs need is computed on first use (rejoin tests few of the pairs).
+        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, to_frame[bpix], sub_pts
         self._tree3: cKDTree | None = None
         self._tree_px: cKDTree | None = None
+
+    @cached_property
+    def bxyz(self) -> np.ndarray:
+        """(B, 3) float64 points of the boundary pixels."""
+        return np.take(self._frame.points, self._boundary_ix, axis=0).astype(np.float64)
+
+    @cached_property
+    def z(self) -> float:
+        """Median depth (m) of the sampled pixels."""
+        return float(np.median(self._sub_pts[:, 2]))
+
+    @cached_property
+    def centre_px(self) -> np.ndarray:
+        """(2,) float64 mean pixel (u, v): exact integer sums over the count (what the float64 means of
+        whole numbers give)."""
+        row, col = np.divmod(self.pix, self._crop_w)
+        return np.array([int(col.sum()), int(row.sum())], dtype=np.float64) / len(self.pix)
 
     @property
     def tree_px(self) -> cKDTree:
