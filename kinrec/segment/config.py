@@ -88,6 +88,9 @@ class SegmentConfig:
     the table's far edge then comes in as an object too."""
     support_candidates: int = 3
     """Planes tried one after the other for the support (table, wall, floor are the usual three)."""
+    max_tables: int = 3
+    """Supports looked for in one frame (a table and up to two more beside it, e.g. a side table, at other
+    heights; ``further_supports``); 1 = the first support only."""
     support_min_share: float = 0.1
     """A support candidate holds at least 10% of the sampled points: smaller planes are box faces."""
     depth_jump: float = 0.012

@@ -171,8 +171,7 @@ def unproject_segmentation(frame: Frame, projection: Projection, config: Segment
     clock = StageClock()
     grid = organised_frame(frame, projection)
     clock.lap("project")
-    table, grid_groups = region_groups(grid, config, clock)
-    tables = [] if table is None else [table]
+    tables, grid_groups, grid_table_of = region_groups(grid, config, clock)
     labels = np.zeros(len(grid), dtype=np.int64)  # per grid pixel: 0 none, k + 1 for group k
     for k, g in enumerate(grid_groups):
         labels[g] = k + 1
@@ -188,8 +187,9 @@ def unproject_segmentation(frame: Frame, projection: Projection, config: Segment
             near = np.abs(frame.points[idx, 2] - zg) <= config.depth_jump * zg
         point_label[idx[near]] = labels[pix[near]]
     groups = groups_by_label(np.where(point_label > 0, point_label, -1))
+    table_of = [grid_table_of[int(point_label[g[0]]) - 1] for g in groups]
     clock.lap("unproject")
-    objects = make_objects(frame, groups, tables)
+    objects = make_objects(frame, groups, tables, table_of)
     clock.lap("objects")
     ms = clock.done()
     return Segmentation(tables, objects, ms, "auto", path="projected", projection=projection)

@@ -6,8 +6,10 @@ concave boundaries; convex ones hold an object together):
 
 1. Table: RANSAC on a sub-grid of pixels, refitted to its inliers; their convex hull. The largest plane
    that can be a support (its normal tilted towards the image's top, so never a wall facing the camera)
-   wins (``support_plane``).
-2. Foreground: pixels 1-50 cm above the table, inside its hull (the polygonal prism).
+   wins (``support_plane``). Further supports beside it (another table at another height): parallel
+   planes holding as large a share of the points, whose hulls do not overlap (``further_supports``);
+   every pixel is then measured from the table under it.
+2. Foreground: pixels 1-50 cm above a table, inside its hull (the polygonal prism).
 3. Creases: a pixel is a concave crease when its inverse depth lies behind the chord of its neighbours
    ``crease_offset_px`` away (in any of 4 directions) by more than a ``crease_angle`` bend would put it.
    In inverse depth w = 1/z a plane is linear in (u, v), so the three-point second difference is exactly
@@ -40,13 +42,14 @@ from functools import cached_property
 import cv2
 import numpy as np
 from scipy.ndimage import find_objects
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from kinrec.frame import KINECT_FX, Frame
 from kinrec.segment.config import SegmentConfig
 from kinrec.segment.geometry import (
     convex_hull_on_plane,
     dot3,
+    hull_candidates,
     hull_equations,
     make_objects,
     plane_coordinates,
@@ -67,13 +70,14 @@ def in_work_space(points: np.ndarray, config: SegmentConfig) -> np.ndarray:
 
 
 def table_from_grid(frame: Frame, config: SegmentConfig,
-                    work: np.ndarray | None = None) -> tuple[TablePlane, np.ndarray]:
-    """Dominant plane of an organised frame by RANSAC on every ``plane_subsample``-th pixel both ways.
+                    work: np.ndarray | None = None) -> tuple[list[TablePlane], list[np.ndarray]]:
+    """The supports of an organised frame by RANSAC on every ``plane_subsample``-th pixel both ways: the
+    first (``support_plane``) and any further ones (``further_supports``).
 
-    The plane is refitted (least squares) to the sub-grid inliers, which are also the hull's points.
-    work: (N,) bool ``in_work_space`` of the frame's points, if already known. Returns the table
-    (``n_inliers`` counted at full resolution) and the (N,) float32 height of every frame point above it
-    (NaN for non-finite points).
+    Each plane is refitted (least squares) to its sub-grid inliers, which are also its hull's points.
+    work: (N,) bool ``in_work_space`` of the frame's points, if already known. Returns the tables
+    (``n_inliers`` counted at full resolution) and, per table, the (N,) float32 height of every frame
+    point above it (NaN for non-finite points).
     """
     h, w = frame.shape
     step = max(1, int(config.plane_subsample))
@@ -86,13 +90,25 @@ def table_from_grid(frame: Frame, config: SegmentConfig,
         sub = pts[work & np.isfinite(pts).all(axis=1)]
     if len(sub) < 3:
         raise ValueError("no plane in an empty work space")
-    plane, inliers = support_plane(sub, config)
-    height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
-    with np.errstate(invalid="ignore"):
-        on_plane = (np.abs(height) <= config.plane_distance) & work
-    n_inliers = int(np.count_nonzero(on_plane))
-    hull = convex_hull_on_plane(project_to_plane(sub[inliers], plane), plane)
-    return TablePlane(coefficients=plane, hull=hull, n_inliers=n_inliers), height
+    first = support_plane(sub, config)
+    tables, heights = [], []
+    for plane, inliers in [first, *further_supports(sub, *first, config)]:
+        height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
+        with np.errstate(invalid="ignore"):
+            on_plane = (np.abs(height) <= config.plane_distance) & work
+        n_inliers = int(np.count_nonzero(on_plane))
+        hull = convex_hull_on_plane(project_to_plane(sub[inliers], plane), plane)
+        tables.append(TablePlane(coefficients=plane, hull=hull, n_inliers=n_inliers))
+        heights.append(height)
+    return tables, heights
+
+
+def _up_direction(config: SegmentConfig) -> tuple[np.ndarray, float]:
+    """(unit (3,) direction, least cosine) a support's normal must lie within (``support_plane``)."""
+    if config.table_normal is not None:
+        up = np.asarray(config.table_normal, dtype=np.float64)
+        return up / np.linalg.norm(up), math.cos(math.radians(config.table_normal_angle))
+    return np.array([0.0, -1.0, 0.0]), math.sin(math.radians(config.support_min_tilt))
 
 
 def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -106,12 +122,7 @@ def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray
     ``table_normal`` given, a support must lie within ``table_normal_angle`` of it instead. Returns the
     oriented (4,) plane and the (N,) bool inlier mask.
     """
-    if config.table_normal is not None:
-        up = np.asarray(config.table_normal, dtype=np.float64)
-        up /= np.linalg.norm(up)
-        min_cos = math.cos(math.radians(config.table_normal_angle))
-    else:
-        up, min_cos = np.array([0.0, -1.0, 0.0]), math.sin(math.radians(config.support_min_tilt))
+    up, min_cos = _up_direction(config)
     left = np.arange(len(points))
     first = None
     for k in range(max(1, int(config.support_candidates))):
@@ -131,15 +142,89 @@ def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray
     return first
 
 
+def further_supports(points: np.ndarray, first: np.ndarray, first_inliers: np.ndarray,
+                     config: SegmentConfig) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Supports besides the first among (N, 3) points (a second table, a lower or higher shelf board):
+    up to ``max_tables`` - 1 more, each a plane parallel to within the support test (``_up_direction``)
+    that holds at least ``support_min_share`` of the points and whose hull does not overlap the hull of
+    any support found before (both in the first plane's coordinates: an object, or the floor under a
+    table, lies over or under its hull; a second table lies beside it).
+
+    The points outside the first support's hull are binned by their height above it in slabs of
+    ``plane_distance``: a parallel support is a slab (with its neighbours) holding that share, so no
+    RANSAC runs on frames that have none (a wall or an object face spreads over many slabs). The
+    fullest slab's points are then fitted by RANSAC (seeded) and refitted, as the first support.
+    Returns the oriented (4,) planes and their (N,) bool inlier masks, in the order found.
+    """
+    found: list[tuple[np.ndarray, np.ndarray]] = []
+    if config.max_tables < 2 or len(points) < 3:
+        return found
+    need = config.support_min_share * len(points)
+    up, min_cos = _up_direction(config)
+    p = np.asarray(points, dtype=np.float64)
+    height = dot3(p, first[:3]) + first[3]
+    slab = float(config.plane_distance)
+    free = ~first_inliers
+    uv: tuple[np.ndarray, np.ndarray] | None = None  # plane coordinates, once a slab is full enough
+    hulls: list[np.ndarray] = []
+    for k in range(1, int(config.max_tables) * 2):
+        if len(found) + 1 >= config.max_tables:
+            break
+        cand = np.flatnonzero(free)
+        if len(cand) < need:
+            break
+        bins = np.floor(height[cand] / slab).astype(np.int64)
+        counts = np.bincount(bins - bins.min())
+        window = counts + np.r_[0, counts[:-1]] + np.r_[counts[1:], 0]  # a slab and its two neighbours
+        best = int(np.argmax(window))
+        if window[best] < need:
+            break
+        if uv is None:  # the points over or under the first support's hull are not free after all
+            uv = plane_uv(p, first)
+            hulls.append(hull_candidates(np.stack((uv[0][first_inliers], uv[1][first_inliers]), axis=1)))
+            try:
+                first_hull = ConvexHull(hulls[0])
+                free &= ~points_in_hull_2d(uv, first_hull.points[first_hull.vertices], first_hull.equations)
+            except (QhullError, ValueError):
+                pass  # a degenerate first support: every other point stays free
+            continue
+        centre = (best + bins.min() + 0.5) * slab
+        in_slab = cand[np.abs(height[cand] - centre) <= 1.5 * slab]
+        plane, _ = ransac_plane(p[in_slab], config.plane_distance, config.plane_iterations, config.seed + k,
+                                probability=config.plane_probability)
+        inliers = free & (np.abs(dot3(p, plane[:3]) + plane[3]) <= config.plane_distance)
+        free[in_slab] = False  # tried: the next round looks at other slabs
+        if plane[:3] @ up < min_cos or inliers.sum() < need:
+            continue
+        hull = hull_candidates(np.stack((uv[0][inliers], uv[1][inliers]), axis=1))
+        if any(_hulls_overlap(hull, other) for other in hulls):
+            continue
+        found.append((plane, inliers))
+        hulls.append(hull)
+        free &= ~inliers
+    return found
+
+
+def _hulls_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Do the convex hulls of two (N, 2) point sets overlap by more than 1 cm^2 (OpenCV's convex
+    polygon intersection)?"""
+    ha = cv2.convexHull(a.astype(np.float32).reshape(-1, 1, 2))
+    hb = cv2.convexHull(b.astype(np.float32).reshape(-1, 1, 2))
+    area, _ = cv2.intersectConvexConvex(ha, hb)
+    return area > 1e-4
+
+
 def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config: SegmentConfig,
-                    work: np.ndarray | None = None) -> np.ndarray:
+                    work: np.ndarray | None = None, low: float | None = None) -> np.ndarray:
     """(H, W) bool: work-space pixels inside the table's prism (height_min..height_max over the hull).
 
-    height: (N,) float32 heights above the table; work: (N,) bool work-space mask, if already known."""
+    height: (N,) float32 heights above the table; work: (N,) bool work-space mask, if already known;
+    low: the prism's floor instead of ``height_min``."""
     if work is None:
         work = in_work_space(frame.points, config)
+    floor = config.height_min if low is None else low
     with np.errstate(invalid="ignore"):
-        cand = np.flatnonzero((height >= config.height_min) & (height <= config.height_max) & work)
+        cand = np.flatnonzero((height >= floor) & (height <= config.height_max) & work)
     if len(table.hull) >= 3 and len(cand):
         hull_uv = plane_coordinates(table.hull, table.coefficients)
         eq = hull_equations(hull_uv)
@@ -150,6 +235,26 @@ def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config:
     mask = np.zeros(len(frame.points), dtype=bool)
     mask[cand] = True
     return mask.reshape(frame.shape)
+
+
+def heights_over_tables(frame: Frame, tables: list[TablePlane], heights: list[np.ndarray],
+                        config: SegmentConfig, work: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Each point's height above the table under it: (N,) float32 heights above the first table, except
+    over a further table's hull (from just below its top, -``plane_distance``, to ``height_max``), where
+    they are above that one; and the (N,) int8 table index of every point (None with one table).
+    Where two tables' prisms meet, the first found keeps the point."""
+    if len(tables) == 1:
+        return heights[0], None
+    height = heights[0].copy()
+    table_of = np.zeros(len(height), dtype=np.int8)
+    claimed = foreground_mask(frame, heights[0], tables[0], config, work, -config.plane_distance).ravel()
+    for t in range(1, len(tables)):
+        over = foreground_mask(frame, heights[t], tables[t], config, work, -config.plane_distance).ravel()
+        over &= ~claimed
+        height[over] = heights[t][over]
+        table_of[over] = t
+        claimed |= over
+    return height, table_of
 
 
 def smoothed_inverse_depth(z: np.ndarray, valid: np.ndarray, size: int) -> np.ndarray:
@@ -674,30 +779,35 @@ def _members(flat: np.ndarray, wanted: np.ndarray, count: int) -> list[np.ndarra
 def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one organised frame with kinrec's region growing ("auto")."""
     clock = StageClock()
-    table, groups = region_groups(frame, config, clock)
-    objects = make_objects(frame, groups, [table]) if table is not None else []
+    tables, groups, table_of = region_groups(frame, config, clock)
+    objects = make_objects(frame, groups, tables, table_of) if tables else []
     clock.lap("objects")
-    return Segmentation([] if table is None else [table], objects, clock.done(), "auto")
+    return Segmentation(tables, objects, clock.done(), "auto")
 
 
 def region_groups(frame: Frame, config: SegmentConfig,
-                  clock: StageClock) -> tuple[TablePlane | None, list[np.ndarray]]:
-    """The table of an organised frame (None when there is no plane) and its objects as (K,) int64 flat
-    pixel-index groups, in no particular order (``make_objects`` ranks them); ``clock`` gets the stages."""
+                  clock: StageClock) -> tuple[list[TablePlane], list[np.ndarray], list[int]]:
+    """The tables of an organised frame (none when there is no plane), its objects as (K,) int64 flat
+    pixel-index groups, in no particular order (``make_objects`` ranks them), and the table index of each
+    group; ``clock`` gets the stages."""
     if frame.shape is None:
         raise ValueError("the region-growing segmenter needs an organised frame")
     h, w = frame.shape
     work = in_work_space(frame.points, config)
     try:
-        table, height = table_from_grid(frame, config, work)
+        tables, heights = table_from_grid(frame, config, work)
     except ValueError:
-        return None, []
+        return [], [], []
     clock.lap("plane")
+    height, table_px = heights_over_tables(frame, tables, heights, config, work)
+    table = tables[0]  # the plane coordinates the re-joining rules compare footprints in
     fg_full = foreground_mask(frame, height, table, config, work)
+    for extra in tables[1:]:
+        fg_full |= foreground_mask(frame, height, extra, config, work)
     rows, cols = np.flatnonzero(fg_full.any(axis=1)), np.flatnonzero(fg_full.any(axis=0))
     clock.lap("prism")
     if len(rows) == 0:
-        return table, []
+        return tables, [], []
     m = int(config.crease_offset_px) + int(config.depth_smoothing_px)
     r0, r1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, h)
     c0, c1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, w)
@@ -749,6 +859,8 @@ def region_groups(frame: Frame, config: SegmentConfig,
     obj_area = np.bincount(jf, weights=np.where(base.ravel(), 0.0, pixel_area), minlength=n_lab)
     keep = [lab for lab in range(1, n_lab) if obj_area[lab] >= config.object_min_area]
     groups = [to_frame[pix] for pix in _members(jf, np.array(keep, dtype=np.int64), n_lab)]
+    # Each object stands on the table under most of its pixels.
+    table_of = [0 if table_px is None else int(np.bincount(table_px[g]).argmax()) for g in groups]
     clock.lap("fill")
-    return table, groups
+    return tables, groups, table_of
 

@@ -20,12 +20,17 @@ def _camera_axes() -> np.ndarray:
     return np.stack([right, down, fwd])
 
 
+Table = tuple[tuple[float, float], tuple[float, float], float]  # (x0, y0), (x1, y1) of a top at height z
+
+
 def render(boxes: list[tuple[tuple[float, float, float], tuple[float, float, float]]],
            table_half: float = 0.5, width: int = 320, height: int = 240,
-           colors: list[tuple[int, int, int]] | None = None) -> tuple[Frame, np.ndarray]:
+           colors: list[tuple[int, int, int]] | None = None,
+           tables: list[Table] | None = None) -> tuple[Frame, np.ndarray]:
     """Ray-cast boxes (each (min xyz, max xyz), world metres) on a square table of half-size
-    ``table_half``. Returns the organised frame (camera frame, NaN where nothing is hit) and the
-    (H*W,) int label of the first hit: 0 none, 1 table, 2 + k box k."""
+    ``table_half`` (or on the rectangular table tops ``tables``). Returns the organised frame (camera
+    frame, NaN where nothing is hit) and the (H*W,) int label of the first hit: 0 none, 1 table,
+    2 + k box k."""
     intr = Intrinsics().scaled(width, height)
     axes = _camera_axes()
     u, v = np.meshgrid(np.arange(width), np.arange(height))
@@ -34,12 +39,16 @@ def render(boxes: list[tuple[tuple[float, float, float], tuple[float, float, flo
     rays = rays_cam @ axes  # world directions
     best = np.full(len(rays), np.inf)
     label = np.zeros(len(rays), dtype=np.int64)
+    if tables is None:
+        tables = [((-table_half, -table_half), (table_half, table_half), 0.0)]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_table = -CAM_POS[2] / rays[:, 2]
-        hit = CAM_POS + t_table[:, None] * rays
-        on = (t_table > 0) & (np.abs(hit[:, 0]) <= table_half) & (np.abs(hit[:, 1]) <= table_half)
-        best[on] = t_table[on]
-        label[on] = 1
+        for (x0, y0), (x1, y1), top in tables:
+            t_table = (top - CAM_POS[2]) / rays[:, 2]
+            hit = CAM_POS + t_table[:, None] * rays
+            on = ((t_table > 0) & (t_table < best) & (hit[:, 0] >= x0) & (hit[:, 0] <= x1) & (hit[:, 1] >= y0)
+                  & (hit[:, 1] <= y1))
+            best[on] = t_table[on]
+            label[on] = 1
         for k, (lo, hi) in enumerate(boxes):
             lo, hi = np.asarray(lo, float), np.asarray(hi, float)
             t1 = (lo - CAM_POS) / rays

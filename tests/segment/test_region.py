@@ -279,6 +279,7 @@ def test_a_wall_is_never_the_table():
     assert np.count_nonzero(label == 3) > 2 * np.count_nonzero(label == 1)
     seg = segment(frame, "auto")
     assert seg.tables[0].normal @ np.array([0.0, -1.0, 0.0]) > 0.99  # the table top, facing up
+    assert len(seg.tables) == 1  # nor a further support
     assert len(seg.objects) == 1
     assert _iou_matches(seg, np.where(label == 2, 1, 0), 1) == 1
 
@@ -405,3 +406,24 @@ def test_the_pair_prefilter_of_rejoin_leaves_out_no_join(load_scene, monkeypatch
     monkeypatch.setattr(region, "_candidate_pairs", every_pair)
     for cfg, labels in zip(configs, fast):
         np.testing.assert_array_equal(segment(frame, "auto", cfg).label_image(frame.shape), labels)
+
+
+def test_two_tables_at_different_heights_each_hold_their_box():
+    """A low table and a 20 cm higher one beside it, a box on each: two tables, both boxes found, each
+    on its own table (its base on that table's plane)."""
+    tables = [((-0.55, -0.35), (-0.03, 0.35), 0.0), ((0.03, -0.35), (0.55, 0.35), 0.2)]
+    boxes = [((-0.35, -0.05, 0.0), (-0.22, 0.06, 0.12)), ((0.2, -0.05, 0.2), (0.32, 0.05, 0.28))]
+    frame, label = render(boxes, width=640, height=480, tables=tables)
+    seg = segment(frame, "auto")
+    assert len(seg.tables) == 2
+    assert len(seg.objects) == 2
+    assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+    pred = seg.point_labels(len(label))
+    assert not ((pred > 0) & (label == 1)).any()  # no table point in an object
+    for obj in seg.objects:
+        plane = seg.tables[obj.table].coefficients
+        base = obj.points[:, :3].astype(np.float64) @ plane[:3] + plane[3]
+        assert base.min() == pytest.approx(0.0, abs=0.01)  # the box stands on the table it is assigned to
+    assert {obj.table for obj in seg.objects} == {0, 1}
+    # With one support only (max_tables 1) the box on the other table is lost.
+    assert len(segment(frame, "auto", SegmentConfig(max_tables=1)).objects) == 1
