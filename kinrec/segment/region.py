@@ -8,7 +8,9 @@ concave boundaries; convex ones hold an object together):
    that can be a support (its normal tilted towards the image's top, so never a wall facing the camera)
    wins (``support_plane``). Further supports beside it (another table at another height): parallel
    planes holding as large a share of the points, whose hulls do not overlap (``further_supports``);
-   every pixel is then measured from the table under it.
+   every pixel is then measured from the table under it. A table that is not flat (a warped top, a
+   sensor's depth distortion lifting the far end out of the plane's band) is followed by a quadric
+   height field refitted to its points (``table_warp``), and heights are measured from that.
 2. Foreground: pixels 1-50 cm above a table, inside its hull (the polygonal prism).
 3. Creases: a pixel is a concave crease when its inverse depth lies behind the chord of its neighbours
    ``crease_offset_px`` away (in any of 4 directions) by more than a ``crease_angle`` bend would put it.
@@ -94,6 +96,9 @@ def table_from_grid(frame: Frame, config: SegmentConfig,
     tables, heights = [], []
     for plane, inliers in [first, *further_supports(sub, *first, config)]:
         height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
+        warp = table_warp(sub, plane, inliers, config)
+        if warp is not None:
+            height = _unwarped_height(pts, height, plane, warp, work)
         with np.errstate(invalid="ignore"):
             on_plane = (np.abs(height) <= config.plane_distance) & work
         n_inliers = int(np.count_nonzero(on_plane))
@@ -101,6 +106,66 @@ def table_from_grid(frame: Frame, config: SegmentConfig,
         tables.append(TablePlane(coefficients=plane, hull=hull, n_inliers=n_inliers))
         heights.append(height)
     return tables, heights
+
+
+def _quadric_terms(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(N, 6) float64 [1, u, v, u^2, u v, v^2] of (N,) plane coordinates (metres, centred by the caller)."""
+    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
+
+
+def table_warp(points: np.ndarray, plane: np.ndarray, inliers: np.ndarray,
+               config: SegmentConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    """The table's surface as a quadric over its plane, where it is not flat: a warped top, or a depth
+    distortion growing with distance (both smooth, so a second-order height field over the plane's
+    (u, v) holds them), or None when the table is flat to within ``table_warp_min``.
+
+    points: (N, 3) the sampled points the plane was found in; inliers: (N,) bool its inliers. The
+    height offset h = q(u, v) is fitted (least squares) to the inliers, then again to the points within
+    ``plane_distance`` of the fitted surface, ``table_warp_rounds`` times, so that a top rising out of
+    the plane's band is followed as far as it stays smooth. Returns ((6,) coefficients of
+    ``_quadric_terms`` of (u, v) minus the (2,) centre, the centre), for ``_unwarped_height``.
+    """
+    if config.table_warp_rounds <= 0 or inliers.sum() < 50:
+        return None
+    p = np.asarray(points, dtype=np.float64)
+    height = dot3(p, plane[:3]) + plane[3]
+    u, v = plane_uv(p, plane)
+    centre = np.array([u[inliers].mean(), v[inliers].mean()])
+    terms = _quadric_terms(u - centre[0], v - centre[1])
+    band = inliers
+    coef = np.zeros(6)
+    for _ in range(int(config.table_warp_rounds)):
+        a = terms[band]
+        try:  # least squares by the normal equations (6 x 6; the centred terms are well conditioned)
+            coef = np.linalg.solve(a.T @ a, a.T @ height[band])
+        except np.linalg.LinAlgError:
+            return None
+        with np.errstate(invalid="ignore"):
+            grown = np.abs(height - terms @ coef) <= config.plane_distance
+        if grown.sum() < 50 or np.array_equal(grown, band):
+            break
+        band = grown
+    offset = terms[band] @ coef
+    if np.abs(offset).max() <= config.table_warp_min:
+        return None
+    return coef, centre
+
+
+def _unwarped_height(points: np.ndarray, height: np.ndarray, plane: np.ndarray,
+                     warp: tuple[np.ndarray, np.ndarray], work: np.ndarray) -> np.ndarray:
+    """(N,) float32 heights of the frame's points above the warped table surface (``table_warp``) instead
+    of its plane, for the work-space points (the others keep their plane heights)."""
+    coef, centre = warp
+    with np.errstate(invalid="ignore"):
+        idx = np.flatnonzero(work & (np.abs(height) <= 1.0))  # NaN fails: no depth keeps NaN
+    u, v = plane_uv(np.take(points, idx, axis=0), plane)
+    u -= centre[0]
+    v -= centre[1]
+    c0, c1, c2, c3, c4, c5 = (float(c) for c in coef)
+    offset = c0 + u * (c1 + c3 * u + c4 * v) + v * (c2 + c5 * v)  # the quadric, without its (N, 6) terms
+    out = height.copy()
+    out[idx] = (height[idx] - offset).astype(np.float32)
+    return out
 
 
 def _up_direction(config: SegmentConfig) -> tuple[np.ndarray, float]:

@@ -95,15 +95,21 @@ def kinect_noise(frame: Frame, seed: int = 0) -> Frame:
                  intrinsics=frame.intrinsics)
 
 
-def warp_table(frame: Frame, label: np.ndarray, rise: float) -> Frame:
-    """The frame with its table top bent up towards the far edge (world y = +0.5 m) by ``rise`` metres
-    there, quadratically (a warped top, or a sensor's depth distortion growing with distance): each table
-    pixel's ray now meets the bent surface."""
+def table_lift(y: np.ndarray | float, rise: float, bend: float = -0.5) -> np.ndarray:
+    """Height (m) of a table top bent up from world y = ``bend`` to the far edge (y = +0.5 m), where it is
+    ``rise`` higher, quadratically (flat before the bend)."""
+    return rise * np.clip((np.asarray(y, dtype=float) - bend) / (0.5 - bend), 0, 1) ** 2
+
+
+def warp_table(frame: Frame, label: np.ndarray, rise: float, bend: float = -0.5) -> Frame:
+    """The frame with its table top bent up towards the far edge by ``rise`` metres there (``table_lift``:
+    a warped top, or a sensor's depth distortion growing with distance): each table pixel's ray now
+    meets the bent surface."""
     axes = _camera_axes()
     p = frame.points.astype(np.float64).copy()
     table = label == 1
     world = p[table] @ axes + CAM_POS
-    lift = rise * np.clip((world[:, 1] + 0.5) / 1.0, 0, 1) ** 2
+    lift = table_lift(world[:, 1], rise, bend)
     rays = world - CAM_POS
     t = (lift - CAM_POS[2]) / rays[:, 2]  # along each ray to the lifted height
     p[table] = (t[:, None] * rays) @ axes.T

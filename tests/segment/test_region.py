@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from segment_scoring import gt_ids, match_objects
-from segment_synthetic import kinect_noise, render, render_level_camera, warp_table
+from segment_synthetic import kinect_noise, render, render_level_camera, table_lift, warp_table
 
 from kinrec.segment import SegmentConfig, segment
 from kinrec.segment.region import (
@@ -260,6 +260,48 @@ def test_warped_table_joins_no_objects():
     assert len(seg.objects) == 2
     assert not ((pred > 0) & (label == 1)).any()  # no table point in any object
     assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+
+
+def test_a_table_bent_up_far_away_stays_table():
+    """The far half of the table rises 2 cm (a warped top; Kinect noise on every pixel), the two boxes
+    standing there rise with it: the table's quadric refit (``table_warp``) keeps all of it table, so
+    there are two objects with no table pixel in either. With the plane only, the risen strip of table
+    comes out as an object of its own (the issue's 80 x 32 cm "object")."""
+    rise, bend = 0.02, 0.0
+    lift = float(table_lift(0.3, rise, bend))
+    boxes = [((-0.25, 0.25, lift), (-0.05, 0.35, lift + 0.06)), ((0.05, 0.25, lift), (0.25, 0.35, lift + 0.06))]
+    frame, label = render(boxes, width=640, height=480)
+    frame = kinect_noise(warp_table(frame, label, rise, bend))
+    seg = segment(frame, "auto")
+    pred = seg.point_labels(len(label))
+    assert len(seg.objects) == 2
+    assert not ((pred > 0) & (label == 1)).any()
+    assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+    flat = segment(frame, "auto", SegmentConfig(table_warp_rounds=0)).point_labels(len(label))
+    assert np.count_nonzero((flat > 0) & (label == 1)) > 1000
+
+
+def test_table_warp_recovers_a_bent_top_and_leaves_a_flat_one():
+    """A top bent up 3 cm towards its far edge (1 mm noise) is brought back to within the noise by the
+    quadric, which its plane alone leaves 1 cm and more off; a flat top keeps its plane (None)."""
+    from kinrec.segment.geometry import fit_plane
+    from kinrec.segment.region import _unwarped_height, table_warp
+
+    rng = np.random.default_rng(3)
+    u, v = rng.uniform(-0.5, 0.5, 4000), rng.uniform(-0.4, 0.4, 4000)
+    for rise in (0.0, 0.03):
+        lift = rise * ((v + 0.4) / 0.8) ** 2
+        # A level camera 0.7 m above the table: camera y grows downwards, so a lifted point has less y.
+        points = np.stack([u, 0.7 - lift + rng.normal(0, 0.001, len(u)), 0.9 + v], axis=1)
+        plane = fit_plane(points[lift < 0.005])
+        inliers = np.abs(points @ plane[:3] + plane[3]) <= 0.01
+        warp = table_warp(points, plane, inliers, SegmentConfig())
+        assert (warp is not None) == (rise > 0)
+        if warp is not None:
+            height = (points @ plane[:3] + plane[3]).astype(np.float32)
+            assert np.abs(height).max() > 0.01
+            flat = _unwarped_height(points.astype(np.float32), height, plane, warp, np.ones(len(u), bool))
+            assert np.abs(flat).max() < 0.005  # every point back on the table, within the noise
 
 
 def test_repeated_runs_give_the_same_points(load_scene):
