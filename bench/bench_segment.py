@@ -151,6 +151,7 @@ def main() -> None:
               "bands 0-0.13. It changes no split on learn and one on dev (test46; dev F1 unchanged, the "
               "dev labels' digest changed from `637998bd2758ca27`)."]
     lines += dev_section(frames, labels, gt)
+    lines += new_parameters_section(frames, labels, gt)
     lines += speed_section()
     markdown = "\n".join(lines)
     print(markdown)
@@ -299,6 +300,100 @@ def dev_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[
         held += c
         lines.append(f"| {g} | {show(k)} | {c.f1:.3f} | {pooled(default, by_group[g]).f1:.3f} |")
     lines.append(f"| all (pooled) | | {held.f1:.3f} | {pooled(default, list(all_frames)).f1:.3f} |")
+    return lines
+
+
+# The colour split's k-means (SegmentConfig.colour_split_sample, colour_split_attempts): the previous
+# setting first, the default (chosen on learn, ties broken on time and the synthetic row) among them.
+KMEANS = [(2000, 2), (1000, 1), (500, 2), (500, 1), (250, 1)]
+# The table model (SegmentConfig.table_warp_rounds, table_warp_min) and the number of supports.
+TABLE_MODELS = {"plane only (table_warp_rounds 0)": {"table_warp_rounds": 0},
+                "quadric, 1 round, applied from 3 mm": {"table_warp_rounds": 1, "table_warp_min": 0.003},
+                "quadric, 3 rounds, applied from 3 mm": {"table_warp_rounds": 3, "table_warp_min": 0.003},
+                "quadric, 3 rounds, applied from 5 mm (default)": {},
+                "one support only (max_tables 1)": {"max_tables": 1}}
+
+
+def new_parameters_section(learn_frames: dict, learn_labels: dict, learn_gt: dict) -> list[str]:
+    """Learn and dev F1 of the settings added for issue 10's speed and table work: the k-means of the
+    colour split (with the synthetic row and the grow stage's CPU time) and the table model."""
+    gt = json.loads((DATA / "mosd" / "groundtruth_dev.json").read_text())["scenes"]
+    dev = _mosd_frames("dev", DEV_SCENES)()
+    dev_labels = {s: read_pcd(DATA / "mosd" / "dev" / f"{s}.pcd").labels for s in DEV_SCENES}
+
+    def run(change: dict) -> tuple[Counts, Counts, float, int]:
+        """(learn counts, dev counts, median CPU ms of the grow stage on dev, tables warped)."""
+        import kinrec.segment.region as region
+
+        cfg = dataclasses.replace(SegmentConfig(), **change)
+        warped = [0]
+        table_warp = region.table_warp
+
+        def counting(*args):
+            out = table_warp(*args)
+            warped[0] += out is not None
+            return out
+
+        region.table_warp = counting
+        clock = timing.CLOCK
+        timing.CLOCK = time.process_time
+        try:
+            lv, dv, grow = Counts(), Counts(), []
+            for i, f in learn_frames.items():
+                lv += score_scene(segment(f, "auto", cfg).point_labels(len(f)), learn_labels[i],
+                                  [o["mask_labels"] for o in learn_gt[f"learn{i}"]["objects"]])
+            for s, f in dev.items():
+                runs = [segment(f, "auto", cfg) for _ in range(REPEATS)]  # the grow stage's least CPU time
+                seg = runs[-1]
+                grow.append(min(r.ms.get("grow", 0.0) for r in runs))
+                dv += score_scene(seg.point_labels(len(f)), dev_labels[s], [o["mask_labels"] for o in gt[s]["objects"]])
+        finally:
+            region.table_warp = table_warp
+            timing.CLOCK = clock
+        return lv, dv, float(np.median(grow)), warped[0]
+
+    from _synthetic_segment import synthetic_segmentation
+
+    lines = ["", "## Issue 10: the colour split's k-means and the table model (mOSD learn and dev)", "",
+             "The colour split's 2-means ran on every k-th pixel of a piece, 2000-4000 of them, best of 2 "
+             "runs; it was most of the `grow` stage on dev. Learn F1 / dev F1 / dev under-segmented / "
+             "synthetic F1 (the rendered scenes of the dev table) / median over dev of the least CPU ms "
+             f"of the `grow` stage in {REPEATS} runs, per sample size and runs:", ""]
+    defaults = SegmentConfig()
+    for n, att in KMEANS:
+        change = {"colour_split_sample": n, "colour_split_attempts": att}
+        lv, dv, grow, _ = run(change)
+        syn = synthetic_segmentation(config=dataclasses.replace(SegmentConfig(), **change)).counts
+        mark = " (default)" if (n, att) == (defaults.colour_split_sample, defaults.colour_split_attempts) else ""
+        mark = " (before)" if (n, att) == KMEANS[0] else mark
+        lines.append(f"- {n} pixels, {att} run(s){mark}: {lv.f1:.3f} / {dv.f1:.3f} / {dv.under} / {syn.f1:.3f} "
+                     f"/ {grow:.1f} ms")
+        print(f"k-means {n}x{att}: learn {lv.f1:.3f} dev {dv.f1:.3f}", flush=True)
+    lines += ["", "Learn F1 is the same for every setting, so learn alone does not choose; 500 pixels and 2 runs "
+              "was taken as the cheapest that leaves the synthetic row where it was (one run costs it 0.004 "
+              "to 0.008). Dev was measured for every setting at the same time and does not separate them "
+              "either (0.956-0.960). The labels change with the sample (learn's digest was `eee43f7bf8028003`, dev's "
+              "`150a176a09f3a031` before), the scores do not.", "",
+              "The table model: a table that is not flat (a warped top, a depth distortion lifting the far "
+              "end) is followed by a quadric height field refitted to the points within `plane_distance` "
+              "of the last fit (`table_warp`), used when it leaves the plane by more than `table_warp_min`. "
+              "Learn F1 / dev F1 / dev under-segmented / tables (of 56) where the quadric was used:", ""]
+    for label, change in TABLE_MODELS.items():
+        lv, dv, _, warped = run(change)
+        lines.append(f"- {label}: {lv.f1:.3f} / {dv.f1:.3f} / {dv.under} / {warped}")
+        print(f"table model {label}: learn {lv.f1:.3f} dev {dv.f1:.3f}", flush=True)
+    lines += ["", "mOSD's tables leave their plane by at most 4.3 mm (the quadric's largest offset over the "
+              "table's points), so from 5 mm the plane is kept on every mOSD scene (labels point for point "
+              "as before) and a flat table costs little more (the fit runs on the sampled points only: 0.2-1 ms on the loaded machine); the "
+              "quadric was set by the synthetic test `test_a_table_bent_up_far_away_stays_table` (the far half "
+              "of a table bent up 2 cm, Kinect noise: with the plane only the risen strip is a third object of "
+              "3349 table pixels, with the quadric there are 2 objects and no table pixel in them). A "
+              "distance-dependent floor instead (objects from max(height_min, c z^2) up) was measured on the "
+              "same scene: c = 0.006 (the Kinect model's half disparity step + 3 sigma) leaves 3148 table "
+              "pixels in objects, c = 0.01 passes but costs dev F1 (0.942, 4 under-segmented; learn 0.987), "
+              "so it is not kept. Several tables (`further_supports`, `max_tables`): mOSD has one table per "
+              "scene and no second support is found in any (the same labels with `max_tables` 1); the test "
+              "`test_two_tables_at_different_heights_each_hold_their_box` shows two."]
     return lines
 
 
