@@ -384,7 +384,8 @@ def new_parameters_section(learn_frames: dict, learn_labels: dict, learn_gt: dic
         print(f"table model {label}: learn {lv.f1:.3f} dev {dv.f1:.3f}", flush=True)
     lines += ["", "mOSD's tables leave their plane by at most 4.3 mm (the quadric's largest offset over the "
               "table's points), so from 5 mm the plane is kept on every mOSD scene (labels point for point "
-              "as before) and a flat table costs little more (the fit runs on the sampled points only: 0.2-1 ms on the loaded machine); the "
+              "as before) and a flat table costs little more (the fit runs on the sampled points only: "
+              "0.2-1 ms on the loaded machine); the "
               "quadric was set by the synthetic test `test_a_table_bent_up_far_away_stays_table` (the far half "
               "of a table bent up 2 cm, Kinect noise: with the plane only the risen strip is a third object of "
               "3349 table pixels, with the quadric there are 2 objects and no table pixel in them). A "
