@@ -368,7 +368,7 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
     """Connected components of the 4-neighbour pixel graph with depth-continuity edges.
 
     nodes: (H, W) bool pixels to label; z: (H, W) float32 depth. Two neighbours are joined when
-    |z1 - z2| <= jump * z1. Returns (count, (H, W) int64 labels, -1 off the nodes), the components
+    |z1 - z2| <= jump * z1. Returns (count, (H, W) int32 labels, -1 off the nodes), the components
     numbered in raster order of their first pixel.
 
     The graph is drawn on a (2H - 1, 2W - 1) image: pixel (v, u) at (2v, 2u), the edge to its right
@@ -382,7 +382,7 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
         big[::2, 1::2] = nodes[:, :-1] & nodes[:, 1:] & (np.abs(z[:, :-1] - z[:, 1:]) <= jump * z[:, :-1])
         big[1::2, ::2] = nodes[:-1] & nodes[1:] & (np.abs(z[:-1] - z[1:]) <= jump * z[:-1])
     n, lab = cv2.connectedComponents(big, connectivity=4, ltype=cv2.CV_32S)
-    return n - 1, lab[::2, ::2].astype(np.int64) - 1
+    return n - 1, lab[::2, ::2] - 1
 
 
 class _Piece:
@@ -509,7 +509,7 @@ def outline_share(mask: np.ndarray, region: np.ndarray) -> float:
 def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_area: np.ndarray,
                     config: SegmentConfig) -> tuple[int, np.ndarray]:
     """Split pieces that are two differently coloured surfaces meeting without a depth cue (two boxes of
-    one height side by side): (count, (H, W) int64 labels), the new pieces numbered from ``count`` on.
+    one height side by side): (count, (H, W) int32 labels), the new pieces numbered from ``count`` on.
 
     Per piece of at least twice ``object_min_area``: 2-means of its CIELAB colours (OpenCV, seeded, on
     every k-th pixel, ``colour_split_sample`` to twice as many, ``colour_split_attempts`` runs);
@@ -903,7 +903,7 @@ def region_groups(frame: Frame, config: SegmentConfig,
     for lab, pix in zip(piece_labels, _members(labels.ravel(), piece_labels, count)):
         pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
     # Piece index per label (-1 for debris and unlabelled pixels), then per pixel.
-    piece_of = np.full(count + 1, -1, dtype=np.int64)
+    piece_of = np.full(count + 1, -1, dtype=np.int32)
     piece_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.arange(len(pieces))
     owner = piece_of[lab1]
     roots = rejoin(pieces, z, fg, owner, config) if len(pieces) > 1 else np.zeros(len(pieces), dtype=np.int64)
