@@ -392,9 +392,13 @@ def new_parameters_section(learn_frames: dict, learn_labels: dict, learn_gt: dic
               "distance-dependent floor instead (objects from max(height_min, c z^2) up) was measured on the "
               "same scene: c = 0.006 (the Kinect model's half disparity step + 3 sigma) leaves 3148 table "
               "pixels in objects, c = 0.01 passes but costs dev F1 (0.942, 4 under-segmented; learn 0.987), "
-              "so it is not kept. Several tables (`further_supports`, `max_tables`): mOSD has one table per "
-              "scene and no second support is found in any (the same labels with `max_tables` 1); the test "
-              "`test_two_tables_at_different_heights_each_hold_their_box` shows two."]
+              "so it is not kept. Several tables (`further_supports`, `max_tables`: parallel planes 10-40 cm "
+              "above or below the first, one patch of at least `support_min_share` of the sampled points, "
+              "hulls not overlapping): mOSD has one table per scene and no second support is found in any "
+              "(the same labels with `max_tables` 1; without the 10 cm `support_min_step`, a catalogue past "
+              "the table's visible edge in test60, 6 cm up, was taken as a second table, F1 unchanged); the "
+              "tests `test_two_tables_at_different_heights_each_hold_their_box` and "
+              "`test_further_supports_finds_a_table_beside_but_not_a_floor_under_or_a_wall` show the rest."]
     return lines
 
 

@@ -101,6 +101,13 @@ class SegmentConfig:
     max_tables: int = 3
     """Supports looked for in one frame (a table and up to two more beside it, e.g. a side table, at other
     heights; ``further_supports``); 1 = the first support only."""
+    support_max_step: float = 0.4
+    """A further support (``max_tables``) lies within 40 cm above or below the first (a side table, a
+    counter, a shelf board); the floor, ~70 cm under a table, is not one (its chairs and bags are not
+    objects)."""
+    support_min_step: float = 0.1
+    """... and at least 10 cm from it: the top of a large flat object (a catalogue or a box lying past the
+    table's visible edge, mOSD dev test60: 6 cm) is not a table."""
     support_min_share: float = 0.1
     """A support candidate holds at least 10% of the sampled points: smaller planes are box faces."""
     depth_jump: float = 0.012

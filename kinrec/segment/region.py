@@ -51,6 +51,7 @@ from kinrec.segment.config import SegmentConfig
 from kinrec.segment.geometry import (
     convex_hull_on_plane,
     dot3,
+    euclidean_clusters,
     hull_candidates,
     hull_equations,
     make_objects,
@@ -210,10 +211,12 @@ def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray
 def further_supports(points: np.ndarray, first: np.ndarray, first_inliers: np.ndarray,
                      config: SegmentConfig) -> list[tuple[np.ndarray, np.ndarray]]:
     """Supports besides the first among (N, 3) points (a second table, a lower or higher shelf board):
-    up to ``max_tables`` - 1 more, each a plane parallel to within the support test (``_up_direction``)
-    that holds at least ``support_min_share`` of the points and whose hull does not overlap the hull of
-    any support found before (both in the first plane's coordinates: an object, or the floor under a
-    table, lies over or under its hull; a second table lies beside it).
+    up to ``max_tables`` - 1 more, each a plane parallel to within the support test (``_up_direction``),
+    from ``support_min_step`` to ``support_max_step`` above or below the first (not a large flat
+    object's top, not the floor), that holds at least
+    ``support_min_share`` of the points in one patch and whose hull does not overlap the hull of any
+    support found before (both in the first plane's coordinates: an object lies over a table's hull; a
+    second table lies beside it).
 
     The points outside the first support's hull are binned by their height above it in slabs of
     ``plane_distance``: a parallel support is a slab (with its neighbours) holding that share, so no
@@ -229,14 +232,16 @@ def further_supports(points: np.ndarray, first: np.ndarray, first_inliers: np.nd
     p = np.asarray(points, dtype=np.float64)
     height = dot3(p, first[:3]) + first[3]
     slab = float(config.plane_distance)
-    free = ~first_inliers
+    with np.errstate(invalid="ignore"):
+        step = np.abs(height)
+        free = ~first_inliers & (step <= config.support_max_step) & (step >= config.support_min_step)
     uv: tuple[np.ndarray, np.ndarray] | None = None  # plane coordinates, once a slab is full enough
     hulls: list[np.ndarray] = []
     for k in range(1, int(config.max_tables) * 2):
         if len(found) + 1 >= config.max_tables:
             break
         cand = np.flatnonzero(free)
-        if len(cand) < need:
+        if len(cand) == 0 or len(cand) < need:
             break
         bins = np.floor(height[cand] / slab).astype(np.int64)
         counts = np.bincount(bins - bins.min())
@@ -246,7 +251,8 @@ def further_supports(points: np.ndarray, first: np.ndarray, first_inliers: np.nd
             break
         if uv is None:  # the points over or under the first support's hull are not free after all
             uv = plane_uv(p, first)
-            hulls.append(hull_candidates(np.stack((uv[0][first_inliers], uv[1][first_inliers]), axis=1)))
+            keep = _largest_patch(uv, np.flatnonzero(first_inliers), config)
+            hulls.append(hull_candidates(np.stack((uv[0][keep], uv[1][keep]), axis=1)))
             try:
                 first_hull = ConvexHull(hulls[0])
                 free &= ~points_in_hull_2d(uv, first_hull.points[first_hull.vertices], first_hull.equations)
@@ -261,13 +267,26 @@ def further_supports(points: np.ndarray, first: np.ndarray, first_inliers: np.nd
         free[in_slab] = False  # tried: the next round looks at other slabs
         if plane[:3] @ up < min_cos or inliers.sum() < need:
             continue
-        hull = hull_candidates(np.stack((uv[0][inliers], uv[1][inliers]), axis=1))
+        keep = _largest_patch(uv, np.flatnonzero(inliers), config)
+        inliers = np.zeros(len(p), dtype=bool)
+        inliers[keep] = True
+        if inliers.sum() < need:
+            continue
+        hull = hull_candidates(np.stack((uv[0][keep], uv[1][keep]), axis=1))
         if any(_hulls_overlap(hull, other) for other in hulls):
             continue
         found.append((plane, inliers))
         hulls.append(hull)
         free &= ~inliers
     return found
+
+
+def _largest_patch(uv: tuple[np.ndarray, np.ndarray], idx: np.ndarray, config: SegmentConfig) -> np.ndarray:
+    """The points of ``idx`` (ascending) in their largest cluster (``table_cluster_tolerance``) in the
+    plane coordinates ``uv``: a support is one patch, and points of a wall or an object that happen to
+    lie at its height are not part of it."""
+    clusters = euclidean_clusters(np.stack((uv[0][idx], uv[1][idx]), axis=1), config.table_cluster_tolerance)
+    return idx[clusters[0]] if clusters else idx
 
 
 def _hulls_overlap(a: np.ndarray, b: np.ndarray) -> bool:

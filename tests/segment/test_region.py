@@ -469,3 +469,38 @@ def test_two_tables_at_different_heights_each_hold_their_box():
     assert {obj.table for obj in seg.objects} == {0, 1}
     # With one support only (max_tables 1) the box on the other table is lost.
     assert len(segment(frame, "auto", SegmentConfig(max_tables=1)).objects) == 1
+
+
+def test_further_supports_finds_a_table_beside_but_not_a_floor_under_or_a_wall():
+    """Sampled points of a level camera's view (camera y down): the first table 0.7 m below the camera, a
+    second one 20 cm higher beside it, the floor 1.4 m below (under and around the first table) and a
+    wall 2 m ahead, down to the floor. Only the second table is a further support: the floor is farther
+    than ``support_max_step`` below, the wall is not parallel (its points at the tables' heights are no
+    patch of them), and a board over the first table (a shelf above it) overlaps its hull."""
+    from kinrec.segment.geometry import fit_plane
+    from kinrec.segment.region import further_supports
+
+    rng = np.random.default_rng(5)
+
+    def patch(n, x, y, z):
+        return np.stack([rng.uniform(*x, n), rng.uniform(*y, n), rng.uniform(*z, n)], axis=1)
+
+    first = patch(1500, (-0.6, -0.05), (0.7, 0.7), (0.8, 1.4))
+    second = patch(900, (0.05, 0.6), (0.5, 0.5), (0.8, 1.4))
+    floor = patch(900, (-1.0, 1.0), (1.4, 1.4), (1.5, 2.0))
+    floor = np.concatenate([floor, patch(300, (-1.0, 1.0), (1.4, 1.4), (0.8, 1.5))])
+    wall = patch(900, (-1.0, 1.0), (-0.5, 1.4), (2.0, 2.0))
+    points = np.concatenate([first, second, floor, wall])
+    points += rng.normal(0, 0.001, points.shape)
+    plane = fit_plane(points[:1500])
+    inliers = np.abs(points @ plane[:3] + plane[3]) <= 0.01
+    found = further_supports(points, plane, inliers, SegmentConfig())
+    assert len(found) == 1
+    other, other_inliers = found[0]
+    assert abs(other[:3] @ plane[:3]) > 0.999 and other[3] == pytest.approx(0.5, abs=0.005)
+    assert other_inliers[1500:2400].mean() > 0.95 and not other_inliers[:1500].any()
+    assert further_supports(points, plane, inliers, SegmentConfig(max_tables=1)) == []
+    board = patch(900, (-0.6, -0.05), (0.45, 0.45), (0.8, 1.4))  # over the first table, instead of the second
+    points = np.concatenate([first, board, floor, wall]) + rng.normal(0, 0.001, (4500, 3))
+    inliers = np.abs(points @ plane[:3] + plane[3]) <= 0.01
+    assert further_supports(points, plane, inliers, SegmentConfig()) == []
