@@ -20,6 +20,16 @@ class SegmentConfig:
     """Far passthrough limit (PCL tutorial's 1.5 m): past it the depth step (~6.5 mm) blurs small objects."""
     height_min: float = 0.01
     """Objects start 1 cm above the table plane: below that is the table's own depth noise (PCL prism)."""
+    table_warp_rounds: int = 3
+    """Rounds of the table's quadric refit (``table_warp``): a warped top or a depth distortion lifts the
+    far table out of the RANSAC plane's band; each round the surface is refitted to the points within
+    ``plane_distance`` of the last, following the table as far as it is smooth (3: a top rising 6 cm
+    over the table's length is followed; 1 already scores the same on learn). 0 = the plane only."""
+    table_warp_min: float = 0.005
+    """The quadric replaces the plane only where it leaves it by more than 5 mm over the table's points:
+    on mOSD learn and dev it leaves it by at most 4.3 mm (the Kinect's own distortion at 0.7-1.2 m),
+    and learn F1 is the same with the quadric applied from 3 mm (0.987; dev 0.960 too), so a table
+    that flat keeps its plane and costs nothing more (unwarping every point costs ~3 ms)."""
     height_max: float = 0.5
     """Objects end 50 cm above the table (PCL prism): higher points are not on the table (arms, shelves)."""
     seed: int = 12345
@@ -88,6 +98,16 @@ class SegmentConfig:
     the table's far edge then comes in as an object too."""
     support_candidates: int = 3
     """Planes tried one after the other for the support (table, wall, floor are the usual three)."""
+    max_tables: int = 3
+    """Supports looked for in one frame (a table and up to two more beside it, e.g. a side table, at other
+    heights; ``further_supports``); 1 = the first support only."""
+    support_max_step: float = 0.4
+    """A further support (``max_tables``) lies within 40 cm above or below the first (a side table, a
+    counter, a shelf board); the floor, ~70 cm under a table, is not one (its chairs and bags are not
+    objects)."""
+    support_min_step: float = 0.1
+    """... and at least 10 cm from it: the top of a large flat object (a catalogue or a box lying past the
+    table's visible edge, mOSD dev test60: 6 cm) is not a table."""
     support_min_share: float = 0.1
     """A support candidate holds at least 10% of the sampled points: smaller planes are box faces."""
     depth_jump: float = 0.012
@@ -143,6 +163,13 @@ class SegmentConfig:
     its own boundary: two boxes side by side each do (0.6-0.75 measured), a print band or label inside
     one face does not (0-0.13). Set from rendered synthetic scenes (a book's title band was split off
     and named a second book); it changes no split on mosd/learn and one on dev (F1 unchanged)."""
+    colour_split_sample: int = 500
+    """The 2-means runs on every k-th pixel of a piece, 500 to 1000 of them (then every pixel goes to its
+    nearer centre): learn F1 is the same (0.987) at 250, 500, 1000 and 2000 (the previous default), and
+    500 makes the k-means ~3x cheaper than 2000; see bench_segment's k-means table."""
+    colour_split_attempts: int = 2
+    """Two k-means runs from k-means++ seeds (OpenCV), the more compact kept: one scores the same on learn
+    but 0.004-0.008 lower on the rendered synthetic scenes (bench_segment's k-means table)."""
     join_gap_px: int = 10
     """Pieces closer than 10 pixels in the image count as adjacent (a rim or crease between them)."""
     occluder_margin: float = 0.02

@@ -6,8 +6,12 @@ concave boundaries; convex ones hold an object together):
 
 1. Table: RANSAC on a sub-grid of pixels, refitted to its inliers; their convex hull. The largest plane
    that can be a support (its normal tilted towards the image's top, so never a wall facing the camera)
-   wins (``support_plane``).
-2. Foreground: pixels 1-50 cm above the table, inside its hull (the polygonal prism).
+   wins (``support_plane``). Further supports beside it (another table at another height): parallel
+   planes holding as large a share of the points, whose hulls do not overlap (``further_supports``);
+   every pixel is then measured from the table under it. A table that is not flat (a warped top, a
+   sensor's depth distortion lifting the far end out of the plane's band) is followed by a quadric
+   height field refitted to its points (``table_warp``), and heights are measured from that.
+2. Foreground: pixels 1-50 cm above a table, inside its hull (the polygonal prism).
 3. Creases: a pixel is a concave crease when its inverse depth lies behind the chord of its neighbours
    ``crease_offset_px`` away (in any of 4 directions) by more than a ``crease_angle`` bend would put it.
    In inverse depth w = 1/z a plane is linear in (u, v), so the three-point second difference is exactly
@@ -35,17 +39,20 @@ concave boundaries; convex ones hold an object together):
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 import cv2
 import numpy as np
 from scipy.ndimage import find_objects
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from kinrec.frame import KINECT_FX, Frame
 from kinrec.segment.config import SegmentConfig
 from kinrec.segment.geometry import (
     convex_hull_on_plane,
     dot3,
+    euclidean_clusters,
+    hull_candidates,
     hull_equations,
     make_objects,
     plane_coordinates,
@@ -66,13 +73,14 @@ def in_work_space(points: np.ndarray, config: SegmentConfig) -> np.ndarray:
 
 
 def table_from_grid(frame: Frame, config: SegmentConfig,
-                    work: np.ndarray | None = None) -> tuple[TablePlane, np.ndarray]:
-    """Dominant plane of an organised frame by RANSAC on every ``plane_subsample``-th pixel both ways.
+                    work: np.ndarray | None = None) -> tuple[list[TablePlane], list[np.ndarray]]:
+    """The supports of an organised frame by RANSAC on every ``plane_subsample``-th pixel both ways: the
+    first (``support_plane``) and any further ones (``further_supports``).
 
-    The plane is refitted (least squares) to the sub-grid inliers, which are also the hull's points.
-    work: (N,) bool ``in_work_space`` of the frame's points, if already known. Returns the table
-    (``n_inliers`` counted at full resolution) and the (N,) float32 height of every frame point above it
-    (NaN for non-finite points).
+    Each plane is refitted (least squares) to its sub-grid inliers, which are also its hull's points.
+    work: (N,) bool ``in_work_space`` of the frame's points, if already known. Returns the tables
+    (``n_inliers`` counted at full resolution) and, per table, the (N,) float32 height of every frame
+    point above it (NaN for non-finite points).
     """
     h, w = frame.shape
     step = max(1, int(config.plane_subsample))
@@ -85,13 +93,88 @@ def table_from_grid(frame: Frame, config: SegmentConfig,
         sub = pts[work & np.isfinite(pts).all(axis=1)]
     if len(sub) < 3:
         raise ValueError("no plane in an empty work space")
-    plane, inliers = support_plane(sub, config)
-    height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
+    first = support_plane(sub, config)
+    tables, heights = [], []
+    for plane, inliers in [first, *further_supports(sub, *first, config)]:
+        height = dot3(pts, plane[:3]) + np.float32(plane[3])  # NaN propagates
+        warp = table_warp(sub, plane, inliers, config)
+        if warp is not None:
+            height = _unwarped_height(pts, height, plane, warp, work)
+        with np.errstate(invalid="ignore"):
+            on_plane = (np.abs(height) <= config.plane_distance) & work
+        n_inliers = int(np.count_nonzero(on_plane))
+        hull = convex_hull_on_plane(project_to_plane(sub[inliers], plane), plane)
+        tables.append(TablePlane(coefficients=plane, hull=hull, n_inliers=n_inliers))
+        heights.append(height)
+    return tables, heights
+
+
+def _quadric_terms(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(N, 6) float64 [1, u, v, u^2, u v, v^2] of (N,) plane coordinates (metres, centred by the caller)."""
+    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
+
+
+def table_warp(points: np.ndarray, plane: np.ndarray, inliers: np.ndarray,
+               config: SegmentConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    """The table's surface as a quadric over its plane, where it is not flat: a warped top, or a depth
+    distortion growing with distance (both smooth, so a second-order height field over the plane's
+    (u, v) holds them), or None when the table is flat to within ``table_warp_min``.
+
+    points: (N, 3) the sampled points the plane was found in; inliers: (N,) bool its inliers. The
+    height offset h = q(u, v) is fitted (least squares) to the inliers, then again to the points within
+    ``plane_distance`` of the fitted surface, ``table_warp_rounds`` times, so that a top rising out of
+    the plane's band is followed as far as it stays smooth. Returns ((6,) coefficients of
+    ``_quadric_terms`` of (u, v) minus the (2,) centre, the centre), for ``_unwarped_height``.
+    """
+    if config.table_warp_rounds <= 0 or inliers.sum() < 50:
+        return None
+    p = np.asarray(points, dtype=np.float64)
+    height = dot3(p, plane[:3]) + plane[3]
+    u, v = plane_uv(p, plane)
+    centre = np.array([u[inliers].mean(), v[inliers].mean()])
+    terms = _quadric_terms(u - centre[0], v - centre[1])
+    band = inliers
+    coef = np.zeros(6)
+    for _ in range(int(config.table_warp_rounds)):
+        a = terms[band]
+        try:  # least squares by the normal equations (6 x 6; the centred terms are well conditioned)
+            coef = np.linalg.solve(a.T @ a, a.T @ height[band])
+        except np.linalg.LinAlgError:
+            return None
+        with np.errstate(invalid="ignore"):
+            grown = np.abs(height - terms @ coef) <= config.plane_distance
+        if grown.sum() < 50 or np.array_equal(grown, band):
+            break
+        band = grown
+    offset = terms[band] @ coef
+    if np.abs(offset).max() <= config.table_warp_min:
+        return None
+    return coef, centre
+
+
+def _unwarped_height(points: np.ndarray, height: np.ndarray, plane: np.ndarray,
+                     warp: tuple[np.ndarray, np.ndarray], work: np.ndarray) -> np.ndarray:
+    """(N,) float32 heights of the frame's points above the warped table surface (``table_warp``) instead
+    of its plane, for the work-space points (the others keep their plane heights)."""
+    coef, centre = warp
     with np.errstate(invalid="ignore"):
-        on_plane = (np.abs(height) <= config.plane_distance) & work
-    n_inliers = int(np.count_nonzero(on_plane))
-    hull = convex_hull_on_plane(project_to_plane(sub[inliers], plane), plane)
-    return TablePlane(coefficients=plane, hull=hull, n_inliers=n_inliers), height
+        idx = np.flatnonzero(work & (np.abs(height) <= 1.0))  # NaN fails: no depth keeps NaN
+    u, v = plane_uv(np.take(points, idx, axis=0), plane)
+    u -= centre[0]
+    v -= centre[1]
+    c0, c1, c2, c3, c4, c5 = (float(c) for c in coef)
+    offset = c0 + u * (c1 + c3 * u + c4 * v) + v * (c2 + c5 * v)  # the quadric, without its (N, 6) terms
+    out = height.copy()
+    out[idx] = (height[idx] - offset).astype(np.float32)
+    return out
+
+
+def _up_direction(config: SegmentConfig) -> tuple[np.ndarray, float]:
+    """(unit (3,) direction, least cosine) a support's normal must lie within (``support_plane``)."""
+    if config.table_normal is not None:
+        up = np.asarray(config.table_normal, dtype=np.float64)
+        return up / np.linalg.norm(up), math.cos(math.radians(config.table_normal_angle))
+    return np.array([0.0, -1.0, 0.0]), math.sin(math.radians(config.support_min_tilt))
 
 
 def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -105,12 +188,7 @@ def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray
     ``table_normal`` given, a support must lie within ``table_normal_angle`` of it instead. Returns the
     oriented (4,) plane and the (N,) bool inlier mask.
     """
-    if config.table_normal is not None:
-        up = np.asarray(config.table_normal, dtype=np.float64)
-        up /= np.linalg.norm(up)
-        min_cos = math.cos(math.radians(config.table_normal_angle))
-    else:
-        up, min_cos = np.array([0.0, -1.0, 0.0]), math.sin(math.radians(config.support_min_tilt))
+    up, min_cos = _up_direction(config)
     left = np.arange(len(points))
     first = None
     for k in range(max(1, int(config.support_candidates))):
@@ -130,15 +208,107 @@ def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray
     return first
 
 
+def further_supports(points: np.ndarray, first: np.ndarray, first_inliers: np.ndarray,
+                     config: SegmentConfig) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Supports besides the first among (N, 3) points (a second table, a lower or higher shelf board):
+    up to ``max_tables`` - 1 more, each a plane parallel to within the support test (``_up_direction``),
+    from ``support_min_step`` to ``support_max_step`` above or below the first (not a large flat
+    object's top, not the floor), that holds at least
+    ``support_min_share`` of the points in one patch and whose hull does not overlap the hull of any
+    support found before (both in the first plane's coordinates: an object lies over a table's hull; a
+    second table lies beside it).
+
+    The points outside the first support's hull are binned by their height above it in slabs of
+    ``plane_distance``: a parallel support is a slab (with its neighbours) holding that share, so no
+    RANSAC runs on frames that have none (a wall or an object face spreads over many slabs). The
+    fullest slab's points are then fitted by RANSAC (seeded) and refitted, as the first support.
+    Returns the oriented (4,) planes and their (N,) bool inlier masks, in the order found.
+    """
+    found: list[tuple[np.ndarray, np.ndarray]] = []
+    if config.max_tables < 2 or len(points) < 3:
+        return found
+    need = config.support_min_share * len(points)
+    up, min_cos = _up_direction(config)
+    p = np.asarray(points, dtype=np.float64)
+    height = dot3(p, first[:3]) + first[3]
+    slab = float(config.plane_distance)
+    with np.errstate(invalid="ignore"):
+        step = np.abs(height)
+        free = ~first_inliers & (step <= config.support_max_step) & (step >= config.support_min_step)
+    uv: tuple[np.ndarray, np.ndarray] | None = None  # plane coordinates, once a slab is full enough
+    hulls: list[np.ndarray] = []
+    for k in range(1, int(config.max_tables) * 2):
+        if len(found) + 1 >= config.max_tables:
+            break
+        cand = np.flatnonzero(free)
+        if len(cand) == 0 or len(cand) < need:
+            break
+        bins = np.floor(height[cand] / slab).astype(np.int64)
+        counts = np.bincount(bins - bins.min())
+        window = counts + np.r_[0, counts[:-1]] + np.r_[counts[1:], 0]  # a slab and its two neighbours
+        best = int(np.argmax(window))
+        if window[best] < need:
+            break
+        if uv is None:  # the points over or under the first support's hull are not free after all
+            uv = plane_uv(p, first)
+            keep = _largest_patch(uv, np.flatnonzero(first_inliers), config)
+            hulls.append(hull_candidates(np.stack((uv[0][keep], uv[1][keep]), axis=1)))
+            try:
+                first_hull = ConvexHull(hulls[0])
+                free &= ~points_in_hull_2d(uv, first_hull.points[first_hull.vertices], first_hull.equations)
+            except (QhullError, ValueError):
+                pass  # a degenerate first support: every other point stays free
+            continue
+        centre = (best + bins.min() + 0.5) * slab
+        in_slab = cand[np.abs(height[cand] - centre) <= 1.5 * slab]
+        plane, _ = ransac_plane(p[in_slab], config.plane_distance, config.plane_iterations, config.seed + k,
+                                probability=config.plane_probability)
+        inliers = free & (np.abs(dot3(p, plane[:3]) + plane[3]) <= config.plane_distance)
+        free[in_slab] = False  # tried: the next round looks at other slabs
+        if plane[:3] @ up < min_cos or inliers.sum() < need:
+            continue
+        keep = _largest_patch(uv, np.flatnonzero(inliers), config)
+        inliers = np.zeros(len(p), dtype=bool)
+        inliers[keep] = True
+        if inliers.sum() < need:
+            continue
+        hull = hull_candidates(np.stack((uv[0][keep], uv[1][keep]), axis=1))
+        if any(_hulls_overlap(hull, other) for other in hulls):
+            continue
+        found.append((plane, inliers))
+        hulls.append(hull)
+        free &= ~inliers
+    return found
+
+
+def _largest_patch(uv: tuple[np.ndarray, np.ndarray], idx: np.ndarray, config: SegmentConfig) -> np.ndarray:
+    """The points of ``idx`` (ascending) in their largest cluster (``table_cluster_tolerance``) in the
+    plane coordinates ``uv``: a support is one patch, and points of a wall or an object that happen to
+    lie at its height are not part of it."""
+    clusters = euclidean_clusters(np.stack((uv[0][idx], uv[1][idx]), axis=1), config.table_cluster_tolerance)
+    return idx[clusters[0]] if clusters else idx
+
+
+def _hulls_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Do the convex hulls of two (N, 2) point sets overlap by more than 1 cm^2 (OpenCV's convex
+    polygon intersection)?"""
+    ha = cv2.convexHull(a.astype(np.float32).reshape(-1, 1, 2))
+    hb = cv2.convexHull(b.astype(np.float32).reshape(-1, 1, 2))
+    area, _ = cv2.intersectConvexConvex(ha, hb)
+    return area > 1e-4
+
+
 def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config: SegmentConfig,
-                    work: np.ndarray | None = None) -> np.ndarray:
+                    work: np.ndarray | None = None, low: float | None = None) -> np.ndarray:
     """(H, W) bool: work-space pixels inside the table's prism (height_min..height_max over the hull).
 
-    height: (N,) float32 heights above the table; work: (N,) bool work-space mask, if already known."""
+    height: (N,) float32 heights above the table; work: (N,) bool work-space mask, if already known;
+    low: the prism's floor instead of ``height_min``."""
     if work is None:
         work = in_work_space(frame.points, config)
+    floor = config.height_min if low is None else low
     with np.errstate(invalid="ignore"):
-        cand = np.flatnonzero((height >= config.height_min) & (height <= config.height_max) & work)
+        cand = np.flatnonzero((height >= floor) & (height <= config.height_max) & work)
     if len(table.hull) >= 3 and len(cand):
         hull_uv = plane_coordinates(table.hull, table.coefficients)
         eq = hull_equations(hull_uv)
@@ -149,6 +319,26 @@ def foreground_mask(frame: Frame, height: np.ndarray, table: TablePlane, config:
     mask = np.zeros(len(frame.points), dtype=bool)
     mask[cand] = True
     return mask.reshape(frame.shape)
+
+
+def heights_over_tables(frame: Frame, tables: list[TablePlane], heights: list[np.ndarray],
+                        config: SegmentConfig, work: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Each point's height above the table under it: (N,) float32 heights above the first table, except
+    over a further table's hull (from just below its top, -``plane_distance``, to ``height_max``), where
+    they are above that one; and the (N,) int8 table index of every point (None with one table).
+    Where two tables' prisms meet, the first found keeps the point."""
+    if len(tables) == 1:
+        return heights[0], None
+    height = heights[0].copy()
+    table_of = np.zeros(len(height), dtype=np.int8)
+    claimed = foreground_mask(frame, heights[0], tables[0], config, work, -config.plane_distance).ravel()
+    for t in range(1, len(tables)):
+        over = foreground_mask(frame, heights[t], tables[t], config, work, -config.plane_distance).ravel()
+        over &= ~claimed
+        height[over] = heights[t][over]
+        table_of[over] = t
+        claimed |= over
+    return height, table_of
 
 
 def smoothed_inverse_depth(z: np.ndarray, valid: np.ndarray, size: int) -> np.ndarray:
@@ -197,7 +387,7 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
     """Connected components of the 4-neighbour pixel graph with depth-continuity edges.
 
     nodes: (H, W) bool pixels to label; z: (H, W) float32 depth. Two neighbours are joined when
-    |z1 - z2| <= jump * z1. Returns (count, (H, W) int64 labels, -1 off the nodes), the components
+    |z1 - z2| <= jump * z1. Returns (count, (H, W) int32 labels, -1 off the nodes), the components
     numbered in raster order of their first pixel.
 
     The graph is drawn on a (2H - 1, 2W - 1) image: pixel (v, u) at (2v, 2u), the edge to its right
@@ -211,7 +401,7 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
         big[::2, 1::2] = nodes[:, :-1] & nodes[:, 1:] & (np.abs(z[:, :-1] - z[:, 1:]) <= jump * z[:, :-1])
         big[1::2, ::2] = nodes[:-1] & nodes[1:] & (np.abs(z[:-1] - z[1:]) <= jump * z[:-1])
     n, lab = cv2.connectedComponents(big, connectivity=4, ltype=cv2.CV_32S)
-    return n - 1, lab[::2, ::2].astype(np.int64) - 1
+    return n - 1, lab[::2, ::2] - 1
 
 
 class _Piece:
@@ -233,14 +423,28 @@ class _Piece:
         if len(bpix):  # the box of the boundary pixels (whole numbers: the same as over the float columns)
             self.bpx_lo = np.array([bu.min(), bv.min()], dtype=np.float64)
             self.bpx_hi = np.array([bu.max(), bv.max()], dtype=np.float64)
-        self.bxyz = np.take(frame.points, to_frame[bpix], axis=0).astype(np.float64)
-        self.z = float(np.median(sub_pts[:, 2]))
         self.hist = colour_histogram(None if frame.colors is None else np.take(frame.colors, sub, axis=0))
-        # Mean pixel: exact integer sums over the count (what the float64 means of whole numbers give).
-        row, col = np.divmod(pix, crop_w)
-        self.centre_px = np.array([int(col.sum()), int(row.sum())], dtype=np.float64) / len(pix)
+        # What only some pairs need is computed on first use (rejoin tests few of the pairs).
+        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, to_frame[bpix], sub_pts
         self._tree3: cKDTree | None = None
         self._tree_px: cKDTree | None = None
+
+    @cached_property
+    def bxyz(self) -> np.ndarray:
+        """(B, 3) float64 points of the boundary pixels."""
+        return np.take(self._frame.points, self._boundary_ix, axis=0).astype(np.float64)
+
+    @cached_property
+    def z(self) -> float:
+        """Median depth (m) of the sampled pixels."""
+        return float(np.median(self._sub_pts[:, 2]))
+
+    @cached_property
+    def centre_px(self) -> np.ndarray:
+        """(2,) float64 mean pixel (u, v): exact integer sums over the count (what the float64 means of
+        whole numbers give)."""
+        row, col = np.divmod(self.pix, self._crop_w)
+        return np.array([int(col.sum()), int(row.sum())], dtype=np.float64) / len(self.pix)
 
     @property
     def tree_px(self) -> cKDTree:
@@ -324,9 +528,10 @@ def outline_share(mask: np.ndarray, region: np.ndarray) -> float:
 def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_area: np.ndarray,
                     config: SegmentConfig) -> tuple[int, np.ndarray]:
     """Split pieces that are two differently coloured surfaces meeting without a depth cue (two boxes of
-    one height side by side): (count, (H, W) int64 labels), the new pieces numbered from ``count`` on.
+    one height side by side): (count, (H, W) int32 labels), the new pieces numbered from ``count`` on.
 
-    Per piece of at least twice ``object_min_area``: 2-means of its CIELAB colours (OpenCV, seeded);
+    Per piece of at least twice ``object_min_area``: 2-means of its CIELAB colours (OpenCV, seeded, on
+    every k-th pixel, ``colour_split_sample`` to twice as many, ``colour_split_attempts`` runs);
     the cluster map is median-filtered (5 px) so that print and texture do not count; the piece is
     split when the largest connected region of each cluster covers at least ``object_min_area`` and
     together they hold ``colour_split_cover`` of the piece, their mean colours are more than
@@ -337,6 +542,10 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
     small regions, two boxes into two big ones.
     """
     colours = np.asarray(colours, dtype=np.uint8)
+    if colours.strides[-1] != 1:
+        colours = np.ascontiguousarray(colours)
+    # One 3-byte item per pixel: a masked gather of whole pixels is several times faster than of bytes.
+    items = colours.view(np.dtype((np.void, 3)))[..., 0]
     lab1 = labels + 1  # >= 0
     area = np.bincount(lab1.ravel(), weights=pixel_area.ravel(), minlength=count + 1)[1:]
     out = labels.copy()
@@ -347,17 +556,17 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
         box = boxes[lab]  # find_objects lists value k at k - 1: piece lab has value lab + 1
         r0, r1, c0, c1 = box[0].start, box[0].stop, box[1].start, box[1].stop
         mask = labels[r0:r1, c0:c1] == lab
-        # CIELAB of the piece's pixels only (OpenCV converts each pixel on its own: the same values as
-        # converting the whole image).
-        rgb_pix = np.ascontiguousarray(colours[r0:r1, c0:c1][mask]).reshape(-1, 1, 3)
-        pix = cv2.cvtColor(rgb_pix, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float32)
-        # 2-means on at most ~2000 of the pixels (seeded), then every pixel to its nearer centre.
+        rgb_pix = items[r0:r1, c0:c1][mask].view(np.uint8).reshape(-1, 3)
+        # 2-means on every step-th of the piece's pixels in raster order (seeded), in CIELAB (OpenCV
+        # converts each pixel on its own: the sample's values are those of the whole image's).
         cv2.setRNGSeed(int(config.seed))
-        _, _, centres = cv2.kmeans(np.ascontiguousarray(pix[:: max(1, len(pix) // 2000)]), 2, None,
-                                   criteria, 2, cv2.KMEANS_PP_CENTERS)
+        sample = _lab(rgb_pix[:: max(1, len(rgb_pix) // int(config.colour_split_sample))])
+        _, _, centres = cv2.kmeans(sample, 2, None, criteria, int(config.colour_split_attempts),
+                                   cv2.KMEANS_PP_CENTERS)
         if np.linalg.norm(centres[0] - centres[1]) <= config.colour_split_distance:
             continue
-        assign = (((pix - centres[1]) ** 2).sum(axis=1) < ((pix - centres[0]) ** 2).sum(axis=1)).astype(np.uint8)
+        pix = _lab(rgb_pix)  # then every pixel to its nearer centre
+        assign = (_square_distance(pix, centres[1]) < _square_distance(pix, centres[0])).astype(np.uint8)
         cluster = np.zeros(mask.shape, dtype=np.uint8)
         cluster[mask] = assign + 1
         cluster = cv2.medianBlur(cluster, 5)
@@ -386,6 +595,25 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
         sub[regions[1]] = new
         new += 1
     return new, out
+
+
+def _lab(rgb: np.ndarray) -> np.ndarray:
+    """(N, 3) float32 OpenCV 8-bit CIELAB of (N, 3) uint8 RGB colours."""
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb).reshape(-1, 1, 3), cv2.COLOR_RGB2LAB)
+    return lab.reshape(-1, 3).astype(np.float32)
+
+
+def _square_distance(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """(N,) float32 squared distances of (N, 3) float32 points to a (3,) float32 centre: the floats of
+    ``((points - centre) ** 2).sum(axis=1)`` (the three squares added left to right), column by column
+    (a reduction over a 3-long axis costs several times more)."""
+    out = np.subtract(points[:, 0], centre[0])
+    out *= out
+    for k in (1, 2):
+        d = np.subtract(points[:, k], centre[k])
+        d *= d
+        out += d
+    return out
 
 
 def circle_fit(uv: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -481,6 +709,42 @@ def _closest_boundary_pixels(a: _Piece, b: _Piece) -> tuple[int, int, float]:
     return int(near[k]), int(cand[k]), float(dist[k])
 
 
+def _candidate_pairs(pieces: list[_Piece], config: SegmentConfig) -> list[tuple[int, int]]:
+    """The pairs (i < j, in the order of the loops over i then j) that a re-joining rule could join: both
+    with boundary pixels, and either with tops not level and the smaller piece passing ``_hangs_on``'s
+    size and height tests, or with level tops and alike colours or boxes within ``join_gap_px``. The
+    tests on arrays of all pairs at once, with margins (colour, gap) so that no pair the rules would
+    join is left out; ``rejoin`` tests each pair left as before."""
+    n = len(pieces)
+    has_boundary = np.array([len(p.bpx) > 0 for p in pieces])
+    top = np.array([p.top for p in pieces])
+    bottom = np.array([p.bottom for p in pieces])
+    area = np.array([p.area for p in pieces])
+    size = np.array([len(p.pix) for p in pieces])
+    tol = config.join_top_tolerance
+    level = np.abs(top[:, None] - top[None, :]) <= tol
+    # _hangs_on(small, big): small is i when it has fewer pixels than j, else j.
+    i_small = size[:, None] < size[None, :]
+    s_area, s_bottom, s_top = (np.where(i_small, v[:, None], v[None, :]) for v in (area, bottom, top))
+    b_bottom, b_top = (np.where(i_small, v[None, :], v[:, None]) for v in (bottom, top))
+    hangs = ((s_area <= config.handle_max_area) & (s_bottom >= config.float_height) & (s_bottom >= b_bottom)
+             & (s_top <= b_top + tol))
+    hists = [p.hist for p in pieces]
+    if any(h is None for h in hists):
+        alike = np.ones((n, n), dtype=bool)
+    else:
+        h = np.stack(hists)
+        alike = np.minimum(h[:, None, :], h[None, :, :]).sum(axis=2) >= config.colour_similarity - 1e-9
+    boxes = [(p.bpx_lo, p.bpx_hi) if len(p.bpx) else (np.zeros(2), np.zeros(2)) for p in pieces]
+    lo = np.array([b[0] for b in boxes])
+    hi = np.array([b[1] for b in boxes])
+    gap = np.maximum(0.0, np.maximum(lo[:, None] - hi[None, :], lo[None, :] - hi[:, None]))
+    near = np.hypot(gap[..., 0], gap[..., 1]) <= config.join_gap_px + 1e-6
+    maybe = np.where(level, alike | near, hangs) & has_boundary[:, None] & has_boundary[None, :]
+    ii, jj = np.nonzero(np.triu(maybe, k=1))  # row-major: i ascending, then j
+    return list(zip(ii.tolist(), jj.tolist()))
+
+
 def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarray,
            config: SegmentConfig) -> np.ndarray:
     """(P,) int root piece of each piece after the re-joining rules (see the module docstring)."""
@@ -493,36 +757,33 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
             i = parent[i]
         return i
 
-    for i in range(n):
-        for j in range(i + 1, n):
-            a, b = pieces[i], pieces[j]
-            if len(a.bpx) == 0 or len(b.bpx) == 0:
-                continue
-            alike = colour_similarity(a.hist, b.hist) >= config.colour_similarity
-            if abs(a.top - b.top) > config.join_top_tolerance:
-                small, big = (a, b) if len(a.pix) < len(b.pix) else (b, a)
-                if _hangs_on(small, big, config):
-                    parent[find(i)] = find(j)
-                continue
-            if not alike and _box_gap(a, b) > config.join_gap_px:
-                continue  # only the seam and occluder rules could join them, and both need alike colours
-            ka, k, gap_px = _closest_boundary_pixels(a, b)
-            same = False
-            if gap_px <= config.join_gap_px:
-                if alike:
-                    d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
-                    same = d3 <= config.join_distance
-                if not same:
-                    near_p, far_p = (a, b) if a.z < b.z else (b, a)
-                    same = _inside_container(far_p, near_p, config)
-            elif alike:
-                # The gap along the closest pixels and along the line between the centroids.
-                z_near = min(a.z, b.z)
-                occluded = max(_occluded_gap(a.bpx[ka], b.bpx[k], z, fg, owner, (i, j), z_near, config),
-                               _occluded_gap(a.centre_px, b.centre_px, z, fg, owner, (i, j), z_near, config))
-                same = occluded >= config.occluded_fraction
-            if same:
+    for i, j in _candidate_pairs(pieces, config):
+        a, b = pieces[i], pieces[j]
+        alike = colour_similarity(a.hist, b.hist) >= config.colour_similarity
+        if abs(a.top - b.top) > config.join_top_tolerance:
+            small, big = (a, b) if len(a.pix) < len(b.pix) else (b, a)
+            if _hangs_on(small, big, config):
                 parent[find(i)] = find(j)
+            continue
+        if not alike and _box_gap(a, b) > config.join_gap_px:
+            continue  # only the seam and occluder rules could join them, and both need alike colours
+        ka, k, gap_px = _closest_boundary_pixels(a, b)
+        same = False
+        if gap_px <= config.join_gap_px:
+            if alike:
+                d3 = a.tree3.query(b.bxyz, k=1, distance_upper_bound=config.join_distance + 1e-9)[0].min()
+                same = d3 <= config.join_distance
+            if not same:
+                near_p, far_p = (a, b) if a.z < b.z else (b, a)
+                same = _inside_container(far_p, near_p, config)
+        elif alike:
+            # The gap along the closest pixels and along the line between the centroids.
+            z_near = min(a.z, b.z)
+            occluded = max(_occluded_gap(a.bpx[ka], b.bpx[k], z, fg, owner, (i, j), z_near, config),
+                           _occluded_gap(a.centre_px, b.centre_px, z, fg, owner, (i, j), z_near, config))
+            same = occluded >= config.occluded_fraction
+        if same:
+            parent[find(i)] = find(j)
     # Nested: a group whose footprint lies inside another's, not above its top, is inside it (the bottom
     # of a bowl or pot seen over the rim). A stacked object is inside the footprint too, but above the top.
     # Hull facets per group, kept until the group changes; a pair is tried only when the inner group's
@@ -602,30 +863,35 @@ def _members(flat: np.ndarray, wanted: np.ndarray, count: int) -> list[np.ndarra
 def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one organised frame with kinrec's region growing ("auto")."""
     clock = StageClock()
-    table, groups = region_groups(frame, config, clock)
-    objects = make_objects(frame, groups, [table]) if table is not None else []
+    tables, groups, table_of = region_groups(frame, config, clock)
+    objects = make_objects(frame, groups, tables, table_of) if tables else []
     clock.lap("objects")
-    return Segmentation([] if table is None else [table], objects, clock.done(), "auto")
+    return Segmentation(tables, objects, clock.done(), "auto")
 
 
 def region_groups(frame: Frame, config: SegmentConfig,
-                  clock: StageClock) -> tuple[TablePlane | None, list[np.ndarray]]:
-    """The table of an organised frame (None when there is no plane) and its objects as (K,) int64 flat
-    pixel-index groups, in no particular order (``make_objects`` ranks them); ``clock`` gets the stages."""
+                  clock: StageClock) -> tuple[list[TablePlane], list[np.ndarray], list[int]]:
+    """The tables of an organised frame (none when there is no plane), its objects as (K,) int64 flat
+    pixel-index groups, in no particular order (``make_objects`` ranks them), and the table index of each
+    group; ``clock`` gets the stages."""
     if frame.shape is None:
         raise ValueError("the region-growing segmenter needs an organised frame")
     h, w = frame.shape
     work = in_work_space(frame.points, config)
     try:
-        table, height = table_from_grid(frame, config, work)
+        tables, heights = table_from_grid(frame, config, work)
     except ValueError:
-        return None, []
+        return [], [], []
     clock.lap("plane")
+    height, table_px = heights_over_tables(frame, tables, heights, config, work)
+    table = tables[0]  # the plane coordinates the re-joining rules compare footprints in
     fg_full = foreground_mask(frame, height, table, config, work)
+    for extra in tables[1:]:
+        fg_full |= foreground_mask(frame, height, extra, config, work)
     rows, cols = np.flatnonzero(fg_full.any(axis=1)), np.flatnonzero(fg_full.any(axis=0))
     clock.lap("prism")
     if len(rows) == 0:
-        return table, []
+        return tables, [], []
     m = int(config.crease_offset_px) + int(config.depth_smoothing_px)
     r0, r1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, h)
     c0, c1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, w)
@@ -656,7 +922,7 @@ def region_groups(frame: Frame, config: SegmentConfig,
     for lab, pix in zip(piece_labels, _members(labels.ravel(), piece_labels, count)):
         pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
     # Piece index per label (-1 for debris and unlabelled pixels), then per pixel.
-    piece_of = np.full(count + 1, -1, dtype=np.int64)
+    piece_of = np.full(count + 1, -1, dtype=np.int32)
     piece_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.arange(len(pieces))
     owner = piece_of[lab1]
     roots = rejoin(pieces, z, fg, owner, config) if len(pieces) > 1 else np.zeros(len(pieces), dtype=np.int64)
@@ -677,6 +943,8 @@ def region_groups(frame: Frame, config: SegmentConfig,
     obj_area = np.bincount(jf, weights=np.where(base.ravel(), 0.0, pixel_area), minlength=n_lab)
     keep = [lab for lab in range(1, n_lab) if obj_area[lab] >= config.object_min_area]
     groups = [to_frame[pix] for pix in _members(jf, np.array(keep, dtype=np.int64), n_lab)]
+    # Each object stands on the table under most of its pixels.
+    table_of = [0 if table_px is None else int(np.bincount(table_px[g]).argmax()) for g in groups]
     clock.lap("fill")
-    return table, groups
+    return tables, groups, table_of
 

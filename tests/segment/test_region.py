@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from segment_scoring import gt_ids, match_objects
-from segment_synthetic import kinect_noise, render, render_level_camera, warp_table
+from segment_synthetic import kinect_noise, render, render_level_camera, table_lift, warp_table
 
 from kinrec.segment import SegmentConfig, segment
 from kinrec.segment.region import (
@@ -262,6 +262,48 @@ def test_warped_table_joins_no_objects():
     assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
 
 
+def test_a_table_bent_up_far_away_stays_table():
+    """The far half of the table rises 2 cm (a warped top; Kinect noise on every pixel), the two boxes
+    standing there rise with it: the table's quadric refit (``table_warp``) keeps all of it table, so
+    there are two objects with no table pixel in either. With the plane only, the risen strip of table
+    comes out as an object of its own (the issue's 80 x 32 cm "object")."""
+    rise, bend = 0.02, 0.0
+    lift = float(table_lift(0.3, rise, bend))
+    boxes = [((-0.25, 0.25, lift), (-0.05, 0.35, lift + 0.06)), ((0.05, 0.25, lift), (0.25, 0.35, lift + 0.06))]
+    frame, label = render(boxes, width=640, height=480)
+    frame = kinect_noise(warp_table(frame, label, rise, bend))
+    seg = segment(frame, "auto")
+    pred = seg.point_labels(len(label))
+    assert len(seg.objects) == 2
+    assert not ((pred > 0) & (label == 1)).any()
+    assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+    flat = segment(frame, "auto", SegmentConfig(table_warp_rounds=0)).point_labels(len(label))
+    assert np.count_nonzero((flat > 0) & (label == 1)) > 1000
+
+
+def test_table_warp_recovers_a_bent_top_and_leaves_a_flat_one():
+    """A top bent up 3 cm towards its far edge (1 mm noise) is brought back to within the noise by the
+    quadric, which its plane alone leaves 1 cm and more off; a flat top keeps its plane (None)."""
+    from kinrec.segment.geometry import fit_plane
+    from kinrec.segment.region import _unwarped_height, table_warp
+
+    rng = np.random.default_rng(3)
+    u, v = rng.uniform(-0.5, 0.5, 4000), rng.uniform(-0.4, 0.4, 4000)
+    for rise in (0.0, 0.03):
+        lift = rise * ((v + 0.4) / 0.8) ** 2
+        # A level camera 0.7 m above the table: camera y grows downwards, so a lifted point has less y.
+        points = np.stack([u, 0.7 - lift + rng.normal(0, 0.001, len(u)), 0.9 + v], axis=1)
+        plane = fit_plane(points[lift < 0.005])
+        inliers = np.abs(points @ plane[:3] + plane[3]) <= 0.01
+        warp = table_warp(points, plane, inliers, SegmentConfig())
+        assert (warp is not None) == (rise > 0)
+        if warp is not None:
+            height = (points @ plane[:3] + plane[3]).astype(np.float32)
+            assert np.abs(height).max() > 0.01
+            flat = _unwarped_height(points.astype(np.float32), height, plane, warp, np.ones(len(u), bool))
+            assert np.abs(flat).max() < 0.005  # every point back on the table, within the noise
+
+
 def test_repeated_runs_give_the_same_points(load_scene):
     """Point for point on a real scene (RANSAC, k-means and every other random step are seeded)."""
     frame, _ = load_scene(28)
@@ -279,6 +321,7 @@ def test_a_wall_is_never_the_table():
     assert np.count_nonzero(label == 3) > 2 * np.count_nonzero(label == 1)
     seg = segment(frame, "auto")
     assert seg.tables[0].normal @ np.array([0.0, -1.0, 0.0]) > 0.99  # the table top, facing up
+    assert len(seg.tables) == 1  # nor a further support
     assert len(seg.objects) == 1
     assert _iou_matches(seg, np.where(label == 2, 1, 0), 1) == 1
 
@@ -370,3 +413,94 @@ def test_a_print_inside_one_face_is_not_split_off():
     assert outline_share(img, band) == 0.0 and outline_share(img, img & ~band) > 0.5
     assert len(segment(frame, "auto").objects) == 1
     assert len(segment(frame, "auto", config=SegmentConfig(colour_split_outline=0.0)).objects) == 2
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 3000), scale=st.sampled_from([1.0, 255.0, 1e4]))
+def test_square_distance_is_the_row_sum_of_squares(seed, n, scale):
+    from kinrec.segment.region import _square_distance
+
+    rng = np.random.default_rng(seed)
+    points = (rng.random((n, 3)) * scale).astype(np.float32)
+    centre = (rng.random(3) * scale).astype(np.float32)
+    expected = ((points - centre) ** 2).sum(axis=1)
+    got = _square_distance(points, centre)
+    assert got.dtype == expected.dtype and np.array_equal(got, expected)
+
+
+@pytest.mark.parametrize("scene", [20, 28, 38])
+def test_the_pair_prefilter_of_rejoin_leaves_out_no_join(load_scene, monkeypatch, scene):
+    """``rejoin`` tests only the pairs ``_candidate_pairs`` lets through: with every pair tested instead,
+    the objects are the same (real scenes, and a few settings that make more pairs join)."""
+    from dataclasses import replace
+
+    import kinrec.segment.region as region
+
+    frame, _ = load_scene(scene)
+    configs = [SegmentConfig(), replace(SegmentConfig(), colour_similarity=0.0, handle_max_area=0.003),
+               replace(SegmentConfig(), join_top_tolerance=0.03, occluded_fraction=0.5)]
+    fast = [segment(frame, "auto", cfg).label_image(frame.shape) for cfg in configs]
+
+    def every_pair(pieces, config):
+        has = [len(p.bpx) > 0 for p in pieces]
+        return [(i, j) for i in range(len(pieces)) for j in range(i + 1, len(pieces)) if has[i] and has[j]]
+
+    monkeypatch.setattr(region, "_candidate_pairs", every_pair)
+    for cfg, labels in zip(configs, fast):
+        np.testing.assert_array_equal(segment(frame, "auto", cfg).label_image(frame.shape), labels)
+
+
+def test_two_tables_at_different_heights_each_hold_their_box():
+    """A low table and a 20 cm higher one beside it, a box on each: two tables, both boxes found, each
+    on its own table (its base on that table's plane)."""
+    tables = [((-0.55, -0.35), (-0.03, 0.35), 0.0), ((0.03, -0.35), (0.55, 0.35), 0.2)]
+    boxes = [((-0.35, -0.05, 0.0), (-0.22, 0.06, 0.12)), ((0.2, -0.05, 0.2), (0.32, 0.05, 0.28))]
+    frame, label = render(boxes, width=640, height=480, tables=tables)
+    seg = segment(frame, "auto")
+    assert len(seg.tables) == 2
+    assert len(seg.objects) == 2
+    assert _iou_matches(seg, np.where(label >= 2, label - 1, 0), 2) == 2
+    pred = seg.point_labels(len(label))
+    assert not ((pred > 0) & (label == 1)).any()  # no table point in an object
+    for obj in seg.objects:
+        plane = seg.tables[obj.table].coefficients
+        base = obj.points[:, :3].astype(np.float64) @ plane[:3] + plane[3]
+        assert base.min() == pytest.approx(0.0, abs=0.01)  # the box stands on the table it is assigned to
+    assert {obj.table for obj in seg.objects} == {0, 1}
+    # With one support only (max_tables 1) the box on the other table is lost.
+    assert len(segment(frame, "auto", SegmentConfig(max_tables=1)).objects) == 1
+
+
+def test_further_supports_finds_a_table_beside_but_not_a_floor_under_or_a_wall():
+    """Sampled points of a level camera's view (camera y down): the first table 0.7 m below the camera, a
+    second one 20 cm higher beside it, the floor 1.4 m below (under and around the first table) and a
+    wall 2 m ahead, down to the floor. Only the second table is a further support: the floor is farther
+    than ``support_max_step`` below, the wall is not parallel (its points at the tables' heights are no
+    patch of them), and a board over the first table (a shelf above it) overlaps its hull."""
+    from kinrec.segment.geometry import fit_plane
+    from kinrec.segment.region import further_supports
+
+    rng = np.random.default_rng(5)
+
+    def patch(n, x, y, z):
+        return np.stack([rng.uniform(*x, n), rng.uniform(*y, n), rng.uniform(*z, n)], axis=1)
+
+    first = patch(1500, (-0.6, -0.05), (0.7, 0.7), (0.8, 1.4))
+    second = patch(900, (0.05, 0.6), (0.5, 0.5), (0.8, 1.4))
+    floor = patch(900, (-1.0, 1.0), (1.4, 1.4), (1.5, 2.0))
+    floor = np.concatenate([floor, patch(300, (-1.0, 1.0), (1.4, 1.4), (0.8, 1.5))])
+    wall = patch(900, (-1.0, 1.0), (-0.5, 1.4), (2.0, 2.0))
+    points = np.concatenate([first, second, floor, wall])
+    points += rng.normal(0, 0.001, points.shape)
+    plane = fit_plane(points[:1500])
+    inliers = np.abs(points @ plane[:3] + plane[3]) <= 0.01
+    found = further_supports(points, plane, inliers, SegmentConfig())
+    assert len(found) == 1
+    other, other_inliers = found[0]
+    assert abs(other[:3] @ plane[:3]) > 0.999 and other[3] == pytest.approx(0.5, abs=0.005)
+    assert other_inliers[1500:2400].mean() > 0.95 and not other_inliers[:1500].any()
+    assert further_supports(points, plane, inliers, SegmentConfig(max_tables=1)) == []
+    board = patch(900, (-0.6, -0.05), (0.45, 0.45), (0.8, 1.4))  # over the first table, instead of the second
+    points = np.concatenate([first, board, floor, wall]) + rng.normal(0, 0.001, (4500, 3))
+    inliers = np.abs(points @ plane[:3] + plane[3]) <= 0.01
+    assert further_supports(points, plane, inliers, SegmentConfig()) == []
