@@ -11,6 +11,7 @@ scene_NNN.pcd (label field), rgbd/ PNGs and groundtruth.json (masks and poses) f
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import typer
@@ -119,15 +120,22 @@ def command(
         return
     if objects is not None:
         raise InputError("--objects is for 'kinrec render scene'; give one mesh or model name instead")
-    from kinrec.render.views import render_views
+    from kinrec.render.views import render_views, view_workers_for
 
-    mesh = model_or_mesh(target, scale=scale)
-    elev = _elevations(elevations)
-    with _bar(f"rendering {mesh.name}", json_out) as bar:
-        task = bar.add_task("views", total=views)
-        result = render_views(mesh, out, views=views, elevations=elev, distance=_distances(distance or "0.8", 1)[0],
-                              intrinsics=intr, noise=noise, seed=seed, table=not no_table,
-                              progress=lambda k: bar.advance(task, k), jobs=jobs)
+    with contextlib.ExitStack() as stack:
+        # The worker processes start first: their interpreter and Open3D start-up overlaps loading
+        # the mesh and this process's own Open3D start-up.
+        workers = view_workers_for(views, jobs) if views >= 1 else None
+        if workers is not None:
+            stack.enter_context(workers)
+        mesh = model_or_mesh(target, scale=scale)
+        elev = _elevations(elevations)
+        with _bar(f"rendering {mesh.name}", json_out) as bar:
+            task = bar.add_task("views", total=views)
+            result = render_views(mesh, out, views=views, elevations=elev,
+                                  distance=_distances(distance or "0.8", 1)[0], intrinsics=intr, noise=noise,
+                                  seed=seed, table=not no_table, progress=lambda k: bar.advance(task, k), jobs=jobs,
+                                  workers=workers)
     rate = len(result.stems) / max(result.wall_seconds, 1e-9)  # wall clock, files included
     summary = {"object": mesh.name, "folder": str(result.folder), "views": len(result.stems),
                "views_per_second": round(rate, 1), "noise": noise}

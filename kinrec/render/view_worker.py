@@ -1,18 +1,20 @@
 """A worker process of ``render_views``: renders the views whose numbers it takes from a shared pipe.
 
-Started by ``kinrec.render.views`` (not by hand) as ``python -m kinrec.render.view_worker JOB FD``:
-JOB is a file holding the pickled ``ViewJob``, FD the read end of the pipe of view numbers that the
-parent and every worker take from (``take_view``). A fresh interpreter rather than a fork, because
-Embree's TBB threads do not survive a fork. Prints ``kinrec-view i stem render_s write_s`` for each
-view it has written and ``kinrec-error MESSAGE`` (exit 2) for an input error such as a full disk;
-dies with its parent.
+Started by ``kinrec.render.views.ViewWorkers`` (not by hand) as ``python -m kinrec.render.view_worker
+FD``, FD the read end of the pipe of view numbers that the parent and every worker take from
+(``take_view``); the pickled ``ViewJob`` comes on standard input, once the worker has imported what
+it needs (so a worker started ahead of its job is ready when the job comes). A fresh interpreter
+rather than a fork, because Embree's TBB threads do not survive a fork. Prints
+``kinrec-view i stem render_s write_s`` for each view it has written and ``kinrec-error MESSAGE``
+(exit 2) for an input error such as a full disk; dies with its parent.
 """
 
 from __future__ import annotations
 
 import pickle
 import sys
-from pathlib import Path
+
+import open3d  # noqa: F401 - imported while the job is on its way (the ray casting needs it)
 
 from kinrec.errors import InputError
 from kinrec.render.raycast import MeshScene
@@ -22,8 +24,11 @@ from kinrec.workers import die_with_parent
 
 def main(argv: list[str]) -> int:
     die_with_parent()
-    job = pickle.loads(Path(argv[0]).read_bytes())
-    fd = int(argv[1])
+    fd = int(argv[0])
+    data = sys.stdin.buffer.read()
+    if not data:  # the parent gave up before sending a job
+        return 0
+    job = pickle.loads(data)
     scene = MeshScene(job.placed)
     scene.build()
     try:

@@ -16,6 +16,7 @@ By default the object stands on a grey turntable disc (0.3 m radius, nothing bey
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import subprocess
@@ -165,16 +166,25 @@ def _feed_views(fd: int, n: int) -> None:
 class _Worker:
     """One ``kinrec.render.view_worker`` process and the result lines it has printed so far."""
 
-    def __init__(self, job_file: Path, fd: int, log: Path) -> None:
+    def __init__(self, fd: int, log: Path) -> None:
         self.log = log
         with open(log, "wb") as err:
-            self.proc = subprocess.Popen([sys.executable, "-m", "kinrec.render.view_worker", str(job_file), str(fd)],
-                                         pass_fds=(fd,), stdout=subprocess.PIPE, stderr=err)
+            self.proc = subprocess.Popen([sys.executable, "-m", "kinrec.render.view_worker", str(fd)],
+                                         pass_fds=(fd,), stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err)
         self.stdout = self.proc.stdout
         os.set_blocking(self.stdout.fileno(), False)
         self.buffer = b""
         self.results: list[tuple[int, str, float, float]] = []
         self.error: str | None = None
+
+    def send(self, job: bytes) -> None:
+        """Hand the pickled job over (a thread: the worker reads it once its imports are done)."""
+        def write() -> None:
+            with contextlib.suppress(OSError):  # the worker is gone: finish() says why
+                self.proc.stdin.write(job)
+            with contextlib.suppress(OSError):
+                self.proc.stdin.close()
+        threading.Thread(target=write, daemon=True).start()
 
     def poll(self) -> int:
         """Read what the worker printed; returns the number of views it finished since the last call."""
@@ -205,45 +215,98 @@ class _Worker:
             raise RuntimeError(f"a render worker process failed: {tail[0]}")
         return done
 
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+        self.stdout.close()
+        with contextlib.suppress(OSError):
+            self.proc.stdin.close()
 
-def _render_in_processes(job: ViewJob, scene: MeshScene, n_jobs: int,
-                         progress: Callable[[int], None] | None) -> list[tuple[int, str, float, float]]:
-    """Views shared by this process and ``n_jobs - 1`` worker processes through one pipe of view
-    numbers: each takes the next when it is free, so the workers' start-up costs no time here."""
-    read_fd, write_fd = os.pipe()
-    threading.Thread(target=_feed_views, args=(write_fd, len(job.cams)), daemon=True).start()
-    results: list[tuple[int, str, float, float]] = []
-    workers: list[_Worker] = []
-    with tempfile.TemporaryDirectory(prefix="kinrec-render-") as tmp:
-        job_file = Path(tmp) / "job.pickle"
-        job_file.write_bytes(pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL))
+
+class ViewWorkers:
+    """``n`` worker processes for one ``render_views`` call, startable ahead of it: a worker's
+    interpreter and Open3D start-up (~1-2 s) then overlaps the caller's own (``kinrec render``
+    starts them before it loads the mesh). Use as a context manager; each set serves one call."""
+
+    def __init__(self, n: int) -> None:
+        self.read_fd, self._write_fd = os.pipe()  # the view numbers, shared by every process
+        self._tmp = tempfile.TemporaryDirectory(prefix="kinrec-render-")
+        self.workers: list[_Worker] = []
         try:
-            workers = [_Worker(job_file, read_fd, Path(tmp) / f"worker{k}.log") for k in range(n_jobs - 1)]
-            while (i := take_view(read_fd)) is not None:
-                results.append((i, *render_view(job, scene, i)))
-                done = 1 + sum(w.poll() for w in workers)
-                if progress:
-                    progress(done)
-            for w in workers:
-                done = w.finish()
-                if progress and done:
-                    progress(done)
-                results += w.results
-        finally:
-            os.close(read_fd)  # a feeder still writing (after an error) stops
-            for w in workers:
-                if w.proc.poll() is None:
-                    w.proc.kill()
-                w.proc.wait()
-                w.stdout.close()
+            self.workers = [_Worker(self.read_fd, Path(self._tmp.name) / f"worker{k}.log") for k in range(n)]
+        except BaseException:
+            self.close()
+            raise
+        self.used = False
+
+    def __len__(self) -> int:
+        return len(self.workers)
+
+    def __enter__(self) -> ViewWorkers:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self, job: ViewJob) -> None:
+        """Give every worker ``job`` and put its view numbers in the pipe."""
+        if self.used:
+            raise RuntimeError("a ViewWorkers set serves one render_views call")
+        self.used = True
+        data = pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL)
+        for w in self.workers:
+            w.send(data)
+        write_fd, self._write_fd = self._write_fd, None
+        threading.Thread(target=_feed_views, args=(write_fd, len(job.cams)), daemon=True).start()
+
+    def close(self) -> None:
+        """Stop the workers (killed if still running) and release the pipe and their logs."""
+        for w in self.workers:
+            w.stop()
+        for fd in (self.read_fd, self._write_fd):
+            if fd is not None:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self.read_fd = self._write_fd = None
+        self._tmp.cleanup()
+
+
+def _render_in_processes(job: ViewJob, scene: MeshScene, pool: ViewWorkers,
+                         progress: Callable[[int], None] | None) -> list[tuple[int, str, float, float]]:
+    """Views shared by this process and the worker processes of ``pool`` through one pipe of view
+    numbers: each takes the next when it is free, so the workers' start-up costs no time here."""
+    results: list[tuple[int, str, float, float]] = []
+    pool.start(job)
+    try:
+        while (i := take_view(pool.read_fd)) is not None:
+            results.append((i, *render_view(job, scene, i)))
+            done = 1 + sum(w.poll() for w in pool.workers)
+            if progress:
+                progress(done)
+        for w in pool.workers:
+            done = w.finish()
+            if progress and done:
+                progress(done)
+            results += w.results
+    finally:
+        pool.close()  # a feeder still writing (after an error) stops; a worker still running is killed
     return sorted(results)
+
+
+def view_workers_for(views: int, jobs: int = 0) -> ViewWorkers | None:
+    """The worker processes ``render_views(views=views, jobs=jobs)`` would use, started now (None when
+    it renders in this process alone or on threads): for a caller that has other start-up to do."""
+    n_jobs = min(jobs if jobs > 0 else default_render_jobs(), views)
+    return ViewWorkers(n_jobs - 1) if n_jobs > 1 and views >= PROCESS_MIN_VIEWS else None
 
 
 def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
                  elevations: tuple[float, ...] | str = (30.0, 45.0, 60.0), distance: float = 0.8,
                  intrinsics: Intrinsics | None = None, noise: str = "kinect", seed: int = 0,
                  table: bool = True, noise_model: KinectNoise | None = None,
-                 progress: Callable[[int], None] | None = None, jobs: int = 0) -> ViewSet:
+                 progress: Callable[[int], None] | None = None, jobs: int = 0,
+                 workers: ViewWorkers | None = None) -> ViewSet:
     """Render a mesh's views into ``out/<mesh.name>/`` (layout: module doc), a ``kinrec train`` dataset.
 
     Args:
@@ -260,6 +323,8 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
         jobs: views rendered at once (0: ``default_render_jobs()``): by ``jobs - 1`` worker processes
             beside this one from ``PROCESS_MIN_VIEWS`` views on, else by threads. Every view has its
             own random generator (seed, i), so the files are the same for any ``jobs``.
+        workers: worker processes started ahead (``view_workers_for``), used instead of ``jobs``'
+            (and closed here).
 
     Raises ``InputError`` for an unknown noise name or bad counts.
     """
@@ -291,11 +356,18 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
                                         "meta": {"rendered": "kinrec render", "noise": noise}})
     job = ViewJob(placed, cams, intr, noise, noise_model, seed, folder)
     wall0 = time.perf_counter()
-    scene.build()  # the BVH once, before the threads share it
-    n_jobs = min(jobs if jobs > 0 else default_render_jobs(), len(cams))
-    if n_jobs > 1 and len(cams) >= PROCESS_MIN_VIEWS:
-        results = _render_in_processes(job, scene, n_jobs, progress)
+    if workers is None:  # started before the BVH build (and the Open3D import), which they overlap
+        workers = view_workers_for(len(cams), jobs)
+    try:
+        scene.build()  # the BVH once, before the threads share it
+    except BaseException:
+        if workers is not None:
+            workers.close()
+        raise
+    if workers is not None:
+        results = _render_in_processes(job, scene, workers, progress)
     else:
+        n_jobs = min(jobs if jobs > 0 else default_render_jobs(), len(cams))
         results = []
         with ThreadPoolExecutor(max_workers=n_jobs) as pool:
             # map keeps view order; at most a few views are in flight, each holding its own images
