@@ -108,8 +108,9 @@ def default_render_jobs() -> int:
 # From this many views on, ``jobs - 1`` worker processes share the views with this process; fewer
 # views go to threads. Processes, because Open3D's ray casting and most of the noise model's numpy
 # indexing hold the GIL, so threads barely overlap. A worker is a fresh interpreter
-# (``kinrec.render.view_worker``; Embree's TBB state does not survive a fork): its ~0.5-1 s start-up
-# is hidden because this process renders meanwhile and every process takes the next free view.
+# (``kinrec.render.view_worker``; Embree's TBB state does not survive a fork): its start-up (~1-2 s
+# of CPU, mostly importing Open3D) is hidden because this process renders meanwhile and every process
+# takes the next free view.
 PROCESS_MIN_VIEWS = 24
 
 
