@@ -16,7 +16,14 @@
    ``kinrec.db.store.StagedViews``) against every record in memory; the memory ``load`` adds for a
    database of 10^4 / 10^5 views with clouds read on demand (``kinrec.db.clouds``) against read whole.
 
-``KINREC_SCALE_PARTS=memory`` measures one part (index, append, train, memory; the others' rows are
+5. **Calibration** (``kinrec.recognize.thresholds.calibration_queries``): the leave-one-view-out
+   calibrations of the methods the synthetic database has descriptors for (``vfh``, ``fpfh-hue``:
+   ``calibrate_vfh``, ``calibrate_fpfh_hue``) at 10^3, 10^4, 10^5 views with the default query bound,
+   and at 10^3 / 10^4 the sampled thresholds against the exact ones (every view a query) with the
+   accept/reject decisions they make on held-out views (new views of the stored objects, and views of
+   300 other synthetic objects).
+
+``KINREC_SCALE_PARTS=memory`` measures one part (index, append, train, memory, calibrate; the others' rows are
 kept in ``results/scale_parts.json``). ``KINREC_SCALE_SIZES=1000,10000`` runs a subset (a quick
 look); the report is written either way.
 """
@@ -48,6 +55,7 @@ from kinrec.db.store import LAZY_CLOUDS_ABOVE_BYTES, STAGE_BATCH  # noqa: E402
 from kinrec.db.synthetic import SyntheticViews, load_reference_seeds  # noqa: E402
 from kinrec.features import chi_square_many  # noqa: E402
 from kinrec.io import atomic  # noqa: E402
+from kinrec.recognize.thresholds import CALIBRATION_QUERY_VIEWS  # noqa: E402
 
 SIZES = tuple(int(s) for s in os.environ.get("KINREC_SCALE_SIZES", "1000,10000,100000,250000").split(","))
 N_OBJECTS = 300
@@ -59,6 +67,13 @@ CONFIG = IndexConfig(min_views=0, threads=BUILD_THREADS)
 
 
 _load = load_average
+
+CALIBRATE_SIZES = (1000, 10_000, 100_000)
+CALIBRATE_COMPARE = ((1000, 250), (1000, 500), (10_000, 2000))
+"""(views, query bound) pairs whose sampled thresholds are compared with the exact ones (the default
+bound is exact at 10^3 views, so smaller bounds show how the error grows as the sample shrinks)."""
+CALIBRATE_SEEDS = (0, 1, 2)
+HELD_OUT = 1000
 
 
 # -- 1. the index ------------------------------------------------------------------------------
@@ -464,6 +479,74 @@ def _memory_rows(gen: SyntheticViews, tmp: Path) -> tuple[list[str], list[str]]:
     return train_rows, load_rows
 
 
+# -- 5. calibration ----------------------------------------------------------------------------
+
+_THRESHOLD_KEYS = ("vfh_unknown", "vfh_accept", "vfh_reject", "fpfh_hue_unknown", "fpfh_hue_unknown_balanced")
+
+
+def _calibrate(descs: dict[str, np.ndarray], names: np.ndarray, limit: float, seed: int = 0
+               ) -> tuple[dict, float, float]:
+    """``calibrate_vfh`` + ``calibrate_fpfh_hue`` with ``limit`` query views (inf: exact) and sample
+    ``seed``: (stats, wall s, CPU s)."""
+    from kinrec.recognize import thresholds
+    from kinrec.recognize.calibration import calibrate_fpfh_hue, calibrate_vfh, names_and_descriptors
+
+    models = names_and_descriptors(descs, names)
+    saved = thresholds.CALIBRATION_QUERY_VIEWS, thresholds.CALIBRATION_SEED
+    thresholds.CALIBRATION_QUERY_VIEWS = int(min(limit, 10**12))
+    thresholds.CALIBRATION_SEED = seed
+    try:
+        t0, c0 = time.perf_counter(), time.process_time()
+        stats = {**calibrate_vfh(models), **calibrate_fpfh_hue(models)}
+        return stats, time.perf_counter() - t0, time.process_time() - c0
+    finally:
+        thresholds.CALIBRATION_QUERY_VIEWS, thresholds.CALIBRATION_SEED = saved
+
+
+def _nearest_distances(queries: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    return np.array([chi_square_many(q, matrix).min() for q in queries])
+
+
+def _calibrate_rows(gen: SyntheticViews) -> tuple[list[str], list[str]]:
+    """Time rows (views, queries, wall, CPU, load) and sampled-vs-exact rows."""
+    from kinrec.recognize.thresholds import calibration_queries
+
+    time_rows = []
+    for n in CALIBRATE_SIZES:
+        descs = gen.batch(0, n)
+        names = np.array([f"object_{j:04d}" for j in gen.objects_of(0, n)])
+        before = _load()
+        _, wall, cpu = _calibrate(descs, names, CALIBRATION_QUERY_VIEWS)
+        q = len(calibration_queries(names))
+        time_rows.append(f"| {n:,} | {q:,} | {wall:.1f} | {cpu:.1f} | {1e3 * cpu / q / 2:.1f} | {before} |")
+        print(time_rows[-1], flush=True)
+    others = SyntheticViews(gen.seeds, n_objects=N_OBJECTS, seed=2)  # objects the database lacks
+    known_views, unknown_views = gen.batch(20_000_000, 20_000_000 + HELD_OUT), others.batch(0, HELD_OUT)
+    compare_rows = []
+    exact_cache: dict[int, tuple[dict, float]] = {}
+    for n, limit in CALIBRATE_COMPARE:
+        descs = gen.batch(0, n)
+        names = np.array([f"object_{j:04d}" for j in gen.objects_of(0, n)])
+        if n not in exact_cache:
+            exact, wall, cpu = _calibrate(descs, names, float("inf"))
+            exact_cache[n] = (exact, cpu)
+        exact, exact_cpu = exact_cache[n]
+        nearest_d = {key: np.r_[_nearest_distances(known_views[key], descs[key]),
+                                _nearest_distances(unknown_views[key], descs[key])]
+                     for key in ("vfh", "fpfh_hue")}
+        for seed in CALIBRATE_SEEDS:
+            sampled, wall, cpu = _calibrate(descs, names, limit, seed)
+            errs = " | ".join(f"{100 * (sampled[k] - exact[k]) / exact[k]:+.2f}" for k in _THRESHOLD_KEYS)
+            flips = []
+            for key, t in (("vfh", "vfh_unknown"), ("fpfh_hue", "fpfh_hue_unknown")):
+                d = nearest_d[key]
+                flips.append(int(((d <= exact[t]) != (d <= sampled[t])).sum()))
+            compare_rows.append(f"| {n:,} | {limit:,} | {seed} | {errs} | {flips[0]} | {flips[1]} | "
+                                f"{cpu:.1f} / {exact_cpu:.1f} |")
+            print(compare_rows[-1], flush=True)
+    return time_rows, compare_rows
+
+
 def main() -> None:
     seeds = load_reference_seeds(REFERENCE / "vfh_views")
     gen = SyntheticViews(seeds, n_objects=N_OBJECTS, seed=1)
@@ -471,7 +554,7 @@ def main() -> None:
     # (KINREC_SCALE_PARTS=train, e.g. on a quiet machine) and the section re-assembled from all.
     parts_file = RESULTS / "scale_parts.json"
     parts = json.loads(parts_file.read_text()) if parts_file.exists() else {}
-    wanted = os.environ.get("KINREC_SCALE_PARTS", "index,append,train,memory").split(",")
+    wanted = os.environ.get("KINREC_SCALE_PARTS", "index,append,train,memory,calibrate").split(",")
     with tempfile.TemporaryDirectory(dir=os.environ.get("KINREC_SCALE_TMP")) as tmp_name:
         tmp = Path(tmp_name)
         for part in wanted:
@@ -489,11 +572,17 @@ def main() -> None:
                 rows = {"train_rss": train_rss, "load_rss": load_rss,
                         "took": f"{time.perf_counter() - t0:.0f} s wall, {time.process_time() - c0:.0f} s CPU "
                                 "in the bench process (the runs are child processes)"}
+            elif part == "calibrate":
+                t0, c0 = time.perf_counter(), time.process_time()
+                time_rows, compare_rows = _calibrate_rows(gen)
+                rows = {"time_rows": time_rows, "compare_rows": compare_rows,
+                        "took": f"{time.perf_counter() - t0:.0f} s wall, {time.process_time() - c0:.0f} s CPU"}
             else:
-                raise SystemExit(f"KINREC_SCALE_PARTS: unknown part {part!r} (index, append, train, memory)")
+                raise SystemExit(f"KINREC_SCALE_PARTS: unknown part {part!r} "
+                                 "(index, append, train, memory, calibrate)")
             parts[part] = {**rows, "load": f"{start} at the start, {_load()} at the end", "measured": now()}
             parts_file.write_text(json.dumps(parts, indent=1))
-    missing = [p for p in ("index", "append", "train", "memory") if p not in parts]
+    missing = [p for p in ("index", "append", "train", "memory", "calibrate") if p not in parts]
     if missing:
         raise SystemExit(f"bench_scale: parts {missing} never measured (KINREC_SCALE_PARTS)")
     libs, index_rows = parts["index"]["libs"], parts["index"]["index_rows"]
@@ -599,6 +688,34 @@ def main() -> None:
         *parts["memory"]["load_rss"],
         "",
         measured("memory") + f" The part took {parts['memory']['took']}.",
+        "",
+        "### Calibration: leave-one-view-out thresholds with a bounded query sample",
+        "",
+        "At the end of `kinrec train` every method calibrates its thresholds from the database (each view "
+        "a query against every other view: V^2 comparisons). Above `CALIBRATION_QUERY_VIEWS` "
+        f"({CALIBRATION_QUERY_VIEWS:,}, chosen as a round figure, no data fitted) views the queries are a "
+        "seeded per-object stratified sample (`calibration_queries`), each still compared with every view; "
+        "at or below it every view is a query and the figures are exactly the former ones "
+        "(`tests/recognize/test_calibration_sampling.py`). Measured: `calibrate_vfh` + "
+        "`calibrate_fpfh_hue` (the methods whose descriptors the synthetic database has: `vfh`, "
+        f"`fpfh_hue`) on synthetic databases of {N_OBJECTS} objects; one process, one thread of numpy.",
+        "",
+        "| views | query views | wall (s) | CPU (s) | CPU per query and descriptor (ms) | load before |",
+        "|---:|---:|---:|---:|---:|---|",
+        *parts["calibrate"]["time_rows"],
+        "",
+        "Sampled against exact (every view a query) thresholds, relative error in %, three sample seeds; "
+        f"decisions: of {2 * HELD_OUT:,} held-out views ({HELD_OUT:,} new views of the stored objects, "
+        f"{HELD_OUT:,} of {N_OBJECTS} objects the database lacks), how many the sampled `vfh_unknown` / "
+        "`fpfh_hue_unknown` accepts where the exact one rejects or the reverse (accept: nearest "
+        "chi-square distance <= threshold).",
+        "",
+        "| views | query views | seed | vfh_unknown | vfh_accept | vfh_reject | fpfh_hue_unknown | "
+        "fpfh_hue_balanced | vfh flips | fpfh_hue flips | CPU sampled / exact (s) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+        *parts["calibrate"]["compare_rows"],
+        "",
+        measured("calibrate") + f" The part took {parts['calibrate']['took']}.",
     ]
     markdown = "\n".join(lines)
     print(markdown)

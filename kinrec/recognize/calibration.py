@@ -12,6 +12,9 @@ database would see).
   other view, accepted when nearer than the threshold (``f1_threshold``). Objects with a single view
   count there as the unknown objects they would be, so the rejection weighs unknowns as often as the
   database has them. The balanced threshold is kept as ``fpfh_hue_unknown_balanced``.
+
+Above ``CALIBRATION_QUERY_VIEWS`` views the queries are a seeded per-object stratified sample
+(``calibration_queries``), each still compared with every view: time linear in the database.
 """
 
 from __future__ import annotations
@@ -20,32 +23,50 @@ import numpy as np
 
 from kinrec.db.views import ModelViews
 from kinrec.features import chi_square_many
-from kinrec.recognize.thresholds import f1_threshold, separating_threshold
+from kinrec.recognize.thresholds import calibration_queries, f1_threshold, separating_threshold
+
+CHI_SQUARE_BLOCK_ROWS = 256
+"""Database rows per ``chi_square_many`` call in the calibration scans: its float32 temporaries then
+stay in the CPU cache (6 ms instead of 15 ms a query at 10^4 VFH views), the same numbers (each row's
+distance is computed alone)."""
 
 
-def loo_distances(matrix: np.ndarray, names: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(V,) nearest same-object distance (inf if the object has one view) and (V,) nearest
-    other-object distance, for each row of ``matrix`` (V, D)."""
-    v = len(matrix)
-    same = np.full(v, np.inf)
-    other = np.full(v, np.inf)
-    for i in range(v):
-        d = chi_square_many(matrix[i], matrix)
+def chi_square_rows(query: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``chi_square_many(query, matrix)``, (V,) float64, computed ``CHI_SQUARE_BLOCK_ROWS`` rows at a
+    time (identical values, faster on large matrices)."""
+    if len(matrix) <= CHI_SQUARE_BLOCK_ROWS:
+        return chi_square_many(query, matrix)
+    return np.concatenate([chi_square_many(query, matrix[s:s + CHI_SQUARE_BLOCK_ROWS])
+                           for s in range(0, len(matrix), CHI_SQUARE_BLOCK_ROWS)])
+
+
+def loo_distances(matrix: np.ndarray, names: np.ndarray, queries: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(Q,) nearest same-object distance (inf if the object has one view) and (Q,) nearest
+    other-object distance of each query row of ``matrix`` (V, D) to every other row.
+
+    queries: (Q,) int rows to use as queries (default every row, Q = V)."""
+    queries = np.arange(len(matrix)) if queries is None else np.asarray(queries, np.int64)
+    same = np.full(len(queries), np.inf)
+    other = np.full(len(queries), np.inf)
+    for j, i in enumerate(queries):
+        d = chi_square_rows(matrix[i], matrix)
         d[i] = np.inf
         is_same = names == names[i]
         if is_same.any():
-            same[i] = d[is_same].min()
+            same[j] = d[is_same].min()
         if (~is_same).any():
-            other[i] = d[~is_same].min()
+            other[j] = d[~is_same].min()
     return same, other
 
 
-def _distance_figures(matrix: np.ndarray, names: np.ndarray, prefix: str
+def _distance_figures(matrix: np.ndarray, names: np.ndarray, prefix: str, queries: np.ndarray
                       ) -> tuple[dict, np.ndarray, np.ndarray]:
     """``<prefix>_unknown`` (balanced), ``_known_median``, ``_other_median`` of one descriptor, and
-    the (V,) same-object / other-object leave-one-view-out distances they come from."""
+    the (Q,) same-object / other-object leave-one-view-out distances of the ``queries`` rows they
+    come from."""
     stats: dict = {}
-    same, other = loo_distances(matrix, names)
+    same, other = loo_distances(matrix, names, queries)
     s = same[np.isfinite(same)]
     o = other[np.isfinite(other)]
     # With a single object, "other" is empty: only the known side can be described.
@@ -62,17 +83,20 @@ def calibrate_vfh(models: ModelViews) -> dict:
     """The ``vfh`` method's figures (``Method.calibrate``): unknown threshold, accept/reject bands
     (``vfh_accept``, ``vfh_reject``) and, per object (``per_object``), its view count and the median
     VFH distance of its views to their nearest other view of the same object and of another object
-    (the thesis' Table 1 evidence for where an unknown threshold lies)."""
+    (the thesis' Table 1 evidence for where an unknown threshold lies). Above
+    ``CALIBRATION_QUERY_VIEWS`` views the medians are of the sampled query views."""
     names = models.names
     if len(names) < 2 or "vfh" not in models.descriptors:
         return {}
-    stats, same, other = _distance_figures(models.descriptors["vfh"], names, "vfh")
+    queries = calibration_queries(names)
+    stats, same, other = _distance_figures(models.descriptors["vfh"], names, "vfh", queries)
     s, o = same[np.isfinite(same)], other[np.isfinite(other)]
     per: dict[str, dict[str, float | None]] = {}
+    query_names = names[queries]
     for n in np.unique(names):
-        sel = names == n
+        sel = query_names == n
         fin_s, fin_o = same[sel][np.isfinite(same[sel])], other[sel][np.isfinite(other[sel])]
-        per[str(n)] = {"views": int(sel.sum()),
+        per[str(n)] = {"views": int((names == n).sum()),
                        "same_median": float(np.median(fin_s)) if len(fin_s) else None,
                        "other_median": float(np.median(fin_o)) if len(fin_o) else None}
     stats["per_object"] = per
@@ -88,7 +112,8 @@ def calibrate_fpfh_hue(models: ModelViews) -> dict:
     names = models.names
     if len(names) < 2 or "fpfh_hue" not in models.descriptors:
         return {}
-    stats, same, other = _distance_figures(models.descriptors["fpfh_hue"], names, "fpfh_hue")
+    stats, same, other = _distance_figures(models.descriptors["fpfh_hue"], names, "fpfh_hue",
+                                           calibration_queries(names))
     if np.isfinite(other).any():
         stats["fpfh_hue_unknown_balanced"] = stats["fpfh_hue_unknown"]
         stats["fpfh_hue_unknown"] = f1_threshold(np.minimum(same, other), same < other)

@@ -24,7 +24,7 @@ from kinrec.recognize.detection import UNKNOWN, Detection
 from kinrec.recognize.hough import scene_image_object
 from kinrec.recognize.image_object import top_hypotheses
 from kinrec.recognize.registry import Method, SceneContext, register
-from kinrec.recognize.thresholds import best_f1_threshold, f1_threshold
+from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries, f1_threshold
 
 COMPARES = tuple(HIGHER_IS_BETTER)
 
@@ -56,17 +56,24 @@ def view_scenes(sources: np.ndarray) -> np.ndarray:
 
 def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str) -> float:
     """The ``compare`` score threshold maximising the F1 of naming each view by its best other view
-    (as ``fpfh-hue``'s), on the score's own scale: the default calibration.
+    (as ``fpfh-hue``'s), on the score's own scale: the default calibration. The queries are
+    ``calibration_queries(names)`` (every view up to ``CALIBRATION_QUERY_VIEWS``), each against all.
 
     (``open_set_threshold`` also counts each view as an unknown object; on mosd it rejected 98 % of
     dev's unknown objects but halved recall: dev identity F1 0.400 against 0.531, bench_hough2d.)"""
     if len(names) < 2:
         return float("inf") if not HIGHER_IS_BETTER[compare] else float("-inf")
+    names = np.asarray(names)
     h = np.asarray(hists, np.float64)
-    dist = np.stack([_as_distance(compare_hist_many(q, h, compare), compare) for q in h])
-    np.fill_diagonal(dist, np.inf)
-    best = dist.argmin(axis=1)
-    t = f1_threshold(dist[np.arange(len(h)), best], names[best] == names)
+    queries = calibration_queries(names)
+    best = np.empty(len(queries), np.int64)
+    nearest = np.empty(len(queries))
+    for j, i in enumerate(queries):  # one row of scores at a time: O(V) memory at any size
+        dist = _as_distance(compare_hist_many(h[i], h, compare), compare)
+        dist[i] = np.inf
+        best[j] = int(dist.argmin())
+        nearest[j] = dist[best[j]]
+    t = f1_threshold(nearest, names[best] == names[queries])
     return -t if HIGHER_IS_BETTER[compare] else t
 
 

@@ -48,7 +48,7 @@ from kinrec.db.views import ModelViews
 from kinrec.features import chi_square_many
 from kinrec.features._color_hist import compare_hist_many
 from kinrec.features._hough import spectrum_fitness
-from kinrec.recognize.thresholds import best_f1_threshold
+from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries
 
 __all__ = ["CHANNELS", "COMBINER_VERSION", "Combiner", "Evidence", "EvidenceModel", "fit_combiner",
            "training_evidence"]
@@ -221,12 +221,14 @@ def training_evidence(models: ModelViews, evidence: EvidenceModel
 
     Returns:
         features (R, F) float64, labels (R,) bool (candidate is the query's name), groups (R,) int
-        the query of each row (2 per view: known, then unknown).
+        the query of each row (2 per query view: known, then unknown). The query views are
+        ``calibration_queries`` (all of them up to ``CALIBRATION_QUERY_VIEWS``; above, a seeded
+        per-object sample, each still against every other scene's views).
     """
     scene = _scene_of(models)
     names = np.asarray(models.names, str)
     feats, labels, groups = [], [], []
-    for q in range(len(names)):
+    for q in calibration_queries(names).tolist():  # every view up to CALIBRATION_QUERY_VIEWS
         query = {key: models.descriptors[key][q] for key in evidence.matrices}
         scores = evidence.scores(query)
         other_scene = scene != scene[q]

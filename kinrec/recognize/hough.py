@@ -36,7 +36,7 @@ from kinrec.recognize.description import DescriptorInput, ObjectDescription, reg
 from kinrec.recognize.detection import UNKNOWN, Detection
 from kinrec.recognize.image_object import ImageObject, described_image, image_object, top_hypotheses
 from kinrec.recognize.registry import Method, SceneContext, register
-from kinrec.recognize.thresholds import f1_threshold
+from kinrec.recognize.thresholds import calibration_queries, f1_threshold
 
 STORED_CONTOUR_POINTS = 200
 """Contour points kept per view (``hough_contour``): enough to re-sample any P <= 200."""
@@ -156,24 +156,34 @@ def view_spectra(models: ModelViews, cfg: HoughConfig) -> np.ndarray:
                      for c in contours]).astype(np.float64)
 
 
-def loo_fitness(hs: np.ndarray, cs: np.ndarray, alpha: float, step: float = DEFAULT_STEP) -> np.ndarray:
-    """(V, V) fused fitness of every view against every other view (diagonal -inf)."""
-    w = np.empty((len(hs), len(hs)))
-    for i in range(len(hs)):
+def best_other_fitness(hs: np.ndarray, cs: np.ndarray, alpha: float, step: float = DEFAULT_STEP,
+                       queries: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each query view's best *other* view by fused fitness: (Q,) int64 rows and (Q,) their w.
+
+    hs: (V, 180/step) Hough spectra; cs: (V, B) colour spectra; queries: (Q,) rows (default all).
+    One row of fitness at a time, so memory stays O(V) at any database size."""
+    queries = np.arange(len(hs)) if queries is None else np.asarray(queries, np.int64)
+    best = np.empty(len(queries), np.int64)
+    value = np.empty(len(queries))
+    for j, i in enumerate(queries):
         w_hs, _ = spectrum_fitness(hs[i], hs, step=step)
-        w[i] = fused_fitness(color_fitness(cs[i], cs), w_hs, alpha)
-    np.fill_diagonal(w, -np.inf)
-    return w
+        w = fused_fitness(color_fitness(cs[i], cs), w_hs, alpha)
+        w[i] = -np.inf
+        best[j] = int(np.argmax(w))
+        value[j] = w[best[j]]
+    return best, value
 
 
 def hough_threshold(hs: np.ndarray, cs: np.ndarray, names: np.ndarray, alpha: float,
                     step: float = DEFAULT_STEP) -> float:
-    """Fused-fitness threshold: the F1 maximum of naming each view by its best other view."""
+    """Fused-fitness threshold: the F1 maximum of naming each view by its best other view (the query
+    views of ``calibration_queries``: every view up to ``CALIBRATION_QUERY_VIEWS``)."""
     if len(names) < 2:
         return float("-inf")
-    w = loo_fitness(hs, cs, alpha, step)
-    best = w.argmax(axis=1)
-    t = f1_threshold(-w[np.arange(len(w)), best], names[best] == names)
+    names = np.asarray(names)
+    queries = calibration_queries(names)
+    best, w = best_other_fitness(hs, cs, alpha, step, queries)
+    t = f1_threshold(-w, names[best] == names[queries])
     return -t if np.isfinite(t) else float("-inf")
 
 

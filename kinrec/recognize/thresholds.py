@@ -9,7 +9,50 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["best_f1_threshold", "f1_threshold", "precision_recall_f1", "ratio", "separating_threshold"]
+__all__ = ["CALIBRATION_QUERY_VIEWS", "CALIBRATION_SEED", "best_f1_threshold", "calibration_queries",
+           "f1_threshold", "precision_recall_f1", "ratio", "separating_threshold"]
+
+CALIBRATION_QUERY_VIEWS = 2000
+"""Query views of every training-time calibration at most. Each leave-one-view-out calibration
+compares every query with every view, so with all V views as queries it costs V^2 comparisons (62-89 s
+at 1,072 real views, hours at the Washington dataset's 2.5 10^5). Above this many views a seeded,
+per-object stratified sample of this many queries is taken (each still compared with *every* view),
+so calibration grows linearly with the database; at or below it every view is a query, as before.
+2,000 queries put a threshold's sampling error well under its spread between objects
+(``bench/bench_scale.py``, part ``calibrate``)."""
+
+CALIBRATION_SEED = 0
+"""Seed of the query sample: one database always gets the same thresholds."""
+
+
+def calibration_queries(names: np.ndarray, limit: int | None = None, seed: int | None = None
+                        ) -> np.ndarray:
+    """The views a calibration uses as leave-one-view-out queries: (Q,) int64 ascending rows.
+
+    Every row (``arange(V)``) when V <= ``limit`` (default ``CALIBRATION_QUERY_VIEWS``, read at call
+    time); else a per-object stratified sample without replacement: each object keeps
+    ``max(1, round(limit * n_object / V))`` of its views (so every object is represented in proportion
+    to its views, and the total is ``limit`` give or take one per object), drawn with
+    ``numpy.random.default_rng(seed)`` (default ``CALIBRATION_SEED``, read at call time) over the
+    objects in sorted-name order: deterministic.
+
+    names: (V,) object name of each view.
+    """
+    names = np.asarray(names)
+    v = len(names)
+    limit = CALIBRATION_QUERY_VIEWS if limit is None else int(limit)
+    if v <= limit:
+        return np.arange(v, dtype=np.int64)
+    rng = np.random.default_rng(CALIBRATION_SEED if seed is None else seed)
+    unique, inverse = np.unique(names, return_inverse=True)
+    order = np.argsort(inverse, kind="stable")
+    starts = np.r_[0, np.cumsum(np.bincount(inverse, minlength=len(unique)))]
+    picked = []
+    for j in range(len(unique)):
+        rows = order[starts[j]:starts[j + 1]]
+        quota = min(len(rows), max(1, int(round(limit * len(rows) / v))))
+        picked.append(rng.choice(rows, quota, replace=False))
+    return np.sort(np.concatenate(picked)).astype(np.int64)
 
 
 def ratio(num: float, den: float) -> float:
