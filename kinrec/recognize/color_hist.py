@@ -18,6 +18,7 @@ import numpy as np
 from kinrec.db.views import ModelViews
 from kinrec.errors import InputError
 from kinrec.features import HIGHER_IS_BETTER, compare_hist_many, hs_histogram
+from kinrec.recognize.calibration import compare_hist_rows
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import ObjectDescription
 from kinrec.recognize.detection import UNKNOWN, Detection
@@ -69,7 +70,7 @@ def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str) -> 
     best = np.empty(len(queries), np.int64)
     nearest = np.empty(len(queries))
     for j, i in enumerate(queries):  # one row of scores at a time: O(V) memory at any size
-        dist = _as_distance(compare_hist_many(h[i], h, compare), compare)
+        dist = _as_distance(compare_hist_rows(h[i], h, compare), compare)
         dist[i] = np.inf
         best[j] = int(dist.argmin())
         nearest[j] = dist[best[j]]
