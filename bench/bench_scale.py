@@ -21,7 +21,8 @@
    ``calibrate_vfh``, ``calibrate_fpfh_hue``) at 10^3, 10^4, 10^5 views with the default query bound,
    and at 10^3 / 10^4 the sampled thresholds against the exact ones (every view a query) with the
    accept/reject decisions they make on held-out views (new views of the stored objects, and views of
-   300 other synthetic objects).
+   300 other synthetic objects) with those views' identity F1. About 16 min wall, 10 min CPU on
+   2 loaded cores (10^5 views: ~5 min CPU).
 
 ``KINREC_SCALE_PARTS=memory`` measures one part (index, append, train, memory, calibrate; the others' rows are
 kept in ``results/scale_parts.json``). ``KINREC_SCALE_SIZES=1000,10000`` runs a subset (a quick
@@ -503,8 +504,19 @@ def _calibrate(descs: dict[str, np.ndarray], names: np.ndarray, limit: float, se
         thresholds.CALIBRATION_QUERY_VIEWS, thresholds.CALIBRATION_SEED = saved
 
 
-def _nearest_distances(queries: np.ndarray, matrix: np.ndarray) -> np.ndarray:
-    return np.array([chi_square_many(q, matrix).min() for q in queries])
+def _nearest(queries: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Q,) nearest chi-square distance and (Q,) its row, per query."""
+    rows = np.array([int(np.argmin(chi_square_many(q, matrix))) for q in queries])
+    return np.array([chi_square_many(q, matrix[r:r + 1])[0] for q, r in zip(queries, rows)]), rows
+
+
+def _held_out_f1(d: np.ndarray, correct: np.ndarray, n_known: int, threshold: float) -> float:
+    """Identity F1 of naming held-out views by their nearest view, accepted at d <= threshold."""
+    from kinrec.recognize.thresholds import precision_recall_f1
+
+    accepted = d <= threshold
+    tp = int((accepted & correct).sum())
+    return precision_recall_f1(tp, int((accepted & ~correct).sum()), n_known - tp)[2]
 
 
 def _calibrate_rows(gen: SyntheticViews) -> tuple[list[str], list[str]]:
@@ -531,17 +543,22 @@ def _calibrate_rows(gen: SyntheticViews) -> tuple[list[str], list[str]]:
             exact, wall, cpu = _calibrate(descs, names, float("inf"))
             exact_cache[n] = (exact, cpu)
         exact, exact_cpu = exact_cache[n]
-        nearest_d = {key: np.r_[_nearest_distances(known_views[key], descs[key]),
-                                _nearest_distances(unknown_views[key], descs[key])]
-                     for key in ("vfh", "fpfh_hue")}
+        known_names = np.array([f"object_{j:04d}" for j in gen.objects_of(20_000_000, 20_000_000 + HELD_OUT)])
+        held: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for key in ("vfh", "fpfh_hue"):
+            (dk, rk), (du, _) = _nearest(known_views[key], descs[key]), _nearest(unknown_views[key], descs[key])
+            held[key] = np.r_[dk, du], np.r_[names[rk] == known_names, np.zeros(HELD_OUT, bool)]
         for seed in CALIBRATE_SEEDS:
             sampled, wall, cpu = _calibrate(descs, names, limit, seed)
             errs = " | ".join(f"{100 * (sampled[k] - exact[k]) / exact[k]:+.2f}" for k in _THRESHOLD_KEYS)
-            flips = []
+            cells = []
             for key, t in (("vfh", "vfh_unknown"), ("fpfh_hue", "fpfh_hue_unknown")):
-                d = nearest_d[key]
-                flips.append(int(((d <= exact[t]) != (d <= sampled[t])).sum()))
-            compare_rows.append(f"| {n:,} | {limit:,} | {seed} | {errs} | {flips[0]} | {flips[1]} | "
+                d, correct = held[key]
+                flips = int(((d <= exact[t]) != (d <= sampled[t])).sum())
+                f1 = (_held_out_f1(d, correct, HELD_OUT, exact[t]), _held_out_f1(d, correct, HELD_OUT, sampled[t]))
+                cells.append(f"{flips} | {f1[0]:.3f} -> {f1[1]:.3f}")
+            q = len(calibration_queries(names, limit=limit, seed=seed))
+            compare_rows.append(f"| {n:,} | {q:,} | {seed} | {errs} | {' | '.join(cells)} | "
                                 f"{cpu:.1f} / {exact_cpu:.1f} |")
             print(compare_rows[-1], flush=True)
     return time_rows, compare_rows
@@ -708,11 +725,13 @@ def main() -> None:
         f"decisions: of {2 * HELD_OUT:,} held-out views ({HELD_OUT:,} new views of the stored objects, "
         f"{HELD_OUT:,} of {N_OBJECTS} objects the database lacks), how many the sampled `vfh_unknown` / "
         "`fpfh_hue_unknown` accepts where the exact one rejects or the reverse (accept: nearest "
-        "chi-square distance <= threshold).",
+        "chi-square distance <= threshold), and the identity F1 of those views named by their nearest "
+        "view with the exact -> the sampled threshold (a flip on a flat stretch of the F1 curve costs little).",
         "",
         "| views | query views | seed | vfh_unknown | vfh_accept | vfh_reject | fpfh_hue_unknown | "
-        "fpfh_hue_balanced | vfh flips | fpfh_hue flips | CPU sampled / exact (s) |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+        "fpfh_hue_balanced | vfh flips | vfh held-out F1 | fpfh_hue flips | fpfh_hue held-out F1 | "
+        "CPU sampled / exact (s) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---|---|",
         *parts["calibrate"]["compare_rows"],
         "",
         measured("calibrate") + f" The part took {parts['calibrate']['took']}.",
