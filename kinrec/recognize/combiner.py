@@ -45,10 +45,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinrec.db.views import ModelViews
-from kinrec.features import chi_square_many
 from kinrec.features._color_hist import compare_hist_many
 from kinrec.features._hough import spectrum_fitness
-from kinrec.recognize.thresholds import best_f1_threshold
+from kinrec.recognize.calibration import chi_square_rows, compare_hist_rows
+from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries
 
 __all__ = ["CHANNELS", "COMBINER_VERSION", "Combiner", "Evidence", "EvidenceModel", "fit_combiner",
            "training_evidence"]
@@ -127,13 +127,13 @@ class EvidenceModel:
             key = CHANNELS[c]
             q, m = np.asarray(query[key]), self.matrices[key]
             if c in ("vfh", "fpfh_hue"):
-                out[c] = _log1p_clip(chi_square_many(q, m))
+                out[c] = _log1p_clip(chi_square_rows(q, m))
             elif c == "hs_chisqr":
-                out[c] = _log1p_clip(compare_hist_many(q, m, "chisqr"))
+                out[c] = _log1p_clip(compare_hist_rows(q, m, "chisqr"))
             elif c == "hs_bhattacharyya":
                 out[c] = compare_hist_many(q, m, "bhattacharyya")
             elif c in ("hs_correlation", "hs_intersection"):
-                out[c] = -compare_hist_many(q, m, c[3:])
+                out[c] = -compare_hist_rows(q, m, c[3:])
             elif c == "hough":
                 out[c] = -spectrum_fitness(np.asarray(q, np.float64), m)[0]
             elif c == "color_spectrum":
@@ -221,12 +221,14 @@ def training_evidence(models: ModelViews, evidence: EvidenceModel
 
     Returns:
         features (R, F) float64, labels (R,) bool (candidate is the query's name), groups (R,) int
-        the query of each row (2 per view: known, then unknown).
+        the query of each row (2 per query view: known, then unknown). The query views are
+        ``calibration_queries`` (all of them up to ``CALIBRATION_QUERY_VIEWS``; above, a seeded
+        per-object sample, each still against every other scene's views).
     """
     scene = _scene_of(models)
     names = np.asarray(models.names, str)
     feats, labels, groups = [], [], []
-    for q in range(len(names)):
+    for q in calibration_queries(names).tolist():  # every view up to CALIBRATION_QUERY_VIEWS
         query = {key: models.descriptors[key][q] for key in evidence.matrices}
         scores = evidence.scores(query)
         other_scene = scene != scene[q]
