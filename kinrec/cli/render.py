@@ -122,12 +122,9 @@ def command(
         raise InputError("--objects is for 'kinrec render scene'; give one mesh or model name instead")
     from kinrec.render.views import render_views, view_workers_for
 
-    with contextlib.ExitStack() as stack:
-        # The worker processes start first: their interpreter and Open3D start-up overlaps loading
-        # the mesh and this process's own Open3D start-up.
-        workers = view_workers_for(views, jobs) if views >= 1 else None
-        if workers is not None:
-            stack.enter_context(workers)
+    # The worker processes start first: their interpreter and Open3D start-up overlaps loading the
+    # mesh and this process's own Open3D start-up.
+    with view_workers_for(views, jobs) or contextlib.nullcontext() as workers:
         mesh = model_or_mesh(target, scale=scale)
         elev = _elevations(elevations)
         with _bar(f"rendering {mesh.name}", json_out) as bar:

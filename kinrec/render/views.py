@@ -125,6 +125,9 @@ class ViewJob:
     noise_model: KinectNoise | None
     seed: int
     folder: Path
+    ray_threads: int = 1
+    """Embree threads per view (``MeshScene.render``): 1 when views run side by side, 0 (every
+    core) when one view is rendered at a time."""
 
 
 def render_view(job: ViewJob, scene: MeshScene, i: int) -> tuple[str, float, float]:
@@ -132,8 +135,7 @@ def render_view(job: ViewJob, scene: MeshScene, i: int) -> tuple[str, float, flo
     Returns (stem, seconds rendering, seconds writing)."""
     cam = job.cams[i]
     t0 = time.perf_counter()
-    # one Embree thread per view: the views themselves run side by side
-    r = scene.render(cam.cam_pose, job.intrinsics, ray_threads=1)
+    r = scene.render(cam.cam_pose, job.intrinsics, ray_threads=job.ray_threads)
     depth, rgb = r.depth, r.rgb
     if job.noise == "kinect":
         rng = np.random.default_rng([job.seed, i])
@@ -241,9 +243,6 @@ class ViewWorkers:
             raise
         self.used = False
 
-    def __len__(self) -> int:
-        return len(self.workers)
-
     def __enter__(self) -> ViewWorkers:
         return self
 
@@ -295,10 +294,14 @@ def _render_in_processes(job: ViewJob, scene: MeshScene, pool: ViewWorkers,
     return sorted(results)
 
 
+def _views_at_once(views: int, jobs: int) -> int:
+    return min(jobs if jobs > 0 else default_render_jobs(), views)
+
+
 def view_workers_for(views: int, jobs: int = 0) -> ViewWorkers | None:
     """The worker processes ``render_views(views=views, jobs=jobs)`` would use, started now (None when
     it renders in this process alone or on threads): for a caller that has other start-up to do."""
-    n_jobs = min(jobs if jobs > 0 else default_render_jobs(), views)
+    n_jobs = _views_at_once(views, jobs)
     return ViewWorkers(n_jobs - 1) if n_jobs > 1 and views >= PROCESS_MIN_VIEWS else None
 
 
@@ -355,7 +358,8 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
     write_camera(folder, intr)
     write_json(folder / "object.json", {"category": mesh.category or mesh.name, "color": mesh.color,
                                         "meta": {"rendered": "kinrec render", "noise": noise}})
-    job = ViewJob(placed, cams, intr, noise, noise_model, seed, folder)
+    n_jobs = _views_at_once(len(cams), jobs) if workers is None else len(workers.workers) + 1
+    job = ViewJob(placed, cams, intr, noise, noise_model, seed, folder, ray_threads=1 if n_jobs > 1 else 0)
     wall0 = time.perf_counter()
     if workers is None:  # started before the BVH build (and the Open3D import), which they overlap
         workers = view_workers_for(len(cams), jobs)
@@ -368,7 +372,6 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
     if workers is not None:
         results = _render_in_processes(job, scene, workers, progress)
     else:
-        n_jobs = min(jobs if jobs > 0 else default_render_jobs(), len(cams))
         results = []
         with ThreadPoolExecutor(max_workers=n_jobs) as pool:
             # map keeps view order; at most a few views are in flight, each holding its own images
