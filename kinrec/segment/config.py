@@ -96,6 +96,11 @@ class SegmentConfig:
     catalogue and a box 2-11 cm past the visible table). Off (PCL's prism): learn scores the same from 0
     to 12 cm and dev 0.960 / 0.969 / 0.973 / 0.978 at 0 / 5 / 8 / 12 cm, but a wall (or a chair back) at
     the table's far edge then comes in as an object too."""
+    edge_wall_depth: float = 0.025
+    """An object's points, all but 5 %, reach at least 2.5 cm inside its table's hull; a group hugging
+    the hull's edge is a wall standing there (a shelf bin's side, a tote's rim: within 2.0 cm in the
+    synthetic shelf frames of the tests), not an object. mOSD's objects reach 6.1 cm in or more on
+    learn (4.8 on dev, measured after choosing). 0 keeps every group."""
     support_candidates: int = 3
     """Planes tried one after the other for the support (table, wall, floor are the usual three)."""
     max_tables: int = 3
@@ -110,6 +115,11 @@ class SegmentConfig:
     table's visible edge, mOSD dev test60: 6 cm) is not a table."""
     support_min_share: float = 0.1
     """A support candidate holds at least 10% of the sampled points: smaller planes are box faces."""
+    support_fallback_share: float = 0.03
+    """When none of the ``support_candidates`` planes can be a support and the dominant one is a wall
+    seen from above (its normal towards the image's bottom), smaller planes, down to 3% of the sampled
+    points, are tried before the dominant plane is taken (a shelf bin's floor seen through its opening,
+    the shelf's front face filling the rest of the frame: 5% in the tests' shelf frames)."""
     depth_jump: float = 0.012
     """Neighbouring pixels whose depths differ by more than 1.2% of the depth lie on different surfaces:
     a continuous surface steps z*tan(a)/f per pixel, which reaches 1.2% of z only beyond a = 81 degrees."""

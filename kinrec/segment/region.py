@@ -6,7 +6,9 @@ concave boundaries; convex ones hold an object together):
 
 1. Table: RANSAC on a sub-grid of pixels, refitted to its inliers; their convex hull. The largest plane
    that can be a support (its normal tilted towards the image's top, so never a wall facing the camera)
-   wins (``support_plane``). Further supports beside it (another table at another height): parallel
+   wins (``support_plane``; a floor meeting that plane at a right angle and facing up more takes over,
+   and when a wall seen from above fills the frame, smaller planes are tried: a shelf bin's floor seen
+   through its opening). Further supports beside it (another table at another height): parallel
    planes holding as large a share of the points, whose hulls do not overlap (``further_supports``);
    every pixel is then measured from the table under it. A table that is not flat (a warped top, a
    sensor's depth distortion lifting the far end out of the plane's band) is followed by a quadric
@@ -19,7 +21,8 @@ concave boundaries; convex ones hold an object together):
 4. Pieces: connected components of the non-crease foreground pixels, 4-neighbours joined unless their
    depths jump by more than ``depth_jump`` x z (scipy.sparse.csgraph). A piece that is two single-coloured
    surfaces meeting without a depth cue (two boxes of one height side by side) is split in two by a
-   2-means of its colours (``split_by_colour``).
+   2-means of its colours (``split_by_colour``). A piece hugging the table hull's edge (a shelf bin's
+   side, a tote's rim standing there: ``hugs_hull_edge``) is a wall, and joins nothing.
 5. Re-joining (union-find over pieces), each rule a physical reason for one object in two pieces; the
    seam and occluder rules only for pieces of matching colours (hue histogram intersection, as in
    Swain and Ballard's colour indexing), since touching objects of one height meet at seams too:
@@ -33,13 +36,15 @@ concave boundaries; convex ones hold an object together):
      a bowl); a stacked object is inside the footprint too, but above the top.
 6. Crease pixels and debris join the nearest object within a few pixels, and so does the band just
    below ``height_min`` at an object's foot (its base), both only across continuous depth; objects
-   smaller than ``object_min_area`` (m^2 of visible surface) are dropped.
+   smaller than ``object_min_area`` (m^2 of visible surface) are dropped, and so are objects hugging
+   their own table's edge (a wall at a further support's edge).
 """
 
 from __future__ import annotations
 
 import math
 from functools import cached_property
+from itertools import compress
 
 import cv2
 import numpy as np
@@ -182,30 +187,58 @@ def support_plane(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray
 
     A support (table top, shelf or bin floor) faces up, and a camera held level or tilted down sees an
     upward normal point towards the image's top (-y) by at least ``support_min_tilt``; a wall facing the
-    camera points along the optical axis instead. Up to ``support_candidates`` planes are taken out one
-    after the other (each of at least ``support_min_share`` of the points); the first that can be a
-    support wins, else the dominant plane (e.g. a camera looking straight down at a tote). With
-    ``table_normal`` given, a support must lie within ``table_normal_angle`` of it instead. Returns the
-    oriented (4,) plane and the (N,) bool inlier mask.
+    camera points along the optical axis, or towards the image's bottom once the camera tilts down.
+    Up to ``support_candidates`` planes are taken out one after the other (each of at least
+    ``support_min_share`` of the points); the first that can be a support wins, with two exceptions:
+
+    - when it tilts up by less than 45 degrees (a wall of a rolled camera can pass the test, and a wall
+      always tilts less than the floor it stands on when the floor tilts less than 45), a later plane
+      that tilts up more *and* is at least 45 degrees from it (a floor meets a wall at a right angle; a
+      floor parallel to the table under it is not one) is the support instead;
+    - while none passes and the dominant plane tilts towards the image's bottom by
+      ``support_min_tilt`` or more (a wall seen from a camera tilted down), smaller planes, down to
+      ``support_fallback_share`` of the points, and up to twice as many are tried (a shelf bin's
+      floor, seen through the bin's opening, is a small part of a frame that the shelf's front face
+      fills).
+
+    Else the dominant plane (a camera looking straight down at a tote: its floor faces the camera, and
+    a side wall facing up in the image is never taken for it). With ``table_normal``
+    given, a support must lie within ``table_normal_angle`` of it instead, and the first such wins.
+    Returns the oriented (4,) plane and the (N,) bool inlier mask.
     """
     up, min_cos = _up_direction(config)
+    steep = math.sin(math.radians(45.0))
     left = np.arange(len(points))
-    first = None
-    for k in range(max(1, int(config.support_candidates))):
-        if len(left) < max(3, config.support_min_share * len(points)):
+    first = chosen = None
+    normal_tries = max(1, int(config.support_candidates))
+    for k in range(2 * normal_tries):
+        # A dominant plane tilting towards the image's bottom is a wall seen from above (a shelf's
+        # front face): only then, while no plane has passed, are smaller planes looked for.
+        small = (chosen is None and first is not None and config.table_normal is None
+                 and float(first[0][:3] @ up) <= -min_cos)
+        share = config.support_fallback_share if small else config.support_min_share
+        if (k >= normal_tries and not small) or len(left) < max(3, share * len(points)):
             break
         plane, inl = ransac_plane(points[left], config.plane_distance, config.plane_iterations,
                                   config.seed + k, probability=config.plane_probability)
-        if k > 0 and inl.sum() < config.support_min_share * len(points):
+        if k > 0 and inl.sum() < share * len(points):
             break
         inliers = np.zeros(len(points), dtype=bool)
         inliers[left[inl]] = True
         if first is None:
             first = (plane, inliers)
-        if plane[:3] @ up >= min_cos:
-            return plane, inliers
+        tilt = float(plane[:3] @ up)
+        if tilt >= min_cos:
+            if chosen is None:
+                if config.table_normal is not None or tilt >= steep:
+                    return plane, inliers
+                chosen = (plane, inliers)
+            elif tilt > float(chosen[0][:3] @ up) and abs(float(plane[:3] @ chosen[0][:3])) <= steep:
+                return plane, inliers
+        if chosen is not None and k + 1 >= normal_tries:
+            break
         left = left[~inl]
-    return first
+    return chosen if chosen is not None else first
 
 
 def further_supports(points: np.ndarray, first: np.ndarray, first_inliers: np.ndarray,
@@ -864,9 +897,54 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one organised frame with kinrec's region growing ("auto")."""
     clock = StageClock()
     tables, groups, table_of = region_groups(frame, config, clock)
+    if tables and config.edge_wall_depth > 0:
+        walls = edge_walls(frame, groups, tables, table_of, config.edge_wall_depth)
+        groups = [g for g, wall in zip(groups, walls) if not wall]
+        table_of = [t for t, wall in zip(table_of, walls) if not wall]
     objects = make_objects(frame, groups, tables, table_of) if tables else []
     clock.lap("objects")
     return Segmentation(tables, objects, clock.done(), "auto")
+
+
+def hugs_hull_edge(uv: np.ndarray, equations: np.ndarray | None, depth: float) -> bool:
+    """Do (N, 2) plane coordinates, all but 5 %, lie within ``depth`` (m) of the edge of the convex hull
+    of facets ``equations`` (``hull_equations``: unit normals, a u + b v + c <= 0 inside), on either
+    side (points over another support, far outside, do not hug it)?
+
+    A wall that rises from the edge of a support (a shelf bin's sides, a tote's rim, a wall the table
+    is pushed against) meets the prism only along that edge: its points project onto the support
+    within a noise band of the hull's boundary. An object's visible faces reach further in.
+    """
+    if equations is None or not len(uv):
+        return False
+    u, v = uv[:, 0], uv[:, 1]
+    # The largest facet distance: minus the distance in from the nearest edge inside the hull, a lower
+    # bound of the distance out outside it.
+    outside = np.full(len(u), -np.inf)
+    for a, b, c in equations:
+        np.maximum(outside, u * a + v * b + c, out=outside)
+    return bool(np.percentile(np.abs(outside), 95) < depth)
+
+
+def edge_walls(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane], table_of: list[int],
+               depth: float) -> list[bool]:
+    """Which (K,) int64 flat pixel-index ``groups`` of ``frame`` are walls standing on the edge of
+    their table (``table_of``: its index in ``tables``), not objects on it (``hugs_hull_edge``)."""
+    eqs: dict[int, np.ndarray | None] = {}
+    walls = []
+    for g, t in zip(groups, table_of):
+        table = tables[t]
+        if t not in eqs:
+            eqs[t] = table_hull_equations(table)
+        sample = g[:: max(1, len(g) // 1000)]  # the 95th percentile of ~1000 points is plenty
+        walls.append(hugs_hull_edge(plane_coordinates(np.take(frame.points, sample, axis=0), table.coefficients),
+                                    eqs[t], depth))
+    return walls
+
+
+def table_hull_equations(table: TablePlane) -> np.ndarray | None:
+    """(F, 3) ``hull_equations`` of a table's hull in its plane coordinates, None if degenerate."""
+    return hull_equations(plane_coordinates(table.hull, table.coefficients)) if len(table.hull) >= 3 else None
 
 
 def region_groups(frame: Frame, config: SegmentConfig,
@@ -921,6 +999,17 @@ def region_groups(frame: Frame, config: SegmentConfig,
     piece_labels = np.flatnonzero(areas[1:] >= config.piece_min_area)
     for lab, pix in zip(piece_labels, _members(labels.ravel(), piece_labels, count)):
         pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
+    wall_px = None
+    if config.edge_wall_depth > 0 and pieces:  # walls at the table's edge join no object (hugs_hull_edge)
+        eq = table_hull_equations(table)
+        wall = np.array([hugs_hull_edge(p.uv, eq, config.edge_wall_depth) for p in pieces])
+        if wall.any():
+            wall_px = np.zeros(fg.size, dtype=bool)
+            for p in compress(pieces, wall):
+                wall_px[p.pix] = True
+            wall_px = wall_px.reshape(fg.shape)
+            pieces = [p for p, w_ in zip(pieces, wall) if not w_]
+            piece_labels = piece_labels[~wall]
     # Piece index per label (-1 for debris and unlabelled pixels), then per pixel.
     piece_of = np.full(count + 1, -1, dtype=np.int32)
     piece_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.arange(len(pieces))
@@ -937,7 +1026,8 @@ def region_groups(frame: Frame, config: SegmentConfig,
     with np.errstate(invalid="ignore"):
         base = (hc >= config.base_height) & (hc < config.height_min) & ~fg
     reach = np.where(fg, np.float32(config.crease_offset_px), np.float32(config.base_reach_px))
-    joined = fill_from_nearest(joined, fg | base, reach, z, config.depth_jump)
+    joined = fill_from_nearest(joined, (fg if wall_px is None else fg & ~wall_px) | base, reach, z,
+                               config.depth_jump)
     jf = joined.ravel()
     n_lab = int(jf.max()) + 1
     obj_area = np.bincount(jf, weights=np.where(base.ravel(), 0.0, pixel_area), minlength=n_lab)
