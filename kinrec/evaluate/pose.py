@@ -104,9 +104,11 @@ def object_models_of(models) -> dict[str, ObjectModel]:  # noqa: ANN001 - a kinr
     models that keep no poses or clouds."""
     if getattr(models, "poses", None) is None or not hasattr(models, "cloud"):
         return {}
-    n = len(models.names)
-    return object_models([str(x) for x in models.names], [models.cloud(i) for i in range(n)],
-                         list(models.poses))
+    poses = np.asarray(models.poses, np.float64)
+    # Only the posed views' clouds are read: with clouds read on demand each read is a file access.
+    posed = np.flatnonzero(np.isfinite(poses.reshape(len(poses), -1)).all(axis=1)) if len(poses) else []
+    return object_models([str(models.names[i]) for i in posed], [models.cloud(int(i)) for i in posed],
+                         [poses[i] for i in posed])
 
 
 def estimated_model_pose(detection, view_poses: np.ndarray) -> np.ndarray | None:  # noqa: ANN001 - Detection
