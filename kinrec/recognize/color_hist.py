@@ -6,6 +6,15 @@ object unless its score is past a threshold calibrated at training.
 ``--compare`` defaults to Bhattacharyya, the best of the four on ``mosd/learn`` (leave one scene
 out, ground-truth masks; ``bench/bench_hough2d.py``): 0.908 named, against intersection 0.899,
 correlation 0.826 and OpenCV's chi-square 0.743.
+
+Unknown objects (``--unknown``): by default the best distance d is weighed by the nearest-neighbour
+distance ratio r = d / d2, d2 the distance of the best view of the second-best *other* object
+(Lowe's ratio; Junior et al. 2017, "Nearest neighbors distance ratio open-set classifier"): the
+score s = d r is past its threshold when the object is far from every view *or* about as near to
+two objects. Its threshold is calibrated on the database itself, each view once a known query
+(leave its scene out) and once an unknown one (leave its object and its scene out). On mosd/learn
+s separates known from unknown queries better than d (AUC 0.890 against 0.881); on mosd/dev it
+raised identity F1 from 0.531 (d, closed-set threshold) to 0.578 (``bench/bench_hough2d.py``).
 """
 
 from __future__ import annotations
@@ -28,6 +37,10 @@ from kinrec.recognize.registry import Method, SceneContext, register
 from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries, f1_threshold
 
 COMPARES = tuple(HIGHER_IS_BETTER)
+UNKNOWN_SCORES = ("nndr", "distance")
+"""``--unknown``: "nndr" the distance times the nearest-neighbour distance ratio, with its open-set
+threshold (the default); "distance" the best distance alone, with the closed-set threshold
+(``color_hist_threshold``; kinrec before issue 9's second pass)."""
 
 
 @dataclass(frozen=True)
@@ -42,11 +55,50 @@ class ColorHistConfig:
     ``color_hist_<compare>`` (leave-one-view-out F1 maximum)."""
     k: int = 5
     """Hypotheses (distinct objects) reported, best first."""
+    unknown: str = "nndr"
+    """Unknown score: "nndr" (distance x nearest-neighbour distance ratio, open-set threshold
+    ``color_hist_<compare>_nndr``; the better known/unknown separation on mosd/learn) or
+    "distance" (the best score alone, closed-set threshold ``color_hist_<compare>``)."""
 
 
 def _as_distance(scores: np.ndarray, compare: str) -> np.ndarray:
     """Scores turned into 'lower is better' (similarities negated)."""
     return -scores if HIGHER_IS_BETTER[compare] else scores
+
+
+def _positive_distance(scores: np.ndarray, compare: str) -> np.ndarray:
+    """Scores as distances >= 0 (similarities s as 1 - s: correlation's in [0, 2], intersection's
+    in [0, 1] for normalised histograms), so that ratios of distances mean something."""
+    return 1.0 - scores if HIGHER_IS_BETTER[compare] else scores
+
+
+def nearest_two_objects(dist: np.ndarray, names: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The best view of each query and the distance of the best view of any *other* object.
+
+    dist: (Q, V) float distances (inf: not a candidate); names: (V,) object of each view.
+    Returns best (Q,) int64 view index, d1 (Q,) its distance, d2 (Q,) the nearest view of an object
+    other than ``names[best]`` (inf when there is none).
+    """
+    dist = np.atleast_2d(np.asarray(dist, np.float64))
+    names = np.asarray(names)
+    best = dist.argmin(axis=1)
+    d1 = dist[np.arange(len(dist)), best]
+    d2 = np.where(names[None, :] == names[best][:, None], np.inf, dist).min(axis=1)
+    return best, d1, d2
+
+
+def nndr_score(d1: np.ndarray, d2: np.ndarray) -> np.ndarray:
+    """s = d1 * r with the nearest-neighbour distance ratio r = d1 / d2 (Lowe 2004; Junior et al. 2017):
+    small when the best object is near *and* clearly nearer than the next one.
+
+    d1, d2: (Q,) distances >= 0 with d1 <= d2 (``nearest_two_objects``). r is 1 (no evidence
+    either way) when d2 is 0 or not finite (a database of one object). Returns (Q,) float64.
+    """
+    d1 = np.asarray(d1, np.float64)
+    d2 = np.asarray(d2, np.float64)
+    ok = np.isfinite(d2) & (d2 > 0)
+    r = np.divide(d1, d2, out=np.ones_like(d1), where=ok)
+    return d1 * r
 
 
 def view_scenes(sources: np.ndarray) -> np.ndarray:
@@ -79,42 +131,57 @@ def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str) -> 
 
 
 def open_set_threshold(hists: np.ndarray, names: np.ndarray, compare: str,
-                       scenes: np.ndarray | None = None) -> float:
-    """The ``compare`` score threshold maximising open-set identity F1, on the score's own scale.
+                       scenes: np.ndarray | None = None, score: str = "distance") -> float:
+    """The unknown-score threshold maximising open-set identity F1 (accept score <= t; for
+    ``score="distance"`` on the comparison's own scale, a similarity accepted at >= t).
 
-    Every view is a query twice: as a *known* object, named by its best view of another scene
-    (leave one scene out: ``scenes`` (V,), default every view its own), and as an *unknown* one,
-    matched against the views of the other objects only (leave one object out: any name it gets is
-    a false positive). Known and unknown queries weigh alike, the neutral prior when the share of
-    new objects in a scene is not known. Not the default: it is stricter than dev needs (see
-    ``color_hist_threshold``); ``bench_hough2d`` reports both.
+    Every query view (``calibration_queries(names)``, all of them up to that bound) counts twice:
+    as a *known* object, named by its best view of another scene (leave one scene out: ``scenes``
+    (V,), default every view its own), and as an *unknown* one, matched against the views of the
+    other objects and of the other scenes only (leave its object and its scene out: a new object
+    comes in a new scene; any name it gets is a false positive). Known and unknown queries weigh
+    alike, the neutral prior when the share of new objects in a scene is not known.
+
+    score: "distance" (the best score) or "nndr" (``nndr_score`` of the two nearest objects'
+    distances, ``_positive_distance``). Deterministic: the same database gives the same threshold.
     """
+    if score not in UNKNOWN_SCORES:
+        raise ValueError(f"score must be one of {', '.join(UNKNOWN_SCORES)}, not {score!r}")
+    higher = HIGHER_IS_BETTER[compare] and score == "distance"
     if len(names) < 2:
-        return float("inf") if not HIGHER_IS_BETTER[compare] else float("-inf")
+        return float("-inf") if higher else float("inf")
     names = np.asarray(names, str)
     h = np.asarray(hists, np.float64)
     scenes = np.arange(len(h)).astype(str) if scenes is None else np.asarray(scenes, str)
-    dist = np.stack([_as_distance(compare_hist_many(q, h, compare), compare) for q in h])
-    known_d = np.where(scenes[:, None] == scenes[None, :], np.inf, dist)
-    best = known_d.argmin(axis=1)
-    d_known = known_d[np.arange(len(h)), best]
-    correct = (names[best] == names) & np.isfinite(d_known)
-    d_unknown = np.where(names[:, None] == names[None, :], np.inf, dist).min(axis=1)
+    queries = calibration_queries(names)
+    dist = np.stack([_positive_distance(compare_hist_rows(h[i], h, compare), compare) for i in queries])
+    same_scene = scenes[queries][:, None] == scenes[None, :]
+    best, d_known, d2_known = nearest_two_objects(np.where(same_scene, np.inf, dist), names)
+    correct = (names[best] == names[queries]) & np.isfinite(d_known)
+    left_out = same_scene | (names[queries][:, None] == names[None, :])
+    _, d_unknown, d2_unknown = nearest_two_objects(np.where(left_out, np.inf, dist), names)
+    if score == "nndr":
+        d_known, d_unknown = nndr_score(d_known, d2_known), nndr_score(d_unknown, d2_unknown)
     d = np.r_[d_known, d_unknown]
-    found = best_f1_threshold(d, np.r_[correct, np.zeros(len(h), bool)], int(len(h)))
+    found = best_f1_threshold(d, np.r_[correct, np.zeros(len(queries), bool)], int(len(queries)))
     t = found["threshold"]
     if found["tp"] == 0 or not np.isfinite(t):
         t = float("inf")
     else:
-        above = d[d > t]  # halfway to the next larger distance, as ``thresholds.f1_threshold``
+        above = d[d > t]  # halfway to the next larger score, as ``thresholds.f1_threshold``
         t = float((t + above.min()) / 2) if len(above) else float(t)
-    return -t if HIGHER_IS_BETTER[compare] else t
+    # back on the comparison's scale: a distance 1 - s of a similarity s
+    return 1.0 - t if higher else t
 
 
 def calibrate_color_hist(models: ModelViews) -> dict:
-    """``color_hist_<compare>`` thresholds of all four comparisons, for the database's ``/stats``."""
+    """``color_hist_<compare>`` (closed-set distance) and ``color_hist_<compare>_nndr`` (open-set
+    ``nndr_score``) thresholds of all four comparisons, for the database's ``/stats``."""
     h = models.descriptors["hs_hist"]
-    return {f"color_hist_{c}": color_hist_threshold(h, models.names, c) for c in COMPARES}
+    scenes = view_scenes(models.sources)
+    out = {f"color_hist_{c}": color_hist_threshold(h, models.names, c) for c in COMPARES}
+    out.update({f"color_hist_{c}_nndr": open_set_threshold(h, models.names, c, scenes, "nndr") for c in COMPARES})
+    return out
 
 
 class ColorHistPipeline:
@@ -126,12 +193,17 @@ class ColorHistPipeline:
         self.cfg = cfg = config or ColorHistConfig()
         if cfg.compare not in HIGHER_IS_BETTER:
             raise InputError(f"--compare must be one of {', '.join(COMPARES)}, not {cfg.compare!r}")
+        if cfg.unknown not in UNKNOWN_SCORES:
+            raise InputError(f"--unknown must be one of {', '.join(UNKNOWN_SCORES)}, not {cfg.unknown!r}")
         self.hists = np.asarray(models.descriptors["hs_hist"], np.float64)  # converted once
-        key = f"color_hist_{cfg.compare}"
+        key = f"color_hist_{cfg.compare}" + ("_nndr" if cfg.unknown == "nndr" else "")
         if cfg.threshold is not None:
             self.threshold = float(cfg.threshold)
         elif key in models.stats:
             self.threshold = float(models.stats[key])
+        elif cfg.unknown == "nndr":  # a database calibrated before the NNDR score: calibrated here, once
+            self.threshold = open_set_threshold(self.hists, models.names, cfg.compare,
+                                                view_scenes(models.sources), "nndr")
         else:
             self.threshold = color_hist_threshold(self.hists, models.names, cfg.compare)
         self.describe = describe or DescribeConfig()
@@ -154,14 +226,22 @@ class ColorHistPipeline:
                 h.score = float(scores[h.view_id])
             best = hyps[0]
             score = float(best.score)
-            # Confidence in [0, 1], higher = better: the similarity itself, or 1 - distance.
+            if cfg.unknown == "nndr":
+                _, d1, d2 = nearest_two_objects(_positive_distance(scores, cfg.compare)[None], m.names)
+                score = float(nndr_score(d1, d2)[0])
+                accept = score <= self.threshold
+                higher = False
+            else:
+                accept = (score >= self.threshold) if higher else (score <= self.threshold)
+            # Confidence in [0, 1], higher = better, of the score the rule reads: the similarity
+            # itself, or 1 - distance (1 / (1 + chi-square), unbounded).
             conf = score if higher else 1.0 - score
             if cfg.compare == "chisqr":
                 conf = 1.0 / (1.0 + score)
             det = Detection(index=i, name=UNKNOWN, distance=float(best.distance),
                             confidence=float(np.clip(conf, 0.0, 1.0)), centroid=obj.centroid, size=obj.size,
                             hypotheses=hyps)
-            if (score >= self.threshold) if higher else (score <= self.threshold):
+            if accept:
                 det.accept(best)
             t2 = time.perf_counter()
             det.ms = {"projection": (t1 - t0) * 1e3, "classification": (t2 - t1) * 1e3}
