@@ -12,7 +12,8 @@ like ``skimage.feature``: ``from kinrec.features import vfh``.
 - ``fpfh``, ``spfh``, ``fpfh_mean``: per-point FPFH (``pcl::FPFHEstimation``) and its mean over a view.
 - ``fpfh_hue``, ``hue_histogram``, ``rgb_to_hsv``: VFH shape bins + saturation-weighted hue histogram
   (RoboCup@Home thesis).
-- ``hs_histogram``, ``compare_hs``: OpenCV hue-saturation histograms and their comparison.
+- ``hs_histogram``, ``compare_hs``: OpenCV hue-saturation histograms and their comparison;
+  ``interior_mask``: a mask's pixels away from its border.
 - ``chi_square``, ``chi_square_many``: the chi-square distance of PCL's VFH tutorial / FLANN.
 - Hough spectrum (Mateo Sanguino & Ponce Gomez): ``clean_mask``, ``mask_contour``, ``sample_contour``,
   ``theta_bins``, ``hough_transform``, ``hough_spectrum``, ``mask_hough_spectrum``,
@@ -30,7 +31,7 @@ like ``skimage.feature``: ``from kinrec.features import vfh``.
 - Regions of interest: ``pixels_mask``, ``project_mask``, ``mask_box``, ``crop_roi``.
 """
 
-from kinrec.features._color import compare_hs, hs_histogram
+from kinrec.features._color import compare_hs, hs_histogram, interior_mask
 from kinrec.features._color_hist import HIGHER_IS_BETTER, best_match, compare_hist_many
 from kinrec.features._color_spectrum import color_fitness, color_spectrum
 from kinrec.features._crh import (
@@ -119,6 +120,7 @@ __all__ = [
     "hs_histogram",
     "hue_histogram",
     "index_matches",
+    "interior_mask",
     "keypoint_index",
     "mask_box",
     "mask_contour",

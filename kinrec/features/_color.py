@@ -74,3 +74,23 @@ def compare_hs(a: np.ndarray, b: np.ndarray, method: CompareMethod = "correlatio
     if ha.size != hb.size:
         raise ValueError(f"histograms of different sizes: {ha.size} and {hb.size}")
     return float(cv2.compareHist(ha, hb, _METHODS[method]))
+
+
+def interior_mask(mask: np.ndarray, erode_px: int) -> np.ndarray:
+    """The pixels of ``mask`` at least ``erode_px`` pixels inside its border (``cv2.erode`` with a
+    (2 erode_px + 1)-square ellipse): a Kinect's depth-to-colour registration is off by a few pixels
+    at object edges, so border pixels may carry the table's or the background's colour.
+
+    mask: (H, W) bool. Returns (H, W) bool, a subset of ``mask``; ``mask`` itself when ``erode_px``
+    <= 0 or when erosion would leave no pixel (a thin object keeps its colours).
+    (Measured on mosd/learn, ``bench/bench_hough2d.py``: erosion did not help naming, so the
+    pipelines do not erode.)
+    """
+    import cv2
+
+    mask = np.asarray(mask, dtype=bool)
+    if erode_px <= 0 or not mask.any():
+        return mask
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode_px + 1, 2 * erode_px + 1))
+    inner = cv2.erode(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    return inner if inner.any() else mask

@@ -46,3 +46,23 @@ def test_compare_hs(milk_colors):
         compare_hs(h, h, "emd")
     with pytest.raises(ValueError):
         compare_hs(h, h.ravel()[:100])
+
+
+def test_interior_mask_drops_the_border_ring():
+    from kinrec.features import interior_mask
+
+    mask = np.zeros((20, 30), bool)
+    mask[5:15, 5:25] = True  # a 10 x 20 block
+    inner = interior_mask(mask, 2)
+    assert (inner <= mask).all()  # a subset
+    assert inner[7:13, 7:23].all() and inner.sum() == 6 * 16  # 2 px off every side (square corners)
+    assert not inner[5:7].any() and not inner[:, 23:].any()
+    assert np.array_equal(interior_mask(mask, 0), mask)
+    # a 3-px line would vanish at 2 px: it keeps its pixels rather than lose every colour
+    line = np.zeros((20, 30), bool)
+    line[9:12, 2:28] = True
+    assert np.array_equal(interior_mask(line, 2), line)
+    assert interior_mask(line, 1).sum() == 24  # 1 px: the middle row, less its two ends
+    # the mask touching the image edge is eroded there too (pixels outside count as background)
+    edge = np.ones((10, 10), bool)
+    assert interior_mask(edge, 1).sum() == 64
