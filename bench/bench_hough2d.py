@@ -5,7 +5,9 @@ errors): every annotated object of the held-out scene is named by its best-scori
 objects of the other 44 scenes, for
 
 - hough: w = alpha w_CS + (1 - alpha) w_HS over alpha in {0, 0.25, 0.5, 0.75, 1} (plot);
-- color-hist: the H-S histogram under each of OpenCV's four comparisons;
+- color-hist: the H-S histogram under each of OpenCV's four comparisons, and (Bhattacharyya) the
+  variants tried for naming: the mask eroded by a few pixels (``interior_mask``), dark pixels left
+  out, coarser / finer bins;
 - sift, orb: the RANSAC homography's inlier count after Lowe's ratio test;
 - vfh and fpfh-hue beside them (``kinrec evaluate --gt-masks``: their unknown thresholds apply, so
   a rejection counts as a miss).
@@ -38,6 +40,7 @@ from kinrec.features import (  # noqa: E402
     fused_fitness,
     hough_spectrum,
     hs_histogram,
+    interior_mask,
     keypoint_index,
     mask_contour,
     sample_contour,
@@ -55,6 +58,7 @@ from kinrec.recognize.keypoints import database_inliers, object_keypoints  # noq
 ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 COMPARES = ("correlation", "chisqr", "intersection", "bhattacharyya")
 VISIBILITIES = ("full", "partial", "heavy")
+ERODE_PX = (1, 2, 3, 5)
 
 
 @dataclass
@@ -69,6 +73,7 @@ class Sample:
     colors: np.ndarray    # (K, 3) uint8 masked pixels
     gray: np.ndarray      # (H, W) uint8, 0 outside the mask
     keypoints: dict[str, tuple[np.ndarray, np.ndarray]]
+    interior: dict[int, np.ndarray]  # erosion (px) -> (K', 3) uint8 colours of the eroded mask
 
 
 def load_samples(split: str = "learn") -> list[Sample]:
@@ -83,8 +88,9 @@ def load_samples(split: str = "learn") -> list[Sample]:
                 continue
             img = image_object(frame, obj.indices)
             kps = {kind: object_keypoints(img, kind) for kind in ("sift", "orb")}
+            inner = {px: frame.colors[np.flatnonzero(interior_mask(img.mask, px).ravel())] for px in ERODE_PX}
             out.append(Sample(stem, obj.name, obj.visibility, img.mask, mask_contour(img.mask),
-                              img.colors, img.gray, kps))
+                              img.colors, img.gray, kps, inner))
     return out
 
 
@@ -211,8 +217,10 @@ def evaluate_protocol1(methods: tuple[str, ...]) -> dict[str, dict]:
 
 def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, dict[str, float]]:
     """``kinrec evaluate mosd/dev --db <all of learn> --method M`` (kinrec's segmentation) reports,
-    the database's view count, and the two ``color-hist`` thresholds (both chosen on learn only);
-    "color-hist open-set" is ``color-hist`` with ``open_set_threshold`` (tried, not the default)."""
+    the database's view count, and the three ``color-hist`` thresholds (all chosen on learn only):
+    ``color-hist`` is the default (the NNDR score, open-set threshold), "color-hist --unknown
+    distance" the closed-set distance rule (the default before), "color-hist open-set distance" the
+    distance with ``open_set_threshold`` (tried)."""
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
     from kinrec.recognize.color_hist import ColorHistConfig, calibrate_color_hist, open_set_threshold, view_scenes
@@ -220,19 +228,23 @@ def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, 
 
     jobs = jobs_from_groundtruth(DATA / "mosd" / "groundtruth_learn.json", DATA / "mosd" / "learn")
     models = build_models(describe_jobs(jobs, n_jobs=2).records)
-    thresholds = {"closed-set": calibrate_color_hist(models)["color_hist_bhattacharyya"],
+    stats = calibrate_color_hist(models)
+    thresholds = {"closed-set": stats["color_hist_bhattacharyya"], "nndr": stats["color_hist_bhattacharyya_nndr"],
                   "open-set": open_set_threshold(models.descriptors["hs_hist"], models.names, "bhattacharyya",
                                                  view_scenes(models.sources))}
     runs = [(m, m, None) for m in methods]
     if "color-hist" in methods:
-        runs.append(("color-hist open-set", "color-hist", ColorHistConfig(threshold=thresholds["open-set"])))
+        runs.append(("color-hist --unknown distance (closed-set; the default before)", "color-hist",
+                     ColorHistConfig(unknown="distance")))
+        runs.append(("color-hist open-set distance", "color-hist",
+                     ColorHistConfig(unknown="distance", threshold=thresholds["open-set"])))
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, method, config in runs:
             options = EvalOptions(method=method, groundtruth=DATA / "mosd" / "groundtruth_dev.json", n_jobs=2,
                                   config=config)
             out[label] = write_report(evaluate_dataset(DATA / "mosd" / "dev", models=models, options=options),
-                                      Path(tmp) / label.replace(" ", "_"))
+                                      Path(tmp) / label.split(" (")[0].replace(" ", "_"))
     return out, len(models), thresholds
 
 
@@ -303,7 +315,7 @@ def speed_only() -> None:
 
 def main() -> None:
     need_shared()
-    t0 = time.perf_counter()
+    t0, c0, load0 = time.perf_counter(), time.process_time(), os.getloadavg()[0]
     samples = load_samples()
     t_load = time.perf_counter() - t0
     known = known_in_other_scenes(samples)
@@ -328,6 +340,16 @@ def main() -> None:
     hist = np.stack([hs_histogram(s.colors).ravel() for s in samples])
     by_compare = {m: loso_accuracy(samples, np.stack([compare_hist_many(h, hist, m) for h in hist]),
                                    HIGHER_IS_BETTER[m]) for m in COMPARES}
+    # naming variants of the Bhattacharyya histogram, chosen on learn (none beat the plain one)
+    variants = {f"mask eroded by {px} px": [hs_histogram(s.interior[px]) for s in samples] for px in ERODE_PX}
+    variants["pixels with V < 40 left out"] = [hs_histogram(s.colors, value_threshold=40) for s in samples]
+    for hb, sb in ((15, 16), (60, 64)):
+        variants[f"{hb} x {sb} bins"] = [hs_histogram(s.colors, h_bins=hb, s_bins=sb) for s in samples]
+    by_variant = {}
+    for label, hs in variants.items():
+        vh = np.stack([h.ravel() for h in hs]).astype(np.float64)
+        by_variant[label] = loso_accuracy(samples, np.stack([compare_hist_many(h, vh, "bhattacharyya") for h in vh]),
+                                          False)
     t_kp = time.perf_counter()
     by_kind = {k: loso_accuracy(samples, keypoint_scores(samples, k)) for k in ("sift", "orb")}
     t_kp = time.perf_counter() - t_kp
@@ -342,6 +364,8 @@ def main() -> None:
     for m in COMPARES:
         lines.append(_row(f"color-hist --compare {m}" + (" (best: default)" if m == best_compare else ""),
                           by_compare[m]))
+    for label, acc in by_variant.items():
+        lines.append(_row(f"color-hist --compare bhattacharyya, {label} (tried)", acc))
     for k in ("sift", "orb"):
         lines.append(_row(k, by_kind[k]))
     for m, rep in p1.items():
@@ -365,15 +389,24 @@ def main() -> None:
         lines.append(f"| {m} | {_f(idn['precision'])} | {_f(idn['recall'])} | {_f(idn['f1'])} | "
                      f"{_f(sm.get('auc_known'))} | {_f(unk.get('true_rejection_rate'))} | "
                      f"{_f(rep['segmentation']['f1'])} | {sm['ms_per_frame']:.0f} |")
-    lines += ["", "`color-hist` thresholds (Bhattacharyya distance, both chosen on learn only): closed-set "
-              f"{ch_thresholds['closed-set']:.4f} (the default: each training view named by its best other "
-              "view, unknown objects never seen), open-set "
-              f"{ch_thresholds['open-set']:.4f} (tried: each learn view once known, leave one scene out, and "
-              "once unknown, leave its object out, weighed alike; `color-hist open-set` is that run; it "
-              "lowered dev F1, so it is not the default)."]
+    lines += ["", "`color-hist` unknown rules (Bhattacharyya, every threshold chosen on learn only): the "
+              "default scores an object by s = d r, d the best distance and r = d / d2 the nearest-neighbour "
+              "distance ratio (d2: the best view of the second-best *other* object; Lowe; Junior et al. 2017), "
+              f"accepted at s <= {ch_thresholds['nndr']:.4f}, the open-set threshold (each learn view once a "
+              "known query, leave its scene out, and once an unknown one, leave its object and its scene out, "
+              "weighed alike; F1 maximum). s was chosen over d on learn by those queries' known-vs-unknown AUC "
+              "(0.890 against 0.881; their F1 maxima tie, 0.777 and 0.783); `confidence` is 1 - s. "
+              f"`--unknown distance`: d <= {ch_thresholds['closed-set']:.4f}, the closed-set threshold (each "
+              "training view named by its best other view, unknown objects never seen; the default before). "
+              f"`open-set distance`: d <= {ch_thresholds['open-set']:.4f} (the open-set calibration of d). "
+              "On learn the open-set thresholds are strict for dev: dev's known objects, in clutter, lie "
+              "farther from their views (median d 0.35 against 0.27 on learn) while its unknown objects lie "
+              "as far as learn's left-out ones (median 0.47 against 0.42)."]
     lines += speed_lines(samples)
     lines += ["", f"Loading the 45 scenes with SIFT and ORB keypoints: {t_load:.1f} s; keypoint LOSO matching "
-              f"(both kinds, one index per held-out scene): {t_kp:.1f} s."]
+              f"(both kinds, one index per held-out scene): {t_kp:.1f} s. The whole section: "
+              f"{time.perf_counter() - t0:.0f} s wall, {time.process_time() - c0:.0f} s CPU of this process "
+              f"(evaluation workers not counted), load average {load0:.1f} when it began."]
     text = "\n".join(lines)
     print(text)
     write_section("hough2d", text)
