@@ -200,25 +200,30 @@ def speed(samples: list[Sample]) -> dict[str, dict[str, tuple[float, float]]]:
 
 
 def evaluate_protocol1(methods: tuple[str, ...]) -> dict[str, dict]:
-    """``kinrec evaluate mosd/learn --split leave-one-scene-out --gt-masks --method M`` reports."""
+    """``kinrec evaluate mosd/learn --split leave-one-scene-out --gt-masks --method M`` reports, by
+    label (``color-hist`` also with ``[color_hist] unknown = "distance"``, its rule before the NNDR score)."""
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
     from kinrec.evaluate.splits import parse_split
+    from kinrec.recognize.color_hist import ColorHistConfig
 
+    runs = [(m, m, None) for m in methods]
+    if "color-hist" in methods:
+        runs.append(("color-hist, unknown = distance", "color-hist", ColorHistConfig(unknown="distance")))
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for method in methods:
+        for label, method, config in runs:
             options = EvalOptions(method=method, split=parse_split("leave-one-scene-out"), gt_masks=True,
-                                  n_jobs=2)
-            out[method] = write_report(evaluate_dataset(DATA / "mosd" / "learn", options=options),
-                                       Path(tmp) / method)
+                                  n_jobs=2, config=config)
+            out[label] = write_report(evaluate_dataset(DATA / "mosd" / "learn", options=options),
+                                      Path(tmp) / label.replace(" ", "_"))
     return out
 
 
 def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, dict[str, float]]:
     """``kinrec evaluate mosd/dev --db <all of learn> --method M`` (kinrec's segmentation) reports,
     the database's view count, and the three ``color-hist`` thresholds (all chosen on learn only):
-    ``color-hist`` is the default (the NNDR score, open-set threshold), "color-hist --unknown
+    ``color-hist`` is the default (the NNDR score, open-set threshold), "color-hist, unknown =
     distance" the closed-set distance rule (the default before), "color-hist open-set distance" the
     distance with ``open_set_threshold`` (tried)."""
     from kinrec.evaluate.report import write_report
@@ -234,7 +239,7 @@ def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, 
                                                  view_scenes(models.sources))}
     runs = [(m, m, None) for m in methods]
     if "color-hist" in methods:
-        runs.append(("color-hist --unknown distance (closed-set; the default before)", "color-hist",
+        runs.append(("color-hist, unknown = distance (closed-set; the default before)", "color-hist",
                      ColorHistConfig(unknown="distance")))
         runs.append(("color-hist open-set distance", "color-hist",
                      ColorHistConfig(unknown="distance", threshold=thresholds["open-set"])))
@@ -396,7 +401,8 @@ def main() -> None:
               "known query, leave its scene out, and once an unknown one, leave its object and its scene out, "
               "weighed alike; F1 maximum). s was chosen over d on learn by those queries' known-vs-unknown AUC "
               "(0.890 against 0.881; their F1 maxima tie, 0.777 and 0.783); `confidence` is 1 - s. "
-              f"`--unknown distance`: d <= {ch_thresholds['closed-set']:.4f}, the closed-set threshold (each "
+              f"`unknown = distance` (TOML `[color_hist]`): d <= {ch_thresholds['closed-set']:.4f}, the "
+              "closed-set threshold (each "
               "training view named by its best other view, unknown objects never seen; the default before). "
               f"`open-set distance`: d <= {ch_thresholds['open-set']:.4f} (the open-set calibration of d). "
               "On learn the open-set thresholds are strict for dev: dev's known objects, in clutter, lie "

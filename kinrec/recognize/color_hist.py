@@ -75,7 +75,8 @@ def _positive_distance(scores: np.ndarray, compare: str) -> np.ndarray:
 def nearest_two_objects(dist: np.ndarray, names: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The best view of each query and the distance of the best view of any *other* object.
 
-    dist: (Q, V) float distances (inf: not a candidate); names: (V,) object of each view.
+    dist: (Q, V) float distances (inf: not a candidate); names: (V,) object of each view (names or
+    any labels, e.g. integer codes).
     Returns best (Q,) int64 view index, d1 (Q,) its distance, d2 (Q,) the nearest view of an object
     other than ``names[best]`` (inf when there is none).
     """
@@ -196,6 +197,7 @@ class ColorHistPipeline:
         if cfg.unknown not in UNKNOWN_SCORES:
             raise InputError(f"--unknown must be one of {', '.join(UNKNOWN_SCORES)}, not {cfg.unknown!r}")
         self.hists = np.asarray(models.descriptors["hs_hist"], np.float64)  # converted once
+        self.objects = np.unique(models.names, return_inverse=True)[1]  # (V,) int: cheap to compare
         key = f"color_hist_{cfg.compare}" + ("_nndr" if cfg.unknown == "nndr" else "")
         if cfg.threshold is not None:
             self.threshold = float(cfg.threshold)
@@ -227,7 +229,7 @@ class ColorHistPipeline:
             best = hyps[0]
             score = float(best.score)
             if cfg.unknown == "nndr":
-                _, d1, d2 = nearest_two_objects(_positive_distance(scores, cfg.compare)[None], m.names)
+                _, d1, d2 = nearest_two_objects(_positive_distance(scores, cfg.compare)[None], self.objects)
                 score = float(nndr_score(d1, d2)[0])
                 accept = score <= self.threshold
                 higher = False
