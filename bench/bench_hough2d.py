@@ -7,10 +7,14 @@ objects of the other 44 scenes, for
 - hough: w = alpha w_CS + (1 - alpha) w_HS over alpha in {0, 0.25, 0.5, 0.75, 1} (plot);
 - color-hist: the H-S histogram under each of OpenCV's four comparisons, and (Bhattacharyya) the
   variants tried for naming: the mask eroded by a few pixels (``interior_mask``), dark pixels left
-  out, coarser / finer bins;
+  out, coarser / finer bins; and re-ranked by keypoint inliers, d - w ln(1 + n) (``keypoints``);
 - sift, orb: the RANSAC homography's inlier count after Lowe's ratio test;
 - vfh and fpfh-hue beside them (``kinrec evaluate --gt-masks``: their unknown thresholds apply, so
   a rejection counts as a miss).
+
+Protocol 2: ``mosd/dev`` end to end against a database of all of learn: ``color-hist``'s unknown rules
+(the NNDR score, the closed-set and open-set distance thresholds, with and without keypoints), every
+threshold calibrated on learn.
 
 Accuracy is split by the ground truth's visibility (full, partial, heavy). The Hough spectrum's free
 parameters (rho bins, zero-mean correlation, P, step) are chosen here on learn, and the chosen
@@ -52,6 +56,7 @@ from kinrec.features import HOUGH_STEP as DEFAULT_STEP  # noqa: E402
 from kinrec.features import HOUGH_ZERO_MEAN as ZERO_MEAN  # noqa: E402
 from kinrec.io.groundtruth import gt_objects, load_groundtruth  # noqa: E402
 from kinrec.io.pcd import read_pcd  # noqa: E402
+from kinrec.recognize.color_hist import ColorHistConfig, keypoint_ranking  # noqa: E402
 from kinrec.recognize.image_object import image_object  # noqa: E402
 from kinrec.recognize.keypoints import database_inliers, object_keypoints  # noqa: E402
 
@@ -59,6 +64,7 @@ ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 COMPARES = ("correlation", "chisqr", "intersection", "bhattacharyya")
 VISIBILITIES = ("full", "partial", "heavy")
 ERODE_PX = (1, 2, 3, 5)
+KEYPOINT_WEIGHTS = (0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 
 
 @dataclass
@@ -205,7 +211,6 @@ def evaluate_protocol1(methods: tuple[str, ...]) -> dict[str, dict]:
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
     from kinrec.evaluate.splits import parse_split
-    from kinrec.recognize.color_hist import ColorHistConfig
 
     runs = [(m, m, None) for m in methods]
     if "color-hist" in methods:
@@ -228,13 +233,14 @@ def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, 
     distance with ``open_set_threshold`` (tried)."""
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
-    from kinrec.recognize.color_hist import ColorHistConfig, calibrate_color_hist, open_set_threshold, view_scenes
+    from kinrec.recognize.color_hist import calibrate_color_hist, open_set_threshold, view_scenes
     from kinrec.recognize.training import build_models, describe_jobs, jobs_from_groundtruth
 
     jobs = jobs_from_groundtruth(DATA / "mosd" / "groundtruth_learn.json", DATA / "mosd" / "learn")
     models = build_models(describe_jobs(jobs, n_jobs=2).records)
     stats = calibrate_color_hist(models)
-    thresholds = {"closed-set": stats["color_hist_bhattacharyya"], "nndr": stats["color_hist_bhattacharyya_nndr"],
+    thresholds: dict = {"learn": learn_open_set(models)}
+    thresholds |= {"closed-set": stats["color_hist_bhattacharyya"], "nndr": stats["color_hist_bhattacharyya_nndr"],
                   "open-set": open_set_threshold(models.descriptors["hs_hist"], models.names, "bhattacharyya",
                                                  view_scenes(models.sources))}
     runs = [(m, m, None) for m in methods]
@@ -243,6 +249,9 @@ def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, 
                      ColorHistConfig(unknown="distance")))
         runs.append(("color-hist open-set distance", "color-hist",
                      ColorHistConfig(unknown="distance", threshold=thresholds["open-set"])))
+        runs.append(("color-hist, keypoints = orb", "color-hist", ColorHistConfig(keypoints="orb")))
+        runs.append(("color-hist, keypoints = orb, unknown = distance", "color-hist",
+                     ColorHistConfig(keypoints="orb", unknown="distance")))
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, method, config in runs:
@@ -251,6 +260,30 @@ def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, 
             out[label] = write_report(evaluate_dataset(DATA / "mosd" / "dev", models=models, options=options),
                                       Path(tmp) / label.split(" (")[0].replace(" ", "_"))
     return out, len(models), thresholds
+
+
+def learn_open_set(models) -> dict[str, dict[str, float]]:
+    """Each unknown score's known-vs-unknown AUC and F1 maximum over the learn database's open-set
+    calibration queries (``open_set_queries``, Bhattacharyya): the learn-only evidence that chose it."""
+    from kinrec.evaluate.metrics import roc_auc
+    from kinrec.recognize.color_hist import open_set_queries, view_scenes
+    from kinrec.recognize.thresholds import best_f1_threshold
+
+    q = open_set_queries(models.descriptors["hs_hist"], models.names, "bhattacharyya", view_scenes(models.sources))
+    n = int(q["known"].sum())
+    out = {k: {"auc": roc_auc(-v, q["known"]), "f1": best_f1_threshold(v, q["correct"], n)["f1"]}
+           for k, v in q["score"].items()}
+    d = q["score"]["distance"]
+    out["median_d"] = {"known": float(np.median(d[q["correct"]])), "unknown": float(np.median(d[~q["known"]]))}
+    return out
+
+
+def dev_median_distances(report: dict) -> dict[str, float]:
+    """Median best distance of dev's rightly named known objects and of its unknown objects."""
+    dets = report["detections"]
+    known = [d["distance"] for d in dets if d["truth_known"] and d["truth"] == d["candidate"]]
+    unknown = [d["distance"] for d in dets if d["truth"] is not None and not d["truth_known"]]
+    return {"known": float(np.median(known)), "unknown": float(np.median(unknown))}
 
 
 def _visibility_accuracy(report: dict) -> dict[str, float]:
@@ -356,8 +389,13 @@ def main() -> None:
         by_variant[label] = loso_accuracy(samples, np.stack([compare_hist_many(h, vh, "bhattacharyya") for h in vh]),
                                           False)
     t_kp = time.perf_counter()
-    by_kind = {k: loso_accuracy(samples, keypoint_scores(samples, k)) for k in ("sift", "orb")}
+    inliers = {k: keypoint_scores(samples, k) for k in ("sift", "orb")}
+    by_kind = {k: loso_accuracy(samples, inliers[k]) for k in ("sift", "orb")}
     t_kp = time.perf_counter() - t_kp
+    # color-hist re-ranked by keypoint inliers: d - w ln(1 + n) (``keypoint_ranking``), w chosen on learn
+    bhattacharyya = np.stack([compare_hist_many(h, hist, "bhattacharyya") for h in hist])
+    by_keypoints = {(k, w): loso_accuracy(samples, -keypoint_ranking(bhattacharyya, inliers[k], w))
+                    for k in ("orb", "sift") for w in KEYPOINT_WEIGHTS}
     p1 = evaluate_protocol1(("vfh", "fpfh-hue", "hough", "color-hist"))
     p2, n_learn_views, ch_thresholds = evaluate_protocol2(("vfh", "fpfh-hue", "hough", "color-hist", "sift", "orb"))
     plot = alpha_plot(by_alpha, RESULTS / "hough2d_alpha.png")
@@ -371,6 +409,10 @@ def main() -> None:
                           by_compare[m]))
     for label, acc in by_variant.items():
         lines.append(_row(f"color-hist --compare bhattacharyya, {label} (tried)", acc))
+    default_w = ColorHistConfig().keypoint_weight
+    for (k, w), acc in by_keypoints.items():
+        chosen = " (chosen on learn: `keypoints = \"orb\"`)" if (k, w) == ("orb", default_w) else ""
+        lines.append(_row(f"color-hist bhattacharyya + {k} inliers, d - {w:g} ln(1 + n){chosen}", acc))
     for k in ("sift", "orb"):
         lines.append(_row(k, by_kind[k]))
     for m, rep in p1.items():
@@ -394,20 +436,27 @@ def main() -> None:
         lines.append(f"| {m} | {_f(idn['precision'])} | {_f(idn['recall'])} | {_f(idn['f1'])} | "
                      f"{_f(sm.get('auc_known'))} | {_f(unk.get('true_rejection_rate'))} | "
                      f"{_f(rep['segmentation']['f1'])} | {sm['ms_per_frame']:.0f} |")
+    learn = ch_thresholds["learn"]
+    dev_d = dev_median_distances(p2["color-hist, unknown = distance (closed-set; the default before)"])
     lines += ["", "`color-hist` unknown rules (Bhattacharyya, every threshold chosen on learn only): the "
               "default scores an object by s = d r, d the best distance and r = d / d2 the nearest-neighbour "
               "distance ratio (d2: the best view of the second-best *other* object; Lowe; Junior et al. 2017), "
               f"accepted at s <= {ch_thresholds['nndr']:.4f}, the open-set threshold (each learn view once a "
               "known query, leave its scene out, and once an unknown one, leave its object and its scene out, "
               "weighed alike; F1 maximum). s was chosen over d on learn by those queries' known-vs-unknown AUC "
-              "(0.890 against 0.881; their F1 maxima tie, 0.777 and 0.783); `confidence` is 1 - s. "
+              f"({learn['nndr']['auc']:.3f} against {learn['distance']['auc']:.3f}; F1 maxima "
+              f"{learn['nndr']['f1']:.3f} and {learn['distance']['f1']:.3f}); `confidence` is 1 - s. "
               f"`unknown = distance` (TOML `[color_hist]`): d <= {ch_thresholds['closed-set']:.4f}, the "
               "closed-set threshold (each "
               "training view named by its best other view, unknown objects never seen; the default before). "
               f"`open-set distance`: d <= {ch_thresholds['open-set']:.4f} (the open-set calibration of d). "
               "On learn the open-set thresholds are strict for dev: dev's known objects, in clutter, lie "
-              "farther from their views (median d 0.35 against 0.27 on learn) while its unknown objects lie "
-              "as far as learn's left-out ones (median 0.47 against 0.42)."]
+              f"farther from their views (median d of the right names {dev_d['known']:.2f} against "
+              f"{learn['median_d']['known']:.2f} on learn) while its unknown objects lie about as far as learn's "
+              f"left-out ones (median {dev_d['unknown']:.2f} against {learn['median_d']['unknown']:.2f}). "
+              "`keypoints = orb` re-ranks the views "
+              "by d - 0.1 ln(1 + ORB inliers) (protocol 1's best naming); with the NNDR rule a view the "
+              "keypoints chose against the colours has r > 1 and is rejected more often."]
     lines += speed_lines(samples)
     lines += ["", f"Loading the 45 scenes with SIFT and ORB keypoints: {t_load:.1f} s; keypoint LOSO matching "
               f"(both kinds, one index per held-out scene): {t_kp:.1f} s. The whole section: "

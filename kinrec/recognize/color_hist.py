@@ -15,6 +15,12 @@ two objects. Its threshold is calibrated on the database itself, each view once 
 (leave its scene out) and once an unknown one (leave its object and its scene out). On mosd/learn
 s separates known from unknown queries better than d (AUC 0.890 against 0.881); on mosd/dev it
 raised identity F1 from 0.531 (d, closed-set threshold) to 0.578 (``bench/bench_hough2d.py``).
+
+Keypoints (``keypoints = "orb"`` or ``"sift"``, off by default): the views are ranked by
+d - w ln(1 + n), n the view's RANSAC homography inliers (``kinrec.recognize.keypoints``): two
+objects of one colour (white mugs and bowls) are told apart by their texture. On mosd/learn (leave
+one scene out, ground-truth masks) ORB at w = 0.1 names 0.928 of the fully visible objects against
+0.884 by the histogram alone (every w from 0.05 to 1 >= 0.913), at ORB's cost per object.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from kinrec.recognize.registry import Method, SceneContext, register
 from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries, f1_threshold
 
 COMPARES = tuple(HIGHER_IS_BETTER)
+KEYPOINT_KINDS = ("none", "orb", "sift")
 UNKNOWN_SCORES = ("nndr", "distance")
 """``--unknown``: "nndr" the distance times the nearest-neighbour distance ratio, with its open-set
 threshold (the default); "distance" the best distance alone, with the closed-set threshold
@@ -59,6 +66,13 @@ class ColorHistConfig:
     """Unknown score: "nndr" (distance x nearest-neighbour distance ratio, open-set threshold
     ``color_hist_<compare>_nndr``; the better known/unknown separation on mosd/learn) or
     "distance" (the best score alone, closed-set threshold ``color_hist_<compare>``)."""
+    keypoints: str = "none"
+    """Keypoints that re-rank the views (``keypoint_ranking``): "none", "orb" or "sift" (the
+    database must hold them: ``kinrec train`` stores both). ORB with ``keypoint_weight`` 0.1 named
+    the most on mosd/learn; off by default for the 2 ms budget of the histogram alone."""
+    keypoint_weight: float = 0.1
+    """w of d - w ln(1 + inliers): chosen on mosd/learn (0.05-0.1 best for ORB, any of 0.05-1 for
+    SIFT; ``bench/bench_hough2d.py``)."""
 
 
 def _as_distance(scores: np.ndarray, compare: str) -> np.ndarray:
@@ -100,6 +114,14 @@ def nndr_score(d1: np.ndarray, d2: np.ndarray) -> np.ndarray:
     ok = np.isfinite(d2) & (d2 > 0)
     r = np.divide(d1, d2, out=np.ones_like(d1), where=ok)
     return d1 * r
+
+
+def keypoint_ranking(dist: np.ndarray, inliers: np.ndarray, weight: float) -> np.ndarray:
+    """(V,) d - w ln(1 + n): the views' colour distances less a bonus for their keypoint inliers
+    (lower is better). dist: (V,) distances >= 0; inliers: (V,) RANSAC homography inliers >= 0
+    (0 for views not verified); weight: w >= 0. The logarithm lets the first inliers count most: a
+    few agreeing keypoints already single out a textured object among same-coloured ones."""
+    return np.asarray(dist, np.float64) - float(weight) * np.log1p(np.asarray(inliers, np.float64))
 
 
 def view_scenes(sources: np.ndarray) -> np.ndarray:
@@ -151,6 +173,30 @@ def open_set_threshold(hists: np.ndarray, names: np.ndarray, compare: str,
     higher = HIGHER_IS_BETTER[compare] and score == "distance"
     if len(names) < 2:
         return float("-inf") if higher else float("inf")
+    q = open_set_queries(hists, names, compare, scenes)
+    d = q["score"][score]
+    found = best_f1_threshold(d, q["correct"], int(len(d) // 2))
+    t = found["threshold"]
+    if found["tp"] == 0 or not np.isfinite(t):
+        t = float("inf")
+    else:
+        above = d[d > t]  # halfway to the next larger score, as ``thresholds.f1_threshold``
+        t = float((t + above.min()) / 2) if len(above) else float(t)
+    # back on the comparison's scale: a distance 1 - s of a similarity s
+    return 1.0 - t if higher else t
+
+
+def open_set_queries(hists: np.ndarray, names: np.ndarray, compare: str,
+                     scenes: np.ndarray | None = None) -> dict[str, np.ndarray | dict[str, np.ndarray]]:
+    """The open-set calibration's queries (``open_set_threshold``): each query view
+    (``calibration_queries``) once known (leave its scene out), once unknown (leave its object and
+    its scene out).
+
+    hists: (V, D) histograms; names, scenes: (V,) (scenes default every view its own).
+    Returns ``known`` (2Q,) bool (the first Q are the known queries), ``correct`` (2Q,) bool (a known
+    query whose best view is of its object), and ``score`` {"distance", "nndr"} -> (2Q,) float64 the
+    unknown scores on the positive-distance scale (``_positive_distance``); Q the query count.
+    """
     names = np.asarray(names, str)
     h = np.asarray(hists, np.float64)
     scenes = np.arange(len(h)).astype(str) if scenes is None else np.asarray(scenes, str)
@@ -161,18 +207,11 @@ def open_set_threshold(hists: np.ndarray, names: np.ndarray, compare: str,
     correct = (names[best] == names[queries]) & np.isfinite(d_known)
     left_out = same_scene | (names[queries][:, None] == names[None, :])
     _, d_unknown, d2_unknown = nearest_two_objects(np.where(left_out, np.inf, dist), names)
-    if score == "nndr":
-        d_known, d_unknown = nndr_score(d_known, d2_known), nndr_score(d_unknown, d2_unknown)
-    d = np.r_[d_known, d_unknown]
-    found = best_f1_threshold(d, np.r_[correct, np.zeros(len(queries), bool)], int(len(queries)))
-    t = found["threshold"]
-    if found["tp"] == 0 or not np.isfinite(t):
-        t = float("inf")
-    else:
-        above = d[d > t]  # halfway to the next larger score, as ``thresholds.f1_threshold``
-        t = float((t + above.min()) / 2) if len(above) else float(t)
-    # back on the comparison's scale: a distance 1 - s of a similarity s
-    return 1.0 - t if higher else t
+    n = len(queries)
+    return {"known": np.r_[np.ones(n, bool), np.zeros(n, bool)],
+            "correct": np.r_[correct, np.zeros(n, bool)],
+            "score": {"distance": np.r_[d_known, d_unknown],
+                      "nndr": np.r_[nndr_score(d_known, d2_known), nndr_score(d_unknown, d2_unknown)]}}
 
 
 def calibrate_color_hist(models: ModelViews) -> dict:
@@ -198,6 +237,16 @@ class ColorHistPipeline:
             raise InputError(f"--unknown must be one of {', '.join(UNKNOWN_SCORES)}, not {cfg.unknown!r}")
         self.hists = np.asarray(models.descriptors["hs_hist"], np.float64)  # converted once
         self.objects = np.unique(models.names, return_inverse=True)[1]  # (V,) int: cheap to compare
+        self.keypoints = None
+        if cfg.keypoints not in KEYPOINT_KINDS:
+            raise InputError(f"keypoints must be one of {', '.join(KEYPOINT_KINDS)}, not {cfg.keypoints!r}")
+        if cfg.keypoints != "none":
+            from kinrec.recognize.keypoints import OrbPipeline, SiftPipeline
+
+            if cfg.keypoints not in models.descriptors:
+                raise InputError(f"the database has no {cfg.keypoints} keypoints, which color-hist's keypoints = "
+                                 f"{cfg.keypoints!r} needs (train with --methods {cfg.keypoints})")
+            self.keypoints = (OrbPipeline if cfg.keypoints == "orb" else SiftPipeline)(models)
         key = f"color_hist_{cfg.compare}" + ("_nndr" if cfg.unknown == "nndr" else "")
         if cfg.threshold is not None:
             self.threshold = float(cfg.threshold)
@@ -222,15 +271,25 @@ class ColorHistPipeline:
             hist = hs_histogram(colors).ravel()
             scores = compare_hist_many(hist, self.hists, cfg.compare)
             dist = _as_distance(scores, cfg.compare)
+            rank = dist
+            if self.keypoints is not None:
+                from kinrec.recognize.keypoints import object_keypoints
+
+                inliers = self.keypoints.inliers(*object_keypoints(img, cfg.keypoints))
+                rank = keypoint_ranking(_positive_distance(scores, cfg.compare), inliers, cfg.keypoint_weight)
             # rank by similarity (higher better): the negated distance
-            hyps = top_hypotheses(m, -dist, cfg.k, distance=dist)
+            hyps = top_hypotheses(m, -rank, cfg.k, distance=dist)
             for h in hyps:
                 h.score = float(scores[h.view_id])
             best = hyps[0]
             score = float(best.score)
             if cfg.unknown == "nndr":
-                _, d1, d2 = nearest_two_objects(_positive_distance(scores, cfg.compare)[None], self.objects)
-                score = float(nndr_score(d1, d2)[0])
+                # the chosen view's distance against the nearest view of any other object (ratio > 1
+                # when keypoints overruled the colours: a weaker claim)
+                pos = _positive_distance(scores, cfg.compare)
+                d1 = pos[best.view_id]
+                d2 = pos[self.objects != self.objects[best.view_id]].min(initial=np.inf)
+                score = float(nndr_score(np.array([d1]), np.array([d2]))[0])
                 accept = score <= self.threshold
                 higher = False
             else:

@@ -3,15 +3,21 @@ calibration, on a small synthetic database of plain-coloured objects (real OpenC
 
 from __future__ import annotations
 
+import dataclasses
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from kinrec.errors import InputError
 from kinrec.frame import Frame
+from kinrec.recognize import make_recognizer
 from kinrec.recognize.color_hist import (
     ColorHistConfig,
     ColorHistPipeline,
     calibrate_color_hist,
+    keypoint_ranking,
     nearest_two_objects,
     nndr_score,
     open_set_threshold,
@@ -19,6 +25,9 @@ from kinrec.recognize.color_hist import (
 )
 from kinrec.recognize.description import describe_points, describe_view
 from kinrec.recognize.training import build_models
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "features"))
+from image_views import milk_view  # noqa: E402
 
 # four objects of distinct colours (RGB), each seen in three scenes under slightly different light
 COLOURS = {"red": (200, 30, 30), "green": (40, 180, 50), "blue": (30, 60, 200), "yellow": (210, 200, 40)}
@@ -38,7 +47,7 @@ def _colors(rng: np.random.Generator, rgb, n: int = 400, noise: float = 12.0) ->
 
 
 @pytest.fixture(scope="module")
-def models():
+def colour_db():
     rng = np.random.default_rng(0)
     records = []
     for scene in range(3):
@@ -67,11 +76,11 @@ def test_nearest_two_objects_and_nndr():
     assert nndr_score(np.array([0.2, 0.0]), np.array([np.inf, 0.0])).tolist() == [0.2, 0.0]
 
 
-def test_an_unknown_colour_is_rejected_a_known_one_accepted(models):
-    stats = calibrate_color_hist(models)
+def test_an_unknown_colour_is_rejected_a_known_one_accepted(colour_db):
+    stats = calibrate_color_hist(colour_db)
     assert {"color_hist_bhattacharyya", "color_hist_bhattacharyya_nndr", "color_hist_correlation_nndr"} <= set(stats)
-    models.stats.update(stats)
-    rec = ColorHistPipeline(models)
+    colour_db.stats.update(stats)
+    rec = ColorHistPipeline(colour_db)
     assert rec.cfg.unknown == "nndr" and rec.threshold == stats["color_hist_bhattacharyya_nndr"]
     purple = (130, 40, 200)
     known, unknown = _query(COLOURS["green"], 1), _query(purple, 2)
@@ -84,7 +93,7 @@ def test_an_unknown_colour_is_rejected_a_known_one_accepted(models):
     assert {hyps[0].name, hyps[1].name} == {"red", "yellow"}
     assert hyps[0].distance / hyps[1].distance > 0.95
     assert dets[2].name == "unknown"  # rejected by the ratio ...
-    old = ColorHistPipeline(models, ColorHistConfig(unknown="distance"))
+    old = ColorHistPipeline(colour_db, ColorHistConfig(unknown="distance"))
     assert old.threshold == stats["color_hist_bhattacharyya"]
     old_dets = old.recognize([known, unknown, between])
     assert [d.name for d in old_dets[:2]] == ["green", "unknown"]  # the old rule (closed-set distance)
@@ -93,12 +102,12 @@ def test_an_unknown_colour_is_rejected_a_known_one_accepted(models):
     assert dets[0].confidence > dets[2].confidence > dets[1].confidence
     assert 0.0 <= min(d.confidence for d in dets) and max(d.confidence for d in dets) <= 1.0
     with pytest.raises(InputError, match="--unknown"):
-        ColorHistPipeline(models, ColorHistConfig(unknown="lowe"))
+        ColorHistPipeline(colour_db, ColorHistConfig(unknown="lowe"))
 
 
-def test_a_database_without_the_nndr_key_calibrates_it_at_load(models):
-    stats = calibrate_color_hist(models)
-    older = models
+def test_a_database_without_the_nndr_key_calibrates_it_at_load(colour_db):
+    stats = calibrate_color_hist(colour_db)
+    older = colour_db
     saved = dict(older.stats)
     try:
         older.stats.pop("color_hist_bhattacharyya_nndr", None)
@@ -108,9 +117,9 @@ def test_a_database_without_the_nndr_key_calibrates_it_at_load(models):
         older.stats.update(saved)
 
 
-def test_open_set_calibration_is_deterministic_and_separates(models):
-    h, names = models.descriptors["hs_hist"], models.names
-    scenes = view_scenes(models.sources)
+def test_open_set_calibration_is_deterministic_and_separates(colour_db):
+    h, names = colour_db.descriptors["hs_hist"], colour_db.names
+    scenes = view_scenes(colour_db.sources)
     t = open_set_threshold(h, names, "bhattacharyya", scenes, "nndr")
     assert t == open_set_threshold(h, names, "bhattacharyya", scenes, "nndr")  # same database, same value
     order = np.random.default_rng(1).permutation(len(names))  # and whatever the view order
@@ -125,3 +134,25 @@ def test_open_set_calibration_is_deterministic_and_separates(models):
     assert nndr_score(k1, k2).max() <= t < nndr_score(u1, u2).min()
     with pytest.raises(ValueError, match="score"):
         open_set_threshold(h, names, "bhattacharyya", scenes, "ratio")
+
+
+def test_keypoint_ranking_lets_inliers_overrule_a_slightly_nearer_colour():
+    dist = np.array([0.30, 0.32, 0.60])
+    inliers = np.array([0, 20, 0])
+    assert keypoint_ranking(dist, inliers, 0.0).argmin() == 0  # colours alone
+    ranked = keypoint_ranking(dist, inliers, 0.1)
+    assert ranked.argmin() == 1 and ranked[1] == pytest.approx(0.32 - 0.1 * np.log(21))
+    assert ranked[0] == 0.30 and ranked[2] == 0.60  # views without inliers keep their distance
+
+
+def test_keypoints_option_on_the_real_scene(models, scene):
+    # ORB inliers re-rank the views: the milk carton (textured) is still named, the bottles are not
+    result = make_recognizer("color-hist", models, ColorHistConfig(keypoints="orb")).recognize(scene)
+    milk = max(result.detections, key=lambda d: (d.mask & milk_view().mask).sum())
+    assert milk.name == "milk"
+    assert all(d.name == "unknown" for d in result.detections if d is not milk)
+    without = dataclasses.replace(models, descriptors={k: v for k, v in models.descriptors.items() if k != "orb"})
+    with pytest.raises(InputError, match="no orb keypoints"):
+        ColorHistPipeline(without, ColorHistConfig(keypoints="orb"))
+    with pytest.raises(InputError, match="keypoints must be"):
+        ColorHistPipeline(models, ColorHistConfig(keypoints="surf"))
