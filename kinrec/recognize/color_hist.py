@@ -57,8 +57,10 @@ class ColorHistConfig:
     compare: str = "bhattacharyya"
     """OpenCV comparison: correlation, chisqr, intersection or bhattacharyya (the best on mosd/learn)."""
     threshold: float | None = None
-    """Score past which an object is unknown (a distance above it for chisqr / bhattacharyya, a
-    similarity below it for correlation / intersection). None: the database's calibrated
+    """Score past which an object is unknown: with ``unknown = "nndr"`` the largest NNDR score s
+    accepted; with "distance" a distance above it for chisqr / bhattacharyya, a similarity below it
+    for correlation / intersection. None: the database's calibrated ``color_hist_<compare>_nndr``
+    (open-set F1 maximum; computed at load for a database trained before it) or
     ``color_hist_<compare>`` (leave-one-view-out F1 maximum)."""
     k: int = 5
     """Hypotheses (distinct objects) reported, best first."""
