@@ -199,16 +199,20 @@ def open_set_queries(hists: np.ndarray, names: np.ndarray, compare: str,
     query whose best view is of its object), and ``score`` {"distance", "nndr"} -> (2Q,) float64 the
     unknown scores on the positive-distance scale (``_positive_distance``); Q the query count.
     """
-    names = np.asarray(names, str)
     h = np.asarray(hists, np.float64)
-    scenes = np.arange(len(h)).astype(str) if scenes is None else np.asarray(scenes, str)
-    queries = calibration_queries(names)
-    dist = np.stack([_positive_distance(compare_hist_rows(h[i], h, compare), compare) for i in queries])
-    same_scene = scenes[queries][:, None] == scenes[None, :]
-    best, d_known, d2_known = nearest_two_objects(np.where(same_scene, np.inf, dist), names)
-    correct = (names[best] == names[queries]) & np.isfinite(d_known)
-    left_out = same_scene | (names[queries][:, None] == names[None, :])
-    _, d_unknown, d2_unknown = nearest_two_objects(np.where(left_out, np.inf, dist), names)
+    objects = np.unique(np.asarray(names, str), return_inverse=True)[1]  # integer codes: cheap to compare
+    places = (np.arange(len(h)) if scenes is None else np.unique(np.asarray(scenes, str), return_inverse=True)[1])
+    queries = calibration_queries(np.asarray(names, str))
+    d_known, d2_known, d_unknown, d2_unknown = (np.empty(len(queries)) for _ in range(4))
+    correct = np.empty(len(queries), bool)
+    for j, i in enumerate(queries):  # one row of distances at a time: O(V) memory at any size
+        dist = _positive_distance(compare_hist_rows(h[i], h, compare), compare)
+        same_scene = places == places[i]
+        best, d1, d2 = nearest_two_objects(np.where(same_scene, np.inf, dist)[None], objects)
+        d_known[j], d2_known[j] = d1[0], d2[0]
+        correct[j] = objects[best[0]] == objects[i] and np.isfinite(d1[0])
+        _, u1, u2 = nearest_two_objects(np.where(same_scene | (objects == objects[i]), np.inf, dist)[None], objects)
+        d_unknown[j], d2_unknown[j] = u1[0], u2[0]
     n = len(queries)
     return {"known": np.r_[np.ones(n, bool), np.zeros(n, bool)],
             "correct": np.r_[correct, np.zeros(n, bool)],
@@ -217,12 +221,15 @@ def open_set_queries(hists: np.ndarray, names: np.ndarray, compare: str,
 
 
 def calibrate_color_hist(models: ModelViews) -> dict:
-    """``color_hist_<compare>`` (closed-set distance) and ``color_hist_<compare>_nndr`` (open-set
-    ``nndr_score``) thresholds of all four comparisons, for the database's ``/stats``."""
+    """``color_hist_<compare>`` (closed-set distance) thresholds of all four comparisons and the
+    default comparison's ``color_hist_<compare>_nndr`` (open-set ``nndr_score``), for the database's
+    ``/stats``. (The other comparisons' NNDR thresholds are calibrated when a pipeline asks for them:
+    each costs about as much as a closed-set one, 2,000 query rows against every view.)"""
     h = models.descriptors["hs_hist"]
-    scenes = view_scenes(models.sources)
     out = {f"color_hist_{c}": color_hist_threshold(h, models.names, c) for c in COMPARES}
-    out.update({f"color_hist_{c}_nndr": open_set_threshold(h, models.names, c, scenes, "nndr") for c in COMPARES})
+    default = ColorHistConfig().compare
+    out[f"color_hist_{default}_nndr"] = open_set_threshold(h, models.names, default, view_scenes(models.sources),
+                                                           "nndr")
     return out
 
 

@@ -78,7 +78,8 @@ def test_nearest_two_objects_and_nndr():
 
 def test_an_unknown_colour_is_rejected_a_known_one_accepted(colour_db):
     stats = calibrate_color_hist(colour_db)
-    assert {"color_hist_bhattacharyya", "color_hist_bhattacharyya_nndr", "color_hist_correlation_nndr"} <= set(stats)
+    assert {"color_hist_bhattacharyya", "color_hist_correlation", "color_hist_bhattacharyya_nndr"} <= set(stats)
+    assert "color_hist_correlation_nndr" not in stats  # calibrated when asked for (below)
     colour_db.stats.update(stats)
     rec = ColorHistPipeline(colour_db)
     assert rec.cfg.unknown == "nndr" and rec.threshold == stats["color_hist_bhattacharyya_nndr"]
@@ -101,6 +102,10 @@ def test_an_unknown_colour_is_rejected_a_known_one_accepted(colour_db):
     # confidence follows the score the rule reads: the clear match above the ambiguous one
     assert dets[0].confidence > dets[2].confidence > dets[1].confidence
     assert 0.0 <= min(d.confidence for d in dets) and max(d.confidence for d in dets) <= 1.0
+    corr = ColorHistPipeline(colour_db, ColorHistConfig(compare="correlation"))
+    assert corr.threshold == open_set_threshold(colour_db.descriptors["hs_hist"], colour_db.names, "correlation",
+                                                view_scenes(colour_db.sources), "nndr")
+    assert corr.recognize([known])[0].name == "green" and corr.recognize([unknown])[0].name == "unknown"
     with pytest.raises(InputError, match="--unknown"):
         ColorHistPipeline(colour_db, ColorHistConfig(unknown="lowe"))
 
