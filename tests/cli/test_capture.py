@@ -73,7 +73,9 @@ def test_record_then_convert_the_recording(tmp_path, capsys):
     summary = _summary(capsys)
     assert summary["stopped_by"] == "end of recording" and summary["dropped"] == 0
     n = summary["delivered"]
-    assert 7 <= n <= 9 and summary["saved"] == n
+    # The recorder runs on OpenNI's thread from before the first live frame until the stream stops:
+    # nearly all 8 live frames, plus the few that arrive while stopping (more on a loaded machine).
+    assert 7 <= n <= 12 and summary["saved"] == n
     assert len(list(conv.glob("*_depth.png"))) == n
     # Converted depth equals a live frame's depth (the recording starts within the live run).
     conv0 = load_frame(conv / f"{frame_stem(0)}_depth.png").points[:, 2]
