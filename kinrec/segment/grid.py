@@ -63,8 +63,10 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
     """Intrinsics under which (N, 3) camera-frame points fall on whole pixels (a depth image's grid), or
     None when they do not (a merged, filtered or resampled cloud).
 
-    The principal point is placed so that the points' pixels start at 0 unless the Kinect v1 defaults
-    (fx = fy = 525, cx = 319.5, cy = 239.5) fit as well, which keeps mOSD clouds on their own pixels.
+    The Kinect v1 defaults (fx = fy = 525, cx = 319.5, cy = 239.5) are tried first: when they put the
+    points on whole pixels of their 640x480 image, they are the answer (which keeps mOSD clouds on their
+    own pixels, and costs one pass instead of a fit). Otherwise f and c are fitted per axis
+    (``_fit_axis``) and the principal point is placed so that the points' pixels start at 0.
     """
     # Column by column, the ray slopes in float64 (no (N, 3) float64 copy; the same floats).
     pts = np.asarray(points)
@@ -76,23 +78,33 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
     if len(x) < 100:
         return None
     a, b = np.divide(x, z, dtype=np.float64), np.divide(y, z, dtype=np.float64)
+    kinect = Intrinsics()
+    if _kinect_fits(a, b, kinect):
+        return kinect
     fu, fv = _fit_axis(a), _fit_axis(b)
     if fu is None or fv is None:
         return None
     (fx, cu), (fy, cv) = fu, fv
-    kinect = Intrinsics()
-    if abs(fx - kinect.fx) < 0.5 and abs(fy - kinect.fy) < 0.5:
-        uk, vk = kinect.fx * a + kinect.cx, kinect.fy * b + kinect.cy
-        on_grid = np.mean((_off_grid(uk) <= FIT_TOLERANCE_PX) & (_off_grid(vk) <= FIT_TOLERANCE_PX))
-        if on_grid >= FIT_SHARE and uk.min() > -0.5 and vk.min() > -0.5 \
-                and uk.max() < kinect.width - 0.5 and vk.max() < kinect.height - 0.5:
-            return kinect
     u, v = np.rint(fx * a + cu), np.rint(fy * b + cv)
     cx, cy = cu - u.min(), cv - v.min()
     width, height = int(u.max() - u.min()) + 1, int(v.max() - v.min()) + 1
     if width > MAX_SIDE or height > MAX_SIDE:
         return None
     return Intrinsics(fx, fy, cx, cy, width, height)
+
+
+def _kinect_fits(a: np.ndarray, b: np.ndarray, kinect: Intrinsics) -> bool:
+    """Do the Kinect defaults put the points of (N,) float64 ray slopes x / z, y / z inside their image,
+    ``FIT_SHARE`` of them within ``FIT_TOLERANCE_PX`` of whole pixels both ways?"""
+    u = kinect.fx * a + kinect.cx
+    if not (u.min() > -0.5 and u.max() < kinect.width - 0.5):
+        return False
+    v = kinect.fy * b + kinect.cy
+    if not (v.min() > -0.5 and v.max() < kinect.height - 0.5):
+        return False
+    on = _off_grid(u) <= FIT_TOLERANCE_PX
+    on &= _off_grid(v) <= FIT_TOLERANCE_PX
+    return np.count_nonzero(on) / len(on) >= FIT_SHARE  # np.mean's float
 
 
 def project_to_grid(frame: Frame) -> Projection | None:
@@ -111,26 +123,44 @@ def project_to_grid(frame: Frame) -> Projection | None:
             w, h = int(uv[ok, 0].max()) + 1, int(uv[ok, 1].max()) + 1
             intr = frame.intrinsics or Intrinsics()
             intr = Intrinsics(intr.fx, intr.fy, intr.cx, intr.cy, max(w, intr.width), max(h, intr.height))
-            return Projection("pixels", intr, _zbuffer(uv, p[:, 2], ok, intr))
+            idx = np.flatnonzero(ok)
+            return Projection("pixels", intr, _zbuffer(uv[idx, 1] * intr.width + uv[idx, 0], idx, p[:, 2], intr))
     source, intr = "intrinsics", frame.intrinsics
     if intr is None:
         source, intr = "pinhole fit", fit_pinhole(p if finite.all() else p[finite])
         if intr is None:
             return None
-    with np.errstate(invalid="ignore", divide="ignore"):
-        uv = np.rint(intr.project(p if finite.all() else np.where(finite[:, None], p, 1.0))).astype(np.int64)
-    ok = finite & (uv[:, 0] >= 0) & (uv[:, 0] < intr.width) & (uv[:, 1] >= 0) & (uv[:, 1] < intr.height)
-    return Projection(source, intr, _zbuffer(uv, p[:, 2], ok, intr))
-
-
-def _zbuffer(uv: np.ndarray, z: np.ndarray, ok: np.ndarray, intr: Intrinsics) -> np.ndarray:
-    """(N,) int64 flat pixel of each point with ``ok``, -1 where a nearer point took the pixel (or not ok);
-    equal depths: the first point wins."""
+    u, v = _rounded_pixels(p, intr)
+    with np.errstate(invalid="ignore"):  # NaN (a non-finite point) fails every test
+        ok = finite & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
     idx = np.flatnonzero(ok)
-    use = uv if len(idx) == len(uv) else uv[idx]  # every point on the grid: no gather
-    flat = use[:, 1] * intr.width + use[:, 0]
+    if len(idx) < len(ok):
+        u, v = u[idx], v[idx]
+    v *= intr.width
+    v += u  # whole numbers far below 2^53: exact
+    return Projection(source, intr, _zbuffer(v.astype(np.int64), idx, p[:, 2], intr))
+
+
+def _rounded_pixels(points: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) float64 rint(u), rint(v) of ``intr.project(points)`` (the same floats: fx x / z + cx in
+    float64), column by column without its (N, 3) float64 copy; NaN or inf where the point has none."""
+    z = points[:, 2].astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = []
+        for col, f, c in ((0, intr.fx, intr.cx), (1, intr.fy, intr.cy)):
+            pix = np.multiply(points[:, col], f, dtype=np.float64)
+            pix /= z
+            pix += c
+            out.append(np.rint(pix, out=pix))
+    return out[0], out[1]
+
+
+def _zbuffer(flat: np.ndarray, idx: np.ndarray, z: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """(N,) int64 flat pixel of each point, from the (K,) int64 flat pixels ``flat`` of the points ``idx``
+    on the grid: -1 where a nearer point took the pixel (or off the grid); equal depths: the first point
+    wins."""
     pixel = np.full(len(z), -1, dtype=np.int64)
-    if len(flat) == 0 or np.bincount(flat, minlength=1).max() == 1:  # one point per pixel: nothing hidden
+    if len(flat) == 0 or _distinct(flat, intr.width * intr.height):  # one point per pixel: none hidden
         pixel[idx] = flat
         return pixel
     order = np.lexsort((idx, z[idx], flat))  # by pixel, then nearest, then input order
@@ -138,6 +168,13 @@ def _zbuffer(uv: np.ndarray, z: np.ndarray, ok: np.ndarray, intr: Intrinsics) ->
     win = idx[order][first]
     pixel[win] = flat[order][first]
     return pixel
+
+
+def _distinct(flat: np.ndarray, size: int) -> bool:
+    """Are the (K,) pixels in [0, size) all different? (One bool scatter: cheaper than a count per pixel.)"""
+    seen = np.zeros(size, dtype=bool)
+    seen[flat] = True
+    return np.count_nonzero(seen) == len(flat)
 
 
 def organised_frame(frame: Frame, projection: Projection) -> Frame:
