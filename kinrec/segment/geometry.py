@@ -7,6 +7,7 @@ float64 [a, b, c, d] with a unit normal, oriented so the camera (origin) is on i
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -104,12 +105,22 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def plane_basis(normal: np.ndarray) -> np.ndarray:
     """(2, 3) float64 orthonormal in-plane axes (u, v) for a unit normal; u has no y component when the
-    normal is not along y, so u runs left-right in the camera image for a table seen from above."""
-    n = np.asarray(normal, dtype=np.float64)
+    normal is not along y, so u runs left-right in the camera image for a table seen from above.
+
+    Read-only: one frame asks for the table's axes once per piece and object, so they are remembered."""
+    return _plane_basis(np.ascontiguousarray(normal, dtype=np.float64).ravel()[:3].tobytes())
+
+
+@lru_cache(maxsize=64)
+def _plane_basis(normal: bytes) -> np.ndarray:
+    """``plane_basis`` of the normal given as its three float64 bytes (so -0.0 and 0.0 stay apart)."""
+    n = np.frombuffer(normal, dtype=np.float64)
     helper = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
     u = _cross(helper, n)
     u /= math.sqrt(u @ u)
-    return np.stack([u, _cross(n, u)])
+    basis = np.stack([u, _cross(n, u)])
+    basis.setflags(write=False)
+    return basis
 
 
 def project_to_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
@@ -216,6 +227,9 @@ def points_in_hull_2d(uv: np.ndarray | tuple[np.ndarray, np.ndarray], hull_uv: n
         return test
     inside[todo] = test
     return inside
+
+
+_BOX_SHRINK = np.array([0.9, 0.8, 0.7, 0.6, 0.5, 0.4])
 
 
 def _box_in_facets(vertices: np.ndarray, equations: np.ndarray) -> tuple[float, float, float, float] | None:
@@ -332,11 +346,7 @@ def groups_by_label(labels: np.ndarray, min_size: int = 1, max_size: int | None 
 
 def hull_candidates(uv: np.ndarray) -> np.ndarray:
     """(M, 2) the points of (N, 2) ``uv`` that may be convex-hull vertices: those not strictly inside the
-    octagon of the extreme points in 8 directions (Akl-Toussaint); exact, and usually M << N.
-
-    The points inside an axis-aligned box that lies well inside the octagon (checked at its corners with
-    a margin far above rounding) are strictly inside too, so only the others go through the 8 edge tests.
-    """
+    octagon of the extreme points in 8 directions (Akl-Toussaint); exact, and usually M << N."""
     if len(uv) < 64:
         return uv
     return uv[_hull_candidate_index(np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1]))]
@@ -344,26 +354,21 @@ def hull_candidates(uv: np.ndarray) -> np.ndarray:
 
 def _hull_candidate_index(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(M,) ascending indices of the ``hull_candidates`` among the points (u, v) ((N,) contiguous
-    columns, N >= 64)."""
+    columns, N >= 64).
+
+    The 8 edge tests run as one (E, 2) @ (2, N) product: the cross product of edge a -> b with p - a,
+    du (v - a_v) - dv (u - a_u), rearranged as du v - dv u + (dv a_u - du a_v). Its rounding (~1e-16 of
+    the coordinates) lies far below the 1e-9 margin, so a point on or outside the octagon is never
+    taken for one strictly inside it."""
     ext = _extremes_8(u, v)
-    octagon = np.stack([u[ext], v[ext]], axis=1)  # counter-clockwise extremes
-    edges = [(octagon[k], octagon[(k + 1) % 8]) for k in range(8)]
-    edges = [(a, b) for a, b in edges if not (a[0] == b[0] and a[1] == b[1])]
-    todo = None
-    box = _box_inside(octagon, edges)
-    if box is not None:
-        u0, u1, v0, v1 = box
-        todo = np.flatnonzero(~((u > u0) & (u < u1) & (v > v0) & (v < v1)))
-        uu, vv = u[todo], v[todo]
-    else:
-        uu, vv = u, v
-    strictly_inside = np.ones(len(uu), dtype=bool)
-    for a, b in edges:
-        # Left of the edge a -> b (counter-clockwise polygon), with a margin for rounding.
-        cross = (b[0] - a[0]) * (vv - a[1]) - (b[1] - a[1]) * (uu - a[0])
-        strictly_inside &= cross > 1e-9 * (abs(b[0] - a[0]) + abs(b[1] - a[1]))
-    keep = np.flatnonzero(~strictly_inside)
-    return keep if todo is None else todo[keep]
+    au, av = u[ext], v[ext]  # counter-clockwise extremes
+    du, dv = np.roll(au, -1) - au, np.roll(av, -1) - av  # edge k: extreme k -> k + 1
+    edge = (du != 0) | (dv != 0)  # an extreme that is also the next one spans no edge
+    du, dv, au, av = du[edge], dv[edge], au[edge], av[edge]
+    cross = np.stack([-dv, du], axis=1) @ np.stack([u, v])  # (E, N)
+    cross += (dv * au - du * av)[:, None]
+    strictly_inside = np.logical_and.reduce(cross > (1e-9 * (np.abs(du) + np.abs(dv)))[:, None], axis=0)
+    return np.flatnonzero(~strictly_inside)
 
 
 def _extremes_8(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -376,35 +381,6 @@ def _extremes_8(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     s, d = u + v, u - v
     return np.array([u.argmax(), s.argmax(), v.argmax(), d.argmin(), u.argmin(), s.argmin(), v.argmin(),
                      d.argmax()])
-
-
-_BOX_SHRINK = np.array([0.9, 0.8, 0.7, 0.6, 0.5, 0.4])
-
-
-def _box_inside(octagon: np.ndarray, edges: list) -> tuple[float, float, float, float] | None:
-    """(u0, u1, v0, v1) of an axis-aligned box whose corners lie inside the (convex) octagon by a margin
-    of 1e-6 of its size, so every point in the box is strictly inside it, or None. The box is the
-    octagon's bounding box shrunk about its centre, as little as the corners allow (the shrink factors
-    ``_BOX_SHRINK`` all tested at once)."""
-    lo, hi = octagon.min(axis=0), octagon.max(axis=0)
-    size = float((hi - lo).max())
-    if not size > 0 or not edges:
-        return None
-    centre = 0.5 * (lo + hi)
-    half = 0.5 * (hi - lo)
-    b0 = centre - _BOX_SHRINK[:, None] * half  # (S, 2) lower-left corner per shrink factor
-    b1 = centre + _BOX_SHRINK[:, None] * half
-    cu = np.stack([b0[:, 0], b1[:, 0], b1[:, 0], b0[:, 0]], axis=1)[:, :, None]  # (S, 4, 1)
-    cv = np.stack([b0[:, 1], b0[:, 1], b1[:, 1], b1[:, 1]], axis=1)[:, :, None]
-    a = np.array([e[0] for e in edges])  # (E, 2) edge starts and ends
-    b = np.array([e[1] for e in edges])
-    du, dv = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-    cross = du * (cv - a[:, 1]) - dv * (cu - a[:, 0])  # (S, 4, E)
-    ok = (cross > 1e-6 * size * (np.abs(du) + np.abs(dv))).all(axis=(1, 2))
-    if not ok.any():
-        return None
-    k = int(np.argmax(ok))
-    return float(b0[k, 0]), float(b1[k, 0]), float(b0[k, 1]), float(b1[k, 1])
 
 
 def oriented_size(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
