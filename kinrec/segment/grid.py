@@ -182,13 +182,15 @@ def organised_frame(frame: Frame, projection: Projection) -> Frame:
     frame with the projection's intrinsics; ``labels`` and ``normals`` are not carried over."""
     h, w = projection.shape
     on = np.flatnonzero(projection.pixel >= 0)
-    pix = projection.pixel[on]
+    every = len(on) == len(frame)  # every point on the grid: no gather
+    pix = projection.pixel if every else projection.pixel[on]
     pts = np.full((h * w, 3), np.nan, dtype=np.float32)
-    _rows(pts)[pix] = np.take(_rows(frame.points), on)
+    # np.put: the same scatter as item assignment, about twice as fast (the pixels are distinct).
+    np.put(_rows(pts), pix, _rows(frame.points) if every else np.take(_rows(frame.points), on))
     colors = None
     if frame.colors is not None:
         colors = np.zeros((h * w, 3), dtype=np.uint8)
-        _rows(colors)[pix] = np.take(_rows(frame.colors), on)
+        np.put(_rows(colors), pix, _rows(frame.colors) if every else np.take(_rows(frame.colors), on))
     return Frame(points=pts, colors=colors, shape=(h, w), intrinsics=projection.intrinsics,
                  source=frame.source, meta=dict(frame.meta))
 
