@@ -362,13 +362,17 @@ def _hull_candidate_index(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     taken for one strictly inside it."""
     ext = _extremes_8(u, v)
     au, av = u[ext], v[ext]  # counter-clockwise extremes
-    du, dv = np.roll(au, -1) - au, np.roll(av, -1) - av  # edge k: extreme k -> k + 1
+    du, dv = au[_NEXT_8] - au, av[_NEXT_8] - av  # edge k: extreme k -> k + 1
     edge = (du != 0) | (dv != 0)  # an extreme that is also the next one spans no edge
-    du, dv, au, av = du[edge], dv[edge], au[edge], av[edge]
+    if not edge.all():
+        du, dv, au, av = du[edge], dv[edge], au[edge], av[edge]
     cross = np.stack([-dv, du], axis=1) @ np.stack([u, v])  # (E, N)
     cross += (dv * au - du * av)[:, None]
     strictly_inside = np.logical_and.reduce(cross > (1e-9 * (np.abs(du) + np.abs(dv)))[:, None], axis=0)
     return np.flatnonzero(~strictly_inside)
+
+
+_NEXT_8 = np.array([1, 2, 3, 4, 5, 6, 7, 0])
 
 
 def _extremes_8(u: np.ndarray, v: np.ndarray) -> np.ndarray:

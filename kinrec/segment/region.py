@@ -405,27 +405,25 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
 
 
 class _Piece:
-    """Statistics of one piece (crop pixels) needed by the re-joining rules."""
+    """Statistics of one piece (crop pixels) needed by the re-joining rules (built by ``_pieces``)."""
 
-    def __init__(self, pix: np.ndarray, crop_w: int, to_frame: np.ndarray, frame: Frame,
-                 table: TablePlane, height: np.ndarray, boundary: np.ndarray, area: float) -> None:
+    def __init__(self, pix: np.ndarray, frame_ix: np.ndarray, heights: np.ndarray, on_boundary: np.ndarray,
+                 sub_pts: np.ndarray, uv: np.ndarray, hist: np.ndarray | None, area: float, crop_w: int,
+                 frame: Frame) -> None:
         self.pix = pix  # flat crop indices
         self.area = area  # m^2 of visible surface
-        self.frame_ix = to_frame[pix]
-        hgt = height[self.frame_ix]
-        self.bottom, self.top = (float(v) for v in percentiles(hgt, (2, 98)))
-        sub = self.frame_ix[:: max(1, len(pix) // 400)]
-        sub_pts = np.take(frame.points, sub, axis=0)
-        self.uv = plane_coordinates(sub_pts, table.coefficients)
-        bpix = pix[boundary.ravel()[pix]]
+        self.frame_ix = frame_ix
+        self.bottom, self.top = (float(v) for v in percentiles(heights, (2, 98)))
+        self.uv = uv  # plane coordinates of the sampled pixels
+        bpix = pix[on_boundary]
         bv, bu = np.divmod(bpix, crop_w)
         self.bpx = np.stack([bu, bv], axis=1).astype(np.float64)
         if len(bpix):  # the box of the boundary pixels (whole numbers: the same as over the float columns)
             self.bpx_lo = np.array([bu.min(), bv.min()], dtype=np.float64)
             self.bpx_hi = np.array([bu.max(), bv.max()], dtype=np.float64)
-        self.hist = colour_histogram(None if frame.colors is None else np.take(frame.colors, sub, axis=0))
+        self.hist = hist
         # What only some pairs need is computed on first use (rejoin tests few of the pairs).
-        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, to_frame[bpix], sub_pts
+        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, frame_ix[on_boundary], sub_pts
         self._tree3: cKDTree | None = None
         self._tree_px: cKDTree | None = None
 
@@ -459,6 +457,41 @@ class _Piece:
         if self._tree3 is None:
             self._tree3 = cKDTree(self.bxyz)
         return self._tree3
+
+
+def _pieces(members: list[np.ndarray], areas: list[float], crop_w: int, to_frame: np.ndarray, frame: Frame,
+            table: TablePlane, height: np.ndarray, boundary: np.ndarray) -> list[_Piece]:
+    """The ``_Piece`` of each (K,) array of flat crop pixels in ``members``: the per-pixel gathers, the
+    plane coordinates and the colour histograms of every piece at once (the same values as piece by
+    piece; each piece samples every (K // 400)-th of its pixels for the coordinates and colours).
+
+    to_frame: (crop pixels,) frame index of each crop pixel; height: (N,) heights above the table;
+    boundary: (h, w) bool crop pixels on a piece's boundary."""
+    if not members:
+        return []
+    sizes = np.array([len(m) for m in members])
+    ends = np.cumsum(sizes)
+    pix_all = np.concatenate(members)
+    frame_all = to_frame[pix_all]
+    heights_all = height[frame_all]
+    boundary_all = boundary.ravel()[pix_all]
+    subs = [frame_all[e - n:e][:: max(1, n // 400)] for n, e in zip(sizes.tolist(), ends.tolist())]
+    sub_ends = np.cumsum([len(x) for x in subs]).tolist()
+    sub_all = np.concatenate(subs)
+    pts_all = np.take(frame.points, sub_all, axis=0)
+    uv_all = plane_coordinates(pts_all, table.coefficients)
+    hists = [None] * len(members)
+    if frame.colors is not None:
+        bins = _colour_bins(np.take(frame.colors, sub_all, axis=0))
+        piece = np.repeat(np.arange(len(members)), np.diff(sub_ends, prepend=0))
+        counts = np.bincount(piece * 16 + bins, minlength=16 * len(members)).reshape(-1, 16).astype(np.float64)
+        hists = list(counts / counts.sum(axis=1, keepdims=True))  # whole numbers: each row's sum is exact
+    out = []
+    for k, (n, e) in enumerate(zip(sizes.tolist(), ends.tolist())):
+        s0, s1 = (sub_ends[k - 1] if k else 0), sub_ends[k]
+        out.append(_Piece(members[k], frame_all[e - n:e], heights_all[e - n:e], boundary_all[e - n:e],
+                          pts_all[s0:s1], uv_all[s0:s1], hists[k], float(areas[k]), crop_w, frame))
+    return out
 
 
 def percentiles(values: np.ndarray, q: tuple[float, ...]) -> np.ndarray:
@@ -495,12 +528,16 @@ def colour_histogram(colors: np.ndarray | None) -> np.ndarray | None:
     colour indexing uses such histograms, compared by intersection)."""
     if colors is None or len(colors) == 0:
         return None
+    hist = np.bincount(_colour_bins(colors), minlength=16).astype(np.float64)
+    return hist / hist.sum()
+
+
+def _colour_bins(colors: np.ndarray) -> np.ndarray:
+    """(N,) int64 ``colour_histogram`` bin (0-15) of each of (N, 3) uint8 RGB colours."""
     hsv = cv2.cvtColor(np.ascontiguousarray(colors, dtype=np.uint8).reshape(-1, 1, 3),
                        cv2.COLOR_RGB2HSV).reshape(-1, 3).astype(np.int64)
     chroma = (hsv[:, 1] >= 64) & (hsv[:, 2] >= 50)
-    bins = np.where(chroma, hsv[:, 0] * 12 // 180, 12 + hsv[:, 2] * 4 // 256)
-    hist = np.bincount(bins, minlength=16).astype(np.float64)
-    return hist / hist.sum()
+    return np.where(chroma, hsv[:, 0] * 12 // 180, 12 + hsv[:, 2] * 4 // 256)
 
 
 def colour_similarity(a: np.ndarray | None, b: np.ndarray | None) -> float:
@@ -917,10 +954,9 @@ def region_groups(frame: Frame, config: SegmentConfig,
     lab1f = lab1.astype(np.float32)  # exact: fewer than 2^24 labels
     boundary = cv2.erode(lab1f, np.ones((3, 3), np.uint8)) != lab1f
     boundary |= cv2.dilate(lab1f, np.ones((3, 3), np.uint8)) != lab1f
-    pieces: list[_Piece] = []
     piece_labels = np.flatnonzero(areas[1:] >= config.piece_min_area)
-    for lab, pix in zip(piece_labels, _members(labels.ravel(), piece_labels, count)):
-        pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
+    pieces = _pieces(_members(labels.ravel(), piece_labels, count), areas[piece_labels + 1], cw, to_frame, frame,
+                     table, height, boundary)
     # Piece index per label (-1 for debris and unlabelled pixels), then per pixel.
     piece_of = np.full(count + 1, -1, dtype=np.int32)
     piece_of[np.asarray(piece_labels, dtype=np.int64) + 1] = np.arange(len(pieces))
