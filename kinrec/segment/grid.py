@@ -211,22 +211,35 @@ def unproject_segmentation(frame: Frame, projection: Projection, config: Segment
     grid = organised_frame(frame, projection)
     clock.lap("project")
     tables, grid_groups, grid_table_of = region_groups(grid, config, clock)
-    labels = np.zeros(len(grid), dtype=np.int64)  # per grid pixel: 0 none, k + 1 for group k
-    for k, g in enumerate(grid_groups):
-        labels[g] = k + 1
     pixel = projection.pixel
-    point_label = np.zeros(len(frame), dtype=np.int64)
     on = np.flatnonzero(pixel >= 0)
-    point_label[on] = labels[pixel[on]]
     hidden = _hidden_points(frame, projection)
-    if len(hidden[0]):
+    if len(hidden[0]) == 0:  # one point per pixel: each group's points are those of its pixels
+        point_of = np.full(len(grid), -1, dtype=np.int64)
+        if len(on) == len(pixel):
+            point_of[pixel] = np.arange(len(pixel))
+        else:
+            point_of[pixel[on]] = on
+        groups, table_of = [], []
+        for g, t in zip(grid_groups, grid_table_of):
+            pts = point_of[g]
+            pts = np.sort(pts[pts >= 0])
+            if len(pts):
+                groups.append(pts)
+                table_of.append(t)
+    else:
+        labels = np.zeros(len(grid), dtype=np.int64)  # per grid pixel: 0 none, k + 1 for group k
+        for k, g in enumerate(grid_groups):
+            labels[g] = k + 1
+        point_label = np.zeros(len(frame), dtype=np.int64)
+        point_label[on] = labels[pixel[on]]
         idx, pix = hidden
         zg = grid.points[pix, 2]
         with np.errstate(invalid="ignore"):
             near = np.abs(frame.points[idx, 2] - zg) <= config.depth_jump * zg
         point_label[idx[near]] = labels[pix[near]]
-    groups = groups_by_label(np.where(point_label > 0, point_label, -1))
-    table_of = [grid_table_of[int(point_label[g[0]]) - 1] for g in groups]
+        groups = groups_by_label(np.where(point_label > 0, point_label, -1))
+        table_of = [grid_table_of[int(point_label[g[0]]) - 1] for g in groups]
     clock.lap("unproject")
     objects = make_objects(frame, groups, tables, table_of)
     clock.lap("objects")
