@@ -825,31 +825,39 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
     # of a bowl or pot seen over the rim). A stacked object is inside the footprint too, but above the top.
     # Hull facets per group, kept until the group changes; a pair is tried only when the inner group's
     # centroid is inside the outer one's box (needed, bar a far-off tenth, for 90% inside its hull).
+    # The footprint statistics of each group are kept until the group changes, too.
     hull_eq: dict[tuple[int, ...], np.ndarray | None] = {}
+    stats: dict[tuple[int, ...], tuple] = {}
     changed = True
     while changed:
         changed = False
-        roots = sorted({find(i) for i in range(n)})
-        groups = {r: [i for i in range(n) if find(i) == r] for r in roots}
-        uv = {r: np.concatenate([pieces[i].uv for i in g]) for r, g in groups.items()}
-        top = {r: max(pieces[i].top for i in g) for r, g in groups.items()}
-        centre = {r: uv[r].mean(axis=0) for r in roots}
-        lo = {r: uv[r].min(axis=0) for r in roots}
-        hi = {r: uv[r].max(axis=0) for r in roots}
+        root_of = [find(i) for i in range(n)]
+        groups: dict[int, list[int]] = {}
+        for i, r in enumerate(root_of):
+            groups.setdefault(r, []).append(i)
+        roots = sorted(groups)
+        key_of = {r: tuple(groups[r]) for r in roots}
+        for key in key_of.values():
+            if key not in stats:
+                uv_r = np.concatenate([pieces[i].uv for i in key])
+                stats[key] = (uv_r, max(pieces[i].top for i in key), tuple(uv_r.mean(axis=0).tolist()),
+                              tuple(uv_r.min(axis=0).tolist()), tuple(uv_r.max(axis=0).tolist()))
         for r_in in roots:
+            uv_in, top_in, (cu, cv), _, _ = stats[key_of[r_in]]
             for r_out in roots:
-                if r_in == r_out or top[r_in] > top[r_out] + config.join_top_tolerance:
+                key = key_of[r_out]
+                uv_out, top_out, _, (lo_u, lo_v), (hi_u, hi_v) = stats[key]
+                if r_in == r_out or top_in > top_out + config.join_top_tolerance:
                     continue
-                if len(uv[r_out]) < 3 or len(uv[r_in]) > len(uv[r_out]):
+                if len(uv_out) < 3 or len(uv_in) > len(uv_out):
                     continue
-                if (centre[r_in] < lo[r_out]).any() or (centre[r_in] > hi[r_out]).any():
+                if cu < lo_u or cv < lo_v or cu > hi_u or cv > hi_v:
                     continue
-                key = tuple(groups[r_out])
                 if key not in hull_eq:
-                    hull_eq[key] = hull_equations(uv[r_out])
+                    hull_eq[key] = hull_equations(uv_out)
                 if hull_eq[key] is None:
                     continue
-                inside = points_in_hull_2d(uv[r_in], uv[r_out], hull_eq[key]).mean()
+                inside = points_in_hull_2d(uv_in, uv_out, hull_eq[key]).mean()
                 if inside >= config.nested_fraction:
                     parent[r_in] = r_out
                     changed = True
