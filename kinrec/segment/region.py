@@ -371,15 +371,24 @@ def concave_creases(inv_depth: np.ndarray, valid: np.ndarray, offset: int, angle
     s = int(offset)
     h, w = inv_depth.shape
     # Pad by s so that every pixel has both probe ends (outside the image they are invalid).
-    inv = np.pad(inv_depth, s)
-    ok = np.pad(valid, s)
+    inv = np.zeros((h + 2 * s, w + 2 * s), dtype=inv_depth.dtype)
+    inv[s:s + h, s:s + w] = inv_depth
+    ok = np.zeros(inv.shape, dtype=bool)
+    ok[s:s + h, s:s + w] = valid
     thresh = np.float32(math.tan(math.radians(angle_deg) / 2) * s / fx) * inv_depth  # = tan*s/(f z)
     crease = np.zeros((h, w), dtype=bool)
+    d2 = np.empty_like(inv_depth)  # scratch: the same float32 steps as 0.5 * (a + b) - w, in place
+    bent = np.empty((h, w), dtype=bool)
     for du, dv in ((1, 0), (0, 1), (1, 1), (1, -1)):
         a = (slice(s - dv * s, s - dv * s + h), slice(s - du * s, s - du * s + w))
         b = (slice(s + dv * s, s + dv * s + h), slice(s + du * s, s + du * s + w))
-        d2 = 0.5 * (inv[a] + inv[b]) - inv_depth
-        crease |= ok[a] & ok[b] & (d2 > thresh)
+        np.add(inv[a], inv[b], out=d2)
+        d2 *= 0.5
+        d2 -= inv_depth
+        np.greater(d2, thresh, out=bent)
+        bent &= ok[a]
+        bent &= ok[b]
+        crease |= bent
     return crease & valid
 
 
