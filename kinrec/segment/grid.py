@@ -75,6 +75,11 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
         ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & (z > 0)
     if not ok.all():
         x, y, z = x[ok], y[ok], z[ok]
+    return _fit_rays(x, y, z)
+
+
+def _fit_rays(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> Intrinsics | None:
+    """``fit_pinhole`` of the (N,) coordinate columns of finite points in front of the camera."""
     if len(x) < 100:
         return None
     a, b = np.divide(x, z, dtype=np.float64), np.divide(y, z, dtype=np.float64)
@@ -127,7 +132,8 @@ def project_to_grid(frame: Frame) -> Projection | None:
             return Projection("pixels", intr, _zbuffer(uv[idx, 1] * intr.width + uv[idx, 0], idx, p[:, 2], intr))
     source, intr = "intrinsics", frame.intrinsics
     if intr is None:
-        source, intr = "pinhole fit", fit_pinhole(p if finite.all() else p[finite])
+        every = finite.all()  # the usual case: fit the columns as they are (no second finite test)
+        source, intr = "pinhole fit", (_fit_rays(p[:, 0], p[:, 1], p[:, 2]) if every else fit_pinhole(p[finite]))
         if intr is None:
             return None
     u, v = _rounded_pixels(p, intr)
@@ -251,7 +257,8 @@ def _hidden_points(frame: Frame, projection: Projection) -> tuple[np.ndarray, np
     """(indices, flat pixels) of the finite points that fall on the grid but lost their pixel to a nearer
     point."""
     intr = projection.intrinsics
-    idx = np.flatnonzero((projection.pixel < 0) & frame.finite_mask)
+    off = projection.pixel < 0
+    idx = np.flatnonzero(off & frame.finite_mask) if off.any() else np.flatnonzero(off)
     if len(idx) == 0:
         return idx, idx
     if projection.source == "pixels" and frame.pixels is not None:
