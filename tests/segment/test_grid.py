@@ -50,6 +50,20 @@ def test_kinect_clouds_keep_their_own_pixels():
     np.testing.assert_array_equal(proj.pixel, keep)
 
 
+def test_kinect_defaults_win_with_a_few_points_off_the_grid():
+    """The Kinect defaults are tried first and accepted while FIT_SHARE of the points sit on whole
+    pixels: half a percent of points moved by a third of a pixel (resampling noise) keep the grid."""
+    frame, _ = render(BOXES, width=640, height=480)
+    cloud, keep = _shuffled_cloud(frame)
+    pts = cloud.points.copy()
+    moved = np.arange(0, len(pts), 200)  # 0.5 %
+    pts[moved, 0] += (0.33 / 525.0) * pts[moved, 2]
+    proj = project_to_grid(Frame(points=pts, colors=cloud.colors))
+    assert proj.source == "pinhole fit" and proj.intrinsics == Intrinsics()
+    still = np.setdiff1d(np.arange(len(pts)), moved)
+    np.testing.assert_array_equal(proj.pixel[still], keep[still])
+
+
 def test_zbuffer_keeps_the_nearest_point():
     intr = Intrinsics().scaled(64, 48)
     near, far = np.array([0.0, 0.0, 0.8]), np.array([0.0, 0.0, 0.9])
