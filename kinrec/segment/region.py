@@ -509,6 +509,10 @@ def percentiles(values: np.ndarray, q: tuple[float, ...]) -> np.ndarray:
     without ``np.percentile``'s generic machinery, which costs more than the partition on a piece."""
     arr = np.asarray(values).ravel()
     n = len(arr)
+    if arr.dtype.kind == "f" and n > 1:
+        fast = _inner_percentiles(arr, q)
+        if fast is not None:
+            return fast
     quantiles = np.true_divide(np.asarray(q), 100)
     virtual = (n - 1) * quantiles
     prev = np.floor(virtual)
@@ -527,6 +531,28 @@ def percentiles(values: np.ndarray, q: tuple[float, ...]) -> np.ndarray:
     out = np.add(a, diff * gamma)
     np.subtract(b, diff * (1 - gamma), out=out, where=gamma >= 0.5, casting="unsafe", dtype=out.dtype)
     return out
+
+
+def _inner_percentiles(arr: np.ndarray, q: tuple[float, ...]) -> np.ndarray | None:
+    """``percentiles`` of (N >= 2,) float values whose virtual indices all lie strictly inside
+    [0, N - 1) (the usual case), with the same float64 steps on Python floats instead of small arrays:
+    virtual = (N - 1) (q / 100), gamma = virtual - floor, the difference of the two order statistics in
+    the values' dtype, then NumPy's two-sided lerp; None for the other cases."""
+    n = len(arr)
+    virtual = [(n - 1) * (qq / 100) for qq in q]
+    if not all(0 <= v < n - 1 for v in virtual):
+        return None
+    prev = [math.floor(v) for v in virtual]
+    arr = np.partition(arr, sorted({*prev, *(k + 1 for k in prev), n - 1}))
+    if math.isnan(arr[n - 1]):
+        return None  # NaN sorts last: the general path answers NaN as NumPy does
+    out = []
+    for v, k in zip(virtual, prev):
+        a, b = arr[k], arr[k + 1]
+        diff = float(b - a)  # in the values' dtype, as NumPy's b - a
+        gamma = v - k
+        out.append(float(b) - diff * (1 - gamma) if gamma >= 0.5 else float(a) + diff * gamma)
+    return np.array(out, dtype=np.float64)
 
 
 def colour_histogram(colors: np.ndarray | None) -> np.ndarray | None:
