@@ -63,8 +63,10 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
     """Intrinsics under which (N, 3) camera-frame points fall on whole pixels (a depth image's grid), or
     None when they do not (a merged, filtered or resampled cloud).
 
-    The principal point is placed so that the points' pixels start at 0 unless the Kinect v1 defaults
-    (fx = fy = 525, cx = 319.5, cy = 239.5) fit as well, which keeps mOSD clouds on their own pixels.
+    The Kinect v1 defaults (fx = fy = 525, cx = 319.5, cy = 239.5) are tried first: when they put the
+    points on whole pixels of their 640x480 image, they are the answer (which keeps mOSD clouds on their
+    own pixels, and costs one pass instead of a fit). Otherwise f and c are fitted per axis
+    (``_fit_axis``) and the principal point is placed so that the points' pixels start at 0.
     """
     # Column by column, the ray slopes in float64 (no (N, 3) float64 copy; the same floats).
     pts = np.asarray(points)
@@ -73,26 +75,41 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
         ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & (z > 0)
     if not ok.all():
         x, y, z = x[ok], y[ok], z[ok]
+    return _fit_rays(x, y, z)
+
+
+def _fit_rays(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> Intrinsics | None:
+    """``fit_pinhole`` of the (N,) coordinate columns of finite points in front of the camera."""
     if len(x) < 100:
         return None
     a, b = np.divide(x, z, dtype=np.float64), np.divide(y, z, dtype=np.float64)
+    kinect = Intrinsics()
+    if _kinect_fits(a, b, kinect):
+        return kinect
     fu, fv = _fit_axis(a), _fit_axis(b)
     if fu is None or fv is None:
         return None
     (fx, cu), (fy, cv) = fu, fv
-    kinect = Intrinsics()
-    if abs(fx - kinect.fx) < 0.5 and abs(fy - kinect.fy) < 0.5:
-        uk, vk = kinect.fx * a + kinect.cx, kinect.fy * b + kinect.cy
-        on_grid = np.mean((_off_grid(uk) <= FIT_TOLERANCE_PX) & (_off_grid(vk) <= FIT_TOLERANCE_PX))
-        if on_grid >= FIT_SHARE and uk.min() > -0.5 and vk.min() > -0.5 \
-                and uk.max() < kinect.width - 0.5 and vk.max() < kinect.height - 0.5:
-            return kinect
     u, v = np.rint(fx * a + cu), np.rint(fy * b + cv)
     cx, cy = cu - u.min(), cv - v.min()
     width, height = int(u.max() - u.min()) + 1, int(v.max() - v.min()) + 1
     if width > MAX_SIDE or height > MAX_SIDE:
         return None
     return Intrinsics(fx, fy, cx, cy, width, height)
+
+
+def _kinect_fits(a: np.ndarray, b: np.ndarray, kinect: Intrinsics) -> bool:
+    """Do the Kinect defaults put the points of (N,) float64 ray slopes x / z, y / z inside their image,
+    ``FIT_SHARE`` of them within ``FIT_TOLERANCE_PX`` of whole pixels both ways?"""
+    u = kinect.fx * a + kinect.cx
+    if not (u.min() > -0.5 and u.max() < kinect.width - 0.5):
+        return False
+    v = kinect.fy * b + kinect.cy
+    if not (v.min() > -0.5 and v.max() < kinect.height - 0.5):
+        return False
+    on = _off_grid(u) <= FIT_TOLERANCE_PX
+    on &= _off_grid(v) <= FIT_TOLERANCE_PX
+    return np.count_nonzero(on) / len(on) >= FIT_SHARE  # np.mean's float
 
 
 def project_to_grid(frame: Frame) -> Projection | None:
@@ -111,26 +128,45 @@ def project_to_grid(frame: Frame) -> Projection | None:
             w, h = int(uv[ok, 0].max()) + 1, int(uv[ok, 1].max()) + 1
             intr = frame.intrinsics or Intrinsics()
             intr = Intrinsics(intr.fx, intr.fy, intr.cx, intr.cy, max(w, intr.width), max(h, intr.height))
-            return Projection("pixels", intr, _zbuffer(uv, p[:, 2], ok, intr))
+            idx = np.flatnonzero(ok)
+            return Projection("pixels", intr, _zbuffer(uv[idx, 1] * intr.width + uv[idx, 0], idx, p[:, 2], intr))
     source, intr = "intrinsics", frame.intrinsics
     if intr is None:
-        source, intr = "pinhole fit", fit_pinhole(p if finite.all() else p[finite])
+        every = finite.all()  # the usual case: fit the columns as they are (no second finite test)
+        source, intr = "pinhole fit", (_fit_rays(p[:, 0], p[:, 1], p[:, 2]) if every else fit_pinhole(p[finite]))
         if intr is None:
             return None
-    with np.errstate(invalid="ignore", divide="ignore"):
-        uv = np.rint(intr.project(p if finite.all() else np.where(finite[:, None], p, 1.0))).astype(np.int64)
-    ok = finite & (uv[:, 0] >= 0) & (uv[:, 0] < intr.width) & (uv[:, 1] >= 0) & (uv[:, 1] < intr.height)
-    return Projection(source, intr, _zbuffer(uv, p[:, 2], ok, intr))
-
-
-def _zbuffer(uv: np.ndarray, z: np.ndarray, ok: np.ndarray, intr: Intrinsics) -> np.ndarray:
-    """(N,) int64 flat pixel of each point with ``ok``, -1 where a nearer point took the pixel (or not ok);
-    equal depths: the first point wins."""
+    u, v = _rounded_pixels(p, intr)
+    with np.errstate(invalid="ignore"):  # NaN (a non-finite point) fails every test
+        ok = finite & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
     idx = np.flatnonzero(ok)
-    use = uv if len(idx) == len(uv) else uv[idx]  # every point on the grid: no gather
-    flat = use[:, 1] * intr.width + use[:, 0]
+    if len(idx) < len(ok):
+        u, v = u[idx], v[idx]
+    v *= intr.width
+    v += u  # whole numbers far below 2^53: exact
+    return Projection(source, intr, _zbuffer(v.astype(np.int64), idx, p[:, 2], intr))
+
+
+def _rounded_pixels(points: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) float64 rint(u), rint(v) of ``intr.project(points)`` (the same floats: fx x / z + cx in
+    float64), column by column without its (N, 3) float64 copy; NaN or inf where the point has none."""
+    z = points[:, 2].astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = []
+        for col, f, c in ((0, intr.fx, intr.cx), (1, intr.fy, intr.cy)):
+            pix = np.multiply(points[:, col], f, dtype=np.float64)
+            pix /= z
+            pix += c
+            out.append(np.rint(pix, out=pix))
+    return out[0], out[1]
+
+
+def _zbuffer(flat: np.ndarray, idx: np.ndarray, z: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """(N,) int64 flat pixel of each point, from the (K,) int64 flat pixels ``flat`` of the points ``idx``
+    on the grid: -1 where a nearer point took the pixel (or off the grid); equal depths: the first point
+    wins."""
     pixel = np.full(len(z), -1, dtype=np.int64)
-    if len(flat) == 0 or np.bincount(flat, minlength=1).max() == 1:  # one point per pixel: nothing hidden
+    if len(flat) == 0 or _distinct(flat, intr.width * intr.height):  # one point per pixel: none hidden
         pixel[idx] = flat
         return pixel
     order = np.lexsort((idx, z[idx], flat))  # by pixel, then nearest, then input order
@@ -140,18 +176,27 @@ def _zbuffer(uv: np.ndarray, z: np.ndarray, ok: np.ndarray, intr: Intrinsics) ->
     return pixel
 
 
+def _distinct(flat: np.ndarray, size: int) -> bool:
+    """Are the (K,) pixels in [0, size) all different? (One bool scatter: cheaper than a count per pixel.)"""
+    seen = np.zeros(size, dtype=bool)
+    seen[flat] = True
+    return np.count_nonzero(seen) == len(flat)
+
+
 def organised_frame(frame: Frame, projection: Projection) -> Frame:
     """The frame's points on the grid of ``projection`` (NaN where no point landed), as an organised
     frame with the projection's intrinsics; ``labels`` and ``normals`` are not carried over."""
     h, w = projection.shape
     on = np.flatnonzero(projection.pixel >= 0)
-    pix = projection.pixel[on]
+    every = len(on) == len(frame)  # every point on the grid: no gather
+    pix = projection.pixel if every else projection.pixel[on]
     pts = np.full((h * w, 3), np.nan, dtype=np.float32)
-    _rows(pts)[pix] = np.take(_rows(frame.points), on)
+    # np.put: the same scatter as item assignment, about twice as fast (the pixels are distinct).
+    np.put(_rows(pts), pix, _rows(frame.points) if every else np.take(_rows(frame.points), on))
     colors = None
     if frame.colors is not None:
         colors = np.zeros((h * w, 3), dtype=np.uint8)
-        _rows(colors)[pix] = np.take(_rows(frame.colors), on)
+        np.put(_rows(colors), pix, _rows(frame.colors) if every else np.take(_rows(frame.colors), on))
     return Frame(points=pts, colors=colors, shape=(h, w), intrinsics=projection.intrinsics,
                  source=frame.source, meta=dict(frame.meta))
 
@@ -172,22 +217,35 @@ def unproject_segmentation(frame: Frame, projection: Projection, config: Segment
     grid = organised_frame(frame, projection)
     clock.lap("project")
     tables, grid_groups, grid_table_of = region_groups(grid, config, clock)
-    labels = np.zeros(len(grid), dtype=np.int64)  # per grid pixel: 0 none, k + 1 for group k
-    for k, g in enumerate(grid_groups):
-        labels[g] = k + 1
     pixel = projection.pixel
-    point_label = np.zeros(len(frame), dtype=np.int64)
     on = np.flatnonzero(pixel >= 0)
-    point_label[on] = labels[pixel[on]]
     hidden = _hidden_points(frame, projection)
-    if len(hidden[0]):
+    if len(hidden[0]) == 0:  # one point per pixel: each group's points are those of its pixels
+        point_of = np.full(len(grid), -1, dtype=np.int64)
+        if len(on) == len(pixel):
+            point_of[pixel] = np.arange(len(pixel))
+        else:
+            point_of[pixel[on]] = on
+        groups, table_of = [], []
+        for g, t in zip(grid_groups, grid_table_of):
+            pts = point_of[g]
+            pts = np.sort(pts[pts >= 0])
+            if len(pts):
+                groups.append(pts)
+                table_of.append(t)
+    else:
+        labels = np.zeros(len(grid), dtype=np.int64)  # per grid pixel: 0 none, k + 1 for group k
+        for k, g in enumerate(grid_groups):
+            labels[g] = k + 1
+        point_label = np.zeros(len(frame), dtype=np.int64)
+        point_label[on] = labels[pixel[on]]
         idx, pix = hidden
         zg = grid.points[pix, 2]
         with np.errstate(invalid="ignore"):
             near = np.abs(frame.points[idx, 2] - zg) <= config.depth_jump * zg
         point_label[idx[near]] = labels[pix[near]]
-    groups = groups_by_label(np.where(point_label > 0, point_label, -1))
-    table_of = [grid_table_of[int(point_label[g[0]]) - 1] for g in groups]
+        groups = groups_by_label(np.where(point_label > 0, point_label, -1))
+        table_of = [grid_table_of[int(point_label[g[0]]) - 1] for g in groups]
     clock.lap("unproject")
     objects = make_objects(frame, groups, tables, table_of)
     clock.lap("objects")
@@ -199,7 +257,8 @@ def _hidden_points(frame: Frame, projection: Projection) -> tuple[np.ndarray, np
     """(indices, flat pixels) of the finite points that fall on the grid but lost their pixel to a nearer
     point."""
     intr = projection.intrinsics
-    idx = np.flatnonzero((projection.pixel < 0) & frame.finite_mask)
+    off = projection.pixel < 0
+    idx = np.flatnonzero(off & frame.finite_mask) if off.any() else np.flatnonzero(off)
     if len(idx) == 0:
         return idx, idx
     if projection.source == "pixels" and frame.pixels is not None:

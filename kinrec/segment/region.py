@@ -404,15 +404,24 @@ def concave_creases(inv_depth: np.ndarray, valid: np.ndarray, offset: int, angle
     s = int(offset)
     h, w = inv_depth.shape
     # Pad by s so that every pixel has both probe ends (outside the image they are invalid).
-    inv = np.pad(inv_depth, s)
-    ok = np.pad(valid, s)
+    inv = np.zeros((h + 2 * s, w + 2 * s), dtype=inv_depth.dtype)
+    inv[s:s + h, s:s + w] = inv_depth
+    ok = np.zeros(inv.shape, dtype=bool)
+    ok[s:s + h, s:s + w] = valid
     thresh = np.float32(math.tan(math.radians(angle_deg) / 2) * s / fx) * inv_depth  # = tan*s/(f z)
     crease = np.zeros((h, w), dtype=bool)
+    d2 = np.empty_like(inv_depth)  # scratch: the same float32 steps as 0.5 * (a + b) - w, in place
+    bent = np.empty((h, w), dtype=bool)
     for du, dv in ((1, 0), (0, 1), (1, 1), (1, -1)):
         a = (slice(s - dv * s, s - dv * s + h), slice(s - du * s, s - du * s + w))
         b = (slice(s + dv * s, s + dv * s + h), slice(s + du * s, s + du * s + w))
-        d2 = 0.5 * (inv[a] + inv[b]) - inv_depth
-        crease |= ok[a] & ok[b] & (d2 > thresh)
+        np.add(inv[a], inv[b], out=d2)
+        d2 *= 0.5
+        d2 -= inv_depth
+        np.greater(d2, thresh, out=bent)
+        bent &= ok[a]
+        bent &= ok[b]
+        crease |= bent
     return crease & valid
 
 
@@ -438,27 +447,25 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
 
 
 class _Piece:
-    """Statistics of one piece (crop pixels) needed by the re-joining rules."""
+    """Statistics of one piece (crop pixels) needed by the re-joining rules (built by ``_pieces``)."""
 
-    def __init__(self, pix: np.ndarray, crop_w: int, to_frame: np.ndarray, frame: Frame,
-                 table: TablePlane, height: np.ndarray, boundary: np.ndarray, area: float) -> None:
+    def __init__(self, pix: np.ndarray, frame_ix: np.ndarray, heights: np.ndarray, on_boundary: np.ndarray,
+                 sub_pts: np.ndarray, uv: np.ndarray, hist: np.ndarray | None, area: float, crop_w: int,
+                 frame: Frame) -> None:
         self.pix = pix  # flat crop indices
         self.area = area  # m^2 of visible surface
-        self.frame_ix = to_frame[pix]
-        hgt = height[self.frame_ix]
-        self.bottom, self.top = (float(v) for v in percentiles(hgt, (2, 98)))
-        sub = self.frame_ix[:: max(1, len(pix) // 400)]
-        sub_pts = np.take(frame.points, sub, axis=0)
-        self.uv = plane_coordinates(sub_pts, table.coefficients)
-        bpix = pix[boundary.ravel()[pix]]
+        self.frame_ix = frame_ix
+        self.bottom, self.top = (float(v) for v in percentiles(heights, (2, 98)))
+        self.uv = uv  # plane coordinates of the sampled pixels
+        bpix = pix[on_boundary]
         bv, bu = np.divmod(bpix, crop_w)
         self.bpx = np.stack([bu, bv], axis=1).astype(np.float64)
         if len(bpix):  # the box of the boundary pixels (whole numbers: the same as over the float columns)
             self.bpx_lo = np.array([bu.min(), bv.min()], dtype=np.float64)
             self.bpx_hi = np.array([bu.max(), bv.max()], dtype=np.float64)
-        self.hist = colour_histogram(None if frame.colors is None else np.take(frame.colors, sub, axis=0))
+        self.hist = hist
         # What only some pairs need is computed on first use (rejoin tests few of the pairs).
-        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, to_frame[bpix], sub_pts
+        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, frame_ix[on_boundary], sub_pts
         self._tree3: cKDTree | None = None
         self._tree_px: cKDTree | None = None
 
@@ -494,12 +501,51 @@ class _Piece:
         return self._tree3
 
 
+def _pieces(members: list[np.ndarray], areas: list[float], crop_w: int, to_frame: np.ndarray, frame: Frame,
+            table: TablePlane, height: np.ndarray, boundary: np.ndarray) -> list[_Piece]:
+    """The ``_Piece`` of each (K,) array of flat crop pixels in ``members``: the per-pixel gathers, the
+    plane coordinates and the colour histograms of every piece at once (the same values as piece by
+    piece; each piece samples every (K // 400)-th of its pixels for the coordinates and colours).
+
+    to_frame: (crop pixels,) frame index of each crop pixel; height: (N,) heights above the table;
+    boundary: (h, w) bool crop pixels on a piece's boundary."""
+    if not members:
+        return []
+    sizes = np.array([len(m) for m in members])
+    ends = np.cumsum(sizes)
+    pix_all = np.concatenate(members)
+    frame_all = to_frame[pix_all]
+    heights_all = height[frame_all]
+    boundary_all = boundary.ravel()[pix_all]
+    subs = [frame_all[e - n:e][:: max(1, n // 400)] for n, e in zip(sizes.tolist(), ends.tolist())]
+    sub_ends = np.cumsum([len(x) for x in subs]).tolist()
+    sub_all = np.concatenate(subs)
+    pts_all = np.take(frame.points, sub_all, axis=0)
+    uv_all = plane_coordinates(pts_all, table.coefficients)
+    hists = [None] * len(members)
+    if frame.colors is not None:
+        bins = _colour_bins(np.take(frame.colors, sub_all, axis=0))
+        piece = np.repeat(np.arange(len(members)), np.diff(sub_ends, prepend=0))
+        counts = np.bincount(piece * 16 + bins, minlength=16 * len(members)).reshape(-1, 16).astype(np.float64)
+        hists = list(counts / counts.sum(axis=1, keepdims=True))  # whole numbers: each row's sum is exact
+    out = []
+    for k, (n, e) in enumerate(zip(sizes.tolist(), ends.tolist())):
+        s0, s1 = (sub_ends[k - 1] if k else 0), sub_ends[k]
+        out.append(_Piece(members[k], frame_all[e - n:e], heights_all[e - n:e], boundary_all[e - n:e],
+                          pts_all[s0:s1], uv_all[s0:s1], hists[k], float(areas[k]), crop_w, frame))
+    return out
+
+
 def percentiles(values: np.ndarray, q: tuple[float, ...]) -> np.ndarray:
     """``np.percentile(values, q)`` (linear interpolation, float64) of (N >= 1,) real values, the same
     floats by the same steps (virtual index (N - 1) q / 100, one partition, NumPy's two-sided lerp)
     without ``np.percentile``'s generic machinery, which costs more than the partition on a piece."""
     arr = np.asarray(values).ravel()
     n = len(arr)
+    if arr.dtype.kind == "f" and n > 1:
+        fast = _inner_percentiles(arr, q)
+        if fast is not None:
+            return fast
     quantiles = np.true_divide(np.asarray(q), 100)
     virtual = (n - 1) * quantiles
     prev = np.floor(virtual)
@@ -520,6 +566,28 @@ def percentiles(values: np.ndarray, q: tuple[float, ...]) -> np.ndarray:
     return out
 
 
+def _inner_percentiles(arr: np.ndarray, q: tuple[float, ...]) -> np.ndarray | None:
+    """``percentiles`` of (N >= 2,) float values whose virtual indices all lie strictly inside
+    [0, N - 1) (the usual case), with the same float64 steps on Python floats instead of small arrays:
+    virtual = (N - 1) (q / 100), gamma = virtual - floor, the difference of the two order statistics in
+    the values' dtype, then NumPy's two-sided lerp; None for the other cases."""
+    n = len(arr)
+    virtual = [(n - 1) * (qq / 100) for qq in q]
+    if not all(0 <= v < n - 1 for v in virtual):
+        return None
+    prev = [math.floor(v) for v in virtual]
+    arr = np.partition(arr, sorted({*prev, *(k + 1 for k in prev), n - 1}))
+    if math.isnan(arr[n - 1]):
+        return None  # NaN sorts last: the general path answers NaN as NumPy does
+    out = []
+    for v, k in zip(virtual, prev):
+        a, b = arr[k], arr[k + 1]
+        diff = float(b - a)  # in the values' dtype, as NumPy's b - a
+        gamma = v - k
+        out.append(float(b) - diff * (1 - gamma) if gamma >= 0.5 else float(a) + diff * gamma)
+    return np.array(out, dtype=np.float64)
+
+
 def colour_histogram(colors: np.ndarray | None) -> np.ndarray | None:
     """(16,) float64 colour histogram summing to 1 of (N, 3) uint8 RGB colours: 12 hue bins for the
     saturated, lit colours, 4 brightness bins for the rest (greys, black, white); None without colours.
@@ -528,12 +596,16 @@ def colour_histogram(colors: np.ndarray | None) -> np.ndarray | None:
     colour indexing uses such histograms, compared by intersection)."""
     if colors is None or len(colors) == 0:
         return None
+    hist = np.bincount(_colour_bins(colors), minlength=16).astype(np.float64)
+    return hist / hist.sum()
+
+
+def _colour_bins(colors: np.ndarray) -> np.ndarray:
+    """(N,) int64 ``colour_histogram`` bin (0-15) of each of (N, 3) uint8 RGB colours."""
     hsv = cv2.cvtColor(np.ascontiguousarray(colors, dtype=np.uint8).reshape(-1, 1, 3),
                        cv2.COLOR_RGB2HSV).reshape(-1, 3).astype(np.int64)
     chroma = (hsv[:, 1] >= 64) & (hsv[:, 2] >= 50)
-    bins = np.where(chroma, hsv[:, 0] * 12 // 180, 12 + hsv[:, 2] * 4 // 256)
-    hist = np.bincount(bins, minlength=16).astype(np.float64)
-    return hist / hist.sum()
+    return np.where(chroma, hsv[:, 0] * 12 // 180, 12 + hsv[:, 2] * 4 // 256)
 
 
 def colour_similarity(a: np.ndarray | None, b: np.ndarray | None) -> float:
@@ -821,31 +893,39 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
     # of a bowl or pot seen over the rim). A stacked object is inside the footprint too, but above the top.
     # Hull facets per group, kept until the group changes; a pair is tried only when the inner group's
     # centroid is inside the outer one's box (needed, bar a far-off tenth, for 90% inside its hull).
+    # The footprint statistics of each group are kept until the group changes, too.
     hull_eq: dict[tuple[int, ...], np.ndarray | None] = {}
+    stats: dict[tuple[int, ...], tuple] = {}
     changed = True
     while changed:
         changed = False
-        roots = sorted({find(i) for i in range(n)})
-        groups = {r: [i for i in range(n) if find(i) == r] for r in roots}
-        uv = {r: np.concatenate([pieces[i].uv for i in g]) for r, g in groups.items()}
-        top = {r: max(pieces[i].top for i in g) for r, g in groups.items()}
-        centre = {r: uv[r].mean(axis=0) for r in roots}
-        lo = {r: uv[r].min(axis=0) for r in roots}
-        hi = {r: uv[r].max(axis=0) for r in roots}
+        root_of = [find(i) for i in range(n)]
+        groups: dict[int, list[int]] = {}
+        for i, r in enumerate(root_of):
+            groups.setdefault(r, []).append(i)
+        roots = sorted(groups)
+        key_of = {r: tuple(groups[r]) for r in roots}
+        for key in key_of.values():
+            if key not in stats:
+                uv_r = np.concatenate([pieces[i].uv for i in key])
+                stats[key] = (uv_r, max(pieces[i].top for i in key), tuple(uv_r.mean(axis=0).tolist()),
+                              tuple(uv_r.min(axis=0).tolist()), tuple(uv_r.max(axis=0).tolist()))
         for r_in in roots:
+            uv_in, top_in, (cu, cv), _, _ = stats[key_of[r_in]]
             for r_out in roots:
-                if r_in == r_out or top[r_in] > top[r_out] + config.join_top_tolerance:
+                key = key_of[r_out]
+                uv_out, top_out, _, (lo_u, lo_v), (hi_u, hi_v) = stats[key]
+                if r_in == r_out or top_in > top_out + config.join_top_tolerance:
                     continue
-                if len(uv[r_out]) < 3 or len(uv[r_in]) > len(uv[r_out]):
+                if len(uv_out) < 3 or len(uv_in) > len(uv_out):
                     continue
-                if (centre[r_in] < lo[r_out]).any() or (centre[r_in] > hi[r_out]).any():
+                if cu < lo_u or cv < lo_v or cu > hi_u or cv > hi_v:
                     continue
-                key = tuple(groups[r_out])
                 if key not in hull_eq:
-                    hull_eq[key] = hull_equations(uv[r_out])
+                    hull_eq[key] = hull_equations(uv_out)
                 if hull_eq[key] is None:
                     continue
-                inside = points_in_hull_2d(uv[r_in], uv[r_out], hull_eq[key]).mean()
+                inside = points_in_hull_2d(uv_in, uv_out, hull_eq[key]).mean()
                 if inside >= config.nested_fraction:
                     parent[r_in] = r_out
                     changed = True
@@ -995,10 +1075,9 @@ def region_groups(frame: Frame, config: SegmentConfig,
     lab1f = lab1.astype(np.float32)  # exact: fewer than 2^24 labels
     boundary = cv2.erode(lab1f, np.ones((3, 3), np.uint8)) != lab1f
     boundary |= cv2.dilate(lab1f, np.ones((3, 3), np.uint8)) != lab1f
-    pieces: list[_Piece] = []
     piece_labels = np.flatnonzero(areas[1:] >= config.piece_min_area)
-    for lab, pix in zip(piece_labels, _members(labels.ravel(), piece_labels, count)):
-        pieces.append(_Piece(pix, cw, to_frame, frame, table, height, boundary, float(areas[lab + 1])))
+    pieces = _pieces(_members(labels.ravel(), piece_labels, count), areas[piece_labels + 1], cw, to_frame, frame,
+                     table, height, boundary)
     wall_px = None
     if config.edge_wall_depth > 0 and pieces:  # walls at the table's edge join no object (hugs_hull_edge)
         eq = table_hull_equations(table)
