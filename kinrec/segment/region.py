@@ -977,8 +977,14 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     """Segment one organised frame with kinrec's region growing ("auto")."""
     clock = StageClock()
     tables, groups, table_of = region_groups(frame, config, clock)
-    if tables and config.edge_wall_depth > 0:
-        walls = edge_walls(frame, groups, tables, table_of, config.edge_wall_depth)
+    if len(tables) > 1 and config.edge_wall_depth > 0:
+        # The pieces were tested against the first table's edge; a wall at a further table's edge
+        # is found here, per object and its own table.
+        further = [k for k, t in enumerate(table_of) if t != 0]
+        walls = [False] * len(groups)
+        for k, wall in zip(further, edge_walls(frame, [groups[k] for k in further], tables,
+                                               [table_of[k] for k in further], config.edge_wall_depth)):
+            walls[k] = wall
         groups = [g for g, wall in zip(groups, walls) if not wall]
         table_of = [t for t, wall in zip(table_of, walls) if not wall]
     objects = make_objects(frame, groups, tables, table_of) if tables else []

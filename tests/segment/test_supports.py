@@ -153,3 +153,25 @@ def test_hugs_hull_edge():
     assert hugs_hull_edge(strip - [0.011, 0.0], eq, 0.025)  # astride the edge
     assert not hugs_hull_edge(strip - [0.5, 0.0], eq, 0.025)  # far outside: over another support
     assert not hugs_hull_edge(strip, None, 0.025)
+
+
+def test_edge_walls_measures_each_group_against_its_own_table():
+    """Two tables side by side (a plane 1 m from the camera, facing it): a strip standing on the second
+    table's edge is a wall of it, an object in its middle is not; the same strip is far from the
+    first table's edge, so measured against the first it is no wall."""
+    from kinrec.segment.region import edge_walls
+    from kinrec.segment.types import TablePlane
+
+    plane = np.array([0.0, 0.0, -1.0, 1.0])  # z = 1, the normal towards the camera
+
+    def square(x0, x1):
+        return np.array([[x0, -0.3, 1.0], [x1, -0.3, 1.0], [x1, 0.3, 1.0], [x0, 0.3, 1.0]], dtype=np.float32)
+
+    tables = [TablePlane(plane, square(-0.8, -0.2), 100), TablePlane(plane, square(0.2, 0.8), 100)]
+    rng = np.random.default_rng(2)
+    strip = np.stack([rng.uniform(0.2, 0.21, 300), rng.uniform(-0.3, 0.3, 300), rng.uniform(0.8, 0.99, 300)], 1)
+    box = np.stack([rng.uniform(0.4, 0.5, 300), rng.uniform(-0.05, 0.05, 300), rng.uniform(0.9, 0.99, 300)], 1)
+    frame = Frame(points=np.concatenate([strip, box]).astype(np.float32))
+    groups = [np.arange(300), np.arange(300, 600)]
+    assert edge_walls(frame, groups, tables, [1, 1], 0.025) == [True, False]
+    assert edge_walls(frame, groups, tables, [0, 0], 0.025) == [False, False]
