@@ -992,10 +992,24 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
     return Segmentation(tables, objects, clock.done(), "auto")
 
 
-def hugs_hull_edge(uv: np.ndarray, equations: np.ndarray | None, depth: float) -> bool:
+def hull_edge_distance(uv: np.ndarray, equations: np.ndarray) -> np.ndarray:
+    """(N,) distance (m) of (N, 2) plane coordinates from the edge of the convex hull of facets
+    ``equations`` (``hull_equations``: unit normals, a u + b v + c <= 0 inside), on either side.
+
+    The largest facet distance is minus the distance in from the nearest edge inside the hull and a
+    lower bound of the distance out outside it (exact but in the corners' wedges)."""
+    u, v = uv[:, 0], uv[:, 1]
+    outside = np.full(len(u), -np.inf)
+    for a, b, c in equations:
+        np.maximum(outside, u * a + v * b + c, out=outside)
+    return np.abs(outside)
+
+
+def hugs_hull_edge(uv: np.ndarray, equations: np.ndarray | None, depth: float,
+                   distance: np.ndarray | None = None) -> bool:
     """Do (N, 2) plane coordinates, all but 5 %, lie within ``depth`` (m) of the edge of the convex hull
-    of facets ``equations`` (``hull_equations``: unit normals, a u + b v + c <= 0 inside), on either
-    side (points over another support, far outside, do not hug it)?
+    of facets ``equations`` (``hull_edge_distance``), on either side (points over another support, far
+    outside, do not hug it)? ``distance``: their ``hull_edge_distance``, when already computed.
 
     A wall that rises from the edge of a support (a shelf bin's sides, a tote's rim, a wall the table
     is pushed against) meets the prism only along that edge: its points project onto the support
@@ -1003,13 +1017,8 @@ def hugs_hull_edge(uv: np.ndarray, equations: np.ndarray | None, depth: float) -
     """
     if equations is None or not len(uv):
         return False
-    u, v = uv[:, 0], uv[:, 1]
-    # The largest facet distance: minus the distance in from the nearest edge inside the hull, a lower
-    # bound of the distance out outside it.
-    outside = np.full(len(u), -np.inf)
-    for a, b, c in equations:
-        np.maximum(outside, u * a + v * b + c, out=outside)
-    return bool(np.percentile(np.abs(outside), 95) < depth)
+    d = hull_edge_distance(uv, equations) if distance is None else distance
+    return bool(np.percentile(d, 95) < depth)
 
 
 def edge_walls(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane], table_of: list[int],
@@ -1087,7 +1096,12 @@ def region_groups(frame: Frame, config: SegmentConfig,
     wall_px = None
     if config.edge_wall_depth > 0 and pieces:  # walls at the table's edge join no object (hugs_hull_edge)
         eq = table_hull_equations(table)
-        wall = np.array([hugs_hull_edge(p.uv, eq, config.edge_wall_depth) for p in pieces])
+        wall = np.zeros(len(pieces), dtype=bool)
+        if eq is not None:  # every piece's sampled points in one pass over the facets
+            ends = np.cumsum([len(p.uv) for p in pieces])
+            dist = hull_edge_distance(np.concatenate([p.uv for p in pieces]), eq)
+            wall = np.array([hugs_hull_edge(p.uv, eq, config.edge_wall_depth, dist[e - len(p.uv):e])
+                             for p, e in zip(pieces, ends.tolist())])
         if wall.any():
             wall_px = np.zeros(fg.size, dtype=bool)
             for p in compress(pieces, wall):
