@@ -28,8 +28,10 @@ Combiner. A logistic regression (scikit-learn ``LogisticRegression``, L2, lbfgs:
 database itself, as the thresholds are (``kinrec.recognize.calibration``): every view is a query
 against the views of the *other scenes* (leave-one-scene-out; views without a scene, e.g. object
 folders, leave only themselves out), once with its own object in the database (known) and once
-with every view of its object removed (what an unknown object sees). Its probabilities p_c are
-normalised into P(name c) = p_c / max(1, sum p) and P(unknown) = 1 - sum P(name).
+with every view of its object removed (what an unknown object sees); the rows are weighted so the
+unknown queries make a stated share of them (``UNKNOWN_SHARE``, the prior the probabilities assume,
+chosen on mosd/learn). A Platt stage calibrates the top candidate's probability p_top; the other
+candidates share at most 1 - p_top and P(unknown) is the rest.
 
 The stored form (``Combiner.to_stats``) is plain JSON in the database's ``/stats``: the feature
 names, means, scales, coefficients, intercept, version and the scikit-learn version that fitted it
@@ -48,12 +50,12 @@ from kinrec.db.views import ModelViews
 from kinrec.features._color_hist import compare_hist_many
 from kinrec.features._hough import spectrum_fitness
 from kinrec.recognize.calibration import chi_square_rows, compare_hist_rows
-from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries
+from kinrec.recognize.thresholds import calibration_queries
 
 __all__ = ["CHANNELS", "COMBINER_VERSION", "Combiner", "Evidence", "EvidenceModel", "fit_combiner",
            "training_evidence"]
 
-COMBINER_VERSION = 1
+COMBINER_VERSION = 2
 """Bumped whenever the features change meaning: a stored combiner of another version is refitted."""
 
 CHANNELS: dict[str, str] = {
@@ -77,6 +79,10 @@ VOTE_K = 9
 
 _FAR = 10.0
 """Margin / log-ratio clip: a name missing from a channel counts as this far."""
+
+
+def _sigmoid(z: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-np.clip(z, -500, 500)))
 
 
 def _log1p_clip(x: np.ndarray) -> np.ndarray:
@@ -217,7 +223,8 @@ def _scene_of(models: ModelViews) -> np.ndarray:
 
 def training_evidence(models: ModelViews, evidence: EvidenceModel
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The combiner's training rows from the database alone (leave-one-scene-out, see the module).
+    """The combiner's stage-1 training rows from the database alone (leave-one-scene-out, see the
+    module).
 
     Returns:
         features (R, F) float64, labels (R,) bool (candidate is the query's name), groups (R,) int
@@ -225,24 +232,28 @@ def training_evidence(models: ModelViews, evidence: EvidenceModel
         ``calibration_queries`` (all of them up to ``CALIBRATION_QUERY_VIEWS``; above, a seeded
         per-object sample, each still against every other scene's views).
     """
+    rows = _training_rows(models, evidence)
+    f = len(evidence.feature_names)
+    if not rows:
+        return np.zeros((0, f)), np.zeros(0, bool), np.zeros(0, np.int64)
+    return (np.concatenate([r[1].features for r in rows]), np.concatenate([r[2] for r in rows]),
+            np.concatenate([np.full(len(r[2]), r[0]) for r in rows]))
+
+
+def _training_rows(models: ModelViews, evidence: EvidenceModel) -> list[tuple[int, Evidence, np.ndarray]]:
+    """(group 2q + pass, evidence, labels) per query and pass (see ``training_evidence``)."""
     scene = _scene_of(models)
     names = np.asarray(models.names, str)
-    feats, labels, groups = [], [], []
+    out = []
     for q in calibration_queries(names).tolist():  # every view up to CALIBRATION_QUERY_VIEWS
         query = {key: models.descriptors[key][q] for key in evidence.matrices}
         scores = evidence.scores(query)
         other_scene = scene != scene[q]
         for g, allowed in enumerate((other_scene, other_scene & (names != names[q]))):
             ev = evidence.evidence(query, models.sizes[q], allowed, scores)
-            if not len(ev.names):
-                continue
-            feats.append(ev.features)
-            labels.append(ev.names == names[q])
-            groups.append(np.full(len(ev.names), 2 * q + g))
-    f = len(evidence.feature_names)
-    if not feats:
-        return np.zeros((0, f)), np.zeros(0, bool), np.zeros(0, np.int64)
-    return np.concatenate(feats), np.concatenate(labels), np.concatenate(groups)
+            if len(ev.names):
+                out.append((2 * q + g, ev, ev.names == names[q]))
+    return out
 
 
 @dataclass(frozen=True)
@@ -264,8 +275,11 @@ class Combiner:
     rank well, this makes the *top* one's probability match how often it is right."""
     accept: float = 0.5
     """The probability at or above which the top name is accepted: the one maximising the identity
-    F1 of the training queries' top candidates (half that F1 in theory: Lipton, Elkan &
-    Naryanaswamy, "Optimal thresholding of classifiers to maximize F1", 2014)."""
+    F1 of the training queries' top candidates, weighted by ``unknown_share`` (half that F1 in
+    theory: Lipton, Elkan & Naryanaswamy, "Optimal thresholding of classifiers to maximize F1", 2014)."""
+    unknown_share: float = 0.5
+    """The prior the probabilities assume: the share of queries that are unknown objects
+    (``UNKNOWN_SHARE``)."""
     version: int = COMBINER_VERSION
     trained_on: str = ""
     """How it was fitted (rows, positives, library versions) for reports."""
@@ -277,20 +291,31 @@ class Combiner:
     def probabilities(self, features: np.ndarray) -> np.ndarray:
         """(C,) p_c = sigmoid(a z_c + b), (a, b) = ``platt``."""
         a, b = self.platt
-        return 1.0 / (1.0 + np.exp(-(a * self.logits(features) + b)))
+        return _sigmoid(a * self.logits(features) + b)
 
     def name_probabilities(self, features: np.ndarray) -> tuple[np.ndarray, float]:
-        """(C,) P(name c) and P(unknown): p_c / max(1, sum p) and 1 - sum P(name c)."""
+        """(C,) P(name c) and P(unknown). The most probable candidate keeps its p (the Platt stage
+        makes exactly that number match how often the top name is right; dividing by sum p, as
+        version 1 did, took mass from a right top name whenever look-alikes scored high too); the
+        others share what is left in proportion to their p (each at most its p);
+        P(unknown) = 1 - sum."""
         p = self.probabilities(features)
-        p = p / max(1.0, float(p.sum()))
-        return p, float(max(0.0, 1.0 - p.sum()))
+        if not len(p):
+            return p, 1.0
+        top = int(np.argmax(p))
+        rest = np.delete(p, top)
+        room = 1.0 - p[top]
+        if rest.sum() > room:
+            rest = rest * (room / rest.sum())
+        out = np.insert(rest, top, p[top])
+        return out, float(max(0.0, 1.0 - out.sum()))
 
     def to_stats(self) -> dict:
         """JSON-able form for the database's ``/stats``."""
         return {"version": self.version, "channels": list(self.channels), "features": list(self.feature_names),
                 "mean": self.mean.tolist(), "scale": self.scale.tolist(), "coef": self.coef.tolist(),
                 "intercept": float(self.intercept), "platt": [float(v) for v in self.platt],
-                "accept": float(self.accept),
+                "accept": float(self.accept), "unknown_share": float(self.unknown_share),
                 "trained_on": self.trained_on}
 
     @classmethod
@@ -302,7 +327,8 @@ class Combiner:
                    mean=np.asarray(stats["mean"], np.float64), scale=np.asarray(stats["scale"], np.float64),
                    coef=np.asarray(stats["coef"], np.float64), intercept=float(stats["intercept"]),
                    platt=tuple(float(v) for v in stats.get("platt", (1.0, 0.0))),
-                   accept=float(stats.get("accept", 0.5)), version=int(stats["version"]),
+                   accept=float(stats.get("accept", 0.5)),
+                   unknown_share=float(stats.get("unknown_share", UNKNOWN_SHARE)), version=int(stats["version"]),
                    trained_on=str(stats.get("trained_on", "")))
 
 
@@ -310,9 +336,46 @@ REGULARISATION = 1.0
 """Inverse L2 strength C of the logistic regression (scikit-learn's default; standardised features,
 thousands of rows: the fit is not sensitive to it on mosd/learn)."""
 
+UNKNOWN_SHARE = 0.1
+"""Default prior share of unknown objects among the queries the probabilities are calibrated for.
+Every training view is a query twice, once known and once unknown, so the share is a free choice.
+Chosen on mosd/learn leave one scene out (the combiner re-learned inside each fold, identity F1 of
+the held-out views on their ground-truth masks) among 0.02, 0.05, 0.1, 0.15, 0.3 and 0.5: F1 0.830,
+0.834, 0.840, 0.823, 0.818, 0.806 and expected calibration error 0.057, 0.073, 0.081, 0.075, 0.106,
+0.164 (bench/results/fused.md). Version 1 weighed both passes alike (0.5): under-confident wherever
+most objects are known."""
 
-def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None) -> Combiner | None:
-    """Learn the combiner from ``models`` (leave-one-scene-out evidence, ``training_evidence``).
+
+def _group_weights(groups: np.ndarray, unknown_share: float) -> np.ndarray:
+    """(R,) row weights: the unknown-pass queries (odd groups) together weigh ``unknown_share`` of
+    all queries, the known-pass ones the rest; every query weighs the same within its pass and its
+    rows share its weight (a query with many candidates counts once); mean row weight 1."""
+    uniq, inv, counts = np.unique(groups, return_inverse=True, return_counts=True)
+    unknown = uniq % 2 == 1
+    n_u, n_k = int(unknown.sum()), int((~unknown).sum())
+    per_query = np.where(unknown, unknown_share / max(n_u, 1), (1.0 - unknown_share) / max(n_k, 1))
+    w = per_query[inv] / counts[inv]
+    return w * (len(w) / w.sum())
+
+
+def _weighted_best_accept(p: np.ndarray, right: np.ndarray, w: np.ndarray, relevant: float) -> float:
+    """The probability t (accept p >= t) maximising the weighted identity F1 = 2 TP / (TP + FP +
+    relevant) of the training queries' top candidates (p (Q,), right (Q,) bool, w (Q,) weights,
+    relevant: the weight of the queries that have a right name); 0.5 when none is right."""
+    if not right.any():
+        return 0.5
+    order = np.argsort(-p, kind="stable")
+    tp = np.cumsum(np.where(right[order], w[order], 0.0))
+    fp = np.cumsum(np.where(right[order], 0.0, w[order]))
+    f1 = 2 * tp / (tp + fp + relevant)
+    cut = np.r_[p[order][1:] != p[order][:-1], True]  # only where the probability changes
+    return float(p[order][int(np.argmax(np.where(cut, f1, -1.0)))])
+
+
+def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None, *,
+                 unknown_share: float = UNKNOWN_SHARE) -> Combiner | None:
+    """Learn the combiner from ``models`` (leave-one-scene-out evidence, ``training_evidence``),
+    its rows weighted so the unknown queries make ``unknown_share`` of them (``_group_weights``).
 
     None when the database cannot teach one (fewer than two objects, or no positive or no
     negative row). Deterministic: lbfgs has no randomness and ``random_state`` is fixed anyway.
@@ -320,6 +383,8 @@ def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None) -> C
     import sklearn
     from sklearn.linear_model import LogisticRegression
 
+    if not 0.0 < unknown_share < 1.0:
+        raise ValueError(f"unknown_share must be in (0, 1), not {unknown_share}")
     if len(np.unique(models.names)) < 2:
         return None
     ev = EvidenceModel(models, channels)
@@ -332,22 +397,26 @@ def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None) -> C
     scale = x.std(axis=0)
     scale[scale < 1e-12] = 1.0
     lr = LogisticRegression(C=REGULARISATION, max_iter=2000, random_state=0)
-    lr.fit((x - mean) / scale, y)
+    lr.fit((x - mean) / scale, y, sample_weight=_group_weights(groups, unknown_share))
     stage1 = Combiner(channels=ev.channels, feature_names=ev.feature_names, mean=mean, scale=scale,
-                      coef=lr.coef_.ravel().astype(np.float64), intercept=float(lr.intercept_[0]))
+                      coef=lr.coef_.ravel().astype(np.float64), intercept=float(lr.intercept_[0]),
+                      unknown_share=unknown_share)
     # Platt stage: each query's top candidate's logit against whether it is the right name.
     z = stage1.logits(x)
     order = np.lexsort((-z, groups))
     first = order[np.r_[True, groups[order][1:] != groups[order][:-1]]]
+    wq = _group_weights(groups[first], unknown_share)
     platt = (1.0, 0.0)
     if 0 < y[first].sum() < len(first):
-        top = LogisticRegression(C=1e4, max_iter=2000, random_state=0).fit(z[first, None], y[first])
+        top = LogisticRegression(C=1e4, max_iter=2000, random_state=0).fit(z[first, None], y[first],
+                                                                         sample_weight=wq)
         platt = (float(top.coef_[0, 0]), float(top.intercept_[0]))
-    p_top = 1.0 / (1.0 + np.exp(-(platt[0] * z[first] + platt[1])))
-    # relevant: the known-pass queries whose object the other scenes hold (groups 2q)
-    relevant = int(len(np.unique(groups[y & (groups % 2 == 0)])))
-    best = best_f1_threshold(-p_top, y[first], relevant)
-    accept = float(-best["threshold"]) if np.isfinite(best["threshold"]) else 0.5
+    p_top = _sigmoid(platt[0] * z[first] + platt[1])
+    # relevant: the known-pass queries whose object the other scenes hold (groups 2q with a right row)
+    has_right = np.unique(groups[y & (groups % 2 == 0)])
+    relevant = float(wq[np.isin(groups[first], has_right)].sum())
+    accept = _weighted_best_accept(p_top, y[first], wq, relevant)
     note = (f"{len(y)} leave-one-scene-out rows ({int(y.sum())} right names) from {len(models.names)} views; "
-            f"scikit-learn {sklearn.__version__} LogisticRegression + Platt scaling of the top candidate")
+            f"scikit-learn {sklearn.__version__} LogisticRegression + Platt scaling of the top candidate; "
+            f"unknown share {unknown_share:g}")
     return dataclasses.replace(stage1, platt=platt, accept=accept, trained_on=note)
