@@ -30,8 +30,8 @@ from kinrec.recognize.detection import UNKNOWN, Detection
 Observation = tuple  # (centroid (3,), name or None, confidence[, {name or None: probability}])
 
 PROBABILITY_FLOOR = 1e-3
-"""A name a frame did not consider gets this probability: one frame that missed the object (a bad
-segment) cannot veto a name every other frame gave (log 0 would)."""
+"""The least probability a name gets in a frame: one frame that missed the object (a bad segment)
+cannot veto a name every other frame gave (log 0 would)."""
 
 
 def detection_probabilities(det: Detection) -> dict[str | None, float]:
@@ -54,12 +54,21 @@ def mean_log_probability(distributions: Sequence[dict[str | None, float]], floor
     """Normalised exp(mean over frames of log P(name)) for every name any frame gave.
 
     distributions: per frame, name (None = unknown) -> probability. Returns name -> probability
-    (summing to 1), the names missing from a frame taken at ``floor``.
+    (summing to 1). A name a frame did not list ranks below every name it listed and is one of the
+    things its unknown mass covers ("none of my candidates"), so it gets the smaller of the frame's
+    least listed probability and its P(unknown), at least ``floor``; a frame that listed nothing is
+    neutral. (Giving an unlisted name only ``floor``, as before, let ``unknown``, present in every
+    frame, outvote the right name whenever one frame's candidate list missed it.)
     """
     names = list(dict.fromkeys(n for d in distributions for n in d))
     if not names:
         return {}
-    logp = np.array([[np.log(max(d.get(n, 0.0), floor)) for n in names] for d in distributions]).mean(axis=0)
+    logp = np.zeros(len(names))
+    for d in distributions:
+        listed = [p for n, p in d.items() if n is not None]
+        unlisted = min(d.get(None, 0.0), min(listed)) if listed else d.get(None, 1.0)
+        logp += np.log([max(d.get(n, unlisted), floor) for n in names])
+    logp /= len(distributions)
     w = np.exp(logp - logp.max())
     w /= w.sum()
     return dict(zip(names, w.tolist()))

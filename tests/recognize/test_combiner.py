@@ -11,7 +11,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from kinrec.db.views import ModelViews
-from kinrec.recognize.combiner import COMBINER_VERSION, Combiner, EvidenceModel, fit_combiner, training_evidence
+from kinrec.recognize.combiner import (
+    COMBINER_VERSION,
+    Combiner,
+    EvidenceModel,
+    _group_weights,
+    _weighted_best_accept,
+    fit_combiner,
+    training_evidence,
+)
 
 
 def _models(n_objects: int = 6, views: int = 4, seed: int = 0, colour: bool = True) -> ModelViews:
@@ -94,7 +102,70 @@ def test_stored_form_is_json_and_round_trips() -> None:
 def test_fit_is_deterministic() -> None:
     a, b = fit_combiner(_models(seed=3)), fit_combiner(_models(seed=3))
     np.testing.assert_array_equal(a.coef, b.coef)
-    assert a.intercept == b.intercept
+    assert a.intercept == b.intercept and a.platt == b.platt and a.accept == b.accept
+    assert a.to_stats() == b.to_stats()
+
+
+def _probabilities_of_held_out(comb: Combiner, m: ModelViews, known: bool) -> np.ndarray:
+    """Each view's top probability against the other scenes, its own object kept or removed."""
+    ev = EvidenceModel(m, comb.channels)
+    scenes, out = np.asarray(m.sources), []
+    for q in range(len(m.names)):
+        allowed = scenes != scenes[q]
+        if not known:
+            allowed &= m.names != m.names[q]
+        e = ev.evidence({k: m.descriptors[k][q] for k in ev.matrices}, m.sizes[q], allowed)
+        out.append(comb.name_probabilities(e.features)[0].max())
+    return np.array(out)
+
+
+def test_known_objects_get_higher_probabilities_than_unknown_ones() -> None:
+    m = _models(seed=5)
+    comb = fit_combiner(m)
+    known, unknown = _probabilities_of_held_out(comb, m, True), _probabilities_of_held_out(comb, m, False)
+    assert known.mean() > unknown.mean() + 0.3
+    assert np.mean(known >= comb.accept) >= 0.9 and np.mean(unknown >= comb.accept) <= 0.1
+
+
+def test_unknown_share_is_the_prior_the_probabilities_assume() -> None:
+    """Fewer expected strangers: a right name is more probable; the share is stored and reported."""
+    m = _models(seed=6)
+    rare, even = fit_combiner(m, unknown_share=0.05), fit_combiner(m, unknown_share=0.5)
+    assert rare.unknown_share == 0.05 and "unknown share 0.05" in rare.trained_on
+    assert Combiner.from_stats(json.loads(json.dumps(rare.to_stats()))).unknown_share == 0.05
+    assert _probabilities_of_held_out(rare, m, True).mean() > _probabilities_of_held_out(even, m, True).mean()
+    with pytest.raises(ValueError, match="unknown_share"):
+        fit_combiner(m, unknown_share=1.0)
+
+
+def test_group_weights_give_each_pass_its_share() -> None:
+    groups = np.array([0, 0, 0, 1, 2, 3, 3])  # queries 0 and 1: known passes 0, 2; unknown 1, 3
+    w = _group_weights(groups, 0.1)
+    assert w.mean() == pytest.approx(1.0)
+    unknown = groups % 2 == 1
+    assert w[unknown].sum() / w.sum() == pytest.approx(0.1)
+    assert w[groups == 0].sum() == pytest.approx(w[groups == 2].sum())  # a query counts once
+
+
+def test_accept_maximises_weighted_f1() -> None:
+    p = np.array([0.9, 0.8, 0.7, 0.4, 0.3])
+    right = np.array([True, True, False, True, False])
+    # cuts: 0.9 -> 2/(1+0+3)=.5, 0.8 -> 4/5=.8, 0.7 -> 4/6, 0.4 -> 6/7=.857, 0.3 -> 6/8
+    assert _weighted_best_accept(p, right, np.ones(5), 3.0) == 0.4
+    heavy_wrong = np.array([1, 1, 1, 1, 1.0])
+    heavy_wrong[2] = 10.0  # a costly wrong answer at 0.7: stop above it
+    assert _weighted_best_accept(p, right, heavy_wrong, 3.0) == 0.8
+
+
+def test_top_candidate_keeps_its_calibrated_probability() -> None:
+    """Look-alikes scoring high too do not take probability from the top name (version 1 divided
+    by the sum and gave 0.9 / 2.6 here)."""
+    comb = Combiner(channels=("vfh",), feature_names=("a",), mean=np.zeros(1), scale=np.ones(1),
+                    coef=np.ones(1), intercept=0.0)
+    z = np.log(np.array([0.9, 0.85, 0.85]) / (1 - np.array([0.9, 0.85, 0.85])))
+    p, unknown = comb.name_probabilities(z[:, None])
+    assert p[0] == pytest.approx(0.9) and p[1] == pytest.approx(p[2]) and unknown == pytest.approx(0.0)
+    assert p[1] <= 0.85
 
 
 def test_one_object_teaches_nothing() -> None:

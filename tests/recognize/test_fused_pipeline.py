@@ -49,6 +49,15 @@ def test_database_without_combiner_still_recognises_with_a_note(models, scene) -
     np.testing.assert_allclose(pipe.combiner.coef, np.asarray(models.stats[STATS_KEY]["coef"]))
 
 
+def test_older_combiner_version_is_refitted_with_a_note(models) -> None:
+    stored = models.stats[STATS_KEY]
+    old = dataclasses.replace(models, stats={**models.stats, STATS_KEY: {**stored, "version": 1}})
+    with pytest.warns(UserWarning, match="older"):
+        pipe = FusedPipeline(old)
+    assert pipe.combiner.version == stored["version"] and "older" in pipe.note
+    np.testing.assert_allclose(pipe.combiner.coef, np.asarray(stored["coef"]))
+
+
 def _det(probs: dict[str, float]) -> Detection:
     hyps = [Hypothesis(name=n, category=n, color="", view_id=0, distance=0.0, score=p) for n, p in probs.items()]
     best = max(probs, key=probs.get)

@@ -97,3 +97,43 @@ def test_association_ignores_the_order_objects_come_in(order, jitter):
     ids = {v.name: v.track_id for v in vote.update([(s, n, 1.0) for s, n in zip(spots, labels)])}
     out = vote.update([(spots[i] + jitter, labels[i], 1.0) for i in order])
     assert [v.track_id for v in out] == [ids[labels[i]] for i in order]
+
+
+def test_a_name_one_frame_did_not_list_is_not_outvoted_by_unknown():
+    """Eight frames say "mug" at 0.6; one frame's short candidate list missed it (its unknown mass
+    0.5). The unlisted name takes that frame's P(unknown) (its least listed name is likelier), so
+    the vote stays "mug"; a name listed low ranks no higher than one left out."""
+    from kinrec.recognize.voting import mean_log_probability
+
+    frames = [{"mug": 0.6, "bowl": 0.1, None: 0.3}] * 8 + [{"box": 0.5, None: 0.5}]
+    fused = mean_log_probability(frames)
+    assert max(fused, key=fused.get) == "mug"
+    assert fused["mug"] > fused[None] > fused["box"]
+    # "bowl" left out of the second frame takes min(0.5 listed, 0.5 unknown): a geometric mean
+    low = mean_log_probability([{"mug": 0.5, "bowl": 0.05, None: 0.45}, {"mug": 0.5, None: 0.5}])
+    g_bowl, g_unknown = np.sqrt(0.05 * 0.5), np.sqrt(0.45 * 0.5)
+    assert low["bowl"] == pytest.approx(g_bowl / (0.5 + g_bowl + g_unknown))
+
+
+def test_probability_vote_lifts_a_noisy_single_frame_decision():
+    """Each frame names the right object with probability 0.55 as its top (else a random wrong
+    name, the right one then second or absent): nine-frame votes are right more often."""
+    from kinrec.recognize.voting import mean_log_probability
+
+    rng = np.random.default_rng(0)
+    names = ["mug", "bowl", "box", "can", "cup"]
+    frames = []
+    for _ in range(400):
+        if rng.random() < 0.55:
+            frames.append({"mug": 0.5, str(rng.choice(names[1:])): 0.2, None: 0.3})
+        else:
+            d = {str(rng.choice(names[1:])): 0.5, None: 0.3}
+            if rng.random() < 0.5:
+                d["mug"] = 0.15
+            frames.append(d)
+    single = np.mean([max(f, key=f.get) == "mug" for f in frames])
+    voted = []
+    for i in range(0, len(frames) - 9):
+        fused = mean_log_probability(frames[i:i + 9])
+        voted.append(max(fused, key=fused.get) == "mug")
+    assert single < 0.6 and np.mean(voted) > single + 0.1
