@@ -52,8 +52,8 @@ from kinrec.features._hough import spectrum_fitness
 from kinrec.recognize.calibration import chi_square_rows, compare_hist_rows
 from kinrec.recognize.thresholds import calibration_queries
 
-__all__ = ["CHANNELS", "COMBINER_VERSION", "Combiner", "Evidence", "EvidenceModel", "fit_combiner",
-           "training_evidence"]
+__all__ = ["CHANNELS", "COMBINER_VERSION", "UNKNOWN_SHARE", "Combiner", "Evidence", "EvidenceModel",
+           "fit_combiner", "fit_rows", "training_evidence"]
 
 COMBINER_VERSION = 2
 """Bumped whenever the features change meaning: a stored combiner of another version is refitted."""
@@ -380,17 +380,25 @@ def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None, *,
     None when the database cannot teach one (fewer than two objects, or no positive or no
     negative row). Deterministic: lbfgs has no randomness and ``random_state`` is fixed anyway.
     """
-    import sklearn
-    from sklearn.linear_model import LogisticRegression
-
-    if not 0.0 < unknown_share < 1.0:
-        raise ValueError(f"unknown_share must be in (0, 1), not {unknown_share}")
     if len(np.unique(models.names)) < 2:
         return None
     ev = EvidenceModel(models, channels)
     if not ev.channels:
         return None
     x, y, groups = training_evidence(models, ev)
+    return fit_rows(x, y, groups, ev, unknown_share, len(models.names))
+
+
+def fit_rows(x: np.ndarray, y: np.ndarray, groups: np.ndarray, evidence: EvidenceModel,
+             unknown_share: float = UNKNOWN_SHARE, n_views: int = 0) -> Combiner | None:
+    """``fit_combiner`` on rows already made (``training_evidence``): one set of rows serves several
+    ``unknown_share`` values (bench/bench_fused.py chooses it so). None without a positive and a
+    negative row."""
+    import sklearn
+    from sklearn.linear_model import LogisticRegression
+
+    if not 0.0 < unknown_share < 1.0:
+        raise ValueError(f"unknown_share must be in (0, 1), not {unknown_share}")
     if len(y) == 0 or y.all() or not y.any():
         return None
     mean = x.mean(axis=0)
@@ -398,7 +406,7 @@ def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None, *,
     scale[scale < 1e-12] = 1.0
     lr = LogisticRegression(C=REGULARISATION, max_iter=2000, random_state=0)
     lr.fit((x - mean) / scale, y, sample_weight=_group_weights(groups, unknown_share))
-    stage1 = Combiner(channels=ev.channels, feature_names=ev.feature_names, mean=mean, scale=scale,
+    stage1 = Combiner(channels=evidence.channels, feature_names=evidence.feature_names, mean=mean, scale=scale,
                       coef=lr.coef_.ravel().astype(np.float64), intercept=float(lr.intercept_[0]),
                       unknown_share=unknown_share)
     # Platt stage: each query's top candidate's logit against whether it is the right name.
@@ -416,7 +424,7 @@ def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None, *,
     has_right = np.unique(groups[y & (groups % 2 == 0)])
     relevant = float(wq[np.isin(groups[first], has_right)].sum())
     accept = _weighted_best_accept(p_top, y[first], wq, relevant)
-    note = (f"{len(y)} leave-one-scene-out rows ({int(y.sum())} right names) from {len(models.names)} views; "
+    note = (f"{len(y)} leave-one-scene-out rows ({int(y.sum())} right names) from {n_views} views; "
             f"scikit-learn {sklearn.__version__} LogisticRegression + Platt scaling of the top candidate; "
             f"unknown share {unknown_share:g}")
     return dataclasses.replace(stage1, platt=platt, accept=accept, trained_on=note)
