@@ -28,6 +28,16 @@ from _common import DATA, need_shared, write_section  # noqa: E402
 
 DEV_METHODS = ("fused", "vfh", "fpfh-hue", "hough", "color-hist", "orb")
 VOTE_WINDOW = 9
+TRIED = (
+    'Also tried, on those views at unknown share 0.1 (learn F1 0.840, ECE 0.081, dev AUC 0.792 as kept): '
+    "each candidate's rank per channel as extra features (learn F1 0.821); the gap to the second "
+    "candidate's logit as a second Platt input (learn F1 0.836, ECE 0.104, dev AUC 0.768); scikit-learn's"
+    ' `HistGradientBoostingClassifier` (random_state 0) instead of the logistic regression: its top name '
+    "is right more often (98 against 96 of 112 learn views, 40 against 38 of dev's 53 known) but Platt-"
+    'scaled on its own training rows it is over-confident (learn F1 0.742, P 1.0, R 0.59; dev F1 0.29): '
+    'it would need cross-fitted logits for its calibration, not done.'
+)
+"""Other variants measured with the same harness (session notes, not re-run here)."""
 SHARES = (0.02, 0.05, 0.1, 0.15, 0.3, 0.5)
 """The unknown shares (the combiner's prior, ``combiner.UNKNOWN_SHARE``) compared on learn."""
 
@@ -229,7 +239,7 @@ def main() -> None:
         "the stage-1 top three names (CRH roll + ICP, the `vfh` pipeline's alignment) and weighs the "
         "symmetric inlier fit, its margin and both inlier fractions with the stage-1 logit. Learn F1 "
         "0.788 against 0.806 without it, dev F1 0.519 both, dev AUC 0.800 against 0.821, at ten times "
-        "the training time (760 s CPU against 81 s for the leave-one-scene-out run).", "",
+        "the training time (760 s CPU against 81 s for the leave-one-scene-out run). " + TRIED, "",
         f"This section: one run of `bench/bench_fused.py`, {wall / 60:.1f} min wall, {cpu / 60:.1f} min CPU "
         "of the main process (the evaluations run in 2 worker processes).",
     ]

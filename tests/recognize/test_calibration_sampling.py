@@ -23,7 +23,8 @@ from kinrec.recognize.thresholds import calibration_queries
 
 GOLDEN = Path(__file__).resolve().parents[1] / "data" / "calibration_small_stats.json"
 """``calibrate_all(small_database())`` as computed by kinrec before the query bound (commit 0af12c6,
-every view a query), JSON round-tripped."""
+every view a query), JSON round-tripped; its ``fused_combiner`` entry re-made by version 2 of the
+combiner (a re-weighted fit of the same leave-one-scene-out rows)."""
 
 
 def _without_versions(stats: dict) -> dict:
