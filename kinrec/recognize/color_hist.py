@@ -241,14 +241,17 @@ class ColorHistPipeline:
         self.models = models
         self.cfg = cfg = config or ColorHistConfig()
         if cfg.compare not in HIGHER_IS_BETTER:
-            raise InputError(f"--compare must be one of {', '.join(COMPARES)}, not {cfg.compare!r}")
+            raise InputError(f"[color_hist] compare must be one of {', '.join(COMPARES)}, not {cfg.compare!r}")
         if cfg.unknown not in UNKNOWN_SCORES:
-            raise InputError(f"--unknown must be one of {', '.join(UNKNOWN_SCORES)}, not {cfg.unknown!r}")
+            raise InputError(f"[color_hist] unknown must be one of {', '.join(UNKNOWN_SCORES)}, not {cfg.unknown!r}")
+        if not (np.isfinite(cfg.keypoint_weight) and cfg.keypoint_weight >= 0):
+            raise InputError(f"[color_hist] keypoint_weight must be a number >= 0, not {cfg.keypoint_weight!r}")
         self.hists = np.asarray(models.descriptors["hs_hist"], np.float64)  # converted once
         self.objects = np.unique(models.names, return_inverse=True)[1]  # (V,) int: cheap to compare
         self.keypoints = None
         if cfg.keypoints not in KEYPOINT_KINDS:
-            raise InputError(f"keypoints must be one of {', '.join(KEYPOINT_KINDS)}, not {cfg.keypoints!r}")
+            raise InputError(f"[color_hist] keypoints must be one of {', '.join(KEYPOINT_KINDS)}, "
+                             f"not {cfg.keypoints!r}")
         if cfg.keypoints != "none":
             from kinrec.recognize.keypoints import OrbPipeline, SiftPipeline
 

@@ -106,7 +106,7 @@ def test_an_unknown_colour_is_rejected_a_known_one_accepted(colour_db):
     assert corr.threshold == open_set_threshold(colour_db.descriptors["hs_hist"], colour_db.names, "correlation",
                                                 view_scenes(colour_db.sources), "nndr")
     assert corr.recognize([known])[0].name == "green" and corr.recognize([unknown])[0].name == "unknown"
-    with pytest.raises(InputError, match="--unknown"):
+    with pytest.raises(InputError, match=r"\[color_hist\] unknown"):
         ColorHistPipeline(colour_db, ColorHistConfig(unknown="lowe"))
 
 
@@ -161,3 +161,6 @@ def test_keypoints_option_on_the_real_scene(models, scene):
         ColorHistPipeline(without, ColorHistConfig(keypoints="orb"))
     with pytest.raises(InputError, match="keypoints must be"):
         ColorHistPipeline(models, ColorHistConfig(keypoints="surf"))
+    for weight in (-0.1, float("nan")):
+        with pytest.raises(InputError, match="keypoint_weight must be"):
+            ColorHistPipeline(models, ColorHistConfig(keypoints="orb", keypoint_weight=weight))
