@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import math
 from functools import cached_property
-from itertools import compress
 
 import cv2
 import numpy as np
@@ -981,12 +980,11 @@ def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
         # The pieces were tested against the first table's edge; a wall at a further table's edge
         # is found here, per object and its own table.
         further = [k for k, t in enumerate(table_of) if t != 0]
-        walls = [False] * len(groups)
-        for k, wall in zip(further, edge_walls(frame, [groups[k] for k in further], tables,
-                                               [table_of[k] for k in further], config.edge_wall_depth)):
-            walls[k] = wall
-        groups = [g for g, wall in zip(groups, walls) if not wall]
-        table_of = [t for t, wall in zip(table_of, walls) if not wall]
+        walls = {k for k, wall in zip(further, edge_walls(frame, [groups[k] for k in further], tables,
+                                                          [table_of[k] for k in further], config.edge_wall_depth))
+                 if wall}
+        groups = [g for k, g in enumerate(groups) if k not in walls]
+        table_of = [t for k, t in enumerate(table_of) if k not in walls]
     objects = make_objects(frame, groups, tables, table_of) if tables else []
     clock.lap("objects")
     return Segmentation(tables, objects, clock.done(), "auto")
@@ -1005,35 +1003,40 @@ def hull_edge_distance(uv: np.ndarray, equations: np.ndarray) -> np.ndarray:
     return np.abs(outside)
 
 
-def hugs_hull_edge(uv: np.ndarray, equations: np.ndarray | None, depth: float,
-                   distance: np.ndarray | None = None) -> bool:
+def hugs_hull_edge(uv: np.ndarray, equations: np.ndarray | None, depth: float) -> bool:
     """Do (N, 2) plane coordinates, all but 5 %, lie within ``depth`` (m) of the edge of the convex hull
     of facets ``equations`` (``hull_edge_distance``), on either side (points over another support, far
-    outside, do not hug it)? ``distance``: their ``hull_edge_distance``, when already computed.
+    outside, do not hug it)?
 
     A wall that rises from the edge of a support (a shelf bin's sides, a tote's rim, a wall the table
     is pushed against) meets the prism only along that edge: its points project onto the support
     within a noise band of the hull's boundary. An object's visible faces reach further in.
     """
-    if equations is None or not len(uv):
-        return False
-    d = hull_edge_distance(uv, equations) if distance is None else distance
-    return bool(np.percentile(d, 95) < depth)
+    return hugging_hull_edge([uv], equations, depth)[0]
+
+
+def hugging_hull_edge(uvs: list[np.ndarray], equations: np.ndarray | None, depth: float) -> list[bool]:
+    """``hugs_hull_edge`` of each (N_i, 2) array of ``uvs``, with one pass over the hull's facets."""
+    if equations is None or not uvs:
+        return [False] * len(uvs)
+    ends = np.cumsum([len(uv) for uv in uvs]).tolist()
+    dist = hull_edge_distance(np.concatenate(uvs), equations)
+    return [bool(e > s and percentiles(dist[s:e], (95,))[0] < depth) for s, e in zip([0, *ends[:-1]], ends)]
 
 
 def edge_walls(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane], table_of: list[int],
                depth: float) -> list[bool]:
     """Which (K,) int64 flat pixel-index ``groups`` of ``frame`` are walls standing on the edge of
     their table (``table_of``: its index in ``tables``), not objects on it (``hugs_hull_edge``)."""
-    eqs: dict[int, np.ndarray | None] = {}
-    walls = []
-    for g, t in zip(groups, table_of):
-        table = tables[t]
-        if t not in eqs:
-            eqs[t] = table_hull_equations(table)
-        sample = g[:: max(1, len(g) // 1000)]  # the 95th percentile of ~1000 points is plenty
-        walls.append(hugs_hull_edge(plane_coordinates(np.take(frame.points, sample, axis=0), table.coefficients),
-                                    eqs[t], depth))
+    walls = [False] * len(groups)
+    for t in sorted(set(table_of)):
+        ks = [k for k, tk in enumerate(table_of) if tk == t]
+        plane = tables[t].coefficients
+        # the 95th percentile of ~1000 points of a group is plenty
+        uvs = [plane_coordinates(np.take(frame.points, groups[k][:: max(1, len(groups[k]) // 1000)], axis=0), plane)
+               for k in ks]
+        for k, wall in zip(ks, hugging_hull_edge(uvs, table_hull_equations(tables[t]), depth)):
+            walls[k] = wall
     return walls
 
 
@@ -1095,17 +1098,11 @@ def region_groups(frame: Frame, config: SegmentConfig,
                      table, height, boundary)
     wall_px = None
     if config.edge_wall_depth > 0 and pieces:  # walls at the table's edge join no object (hugs_hull_edge)
-        eq = table_hull_equations(table)
-        wall = np.zeros(len(pieces), dtype=bool)
-        if eq is not None:  # every piece's sampled points in one pass over the facets
-            ends = np.cumsum([len(p.uv) for p in pieces])
-            dist = hull_edge_distance(np.concatenate([p.uv for p in pieces]), eq)
-            wall = np.array([hugs_hull_edge(p.uv, eq, config.edge_wall_depth, dist[e - len(p.uv):e])
-                             for p, e in zip(pieces, ends.tolist())])
+        wall = np.array(hugging_hull_edge([p.uv for p in pieces], table_hull_equations(table),
+                                          config.edge_wall_depth))
         if wall.any():
             wall_px = np.zeros(fg.size, dtype=bool)
-            for p in compress(pieces, wall):
-                wall_px[p.pix] = True
+            wall_px[np.concatenate([p.pix for p, w_ in zip(pieces, wall) if w_])] = True
             wall_px = wall_px.reshape(fg.shape)
             pieces = [p for p, w_ in zip(pieces, wall) if not w_]
             piece_labels = piece_labels[~wall]
