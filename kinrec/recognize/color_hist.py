@@ -246,19 +246,20 @@ class ColorHistPipeline:
             raise InputError(f"[color_hist] unknown must be one of {', '.join(UNKNOWN_SCORES)}, not {cfg.unknown!r}")
         if not (np.isfinite(cfg.keypoint_weight) and cfg.keypoint_weight >= 0):
             raise InputError(f"[color_hist] keypoint_weight must be a number >= 0, not {cfg.keypoint_weight!r}")
-        self.hists = np.asarray(models.descriptors["hs_hist"], np.float64)  # converted once
-        self.objects = np.unique(models.names, return_inverse=True)[1]  # (V,) int: cheap to compare
-        self.keypoints = None
         if cfg.keypoints not in KEYPOINT_KINDS:
             raise InputError(f"[color_hist] keypoints must be one of {', '.join(KEYPOINT_KINDS)}, "
                              f"not {cfg.keypoints!r}")
+        self.hists = np.asarray(models.descriptors["hs_hist"], np.float64)  # converted once
+        self.objects = np.unique(models.names, return_inverse=True)[1]  # (V,) int: cheap to compare
+        self.keypoints = None
         if cfg.keypoints != "none":
-            from kinrec.recognize.keypoints import OrbPipeline, SiftPipeline
+            from kinrec.recognize.keypoints import OrbPipeline, SiftPipeline, object_keypoints
 
             if cfg.keypoints not in models.descriptors:
                 raise InputError(f"the database has no {cfg.keypoints} keypoints, which color-hist's keypoints = "
                                  f"{cfg.keypoints!r} needs (train with --methods {cfg.keypoints})")
             self.keypoints = (OrbPipeline if cfg.keypoints == "orb" else SiftPipeline)(models)
+            self._object_keypoints = object_keypoints
         key = f"color_hist_{cfg.compare}" + ("_nndr" if cfg.unknown == "nndr" else "")
         if cfg.threshold is not None:
             self.threshold = float(cfg.threshold)
@@ -283,12 +284,11 @@ class ColorHistPipeline:
             hist = hs_histogram(colors).ravel()
             scores = compare_hist_many(hist, self.hists, cfg.compare)
             dist = _as_distance(scores, cfg.compare)
+            pos = _positive_distance(scores, cfg.compare)
             rank = dist
             if self.keypoints is not None:
-                from kinrec.recognize.keypoints import object_keypoints
-
-                inliers = self.keypoints.inliers(*object_keypoints(img, cfg.keypoints))
-                rank = keypoint_ranking(_positive_distance(scores, cfg.compare), inliers, cfg.keypoint_weight)
+                inliers = self.keypoints.inliers(*self._object_keypoints(img, cfg.keypoints))
+                rank = keypoint_ranking(pos, inliers, cfg.keypoint_weight)
             # rank by similarity (higher better): the negated distance
             hyps = top_hypotheses(m, -rank, cfg.k, distance=dist)
             for h in hyps:
@@ -298,7 +298,6 @@ class ColorHistPipeline:
             if cfg.unknown == "nndr":
                 # the chosen view's distance against the nearest view of any other object (ratio > 1
                 # when keypoints overruled the colours: a weaker claim)
-                pos = _positive_distance(scores, cfg.compare)
                 d1 = pos[best.view_id]
                 d2 = pos[self.objects != self.objects[best.view_id]].min(initial=np.inf)
                 score = float(nndr_score(np.array([d1]), np.array([d2]))[0])
