@@ -50,7 +50,7 @@ from kinrec.db.views import ModelViews
 from kinrec.features._color_hist import compare_hist_many
 from kinrec.features._hough import spectrum_fitness
 from kinrec.recognize.calibration import chi_square_rows, compare_hist_rows
-from kinrec.recognize.thresholds import calibration_queries
+from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries
 
 __all__ = ["CHANNELS", "COMBINER_VERSION", "UNKNOWN_SHARE", "Combiner", "Evidence", "EvidenceModel",
            "fit_combiner", "fit_rows", "training_evidence"]
@@ -361,15 +361,11 @@ def _group_weights(groups: np.ndarray, unknown_share: float) -> np.ndarray:
 def _weighted_best_accept(p: np.ndarray, right: np.ndarray, w: np.ndarray, relevant: float) -> float:
     """The probability t (accept p >= t) maximising the weighted identity F1 = 2 TP / (TP + FP +
     relevant) of the training queries' top candidates (p (Q,), right (Q,) bool, w (Q,) weights,
-    relevant: the weight of the queries that have a right name); 0.5 when none is right."""
+    relevant: the weight of the queries that have a right name; ``best_f1_threshold`` on -p); 0.5
+    when none is right."""
     if not right.any():
         return 0.5
-    order = np.argsort(-p, kind="stable")
-    tp = np.cumsum(np.where(right[order], w[order], 0.0))
-    fp = np.cumsum(np.where(right[order], 0.0, w[order]))
-    f1 = 2 * tp / (tp + fp + relevant)
-    cut = np.r_[p[order][1:] != p[order][:-1], True]  # only where the probability changes
-    return float(p[order][int(np.argmax(np.where(cut, f1, -1.0)))])
+    return -best_f1_threshold(-np.asarray(p, np.float64), right, relevant, weights=w)["threshold"]
 
 
 def fit_combiner(models: ModelViews, channels: Sequence[str] | None = None, *,

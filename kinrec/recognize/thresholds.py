@@ -68,28 +68,40 @@ def precision_recall_f1(tp: int, fp: int, fn: int) -> tuple[float, float, float]
     return ratio(tp, tp + fp), ratio(tp, tp + fn), ratio(2 * tp, 2 * tp + fp + fn)
 
 
-def best_f1_threshold(distances: Sequence[float], candidate_correct: Sequence[bool], n_relevant: int
-                      ) -> dict[str, float | int]:
+def best_f1_threshold(distances: Sequence[float], candidate_correct: Sequence[bool], n_relevant: float,
+                      weights: Sequence[float] | None = None) -> dict[str, float | int]:
     """The descriptor-distance threshold t (accept distance <= t) that maximises identity F1.
 
     For each candidate t (every finite distance, and +inf = accept all): TP = accepted detections
     whose best candidate is correct, FP = accepted others, FN = ``n_relevant`` - TP. Ties in F1 keep
-    the smallest t. (The reference's open-set threshold is chosen this way.)
+    the smallest t. (The reference's open-set threshold is chosen this way.) With ``weights`` (one per
+    detection), TP, FP and ``n_relevant`` are sums of weights instead of counts.
     """
     d = np.asarray(distances, dtype=np.float64)
     c = np.asarray(candidate_correct, dtype=bool)
     best = {"threshold": float("nan"), "f1": float("nan"), "precision": float("nan"),
-            "recall": float("nan"), "tp": 0, "fp": 0, "fn": int(n_relevant)}
+            "recall": float("nan"), "tp": 0, "fp": 0, "fn": n_relevant}
     cands = np.r_[np.unique(d[np.isfinite(d)]), np.inf]
     # accepted correct / wrong detections at every candidate at once (sorted counts, not a pass each)
-    tps = np.searchsorted(np.sort(d[c]), cands, side="right")
-    fps = np.searchsorted(np.sort(d[~c]), cands, side="right")
-    for t, tp, fp in zip(cands, tps.tolist(), fps.tolist()):
+    if weights is None:
+        tps = np.searchsorted(np.sort(d[c]), cands, side="right").tolist()
+        fps = np.searchsorted(np.sort(d[~c]), cands, side="right").tolist()
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        tps, fps = (_weight_at_or_below(d[m], w[m], cands) for m in (c, ~c))
+    for t, tp, fp in zip(cands, tps, fps):
         p, r, f1 = precision_recall_f1(tp, fp, n_relevant - tp)
         if np.isfinite(f1) and (not np.isfinite(best["f1"]) or f1 > best["f1"] + 1e-12):
             best = {"threshold": float(t), "f1": f1, "precision": p, "recall": r, "tp": tp, "fp": fp,
-                    "fn": int(n_relevant - tp)}
+                    "fn": n_relevant - tp}
     return best
+
+
+def _weight_at_or_below(d: np.ndarray, w: np.ndarray, cands: np.ndarray) -> list[float]:
+    """Summed weights ``w`` of the distances ``d`` at or below each of ``cands`` (ascending)."""
+    order = np.argsort(d, kind="stable")
+    total = np.r_[0.0, np.cumsum(w[order])]
+    return total[np.searchsorted(d[order], cands, side="right")].tolist()
 
 
 def separating_threshold(known: np.ndarray, unknown: np.ndarray) -> float:
