@@ -275,22 +275,20 @@ class ViewWorkers:
 def _render_in_processes(job: ViewJob, scene: MeshScene, pool: ViewWorkers,
                          progress: Callable[[int], None] | None) -> list[tuple[int, str, float, float]]:
     """Views shared by this process and the worker processes of ``pool`` through one pipe of view
-    numbers: each takes the next when it is free, so the workers' start-up costs no time here."""
+    numbers: each takes the next when it is free, so the workers' start-up costs no time here. The
+    caller closes ``pool``."""
     results: list[tuple[int, str, float, float]] = []
     pool.start(job)
-    try:
-        while (i := take_view(pool.read_fd)) is not None:
-            results.append((i, *render_view(job, scene, i)))
-            done = 1 + sum(w.poll() for w in pool.workers)
-            if progress:
-                progress(done)
-        for w in pool.workers:
-            done = w.finish()
-            if progress and done:
-                progress(done)
-            results += w.results
-    finally:
-        pool.close()  # a feeder still writing (after an error) stops; a worker still running is killed
+    while (i := take_view(pool.read_fd)) is not None:
+        results.append((i, *render_view(job, scene, i)))
+        done = 1 + sum(w.poll() for w in pool.workers)
+        if progress:
+            progress(done)
+    for w in pool.workers:
+        done = w.finish()
+        if progress and done:
+            progress(done)
+        results += w.results
     return sorted(results)
 
 
@@ -358,26 +356,24 @@ def render_views(mesh: MeshModel, out: str | Path, *, views: int = 80,
     write_camera(folder, intr)
     write_json(folder / "object.json", {"category": mesh.category or mesh.name, "color": mesh.color,
                                         "meta": {"rendered": "kinrec render", "noise": noise}})
-    n_jobs = _views_at_once(len(cams), jobs) if workers is None else len(workers.workers) + 1
-    job = ViewJob(placed, cams, intr, noise, noise_model, seed, folder, ray_threads=1 if n_jobs > 1 else 0)
     wall0 = time.perf_counter()
     if workers is None:  # started before the BVH build (and the Open3D import), which they overlap
         workers = view_workers_for(len(cams), jobs)
-    try:
+    n_jobs = len(workers.workers) + 1 if workers is not None else _views_at_once(len(cams), jobs)
+    job = ViewJob(placed, cams, intr, noise, noise_model, seed, folder, ray_threads=1 if n_jobs > 1 else 0)
+    # the workers close on any way out (after an error a feeder still writing stops, a worker still
+    # running is killed)
+    with workers if workers is not None else contextlib.nullcontext():
         scene.build()  # the BVH once, before the threads share it
-    except BaseException:
         if workers is not None:
-            workers.close()
-        raise
-    if workers is not None:
-        results = _render_in_processes(job, scene, workers, progress)
-    else:
-        results = []
-        with ThreadPoolExecutor(max_workers=n_jobs) as pool:
-            # map keeps view order; at most a few views are in flight, each holding its own images
-            for i, r in enumerate(pool.map(lambda i: render_view(job, scene, i), range(len(cams)))):
-                results.append((i, *r))
-                if progress:
-                    progress(1)
+            results = _render_in_processes(job, scene, workers, progress)
+        else:
+            results = []
+            with ThreadPoolExecutor(max_workers=n_jobs) as pool:
+                # map keeps view order; at most a few views are in flight, each holding its own images
+                for i, r in enumerate(pool.map(lambda i: render_view(job, scene, i), range(len(cams)))):
+                    results.append((i, *r))
+                    if progress:
+                        progress(1)
     return ViewSet(folder=folder, stems=[r[1] for r in results], render_seconds=sum(r[2] for r in results),
                    write_seconds=sum(r[3] for r in results), wall_seconds=time.perf_counter() - wall0)
