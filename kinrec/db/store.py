@@ -1150,9 +1150,12 @@ class DescriptorsOnDemand(Mapping):
         return len(self._keys)
 
     def complete(self, key: str) -> bool:
-        """Whether every view has ``key`` (no all-NaN row), read in blocks of ~16 MB."""
+        """Whether every view has ``key`` (no all-NaN row). A key of at most ~16 MB is read whole and
+        kept (calibration reads it next); a larger one (``sift``, ``orb``) in blocks of ~16 MB, not kept."""
         ds = self._group[key]
         step = max(1, 2**24 // (4 * max(1, ds.shape[1])))
+        if ds.shape[0] <= step:
+            return not np.isnan(self[key]).all(axis=1).any()
         return not any(np.isnan(ds[lo:lo + step]).all(axis=1).any() for lo in range(0, ds.shape[0], step))
 
 
