@@ -250,8 +250,7 @@ class ModelDB:
         self.path = Path(path)
         with self._open_read():
             pass
-        atomic.remove_stale_temps(self._target(), own=False)  # a killed writer's full copy
-        atomic.remove_stale_temps(stage_base(self._target()), own=False)  # a killed streamed write's
+        _remove_stale_writes(self._target(), own=False)
 
     # -- opening -----------------------------------------------------------------------------
 
@@ -316,11 +315,7 @@ class ModelDB:
                 if not copy:
                     _init_layout(f)
                 ids = db._append_into(f, records) if records else []
-                if stats is not None:
-                    value = stats(_views_in(f, clouds="borrow")) if callable(stats) else stats
-                    f["stats"].attrs["json"] = _stats_json(value)
-                n_views = int(f["views/view_id"].shape[0])
-                stored = json.loads(str(f["stats"].attrs["json"]))
+                n_views, stored = _store_stats(f, stats)
             if not copy:
                 shards.remove_unlisted(db._target(), None)  # an overwritten database's shards
         return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=replaced, stats=stored)
@@ -345,14 +340,9 @@ class ModelDB:
                 with db._writing(copy=True) as f:
                     db._check_labels(f, staged.labels())
                     ids = _extend_columns(f, staged.columns())
-                    if stats is not None:
-                        value = stats(_views_in(f, clouds="borrow")) if callable(stats) else stats
-                        f["stats"].attrs["json"] = _stats_json(value)
-                    n_views = int(f["views/view_id"].shape[0])
-                    stored = json.loads(str(f["stats"].attrs["json"]))
+                    n_views, stored = _store_stats(f, stats)
                 return WriteResult(db=db, view_ids=ids, n_views=n_views, replaced=replaced, stats=stored)
-            atomic.remove_stale_temps(target)
-            atomic.remove_stale_temps(stage_base(target), own=False)
+            _remove_stale_writes(target)
             text = None if stats is None or callable(stats) else _stats_json(stats)
             ids, stored_json = staged.finish(target, first_id=0, stats=stats if callable(stats) else text)
             shards.remove_unlisted(target, None)  # an overwritten database's shards
@@ -580,8 +570,7 @@ class ModelDB:
                 with self._open_read():  # the file may have changed since it was opened
                     pass
             target = self._target()
-            atomic.remove_stale_temps(target)
-            atomic.remove_stale_temps(stage_base(target), own=False)
+            _remove_stale_writes(target)
             try:
                 # libver "latest": checksummed metadata (object headers, attributes), HDF5 >= 1.10.
                 # No HDF5 file lock: the file is only read into memory (readers may hold it open).
@@ -682,8 +671,7 @@ class ModelDB:
                 raise ValueError(f"descriptor {k} has {width} values, the database stores {widths[k]}")
         folder = shards.shard_dir(target)
         try:
-            atomic.remove_stale_temps(target)
-            atomic.remove_stale_temps(stage_base(target), own=False)
+            _remove_stale_writes(target)
             shards.remove_unlisted(target, listed)  # shards of killed writers, or replaced by remove
             folder.mkdir(exist_ok=True)
             entries = list(listed or [])
@@ -1052,6 +1040,24 @@ def _extend_columns(f: h5py.File, columns: dict[str, Any]) -> list[int]:
     f.attrs["next_view_id"] = np.int64(first_id + n_new)
     return ids
 
+
+
+def _remove_stale_writes(target: Path, own: bool = True) -> None:
+    """Remove what killed writers left beside ``target``: full copies' temporaries (``own``: this
+    process's too, under the write lock; False on open) and streamed writes' staging files (dead
+    writers' only: a live one's is its own)."""
+    atomic.remove_stale_temps(target, own=own)
+    atomic.remove_stale_temps(stage_base(target), own=False)
+
+
+def _store_stats(f: h5py.File, stats: dict[str, Any] | Callable[[ModelViews], dict[str, Any]] | None
+                 ) -> tuple[int, dict[str, Any]]:
+    """Store ``stats`` (a dict, or a function of the views ``f`` holds now) in the open database ``f``
+    (None: keep what is there); returns its view count and the stats it holds."""
+    if stats is not None:
+        value = stats(_views_in(f, clouds="borrow")) if callable(stats) else stats
+        f["stats"].attrs["json"] = _stats_json(value)
+    return int(f["views/view_id"].shape[0]), json.loads(str(f["stats"].attrs["json"]))
 
 
 def _views_in(f: h5py.File, keys: tuple[str, ...] | None = None, clouds: str = "memory",
