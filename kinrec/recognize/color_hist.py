@@ -40,7 +40,7 @@ from kinrec.recognize.detection import UNKNOWN, Detection
 from kinrec.recognize.hough import scene_image_object
 from kinrec.recognize.image_object import top_hypotheses
 from kinrec.recognize.registry import Method, SceneContext, register
-from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries, f1_threshold
+from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries, f1_threshold, nearest_other
 
 COMPARES = tuple(HIGHER_IS_BETTER)
 KEYPOINT_KINDS = ("none", "orb", "sift")
@@ -144,13 +144,7 @@ def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str) -> 
     names = np.asarray(names)
     h = np.asarray(hists, np.float64)
     queries = calibration_queries(names)
-    best = np.empty(len(queries), np.int64)
-    nearest = np.empty(len(queries))
-    for j, i in enumerate(queries):  # one row of scores at a time: O(V) memory at any size
-        dist = _as_distance(compare_hist_rows(h[i], h, compare), compare)
-        dist[i] = np.inf
-        best[j] = int(dist.argmin())
-        nearest[j] = dist[best[j]]
+    best, nearest = nearest_other(lambda i: _as_distance(compare_hist_rows(h[i], h, compare), compare), queries)
     t = f1_threshold(nearest, names[best] == names[queries])
     return -t if HIGHER_IS_BETTER[compare] else t
 

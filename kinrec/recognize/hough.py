@@ -36,7 +36,7 @@ from kinrec.recognize.description import DescriptorInput, ObjectDescription, reg
 from kinrec.recognize.detection import UNKNOWN, Detection
 from kinrec.recognize.image_object import ImageObject, described_image, image_object, top_hypotheses
 from kinrec.recognize.registry import Method, SceneContext, register
-from kinrec.recognize.thresholds import calibration_queries, f1_threshold
+from kinrec.recognize.thresholds import calibration_queries, f1_threshold, nearest_other
 
 STORED_CONTOUR_POINTS = 200
 """Contour points kept per view (``hough_contour``): enough to re-sample any P <= 200."""
@@ -156,22 +156,14 @@ def view_spectra(models: ModelViews, cfg: HoughConfig) -> np.ndarray:
                      for c in contours]).astype(np.float64)
 
 
-def best_other_fitness(hs: np.ndarray, cs: np.ndarray, alpha: float, step: float = DEFAULT_STEP,
-                       queries: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Each query view's best *other* view by fused fitness: (Q,) int64 rows and (Q,) their w.
-
-    hs: (V, 180/step) Hough spectra; cs: (V, B) colour spectra; queries: (Q,) rows (default all).
-    One row of fitness at a time, so memory stays O(V) at any database size."""
-    queries = np.arange(len(hs)) if queries is None else np.asarray(queries, np.int64)
-    best = np.empty(len(queries), np.int64)
-    value = np.empty(len(queries))
-    for j, i in enumerate(queries):
-        w_hs, _ = spectrum_fitness(hs[i], hs, step=step)
-        w = fused_fitness(color_fitness(cs[i], cs), w_hs, alpha)
-        w[i] = -np.inf
-        best[j] = int(np.argmax(w))
-        value[j] = w[best[j]]
-    return best, value
+def best_other_fitness(hs: np.ndarray, cs: np.ndarray, alpha: float, step: float,
+                       queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each query view's best *other* view by fused fitness: (Q,) int64 rows and (Q,) their w
+    (``nearest_other`` of -w). hs: (V, 180/step) Hough spectra; cs: (V, B) colour spectra; queries:
+    (Q,) rows."""
+    best, neg_w = nearest_other(
+        lambda i: -fused_fitness(color_fitness(cs[i], cs), spectrum_fitness(hs[i], hs, step=step)[0], alpha), queries)
+    return best, -neg_w
 
 
 def hough_threshold(hs: np.ndarray, cs: np.ndarray, names: np.ndarray, alpha: float,

@@ -5,7 +5,7 @@ imports ``evaluate``."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -53,6 +53,23 @@ def calibration_queries(names: np.ndarray, limit: int | None = None, seed: int |
         quota = min(len(rows), max(1, int(round(limit * len(rows) / v))))
         picked.append(rng.choice(rows, quota, replace=False))
     return np.sort(np.concatenate(picked)).astype(np.int64)
+
+
+def nearest_other(distance_row: Callable[[int], np.ndarray], queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each query view's nearest *other* view: (Q,) int64 rows and (Q,) their distances.
+
+    distance_row: i -> (V,) distances of view i to every view (lower is better), one row at a time
+    so that memory stays O(V) at any database size; queries: (Q,) int rows (``calibration_queries``).
+    """
+    queries = np.asarray(queries, np.int64)
+    best = np.empty(len(queries), np.int64)
+    nearest = np.empty(len(queries))
+    for j, i in enumerate(queries.tolist()):
+        dist = np.array(distance_row(i), dtype=np.float64)
+        dist[i] = np.inf
+        best[j] = int(dist.argmin())
+        nearest[j] = dist[best[j]]
+    return best, nearest
 
 
 def ratio(num: float, den: float) -> float:
