@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from kinrec.errors import InputError
+from kinrec.files import read_bytes
 
 C = TypeVar("C")
 
@@ -93,31 +94,43 @@ CONFIG_LIMIT = 1 << 20
 """Largest config file read (bytes): a real one is a few hundred."""
 
 
-def load_config(cls: type[C], path: Path | None = None, section: str | None = None,
+@dataclasses.dataclass(frozen=True)
+class ConfigFile:
+    """A TOML config file read once: its path (for messages) and its top-level table.
+
+    Read it once when several configs come from one file: ``--config <(...)`` is a pipe, which a
+    second open would wait on for ever.
+    """
+
+    path: Path
+    tables: dict[str, Any]
+
+
+def read_config(path: Path) -> ConfigFile:
+    """The TOML file at ``path`` (at most ``CONFIG_LIMIT`` bytes; a pipe or device works too).
+
+    Raises ``InputError`` naming the file: missing, a folder, too large, not UTF-8, not valid TOML.
+    """
+    try:
+        tables = tomllib.loads(read_bytes(path, "TOML config file", CONFIG_LIMIT).decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputError("not a TOML config file (not UTF-8 text)", path) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML: {' '.join(str(exc).split())}", path) from None
+    return ConfigFile(Path(path), tables)
+
+
+def load_config(cls: type[C], path: Path | ConfigFile | None = None, section: str | None = None,
                 overrides: dict[str, Any] | None = None, positive: tuple[str, ...] = ()) -> C:
     """``cls()`` with the TOML file's ``[section]`` table (or top level) and then ``overrides``.
 
-    ``positive`` names fields that must be > 0 (see ``apply_overrides``); every float must be finite.
+    ``path``: a TOML file, or one already read (``read_config``). ``positive`` names fields that must
+    be > 0 (see ``apply_overrides``); every float must be finite.
     """
     cfg = cls()
     if path is not None:
-        try:
-            # Bounded read: a pipe (``--config <(...)``) or a device reports no size and could be endless.
-            with open(path, "rb") as f:
-                raw = f.read(CONFIG_LIMIT + 1)
-            if len(raw) > CONFIG_LIMIT:
-                raise InputError(f"is over {CONFIG_LIMIT} bytes; that is not a TOML config file", path)
-            data = tomllib.loads(raw.decode("utf-8"))
-        except FileNotFoundError:
-            raise InputError("config file not found", path) from None
-        except IsADirectoryError:
-            raise InputError("is a folder, not a TOML config file", path) from None
-        except UnicodeDecodeError:
-            raise InputError("not a TOML config file (not UTF-8 text)", path) from None
-        except OSError as exc:
-            raise InputError(f"cannot read config file ({exc.strerror or exc})", path) from None
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"not valid TOML: {' '.join(str(exc).split())}", path) from None
+        file = path if isinstance(path, ConfigFile) else read_config(path)
+        path, data = file.path, file.tables
         if section is not None:
             data = data.get(section, {})
             if not isinstance(data, dict):

@@ -3,7 +3,8 @@
 Every module's imports (module-level and inside functions, ``TYPE_CHECKING`` blocks included) are
 read with ``ast`` and compared by stage rank: a module may import only from its own stage or earlier
 ones. ``kinrec/__init__.py`` and ``kinrec/config.py`` sit at rank 0 with the shared types: the
-package root re-exports only ``errors``/``frame``, and ``config`` layers TOML and command-line
+package root re-exports only ``errors``/``frame``, ``files`` reads a user's file with one-line errors for
+every stage, and ``config`` layers TOML and command-line
 overrides onto any frozen dataclass without knowing the pipelines (the registry, at recognize's rank,
 names which table belongs to which method).
 """
@@ -17,8 +18,9 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "kinrec"
 
-RANK = {"__init__": 0, "allocator": 0, "config": 0, "errors": 0, "frame": 0, "geometry": 0, "workers": 0,
-        "io": 1, "render": 1, "segment": 2, "features": 3, "db": 4, "recognize": 5, "evaluate": 6, "cli": 7}
+RANK = {"__init__": 0, "allocator": 0, "config": 0, "errors": 0, "files": 0, "frame": 0, "geometry": 0,
+        "workers": 0, "io": 1, "render": 1, "segment": 2, "features": 3, "db": 4, "recognize": 5,
+        "evaluate": 6, "cli": 7}
 
 
 def _stage(module: str) -> str:

@@ -14,7 +14,6 @@ per scene ("scene" is the input path).
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import typer
@@ -27,22 +26,19 @@ from kinrec.cli.input_options import (
     intrinsics_option,
     strict_option,
 )
-from kinrec.config import load_config
+from kinrec.config import load_config, read_config
 from kinrec.io import find_scenes, load_frame
 from kinrec.segment import METHODS, SegmentConfig, segment
 from kinrec.segment.export import segmentation_path, segmentation_record, write_outputs
 
 
 def _config(path: Path | None, overrides: dict) -> SegmentConfig:
-    section = None
-    if path is not None and path.is_file():
-        try:
-            section = "segment" if "segment" in tomllib.loads(path.read_text()) else None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError):
-            section = None  # load_config reports it
+    # Read once (a pipe cannot be read twice); a file without a [segment] table is all segment options.
+    file = read_config(path) if path is not None else None
+    section = "segment" if file is not None and "segment" in file.tables else None
     # Lengths that must be > 0 (a 0 or negative inlier distance gives a NaN plane, not an error).
     positive = ("z_max", "plane_distance", "height_max", "voxel_leaf", "cluster_tolerance")
-    return load_config(SegmentConfig, path, section=section, overrides=overrides, positive=positive)
+    return load_config(SegmentConfig, file, section=section, overrides=overrides, positive=positive)
 
 
 def command(

@@ -22,7 +22,6 @@ from __future__ import annotations
 import io
 import os
 import re
-import stat
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +32,7 @@ import numpy as np
 from pypcd4 import Encoding, MetaData, PointCloud
 
 from kinrec.errors import InputError
+from kinrec.files import read_bytes
 from kinrec.frame import Frame, Intrinsics
 from kinrec.io.atomic import replacing
 
@@ -225,31 +225,13 @@ def _parse_header(raw: bytes, path: Path) -> PcdHeader:
                      data_offset=data_offset)
 
 
-def _read_bytes(path: Path, limit: int | None = None) -> bytes:
-    try:
-        # Only regular files: a FIFO or a device (a link to /dev/zero) would hang or never end.
-        mode = os.stat(path).st_mode
-        if stat.S_ISDIR(mode):
-            raise IsADirectoryError
-        if not stat.S_ISREG(mode):
-            raise InputError("not a regular file (a FIFO, device or socket); give a PCD file", path)
-        with open(path, "rb") as fp:
-            return fp.read() if limit is None else fp.read(limit)
-    except FileNotFoundError:
-        raise InputError("file not found", path) from None
-    except IsADirectoryError:
-        raise InputError("is a folder, not a PCD file", path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read file ({exc.strerror or exc})", path) from None
-
-
 def read_pcd_header(path: str | Path) -> PcdHeader:
     """Parse and validate only the header of a PCD file (cheap: reads at most 64 KiB).
 
     Raises ``InputError`` for a malformed header; does not check the payload.
     """
     path = Path(path)
-    return _parse_header(_read_bytes(path, _MAX_HEADER_BYTES), path)
+    return _parse_header(read_bytes(path, "PCD file", _MAX_HEADER_BYTES, head=True, streams=False), path)
 
 
 def _check_payload(header: PcdHeader, raw: bytes, path: Path) -> None:
@@ -402,7 +384,7 @@ def read_pcd(path: str | Path, *, drop_nan: bool = False) -> Frame:
         kind, truncated or corrupt data, an empty cloud, or a cloud with no finite point.
     """
     path = Path(path)
-    raw = _read_bytes(path)
+    raw = read_bytes(path, "PCD file", streams=False)
     header = _parse_header(raw, path)
     if not header.is_point_cloud:
         raise NotAPointCloudError(f"not a point cloud: the PCD has no x y z fields (fields: "

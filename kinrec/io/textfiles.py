@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from kinrec.errors import InputError
+from kinrec.files import read_bytes
 
 __all__ = ["MAX_NESTING", "parse_json", "read_text"]
 
@@ -24,24 +25,9 @@ def read_text(path: str | Path, what: str, limit: int) -> str:
 
     Raises ``InputError`` naming the file when it is missing, a folder, too large, unreadable or too deep.
     """
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"{what} must be a file, not a folder", path)
     try:
-        size = path.stat().st_size
-        if size > limit:
-            raise InputError(f"{what} is {size} bytes; that is too large for a {what} (limit {limit})", path)
-        # Bounded read: a pipe (``--camera <(...)``) or a device reports size 0 and could be endless.
-        with open(path, "rb") as f:
-            raw = f.read(limit + 1)
-        if len(raw) > limit:
-            raise InputError(f"{what} is over {limit} bytes; that is too large for a {what}", path)
-        text = raw.decode("utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{what} not found", path) from None
-    except IsADirectoryError:
-        raise InputError(f"{what} must be a file, not a folder", path) from None
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_bytes(path, what, limit).decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise InputError(f"cannot read {what} ({exc})", path) from None
     codes = np.frombuffer(text.encode("utf-8", "replace"), dtype=np.uint8)
     step = np.isin(codes, (ord("["), ord("{"))).astype(np.int32) - np.isin(codes, (ord("]"), ord("}")))

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+from kinrec.config import ConfigFile
 from kinrec.db.views import ModelViews
 from kinrec.errors import InputError
 from kinrec.frame import Frame
@@ -82,8 +83,9 @@ class Method:
             return tuple(dict.fromkeys((*self.descriptors, *models.descriptors)))
         return self.descriptors
 
-    def load_config(self, path: Path | None = None, overrides: dict[str, Any] | None = None) -> Any:
-        """The method's config: defaults, then the TOML file's ``[table]``, then ``overrides``."""
+    def load_config(self, path: Path | ConfigFile | None = None, overrides: dict[str, Any] | None = None) -> Any:
+        """The method's config: defaults, then the TOML file's ``[table]`` (``path``: a file, or one
+        already read by ``read_config``), then ``overrides``."""
         from kinrec.config import load_config
 
         return load_config(self.config, path, self.table, overrides)
@@ -205,10 +207,11 @@ def load_method_configs(name: str, path: Path | None = None, stats: dict[str, An
     ``[describe]`` table with the database's own VFH binning (``stats["describe_binning"]``, so
     queries are described as the database was), and the ``[segment]`` table when ``path`` is given.
     """
-    from kinrec.config import load_config
+    from kinrec.config import load_config, read_config
 
     method = get_method(name)
+    file = read_config(path) if path is not None else None  # once: a pipe cannot be read twice
     binning = (stats or {}).get("describe_binning")
-    describe = load_config(DescribeConfig, path, "describe", {"binning": binning} if binning else None)
-    segment = load_config(SegmentConfig, path, "segment") if path is not None else None
-    return MethodConfigs(method, method.load_config(path, overrides), describe, segment)
+    describe = load_config(DescribeConfig, file, "describe", {"binning": binning} if binning else None)
+    segment = load_config(SegmentConfig, file, "segment") if file is not None else None
+    return MethodConfigs(method, method.load_config(file, overrides), describe, segment)

@@ -41,7 +41,7 @@ def test_limits_and_folders(tmp_path):
     with pytest.raises(InputError, match="too large"):
         read_text(path, "camera file", 50)
     assert parse_json(read_text(path, "camera file", 1000), path, "camera file") == [1, 2]
-    with pytest.raises(InputError, match="not a folder"):
+    with pytest.raises(InputError, match="is a folder, not a camera file"):
         read_text(tmp_path, "camera file", 1000)
     assert read_text(path, "x", 1000).startswith("[1, 2]")
     inside = tmp_path / "ok.json"
