@@ -250,3 +250,32 @@ def test_sources_close_from_another_thread_safely(openni_runtime):
     t.start()
     t.join(30)
     assert not errors
+
+
+def test_frame_pixels_reads_packed_and_padded_rows_and_refuses_a_short_buffer() -> None:
+    """``frame_pixels`` (the array behind every OpenNI2 frame read) on buffers laid out as drivers do:
+    packed, padded rows, and the glitch once seen under load (an RGB frame with a 2-byte stride)."""
+    import ctypes
+
+    from kinrec.io.openni._source import frame_pixels
+
+    rgb = np.arange(4 * 5 * 3, dtype=np.uint8).reshape(4, 5, 3)
+    packed = (ctypes.c_uint8 * rgb.size).from_buffer_copy(rgb.tobytes())
+    got = frame_pixels(ctypes.addressof(packed), 4, 5, 15, rgb.size, np.uint8, 3)
+    assert got is not None and got.shape == (4, 5, 3) and np.array_equal(got, rgb)
+    assert np.array_equal(frame_pixels(ctypes.addressof(packed), 4, 5, 0, rgb.size, np.uint8, 3), rgb)
+    ctypes.memset(packed, 0, rgb.size)  # the driver reuses its buffer: the pixels must be a copy
+    assert np.array_equal(got, rgb)
+    packed = (ctypes.c_uint8 * rgb.size).from_buffer_copy(rgb.tobytes())
+    # Rows padded to 16 bytes; the last row need not be padded.
+    padded = np.zeros((4, 16), np.uint8)
+    padded[:, :15] = rgb.reshape(4, 15)
+    buf = (ctypes.c_uint8 * (16 * 3 + 15)).from_buffer_copy(padded.tobytes()[:16 * 3 + 15])
+    assert np.array_equal(frame_pixels(ctypes.addressof(buf), 4, 5, 16, 16 * 3 + 15, np.uint8, 3), rgb)
+    depth = np.arange(20, dtype=np.uint16).reshape(4, 5)
+    dbuf = (ctypes.c_uint8 * depth.nbytes).from_buffer_copy(depth.tobytes())
+    assert np.array_equal(frame_pixels(ctypes.addressof(dbuf), 4, 5, 10, depth.nbytes, np.uint16, 1), depth)
+    # A stride shorter than a row (2 bytes per pixel on the RGB stream), too few bytes, no buffer.
+    assert frame_pixels(ctypes.addressof(dbuf), 4, 5, 10, depth.nbytes, np.uint8, 3) is None
+    assert frame_pixels(ctypes.addressof(packed), 4, 5, 15, rgb.size - 1, np.uint8, 3) is None
+    assert frame_pixels(0, 4, 5, 15, rgb.size, np.uint8, 3) is None

@@ -136,6 +136,8 @@ class CaptureStats:
 
     frames: int = 0
     dropped: int = 0
+    corrupt: int = 0
+    """Frames skipped because their buffer did not hold their pixels (depth ones count as dropped too)."""
     first_index: int | None = None
     last_index: int | None = None
     started: float = field(default_factory=time.perf_counter)
@@ -153,6 +155,25 @@ class CaptureStats:
     def fps(self) -> float:
         elapsed = time.perf_counter() - self.started
         return (self.frames - 1) / elapsed if self.frames > 1 and elapsed > 0 else 0.0
+
+
+def frame_pixels(address: int, height: int, width: int, stride: int, data_size: int, dtype: type,
+                 channels: int) -> np.ndarray | None:
+    """A copy of an OpenNI2 frame's pixels: (H, W) or (H, W, channels) of ``dtype``, rows ``stride``
+    bytes apart (0: packed) in ``data_size`` bytes at ``address``.
+
+    None when the buffer cannot hold the pixels (a row longer than the stride, or fewer bytes than
+    the rows need): a driver's glitch, seen once as a 2-byte-per-pixel frame on a loaded machine's
+    RGB stream. Nothing is read past ``data_size``.
+    """
+    row_bytes = width * channels * np.dtype(dtype).itemsize
+    stride = stride or row_bytes
+    if height <= 0 or width <= 0 or not address or stride < row_bytes or data_size < stride * (height - 1) + row_bytes:
+        return None
+    raw = np.frombuffer((ctypes.c_uint8 * (stride * (height - 1) + row_bytes)).from_address(address), np.uint8)
+    rows = np.lib.stride_tricks.as_strided(raw, (height, row_bytes), (stride, 1), writeable=False)
+    image = rows.copy().view(dtype)  # a copy: the driver reuses the buffer once the frame is closed
+    return image.reshape((height, width) if channels == 1 else (height, width, channels))
 
 
 def intrinsics_from_fov(width: int, height: int, hfov: float, vfov: float) -> Intrinsics:
@@ -451,22 +472,17 @@ class OpenNISource:
             if ready is not None:
                 return ready
 
-    def _read(self, stream: Any, dtype: type, channels: int) -> tuple[np.ndarray, int, int]:
+    def _read(self, stream: Any, dtype: type, channels: int) -> tuple[np.ndarray, int, int] | None:
+        """The next frame of ``stream`` as (image, timestamp us, frame index); None for a corrupt one
+        (``frame_pixels``), which is skipped and counted in ``stats.corrupt``."""
         frame = stream.read_frame()
         try:
-            h, w = int(frame.height), int(frame.width)
-            count = h * w * channels
-            buf = (ctypes.c_uint8 * (count * np.dtype(dtype).itemsize)).from_address(frame.data)
-            stride = int(frame.stride)
-            if stride and stride != w * channels * np.dtype(dtype).itemsize:
-                row_bytes = w * channels * np.dtype(dtype).itemsize
-                full = (ctypes.c_uint8 * (stride * h)).from_address(frame.data)
-                rows = np.frombuffer(full, dtype=np.uint8).reshape(h, stride)[:, :row_bytes]
-                array = np.ascontiguousarray(rows).view(dtype)
-            else:
-                array = np.frombuffer(buf, dtype=dtype).copy()
-            shape = (h, w) if channels == 1 else (h, w, channels)
-            return array.reshape(shape), int(frame.timestamp), int(frame.frameIndex)
+            image = frame_pixels(frame.data, int(frame.height), int(frame.width), int(frame.stride),
+                                 int(frame.dataSize), dtype, channels)
+            if image is None:
+                self.stats.corrupt += 1
+                return None
+            return image, int(frame.timestamp), int(frame.frameIndex)
         finally:
             frame.close()
 
@@ -509,16 +525,18 @@ class OpenNISource:
             ready = self._wait(streams, last_depth)
             stopping = ready is None  # stop requested: hand on the depth images already read, then end
             if ready is self._depth:
-                pending.append(self._read(self._depth, depth_dtype, 1))
+                if (image := self._read(self._depth, depth_dtype, 1)) is not None:
+                    pending.append(image)  # a corrupt one shows as a gap in the indices: a drop
                 last_depth = time.monotonic()
-            elif ready is not None:
-                colors.append(self._read(self._color, np.uint8, 3))
+            elif ready is not None and (image := self._read(self._color, np.uint8, 3)) is not None:
+                colors.append(image)
             at_end = bool(pending) and self._at_end(pending[-1][2])
             if at_end and self._color is not None and not any(
                     abs(c[1] - pending[-1][1]) <= tolerance // 2 for c in colors):
                 # The recording's last depth image came first: its colour image may still follow.
-                if self._openni2.wait_for_any_stream([self._color], 0.5) is not None:
-                    colors.append(self._read(self._color, np.uint8, 3))
+                if (self._openni2.wait_for_any_stream([self._color], 0.5) is not None
+                        and (image := self._read(self._color, np.uint8, 3)) is not None):
+                    colors.append(image)
             while pending:
                 depth = pending[0]
                 if self._color is None:
