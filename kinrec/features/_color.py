@@ -94,3 +94,45 @@ def interior_mask(mask: np.ndarray, erode_px: int) -> np.ndarray:
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode_px + 1, 2 * erode_px + 1))
     inner = cv2.erode(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
     return inner if inner.any() else mask
+
+
+def half_plane_cuts(pixels: np.ndarray, n_cuts: int, keep: tuple[float, float] = (0.5, 0.9),
+                    seed: int = 0) -> np.ndarray:
+    """Partly hidden copies of one view: each keeps the pixels on one side of a straight line, as an
+    object standing behind another shows only part of itself.
+
+    Parameters
+    ----------
+    pixels
+        (N, 2) float image positions (u, v) of the view's points (any planar coordinates, e.g.
+        x / z, y / z of camera-frame points).
+    n_cuts
+        number of copies.
+    keep
+        (low, high): each copy keeps a fraction f drawn uniformly from [low, high] of the points,
+        the ceil(f N) with the smallest projections on a direction drawn uniformly over the circle
+        (a rank cut: exactly that many whatever the object's shape or ties).
+    seed
+        ``numpy.random.default_rng`` seed: the same seed gives the same cuts.
+
+    Returns
+    -------
+    (n_cuts, N) bool, row k the points copy k keeps (at least one when N > 0).
+    """
+    low, high = (float(x) for x in keep)
+    if not 0.0 < low <= high <= 1.0:
+        raise ValueError(f"keep must be 0 < low <= high <= 1, not {keep!r}")
+    uv = np.asarray(pixels, np.float64).reshape(-1, 2)
+    rng = np.random.default_rng(seed)
+    angles = rng.uniform(0.0, 2.0 * np.pi, n_cuts)
+    fractions = rng.uniform(low, high, n_cuts)
+    out = np.zeros((n_cuts, len(uv)), bool)
+    if len(uv) == 0:
+        return out
+    proj = uv @ np.stack([np.cos(angles), np.sin(angles)])  # (N, n_cuts)
+    # the k-th smallest projections, k = ceil(f N): a rank cut keeps exactly that many even on ties
+    order = np.argsort(proj, axis=0, kind="stable")
+    counts = np.maximum(np.ceil(fractions * len(uv)).astype(np.int64), 1)
+    for k in range(n_cuts):
+        out[k, order[:counts[k], k]] = True
+    return out

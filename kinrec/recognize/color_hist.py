@@ -16,6 +16,17 @@ two objects. Its threshold is calibrated on the database itself, each view once 
 s separates known from unknown queries better than d (AUC 0.890 against 0.881); on mosd/dev it
 raised identity F1 from 0.531 (d, closed-set threshold) to 0.578 (``bench/bench_hough2d.py``).
 
+Two more unknown rules, chosen on mosd/learn and not the default (``bench/bench_hough2d.py``, "unknown
+score variants"): ``unknown = "cohort"``, the best object's distance over the mean distance of every
+other object's best view (test normalisation against the database's objects as a cohort; Auckenthaler
+et al. 2000 normalise a score by its cohort's mean and spread, the ratio keeps the scale-free part):
+the best learn separation (AUC 0.913 against NNDR's 0.897) and dev's (0.851 against 0.816), but its
+learn-calibrated threshold is stricter for dev's cluttered scenes (identity F1 0.507). And
+``calibration = "per-object"``: each object its own threshold, calibrated on the open-set queries
+that named it and shrunk to the global one (``per_object_thresholds``); better on learn in a nested
+leave-one-scene-out (F1 0.80 against 0.70) but worse on dev (0.42): dev's known objects lie farther
+from their views than learn's left-out ones for every object.
+
 Keypoints (``keypoints = "orb"`` or ``"sift"``, off by default): the views are ranked by
 d - w ln(1 + n), n the view's RANSAC homography inliers (``kinrec.recognize.keypoints``): two
 objects of one colour (white mugs and bowls) are told apart by their texture. On mosd/learn (leave
@@ -26,6 +37,7 @@ one scene out, ground-truth masks) ORB at w = 0.1 names 0.928 of the fully visib
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,10 +56,18 @@ from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries, 
 
 COMPARES = tuple(HIGHER_IS_BETTER)
 KEYPOINT_KINDS = ("none", "orb", "sift")
-UNKNOWN_SCORES = ("nndr", "distance")
+UNKNOWN_SCORES = ("nndr", "distance", "cohort")
 """``--unknown``: "nndr" the distance times the nearest-neighbour distance ratio, with its open-set
 threshold (the default); "distance" the best distance alone, with the closed-set threshold
-(``color_hist_threshold``; kinrec before issue 9's second pass)."""
+(``color_hist_threshold``; kinrec before issue 9's second pass); "cohort" the best object's distance
+over the mean of the other objects' (``cohort_score``), with its open-set threshold."""
+CALIBRATIONS = ("global", "per-object")
+"""``[color_hist] calibration``: one open-set threshold for every object, or each object its own
+(``per_object_thresholds``)."""
+PER_OBJECT_SHRINK = 5.0
+"""m, the pseudo-count of queries at the global threshold that each object's own threshold is shrunk
+with (``per_object_thresholds``): chosen on mosd/learn by a nested leave-one-scene-out over the
+open-set queries (F1 0.798 NNDR / 0.835 cohort at m = 5; 0.800 / 0.831 at 2, 0.769 / 0.839 at 10)."""
 
 
 @dataclass(frozen=True)
@@ -66,8 +86,14 @@ class ColorHistConfig:
     """Hypotheses (distinct objects) reported, best first."""
     unknown: str = "nndr"
     """Unknown score: "nndr" (distance x nearest-neighbour distance ratio, open-set threshold
-    ``color_hist_<compare>_nndr``; the better known/unknown separation on mosd/learn) or
-    "distance" (the best score alone, closed-set threshold ``color_hist_<compare>``)."""
+    ``color_hist_<compare>_nndr``; the better known/unknown separation on mosd/learn than the
+    distance, and the best dev identity F1 of the learn-calibrated rules), "cohort" (``cohort_score``,
+    threshold ``color_hist_<compare>_cohort``; the best separation on learn and dev, but a threshold
+    too strict for dev) or "distance" (the best score alone, closed-set threshold
+    ``color_hist_<compare>``)."""
+    calibration: str = "global"
+    """Open-set threshold of "nndr" / "cohort": "global" (one for all objects) or "per-object" (each
+    object's own, ``color_hist_<compare>_<unknown>_per_object``; better on learn, worse on dev)."""
     keypoints: str = "none"
     """Keypoints that re-rank the views (``keypoint_ranking``): "none", "orb" or "sift" (the
     database must hold them: ``kinrec train`` stores both). ORB with ``keypoint_weight`` 0.1 named
@@ -116,6 +142,72 @@ def nndr_score(d1: np.ndarray, d2: np.ndarray) -> np.ndarray:
     ok = np.isfinite(d2) & (d2 > 0)
     r = np.divide(d1, d2, out=np.ones_like(d1), where=ok)
     return d1 * r
+
+
+def object_distances(dist: np.ndarray, objects: np.ndarray, n_objects: int) -> np.ndarray:
+    """(Q, O) each object's best (lowest) view distance per query row.
+
+    dist: (Q, V) or (V,) distances (inf: not a candidate); objects: (V,) int codes in [0, n_objects).
+    Objects without a view are inf.
+    """
+    dist = np.atleast_2d(np.asarray(dist, np.float64))
+    out = np.full((len(dist), int(n_objects)), np.inf)
+    for o in range(int(n_objects)):
+        cols = objects == o
+        if cols.any():
+            out[:, o] = dist[:, cols].min(axis=1)
+    return out
+
+
+def cohort_score(objdist: np.ndarray, best: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The best object's distance over the mean best distance of every *other* object (the database's
+    objects as the cohort of test normalisation, Auckenthaler et al. 2000; the ratio form of it): a
+    query far from every object, as clutter and new light make it, is judged against how far the
+    others lie, not on an absolute scale.
+
+    objdist: (Q, O) per-object distances >= 0 (``object_distances``; inf: no candidate); best: (Q,)
+    the chosen object of each row (default its nearest). Returns best (Q,) int64 and the score (Q,)
+    float64: 1 (no evidence either way) when no other object is finite or their mean is 0; inf
+    when the row has no candidate at all.
+    """
+    objdist = np.atleast_2d(np.asarray(objdist, np.float64))
+    rows = np.arange(len(objdist))
+    best = objdist.argmin(axis=1) if best is None else np.asarray(best, np.int64)
+    d1 = objdist[rows, best]
+    others = np.isfinite(objdist)
+    others[rows, best] = False
+    n = others.sum(axis=1)
+    mean = np.divide(np.where(others, objdist, 0.0).sum(axis=1), n, out=np.zeros(len(n)), where=n > 0)
+    score = np.divide(d1, mean, out=np.ones(len(d1)), where=mean > 0)
+    return best.astype(np.int64), np.where(np.isfinite(d1), score, np.inf)
+
+
+def per_object_thresholds(score: np.ndarray, correct: np.ndarray, known: np.ndarray, objects: np.ndarray,
+                          n_objects: int, shrink: float = PER_OBJECT_SHRINK) -> tuple[np.ndarray, float]:
+    """Class-conditional open-set thresholds (accept score <= t[object named]): each object's own F1
+    maximum over the calibration queries that named it, shrunk to the global one.
+
+    score, correct, known: (N,) the open-set queries (``open_set_queries``: score of the named object,
+    named rightly, a known query); objects: (N,) int the object each query named; shrink: m >= 0.
+    t_o = (n_o t_o' + m t) / (n_o + m), t the global threshold (``open_set_f1_threshold`` of all
+    queries), t_o' the same over the n_o queries naming o (known and unknown); an object that named no
+    known query rightly keeps t. So an object whose right matches lie close and whose wrong ones lie
+    near them is strict, one with widely spread right matches loose, and one seen rarely stays near t.
+    Returns (O,) float64 thresholds and t.
+    """
+    score, correct = np.asarray(score, np.float64), np.asarray(correct, bool)
+    known, objects = np.asarray(known, bool), np.asarray(objects, np.int64)
+    t = open_set_f1_threshold(score, correct, int(known.sum()))
+    out = np.full(int(n_objects), t)
+    for o in range(int(n_objects)):
+        mine = objects == o
+        if not (mine & correct).any() or not np.isfinite(t):
+            continue
+        own = open_set_f1_threshold(score[mine], correct[mine], int((mine & known).sum()))
+        n = int(mine.sum())
+        if np.isfinite(own):
+            out[o] = (n * own + shrink * t) / (n + shrink)
+    return out, t
 
 
 def keypoint_ranking(dist: np.ndarray, inliers: np.ndarray, weight: float) -> np.ndarray:
@@ -171,15 +263,23 @@ def open_set_threshold(hists: np.ndarray, names: np.ndarray, compare: str,
         return float("-inf") if higher else float("inf")
     q = open_set_queries(hists, names, compare, scenes)
     d = q["score"][score]
-    found = best_f1_threshold(d, q["correct"], int(len(d) // 2))
-    t = found["threshold"]
-    if found["tp"] == 0 or not np.isfinite(t):
-        t = float("inf")
-    else:
-        above = d[d > t]  # halfway to the next larger score, as ``thresholds.f1_threshold``
-        t = float((t + above.min()) / 2) if len(above) else float(t)
+    t = open_set_f1_threshold(d, q["correct"], int(len(d) // 2))
     # back on the comparison's scale: a distance 1 - s of a similarity s
     return 1.0 - t if higher else t
+
+
+def open_set_f1_threshold(score: np.ndarray, correct: np.ndarray, n_relevant: int) -> float:
+    """The F1-maximising acceptance threshold (accept score <= t) of open-set queries, halfway to the
+    next larger score (as ``thresholds.f1_threshold``); inf when no query is rightly accepted.
+
+    score: (N,) float; correct: (N,) bool a query named rightly; n_relevant: the known queries."""
+    score = np.asarray(score, np.float64)
+    found = best_f1_threshold(score, correct, n_relevant)
+    t = found["threshold"]
+    if found["tp"] == 0 or not np.isfinite(t):
+        return float("inf")
+    above = score[score > t]
+    return float((t + above.min()) / 2) if len(above) else float(t)
 
 
 def open_set_queries(hists: np.ndarray, names: np.ndarray, compare: str,
@@ -190,40 +290,54 @@ def open_set_queries(hists: np.ndarray, names: np.ndarray, compare: str,
 
     hists: (V, D) histograms; names, scenes: (V,) (scenes default every view its own).
     Returns ``known`` (2Q,) bool (the first Q are the known queries), ``correct`` (2Q,) bool (a known
-    query whose best view is of its object), and ``score`` {"distance", "nndr"} -> (2Q,) float64 the
-    unknown scores on the positive-distance scale (``_positive_distance``); Q the query count.
+    query whose best view is of its object), ``object`` (2Q,) int64 the code (``np.unique(names)``
+    order) of the object each query's best view shows, ``query`` (2Q,) int64 its view, and ``score``
+    {"distance", "nndr", "cohort"} -> (2Q,) float64 the unknown scores on the positive-distance scale
+    (``_positive_distance``); Q the query count.
     """
     h = np.asarray(hists, np.float64)
     objects = np.unique(np.asarray(names, str), return_inverse=True)[1]  # integer codes: cheap to compare
+    n_objects = int(objects.max()) + 1 if len(objects) else 0
     places = (np.arange(len(h)) if scenes is None else np.unique(np.asarray(scenes, str), return_inverse=True)[1])
     queries = calibration_queries(np.asarray(names, str))
-    d_known, d2_known, d_unknown, d2_unknown = (np.empty(len(queries)) for _ in range(4))
-    correct = np.empty(len(queries), bool)
+    n = len(queries)
+    d1, d2, cohort = (np.empty(2 * n) for _ in range(3))
+    named = np.empty(2 * n, np.int64)
     for j, i in enumerate(queries):  # one row of distances at a time: O(V) memory at any size
         dist = _positive_distance(compare_hist_rows(h[i], h, compare), compare)
         same_scene = places == places[i]
-        best, d1, d2 = nearest_two_objects(np.where(same_scene, np.inf, dist)[None], objects)
-        d_known[j], d2_known[j] = d1[0], d2[0]
-        correct[j] = objects[best[0]] == objects[i] and np.isfinite(d1[0])
-        _, u1, u2 = nearest_two_objects(np.where(same_scene | (objects == objects[i]), np.inf, dist)[None], objects)
-        d_unknown[j], d2_unknown[j] = u1[0], u2[0]
-    n = len(queries)
-    return {"known": np.r_[np.ones(n, bool), np.zeros(n, bool)],
-            "correct": np.r_[correct, np.zeros(n, bool)],
-            "score": {"distance": np.r_[d_known, d_unknown],
-                      "nndr": np.r_[nndr_score(d_known, d2_known), nndr_score(d_unknown, d2_unknown)]}}
+        # known: leave its scene out; unknown: leave its object too
+        for k, out in ((j, same_scene), (n + j, same_scene | (objects == objects[i]))):
+            objdist = object_distances(np.where(out, np.inf, dist), objects, n_objects)
+            best, first, second = nearest_two_objects(objdist, np.arange(n_objects))
+            named[k], d1[k], d2[k] = best[0], first[0], second[0]
+            cohort[k] = cohort_score(objdist, best)[1][0]
+    correct = np.r_[(named[:n] == objects[queries]) & np.isfinite(d1[:n]), np.zeros(n, bool)]
+    return {"known": np.r_[np.ones(n, bool), np.zeros(n, bool)], "correct": correct, "object": named,
+            "query": np.r_[queries, queries].astype(np.int64),
+            "score": {"distance": d1, "nndr": nndr_score(d1, d2), "cohort": cohort}}
 
 
 def calibrate_color_hist(models: ModelViews) -> dict:
-    """``color_hist_<compare>`` (closed-set distance) thresholds of all four comparisons and the
-    default comparison's ``color_hist_<compare>_nndr`` (open-set ``nndr_score``), for the database's
-    ``/stats``. (The other comparisons' NNDR thresholds are calibrated when a pipeline asks for them:
-    each costs about as much as a closed-set one, 2,000 query rows against every view.)"""
+    """``color_hist_<compare>`` (closed-set distance) thresholds of all four comparisons and, for the
+    default comparison, the open-set thresholds of ``nndr_score`` and ``cohort_score``
+    (``color_hist_<compare>_nndr`` / ``_cohort``) and their per-object ones (``..._per_object``:
+    {object name: threshold}, ``per_object_thresholds``), for the database's ``/stats``: all from one
+    set of open-set queries. (The other comparisons' open-set thresholds are calibrated when a
+    pipeline asks for them: each costs about as much as a closed-set one, 2,000 query rows against
+    every view.)"""
     h = models.descriptors["hs_hist"]
     out = {f"color_hist_{c}": color_hist_threshold(h, models.names, c) for c in COMPARES}
     default = ColorHistConfig().compare
-    out[f"color_hist_{default}_nndr"] = open_set_threshold(h, models.names, default, view_scenes(models.sources),
-                                                           "nndr")
+    if len(models.names) < 2:
+        out |= {f"color_hist_{default}_{s}": float("inf") for s in ("nndr", "cohort")}
+        return out
+    q = open_set_queries(h, models.names, default, view_scenes(models.sources))
+    object_names = np.unique(np.asarray(models.names, str))
+    for score in ("nndr", "cohort"):
+        t_obj, t = per_object_thresholds(q["score"][score], q["correct"], q["known"], q["object"], len(object_names))
+        out[f"color_hist_{default}_{score}"] = t
+        out[f"color_hist_{default}_{score}_per_object"] = {str(o): float(x) for o, x in zip(object_names, t_obj)}
     return out
 
 
@@ -243,8 +357,11 @@ class ColorHistPipeline:
         if cfg.keypoints not in KEYPOINT_KINDS:
             raise InputError(f"[color_hist] keypoints must be one of {', '.join(KEYPOINT_KINDS)}, "
                              f"not {cfg.keypoints!r}")
+        if cfg.calibration not in CALIBRATIONS:
+            raise InputError(f"[color_hist] calibration must be one of {', '.join(CALIBRATIONS)}, "
+                             f"not {cfg.calibration!r}")
         self.hists = np.asarray(models.descriptors["hs_hist"], np.float64)  # converted once
-        self.objects = np.unique(models.names, return_inverse=True)[1]  # (V,) int: cheap to compare
+        self.object_names, self.objects = np.unique(np.asarray(models.names, str), return_inverse=True)
         self.keypoints = None
         if cfg.keypoints != "none":
             from kinrec.recognize.keypoints import OrbPipeline, SiftPipeline, object_keypoints
@@ -254,16 +371,29 @@ class ColorHistPipeline:
                                  f"{cfg.keypoints!r} needs (train with --methods {cfg.keypoints})")
             self.keypoints = (OrbPipeline if cfg.keypoints == "orb" else SiftPipeline)(models)
             self._object_keypoints = object_keypoints
-        key = f"color_hist_{cfg.compare}" + ("_nndr" if cfg.unknown == "nndr" else "")
+        open_set = cfg.unknown != "distance"
+        key = f"color_hist_{cfg.compare}" + (f"_{cfg.unknown}" if open_set else "")
         if cfg.threshold is not None:
             self.threshold = float(cfg.threshold)
         elif key in models.stats:
             self.threshold = float(models.stats[key])
-        elif cfg.unknown == "nndr":  # a database calibrated before the NNDR score: calibrated here, once
+        elif open_set:  # a database calibrated before this score: calibrated here, once
             self.threshold = open_set_threshold(self.hists, models.names, cfg.compare,
-                                                view_scenes(models.sources), "nndr")
+                                                view_scenes(models.sources), cfg.unknown)
         else:
             self.threshold = color_hist_threshold(self.hists, models.names, cfg.compare)
+        # (O,) the threshold of the object named: the global one unless per-object calibration
+        self.object_thresholds = np.full(len(self.object_names), self.threshold)
+        self.note = ""
+        if cfg.calibration == "per-object" and open_set and cfg.threshold is None:
+            stored = models.stats.get(f"{key}_per_object")
+            if isinstance(stored, dict):
+                self.object_thresholds = np.array([float(stored.get(str(o), self.threshold))
+                                                   for o in self.object_names])
+            else:
+                self.note = (f"the database holds no per-object color-hist thresholds ({key}_per_object; "
+                             "trained by an older kinrec): the global threshold applies; re-train to store them")
+                warnings.warn(self.note, stacklevel=2)
         self.describe = describe or DescribeConfig()
 
     def recognize(self, objects: list[ObjectDescription], scene: SceneContext | None = None) -> list[Detection]:
@@ -289,13 +419,19 @@ class ColorHistPipeline:
                 h.score = float(scores[h.view_id])
             best = hyps[0]
             score = float(best.score)
+            named = self.objects[best.view_id]
             if cfg.unknown == "nndr":
                 # the chosen view's distance against the nearest view of any other object (ratio > 1
                 # when keypoints overruled the colours: a weaker claim)
                 d1 = pos[best.view_id]
-                d2 = pos[self.objects != self.objects[best.view_id]].min(initial=np.inf)
+                d2 = pos[self.objects != named].min(initial=np.inf)
                 score = float(nndr_score(np.array([d1]), np.array([d2]))[0])
-                accept = score <= self.threshold
+            elif cfg.unknown == "cohort":
+                objdist = object_distances(pos, self.objects, len(self.object_names))
+                objdist[0, named] = pos[best.view_id]  # the chosen view (keypoints may prefer another)
+                score = float(cohort_score(objdist, np.array([named]))[1][0])
+            if cfg.unknown != "distance":
+                accept = score <= self.object_thresholds[named]
                 higher = False
             else:
                 accept = (score >= self.threshold) if higher else (score <= self.threshold)

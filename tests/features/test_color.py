@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from kinrec.features import compare_hs, hs_histogram
 
@@ -66,3 +68,40 @@ def test_interior_mask_drops_the_border_ring():
     # the mask touching the image edge is eroded there too (pixels outside count as background)
     edge = np.ones((10, 10), bool)
     assert interior_mask(edge, 1).sum() == 64
+
+
+def test_half_plane_cuts_are_seeded_and_keep_their_share():
+    from kinrec.features._color import half_plane_cuts
+
+    u, v = np.meshgrid(np.arange(40.0), np.arange(30.0))
+    uv = np.c_[u.ravel(), v.ravel()]
+    cuts = half_plane_cuts(uv, 6, (0.5, 0.9), seed=3)
+    assert cuts.shape == (6, len(uv)) and cuts.dtype == bool
+    assert np.array_equal(cuts, half_plane_cuts(uv, 6, (0.5, 0.9), seed=3))  # same seed, same cuts
+    assert not np.array_equal(cuts, half_plane_cuts(uv, 6, (0.5, 0.9), seed=4))
+    share = cuts.mean(axis=1)
+    assert np.all((share >= 0.5) & (share <= 0.9 + 1 / len(uv)))
+    # each copy is one side of a straight line: the kept and the dropped points' convex hulls are
+    # disjoint (scattered points: no two on one line by chance)
+    from scipy.spatial import Delaunay
+
+    scattered = np.random.default_rng(0).uniform(0, 40, (500, 2))
+    for keep in half_plane_cuts(scattered, 6, (0.5, 0.9), seed=3):
+        assert (Delaunay(scattered[keep]).find_simplex(scattered[~keep]) < 0).all()
+        assert (Delaunay(scattered[~keep]).find_simplex(scattered[keep]) < 0).all()
+    exact = half_plane_cuts(uv, 3, (0.5, 0.5), seed=0)
+    assert np.all(exact.sum(axis=1) == len(uv) // 2)
+    assert np.all(half_plane_cuts(uv, 2, (1.0, 1.0)))
+    assert half_plane_cuts(np.zeros((0, 2)), 2).shape == (2, 0)
+    with pytest.raises(ValueError, match="keep"):
+        half_plane_cuts(uv, 2, (0.0, 0.5))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 200), low=st.floats(0.05, 1.0))
+def test_half_plane_cuts_keep_at_least_one_point_and_at_most_the_high_share(seed, n, low):
+    from kinrec.features._color import half_plane_cuts
+
+    uv = np.random.default_rng(seed).normal(size=(n, 2))
+    cuts = half_plane_cuts(uv, 3, (low, 1.0), seed=seed)
+    assert np.all(cuts.sum(axis=1) >= max(1, int(np.ceil(low * n - 1e-9))))
