@@ -14,7 +14,10 @@ objects of the other 44 scenes, for
 
 Protocol 2: ``mosd/dev`` end to end against a database of all of learn: ``color-hist``'s unknown rules
 (the NNDR score, the closed-set and open-set distance thresholds, with and without keypoints), every
-threshold calibrated on learn.
+threshold calibrated on learn; and the second round's variants (``unknown_variants``: the cohort
+score, per-object thresholds, occlusion-aware known queries, an object's distance over several
+views, grey-world colours, smoothed histograms) with their learn figures, dev end to end (the
+objects the evaluation found, their colours recorded once) and with dev's ground-truth masks.
 
 Accuracy is split by the ground truth's visibility (full, partial, heavy). The Hough spectrum's free
 parameters (rho bins, zero-mean correlation, P, step) are chosen here on learn, and the chosen
@@ -80,6 +83,8 @@ class Sample:
     gray: np.ndarray      # (H, W) uint8, 0 outside the mask
     keypoints: dict[str, tuple[np.ndarray, np.ndarray]]
     interior: dict[int, np.ndarray]  # erosion (px) -> (K', 3) uint8 colours of the eroded mask
+    pixels: np.ndarray    # (K, 2) float (u, v) of each of ``colors``
+    frame_mean: np.ndarray  # (3,) float mean RGB of the whole frame (grey-world illumination)
 
 
 def load_samples(split: str = "learn") -> list[Sample]:
@@ -95,8 +100,34 @@ def load_samples(split: str = "learn") -> list[Sample]:
             img = image_object(frame, obj.indices)
             kps = {kind: object_keypoints(img, kind) for kind in ("sift", "orb")}
             inner = {px: frame.colors[np.flatnonzero(interior_mask(img.mask, px).ravel())] for px in ERODE_PX}
+            if frame.shape is None:  # the cuts need each colour's pixel: organised frames only
+                raise ValueError(f"bench: {stem} is not an organised frame")
+            width = frame.shape[1]  # point i is pixel (i mod W, i div W)
+            pixels = np.c_[obj.indices % width, obj.indices // width].astype(np.float64)
             out.append(Sample(stem, obj.name, obj.visibility, img.mask, mask_contour(img.mask),
-                              img.colors, img.gray, kps, inner))
+                              img.colors, img.gray, kps, inner, pixels,
+                              frame.colors[frame.finite_mask].astype(np.float64).mean(axis=0)))
+    return out
+
+
+@dataclass
+class TruthColours:
+    """One annotated object's colours as ``color-hist`` reads them (``image_object``), and its frame's mean."""
+
+    name: str
+    colors: np.ndarray      # (K, 3) uint8
+    frame_mean: np.ndarray  # (3,) float
+
+
+def load_truth_colours(split: str = "dev") -> list[TruthColours]:
+    """Every annotated object of a split (organised or not) with its colours: ground-truth masks."""
+    gt = load_groundtruth(DATA / "mosd" / f"groundtruth_{split}.json")
+    out = []
+    for stem in sorted(gt.scenes, key=lambda s: int(s.lstrip("learnst"))):
+        frame = read_pcd(DATA / "mosd" / split / f"{stem}.pcd")
+        mean = frame.colors[frame.finite_mask].astype(np.float64).mean(axis=0)
+        out += [TruthColours(obj.name, image_object(frame, obj.indices).colors, mean)
+                for obj in gt_objects(frame, gt.scenes[stem]) if obj.indices is not None and len(obj.indices)]
     return out
 
 
@@ -259,7 +290,7 @@ def evaluate_protocol2(methods: tuple[str, ...]) -> tuple[dict[str, dict], int, 
                                   config=config)
             out[label] = write_report(evaluate_dataset(DATA / "mosd" / "dev", models=models, options=options),
                                       Path(tmp) / label.split(" (")[0].replace(" ", "_"))
-    return out, len(models), thresholds
+    return out, models, thresholds
 
 
 def learn_open_set(models) -> dict[str, dict[str, float]]:
@@ -284,6 +315,292 @@ def dev_median_distances(report: dict) -> dict[str, float]:
     known = [d["distance"] for d in dets if d["truth_known"] and d["truth"] == d["candidate"]]
     unknown = [d["distance"] for d in dets if d["truth"] is not None and not d["truth_known"]]
     return {"known": float(np.median(known)), "unknown": float(np.median(unknown))}
+
+
+# --- color-hist unknown-score variants (issue 9, protocol 2, second round) --------------------------
+
+OCCLUSION_CUTS = 4
+"""Partly hidden copies of each learn view among the known calibration queries (``half_plane_cuts``)."""
+OCCLUSION_KEEP = (0.5, 0.9)
+"""Share of the view's pixels each copy keeps: the brief's generic 50-90 %, not fitted to any data."""
+BLUR_BINS = 0.5
+"""Gaussian sigma (bins) of the smoothed-histogram variant, over hue (circular) and saturation."""
+
+
+@dataclass(frozen=True)
+class UnknownVariant:
+    """One unknown rule of ``color-hist`` (Bhattacharyya) measured by ``unknown_variants``."""
+
+    label: str
+    score: str = "nndr"
+    """"distance", "nndr" or "cohort" (``kinrec.recognize.color_hist``)."""
+    calibration: str = "global"
+    """"global" (one open-set threshold) or "per-object" (``per_object_thresholds``)."""
+    views: str = "min"
+    """An object's distance: its best view ("min"), the mean of its best two ("mean2"), or the
+    distance to its pooled histogram, the mean of its views' ("pooled")."""
+    colors: str = "plain"
+    """"plain", "grey-world" (each frame's colours scaled per channel to a grey mean) or "blur"
+    (the histogram smoothed by ``BLUR_BINS``)."""
+    occlusion: bool = False
+    """Add ``OCCLUSION_CUTS`` partly hidden copies of each learn view to the known queries."""
+    dev_driven: bool = False
+    """Tried after dev's figures were seen: cannot resolve the issue."""
+
+
+UNKNOWN_VARIANTS = (
+    UnknownVariant("distance d, open-set threshold", score="distance"),
+    UnknownVariant("NNDR s = d r (the default)"),
+    UnknownVariant("cohort d / mean of the other objects' d (`unknown = 'cohort'`)", score="cohort"),
+    UnknownVariant("NNDR, per-object thresholds (`calibration = 'per-object'`)", calibration="per-object"),
+    UnknownVariant("cohort, per-object thresholds", score="cohort", calibration="per-object"),
+    UnknownVariant(f"NNDR, occlusion-aware known queries ({OCCLUSION_CUTS} half-plane cuts keeping "
+                   f"{OCCLUSION_KEEP[0]:.0%}-{OCCLUSION_KEEP[1]:.0%})", occlusion=True),
+    UnknownVariant("NNDR, an object's d = mean of its best 2 views", views="mean2"),
+    UnknownVariant("NNDR, an object's d = to its pooled histogram", views="pooled"),
+    UnknownVariant("NNDR, grey-world colours per frame", colors="grey-world"),
+    UnknownVariant("cohort, grey-world colours per frame", score="cohort", colors="grey-world"),
+    UnknownVariant("cohort, per-object thresholds, grey-world colours", score="cohort", calibration="per-object",
+                   colors="grey-world"),
+    UnknownVariant(f"NNDR, histograms smoothed (sigma {BLUR_BINS:g} bin)", colors="blur", dev_driven=True),
+)
+
+
+@dataclass
+class DevObject:
+    """One object kinrec's segmentation found in a mosd/dev frame, scored against the ground truth."""
+
+    truth: str | None     # matched ground-truth name, None when it matches no object
+    truth_known: bool     # the learn database knows it
+    colors: np.ndarray    # (K, 3) uint8, as ``color-hist`` reads them
+    frame_mean: np.ndarray  # (3,) float mean RGB of its frame
+
+
+def dev_end_to_end_objects(models) -> tuple[list[DevObject], int]:
+    """The objects of ``kinrec evaluate mosd/dev --db <learn> --method color-hist`` (kinrec's
+    segmentation, the evaluation's matching), each with the colours the pipeline read: recorded by a
+    wrapper around its pipeline (one process, ``n_jobs=1``). Returns them and the known GT count."""
+    from kinrec.evaluate.runner import (
+        EvalOptions,
+        Recognition,
+        evaluate_dataset,
+        registry_recognition,
+        registry_recognizer,
+    )
+    from kinrec.recognize.hough import scene_image_object
+
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+
+    class Recording:
+        def __init__(self, inner) -> None:
+            self.inner = inner
+
+        def recognize(self, objects, scene=None):
+            dets = self.inner.recognize(objects, scene)
+            mean = scene.frame.colors[scene.frame.finite_mask].astype(np.float64).mean(axis=0)
+            for det, obj in zip(dets, objects):
+                img = scene_image_object(obj, scene)
+                seen.append((np.zeros((0, 3), np.uint8) if img.colors is None else img.colors, mean))
+                det.ms["bench_object"] = len(seen) - 1
+            return dets
+
+    def recognizer(m, options):
+        rec = registry_recognizer(m, options)
+        rec.pipeline = Recording(rec.pipeline)
+        return rec
+
+    base = registry_recognition()
+    options = EvalOptions(method="color-hist", groundtruth=DATA / "mosd" / "groundtruth_dev.json", n_jobs=1)
+    run = evaluate_dataset(DATA / "mosd" / "dev", models=models, options=options,
+                           recognition=Recognition(base.describe, base.build_models, recognizer))
+    out = [DevObject(r.truth, r.truth_known, *seen[int(r.ms["bench_object"])]) for r in run.detections]
+    return out, sum(1 for t in run.truths if t.known)
+
+
+def _histograms(colors: list[np.ndarray], means: list[np.ndarray], mode: str) -> np.ndarray:
+    """(N, 960) float64 H-S histograms of each object's colours under a variant's colour mode."""
+    from scipy.ndimage import gaussian_filter1d
+
+    if mode == "grey-world":  # von Kries gains that make the frame's mean grey
+        colors = [np.clip(c * (m.mean() / np.maximum(m, 1.0)), 0, 255).astype(np.uint8) for c, m in zip(colors, means)]
+    h = np.stack([hs_histogram(c).ravel() for c in colors]).astype(np.float64)
+    if mode == "blur":
+        g = h.reshape(-1, 30, 32)
+        g = gaussian_filter1d(gaussian_filter1d(g, BLUR_BINS, axis=1, mode="wrap"), BLUR_BINS, axis=2, mode="nearest")
+        h = g.reshape(len(h), -1) / np.maximum(g.reshape(len(h), -1).sum(axis=1, keepdims=True), 1e-12)
+    return h
+
+
+def _object_distances(query: np.ndarray, views: np.ndarray, objects: np.ndarray, allowed: np.ndarray,
+                      mode: str) -> np.ndarray:
+    """(Q, O) each object's distance to each query histogram over its ``allowed`` (Q, V) views."""
+    from kinrec.recognize.color_hist import object_distances
+
+    n_obj = int(objects.max()) + 1
+    dist = np.where(allowed, np.stack([compare_hist_many(q, views, "bhattacharyya") for q in query]), np.inf)
+    if mode == "min":
+        return object_distances(dist, objects, n_obj)
+    out = np.full((len(query), n_obj), np.inf)
+    for o in range(n_obj):
+        cols = objects == o
+        if mode == "mean2":
+            best = np.sort(dist[:, cols], axis=1)[:, :2]
+            n = np.isfinite(best).sum(axis=1)
+            out[:, o] = np.where(n > 0, np.where(np.isfinite(best), best, 0).sum(axis=1) / np.maximum(n, 1), np.inf)
+        else:  # pooled: one histogram per (query row's allowed set, object)
+            for i in range(len(query)):
+                sel = cols & allowed[i]
+                if sel.any():
+                    out[i, o] = compare_hist_many(query[i], views[sel].mean(axis=0), "bhattacharyya")
+    return out
+
+
+def _scores(objdist: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """(best object (Q,), unknown score (Q,)) of (Q, O) object distances."""
+    from kinrec.recognize.color_hist import cohort_score, nearest_two_objects, nndr_score
+
+    if kind == "cohort":
+        return cohort_score(objdist)
+    best, d1, d2 = nearest_two_objects(objdist, np.arange(objdist.shape[1]))
+    return best, (d1 if kind == "distance" else nndr_score(d1, d2))
+
+
+def _thresholds(score, correct, known, named, n_obj, calibration, weights=None) -> np.ndarray:
+    from kinrec.recognize.color_hist import open_set_f1_threshold, per_object_thresholds
+
+    if calibration == "per-object":
+        return per_object_thresholds(score, correct, known, named, n_obj)[0]
+    n_relevant = float(known.sum() if weights is None else weights[known].sum())
+    return np.full(n_obj, open_set_f1_threshold(score, correct, n_relevant, weights))
+
+
+def unknown_variants(samples: list[Sample], dev_gt: list[TruthColours], dev: list[DevObject], n_known_dev: int,
+                     variants=UNKNOWN_VARIANTS) -> list[dict]:
+    """Each variant's learn figures (open-set queries: each learn object once known, leave its scene
+    out, once unknown, leave its object and scene out; AUC of the score, and the F1 of a threshold
+    calibrated on the other scenes' queries, leave one scene out, so that per-object thresholds are
+    not scored on the queries that made them), LOSO naming (protocol 1), and dev identity F1 / P / R,
+    end to end and with the ground-truth masks, every threshold calibrated on all of learn."""
+    from kinrec.evaluate.metrics import identity_scores, roc_auc
+    from kinrec.features._color import half_plane_cuts
+    from kinrec.recognize.detection import UNKNOWN
+
+    names = np.array([s.name for s in samples])
+    object_names, objects = np.unique(names, return_inverse=True)
+    n_obj = len(object_names)
+    scenes = np.unique([s.scene for s in samples], return_inverse=True)[1]
+    same_scene = scenes[:, None] == scenes[None, :]
+    allowed = {"known": ~same_scene, "unknown": ~same_scene & (objects[:, None] != objects[None, :])}
+    nameable = known_in_other_scenes(samples)
+    gt_known = np.array([s.name in set(names) for s in dev_gt])
+    rows = []
+    for v in variants:
+        views = _histograms([s.colors for s in samples], [s.frame_mean for s in samples], v.colors)
+        q_score, q_named, q_known, q_correct, q_scene = [], [], [], [], []
+        for kind in ("known", "unknown"):
+            best, sc = _scores(_object_distances(views, views, objects, allowed[kind], v.views), v.score)
+            q_score.append(sc)
+            q_named.append(best)
+            q_known.append(np.full(len(sc), kind == "known"))
+            q_correct.append((best == objects) & np.isfinite(sc) if kind == "known" else np.zeros(len(sc), bool))
+            q_scene.append(scenes)
+        naming = float(q_correct[0][nameable].mean())
+        n_plain = sum(len(x) for x in q_score)
+        if v.occlusion:  # partly hidden copies of every view, known queries of their own scene's view
+            cut_colors, cut_means, owner = [], [], []
+            for i, s in enumerate(samples):
+                for keep in half_plane_cuts(s.pixels, OCCLUSION_CUTS, OCCLUSION_KEEP, seed=i):
+                    cut_colors.append(s.colors[keep])
+                    cut_means.append(s.frame_mean)
+                    owner.append(i)
+            owner = np.array(owner)
+            cuts = _histograms(cut_colors, cut_means, v.colors)
+            best, sc = _scores(_object_distances(cuts, views, objects, allowed["known"][owner], v.views), v.score)
+            q_score.append(sc)
+            q_named.append(best)
+            q_known.append(np.ones(len(sc), bool))
+            q_correct.append((best == objects[owner]) & np.isfinite(sc))
+            q_scene.append(scenes[owner])
+        score, named, known, correct, scene = (np.concatenate(x) for x in (q_score, q_named, q_known, q_correct,
+                                                                          q_scene))
+        weights = None
+        if v.occlusion:  # known and unknown queries weigh alike, however many copies
+            weights = np.where(known, (~known).sum() / known.sum(), 1.0)
+        t = _thresholds(score, correct, known, named, n_obj, v.calibration, weights)
+        # learn F1, leave one scene out: thresholds from the other scenes' queries, applied to its own
+        tp = fp = 0
+        plain = np.arange(len(score)) < n_plain
+        for s_ in np.unique(scenes):
+            fit, held = scene != s_, plain & (scene == s_)
+            t_fold = _thresholds(score[fit], correct[fit], known[fit], named[fit], n_obj, v.calibration,
+                                 None if weights is None else weights[fit])
+            accept = held & (score <= t_fold[named])
+            tp += int((accept & correct).sum())
+            fp += int((accept & ~correct).sum())
+        n_known = int((plain & known).sum())
+        learn_f1 = 2 * tp / (2 * tp + fp + (n_known - tp)) if tp else 0.0
+        auc = roc_auc(-score[plain], known[plain])
+        row = {"variant": v, "learn_auc": auc, "learn_f1": learn_f1, "naming": naming, "thresholds": t,
+               "median_right": {"learn": float(np.median(score[plain & correct]))}}
+        for key, objs, truth, truth_known, n_known_gt in (
+                ("dev", [(o.colors, o.frame_mean) for o in dev], [o.truth for o in dev],
+                 [o.truth_known for o in dev], n_known_dev),
+                ("dev_gt", [(s.colors, s.frame_mean) for s in dev_gt], [s.name for s in dev_gt], gt_known,
+                 int(gt_known.sum()))):
+            hist = _histograms([c for c, _ in objs], [m for _, m in objs], v.colors)
+            best, sc = _scores(_object_distances(hist, views, objects, np.ones((len(hist), len(views)), bool),
+                                                 v.views), v.score)
+            predicted = [str(object_names[b]) if x <= t[b] else UNKNOWN for b, x in zip(best, sc)]
+            row[key] = identity_scores(truth, predicted, truth_known, n_known_gt)
+            right = np.array([k and object_names[b] == n for b, n, k in zip(best, truth, truth_known)])
+            row["median_right"][key] = float(np.median(sc[right]))
+            if key == "dev" and v.calibration == "global":  # the score's ceiling: a threshold fitted on dev
+                row["dev_fitted"] = max(
+                    identity_scores(truth, [str(object_names[b]) if x <= c else UNKNOWN for b, x in zip(best, sc)],
+                                    truth_known, n_known_gt)["f1"] for c in np.unique(sc[np.isfinite(sc)]))
+        rows.append(row)
+    return rows
+
+
+def unknown_variant_lines(rows: list[dict], reference_f1: float) -> list[str]:
+    """The section's table of ``unknown_variants``."""
+    lines = ["", "`color-hist` unknown rules tried in the second round (Bhattacharyya; database = all 112 learn "
+             "objects; every threshold calibrated on learn only; learn AUC: known vs unknown open-set queries; "
+             "learn F1: of thresholds calibrated on the other scenes' queries, leave one scene out; naming: "
+             "protocol 1, leave one scene out, ground-truth masks, all visibilities; dev: protocol 2 end to end; "
+             "dev GT masks: the same rule on dev's ground-truth masks; dev-fitted: the best dev F1 of any "
+             "threshold on that score, the score's ceiling, not a result):", "",
+             "| unknown rule | learn AUC | learn F1 | naming | dev F1 | dev P | dev R | dev GT-mask F1 | "
+             "dev-fitted F1 |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        v, dev = r["variant"], r["dev"]
+        label = v.label + (" (dev-driven: tried after dev was seen)" if v.dev_driven else "")
+        lines.append(f"| {label} | {r['learn_auc']:.3f} | {r['learn_f1']:.3f} | {r['naming']:.3f} | "
+                     f"{_f(dev['f1'])} | {_f(dev['precision'])} | {_f(dev['recall'])} | {_f(r['dev_gt']['f1'])} | "
+                     f"{_f(r.get('dev_fitted'))} |")
+    default = next(r for r in rows if r["variant"].label.startswith("NNDR s = d r"))
+    by_f1 = max((r for r in rows if not r["variant"].dev_driven), key=lambda r: r["learn_f1"])
+    by_auc = max((r for r in rows if not r["variant"].dev_driven), key=lambda r: r["learn_auc"])
+    reached = [r["variant"].label + (" (dev-driven)" if r["variant"].dev_driven else "") for r in rows
+               if r["dev"]["f1"] >= 0.6]
+    cohort = next(r for r in rows if r["variant"].score == "cohort" and r["variant"].calibration == "global"
+                  and r["variant"].colors == "plain")
+    med = {k: f"{r['median_right']['dev']:.2f} against {r['median_right']['learn']:.2f} on learn"
+           for k, r in (("nndr", default), ("cohort", cohort))}
+    lines += ["", f"(The default's row reproduces `kinrec evaluate`'s `color-hist` row above: dev F1 "
+              f"{default['dev']['f1']:.3f} here, {reference_f1:.3f} there.) Chosen on learn, the best learn F1 is "
+              f"\"{by_f1['variant'].label}\" ({by_f1['learn_f1']:.3f}; dev F1 {by_f1['dev']['f1']:.3f}) and the best "
+              f"learn AUC \"{by_auc['variant'].label}\" ({by_auc['learn_auc']:.3f}; dev F1 {by_auc['dev']['f1']:.3f}): "
+              "no rule chosen on learn reaches dev F1 0.60"
+              + (f"; only {', '.join(reached)} does" if reached else "") + ". Every rule that separates learn better "
+              "sets a threshold that is stricter than dev needs: dev's known objects, a new session in clutter, lie "
+              "farther from their views than learn's left-out ones on every score (the right names' median NNDR "
+              f"{med['nndr']}, cohort {med['cohort']}), while the unknown objects shift less; "
+              "occlusion-aware known queries move the threshold little (a part of a box has its colours), "
+              "and normalising the illumination per frame (grey-world) names more of learn but widens the gap. "
+              "The default stays the NNDR score with its global threshold (the best dev F1 of the learn-calibrated "
+              "rules); `unknown = \"cohort\"` and `calibration = \"per-object\"` are options."]
+    return lines
 
 
 def _visibility_accuracy(report: dict) -> dict[str, float]:
@@ -397,7 +714,12 @@ def main() -> None:
     by_keypoints = {(k, w): loso_accuracy(samples, -keypoint_ranking(bhattacharyya, inliers[k], w))
                     for k in ("orb", "sift") for w in KEYPOINT_WEIGHTS}
     p1 = evaluate_protocol1(("vfh", "fpfh-hue", "hough", "color-hist"))
-    p2, n_learn_views, ch_thresholds = evaluate_protocol2(("vfh", "fpfh-hue", "hough", "color-hist", "sift", "orb"))
+    p2, learn_models, ch_thresholds = evaluate_protocol2(("vfh", "fpfh-hue", "hough", "color-hist", "sift", "orb"))
+    n_learn_views = len(learn_models)
+    t_var = time.perf_counter()
+    dev_objects, n_known_dev = dev_end_to_end_objects(learn_models)
+    variant_rows = unknown_variants(samples, load_truth_colours("dev"), dev_objects, n_known_dev)
+    t_var = time.perf_counter() - t_var
     plot = alpha_plot(by_alpha, RESULTS / "hough2d_alpha.png")
     best_compare = max(COMPARES, key=lambda m: by_compare[m]["all"])
 
@@ -457,9 +779,11 @@ def main() -> None:
               "`keypoints = orb` re-ranks the views "
               "by d - 0.1 ln(1 + ORB inliers) (protocol 1's best naming); with the NNDR rule a view the "
               "keypoints chose against the colours has r > 1 and is rejected more often."]
+    lines += unknown_variant_lines(variant_rows, p2["color-hist"]["identity"]["f1"])
     lines += speed_lines(samples)
     lines += ["", f"Loading the 45 scenes with SIFT and ORB keypoints: {t_load:.1f} s; keypoint LOSO matching "
-              f"(both kinds, one index per held-out scene): {t_kp:.1f} s. The whole section: "
+              f"(both kinds, one index per held-out scene): {t_kp:.1f} s; the unknown-rule variants (dev end "
+              f"to end once more, dev's ground-truth objects, every variant): {t_var:.1f} s. The whole section: "
               f"{time.perf_counter() - t0:.0f} s wall, {time.process_time() - c0:.0f} s CPU of this process "
               f"(evaluation workers not counted), load average {load0:.1f} when it began."]
     text = "\n".join(lines)

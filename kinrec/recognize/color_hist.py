@@ -268,13 +268,15 @@ def open_set_threshold(hists: np.ndarray, names: np.ndarray, compare: str,
     return 1.0 - t if higher else t
 
 
-def open_set_f1_threshold(score: np.ndarray, correct: np.ndarray, n_relevant: int) -> float:
+def open_set_f1_threshold(score: np.ndarray, correct: np.ndarray, n_relevant: float,
+                          weights: np.ndarray | None = None) -> float:
     """The F1-maximising acceptance threshold (accept score <= t) of open-set queries, halfway to the
     next larger score (as ``thresholds.f1_threshold``); inf when no query is rightly accepted.
 
-    score: (N,) float; correct: (N,) bool a query named rightly; n_relevant: the known queries."""
+    score: (N,) float; correct: (N,) bool a query named rightly; n_relevant: the known queries (their
+    summed weight with ``weights``, (N,) >= 0, e.g. to weigh more known than unknown queries alike)."""
     score = np.asarray(score, np.float64)
-    found = best_f1_threshold(score, correct, n_relevant)
+    found = best_f1_threshold(score, correct, n_relevant, weights=weights)
     t = found["threshold"]
     if found["tp"] == 0 or not np.isfinite(t):
         return float("inf")
