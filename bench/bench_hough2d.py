@@ -323,8 +323,8 @@ OCCLUSION_CUTS = 4
 """Partly hidden copies of each learn view among the known calibration queries (``half_plane_cuts``)."""
 OCCLUSION_KEEP = (0.5, 0.9)
 """Share of the view's pixels each copy keeps: the brief's generic 50-90 %, not fitted to any data."""
-BLUR_BINS = 0.5
-"""Gaussian sigma (bins) of the smoothed-histogram variant, over hue (circular) and saturation."""
+BLUR_BINS = (0.25, 0.5, 1.0, 2.0)
+"""Gaussian sigmas (bins) of the smoothed-histogram variants, over hue (circular) and saturation."""
 
 
 @dataclass(frozen=True)
@@ -341,7 +341,11 @@ class UnknownVariant:
     distance to its pooled histogram, the mean of its views' ("pooled")."""
     colors: str = "plain"
     """"plain", "grey-world" (each frame's colours scaled per channel to a grey mean) or "blur"
-    (the histogram smoothed by ``BLUR_BINS``)."""
+    (the histogram smoothed by a Gaussian of ``sigma`` bins)."""
+    sigma: float = 0.0
+    """The "blur" variant's Gaussian sigma in bins."""
+    shrink: float | None = None
+    """Per-object thresholds' pseudo-count m (None: the library's ``PER_OBJECT_SHRINK``)."""
     occlusion: bool = False
     """Add ``OCCLUSION_CUTS`` partly hidden copies of each learn view to the known queries."""
     dev_driven: bool = False
@@ -354,6 +358,8 @@ UNKNOWN_VARIANTS = (
     UnknownVariant("cohort d / mean of the other objects' d (`unknown = 'cohort'`)", score="cohort"),
     UnknownVariant("NNDR, per-object thresholds (`calibration = 'per-object'`)", calibration="per-object"),
     UnknownVariant("cohort, per-object thresholds", score="cohort", calibration="per-object"),
+    *(UnknownVariant(f"{label}, per-object thresholds, m = {m:g} (choosing m)", score=score, calibration="per-object",
+                     shrink=m) for label, score in (("NNDR", "nndr"), ("cohort", "cohort")) for m in (2.0, 10.0)),
     UnknownVariant(f"NNDR, occlusion-aware known queries ({OCCLUSION_CUTS} half-plane cuts keeping "
                    f"{OCCLUSION_KEEP[0]:.0%}-{OCCLUSION_KEEP[1]:.0%})", occlusion=True),
     UnknownVariant("NNDR, an object's d = mean of its best 2 views", views="mean2"),
@@ -362,7 +368,8 @@ UNKNOWN_VARIANTS = (
     UnknownVariant("cohort, grey-world colours per frame", score="cohort", colors="grey-world"),
     UnknownVariant("cohort, per-object thresholds, grey-world colours", score="cohort", calibration="per-object",
                    colors="grey-world"),
-    UnknownVariant(f"NNDR, histograms smoothed (sigma {BLUR_BINS:g} bin)", colors="blur", dev_driven=True),
+    *(UnknownVariant(f"NNDR, histograms smoothed (sigma {sigma:g} bin)", colors="blur", sigma=sigma, dev_driven=True)
+      for sigma in BLUR_BINS),
 )
 
 
@@ -417,7 +424,7 @@ def dev_end_to_end_objects(models) -> tuple[list[DevObject], int]:
     return out, sum(1 for t in run.truths if t.known)
 
 
-def _histograms(colors: list[np.ndarray], means: list[np.ndarray], mode: str) -> np.ndarray:
+def _histograms(colors: list[np.ndarray], means: list[np.ndarray], mode: str, sigma: float = 0.0) -> np.ndarray:
     """(N, 960) float64 H-S histograms of each object's colours under a variant's colour mode."""
     from scipy.ndimage import gaussian_filter1d
 
@@ -426,7 +433,7 @@ def _histograms(colors: list[np.ndarray], means: list[np.ndarray], mode: str) ->
     h = np.stack([hs_histogram(c).ravel() for c in colors]).astype(np.float64)
     if mode == "blur":
         g = h.reshape(-1, 30, 32)
-        g = gaussian_filter1d(gaussian_filter1d(g, BLUR_BINS, axis=1, mode="wrap"), BLUR_BINS, axis=2, mode="nearest")
+        g = gaussian_filter1d(gaussian_filter1d(g, sigma, axis=1, mode="wrap"), sigma, axis=2, mode="nearest")
         h = g.reshape(len(h), -1) / np.maximum(g.reshape(len(h), -1).sum(axis=1, keepdims=True), 1e-12)
     return h
 
@@ -465,11 +472,12 @@ def _scores(objdist: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray]:
     return best, (d1 if kind == "distance" else nndr_score(d1, d2))
 
 
-def _thresholds(score, correct, known, named, n_obj, calibration, weights=None) -> np.ndarray:
-    from kinrec.recognize.color_hist import open_set_f1_threshold, per_object_thresholds
+def _thresholds(score, correct, known, named, n_obj, calibration, weights=None, shrink=None) -> np.ndarray:
+    from kinrec.recognize.color_hist import PER_OBJECT_SHRINK, open_set_f1_threshold, per_object_thresholds
 
     if calibration == "per-object":
-        return per_object_thresholds(score, correct, known, named, n_obj)[0]
+        return per_object_thresholds(score, correct, known, named, n_obj,
+                                     PER_OBJECT_SHRINK if shrink is None else shrink)[0]
     n_relevant = float(known.sum() if weights is None else weights[known].sum())
     return np.full(n_obj, open_set_f1_threshold(score, correct, n_relevant, weights))
 
@@ -495,7 +503,7 @@ def unknown_variants(samples: list[Sample], dev_gt: list[TruthColours], dev: lis
     gt_known = np.array([s.name in set(names) for s in dev_gt])
     rows = []
     for v in variants:
-        views = _histograms([s.colors for s in samples], [s.frame_mean for s in samples], v.colors)
+        views = _histograms([s.colors for s in samples], [s.frame_mean for s in samples], v.colors, v.sigma)
         q_score, q_named, q_known, q_correct, q_scene = [], [], [], [], []
         for kind in ("known", "unknown"):
             best, sc = _scores(_object_distances(views, views, objects, allowed[kind], v.views), v.score)
@@ -514,7 +522,7 @@ def unknown_variants(samples: list[Sample], dev_gt: list[TruthColours], dev: lis
                     cut_means.append(s.frame_mean)
                     owner.append(i)
             owner = np.array(owner)
-            cuts = _histograms(cut_colors, cut_means, v.colors)
+            cuts = _histograms(cut_colors, cut_means, v.colors, v.sigma)
             best, sc = _scores(_object_distances(cuts, views, objects, allowed["known"][owner], v.views), v.score)
             q_score.append(sc)
             q_named.append(best)
@@ -526,14 +534,14 @@ def unknown_variants(samples: list[Sample], dev_gt: list[TruthColours], dev: lis
         weights = None
         if v.occlusion:  # known and unknown queries weigh alike, however many copies
             weights = np.where(known, (~known).sum() / known.sum(), 1.0)
-        t = _thresholds(score, correct, known, named, n_obj, v.calibration, weights)
+        t = _thresholds(score, correct, known, named, n_obj, v.calibration, weights, v.shrink)
         # learn F1, leave one scene out: thresholds from the other scenes' queries, applied to its own
         tp = fp = 0
         plain = np.arange(len(score)) < n_plain
         for s_ in np.unique(scenes):
             fit, held = scene != s_, plain & (scene == s_)
             t_fold = _thresholds(score[fit], correct[fit], known[fit], named[fit], n_obj, v.calibration,
-                                 None if weights is None else weights[fit])
+                                 None if weights is None else weights[fit], v.shrink)
             accept = held & (score <= t_fold[named])
             tp += int((accept & correct).sum())
             fp += int((accept & ~correct).sum())
@@ -547,7 +555,7 @@ def unknown_variants(samples: list[Sample], dev_gt: list[TruthColours], dev: lis
                  [o.truth_known for o in dev], n_known_dev),
                 ("dev_gt", [(s.colors, s.frame_mean) for s in dev_gt], [s.name for s in dev_gt], gt_known,
                  int(gt_known.sum()))):
-            hist = _histograms([c for c, _ in objs], [m for _, m in objs], v.colors)
+            hist = _histograms([c for c, _ in objs], [m for _, m in objs], v.colors, v.sigma)
             best, sc = _scores(_object_distances(hist, views, objects, np.ones((len(hist), len(views)), bool),
                                                  v.views), v.score)
             predicted = [str(object_names[b]) if x <= t[b] else UNKNOWN for b, x in zip(best, sc)]
@@ -587,6 +595,8 @@ def unknown_variant_lines(rows: list[dict], reference_f1: float) -> list[str]:
                   and r["variant"].colors == "plain")
     med = {k: f"{r['median_right']['dev']:.2f} against {r['median_right']['learn']:.2f} on learn"
            for k, r in (("nndr", default), ("cohort", cohort))}
+    blur = [r for r in rows if r["variant"].colors == "blur"]
+    blur_best = max(blur, key=lambda r: (r["learn_f1"], r["learn_auc"])) if blur else None
     lines += ["", f"(The default's row reproduces `kinrec evaluate`'s `color-hist` row above: dev F1 "
               f"{default['dev']['f1']:.3f} here, {reference_f1:.3f} there.) Chosen on learn, the best learn F1 is "
               f"\"{by_f1['variant'].label}\" ({by_f1['learn_f1']:.3f}; dev F1 {by_f1['dev']['f1']:.3f}) and the best "
@@ -600,6 +610,14 @@ def unknown_variant_lines(rows: list[dict], reference_f1: float) -> list[str]:
               "and normalising the illumination per frame (grey-world) names more of learn but widens the gap. "
               "The default stays the NNDR score with its global threshold (the best dev F1 of the learn-calibrated "
               "rules); `unknown = \"cohort\"` and `calibration = \"per-object\"` are options."]
+    if blur_best is not None:
+        v = blur_best["variant"]
+        lines[-1] += (f" Smoothing the histograms was tried only after dev had been seen (dev-driven): among its "
+                      f"sigmas learn would pick {v.sigma:g} bin (learn F1 {blur_best['learn_f1']:.3f}, AUC "
+                      f"{blur_best['learn_auc']:.3f}; dev F1 {blur_best['dev']['f1']:.3f}), but over all the rules "
+                      "above learn prefers others, so it cannot resolve the issue; nor does it separate dev better "
+                      f"(dev-fitted F1 {_f(blur_best.get('dev_fitted'))} against the default's "
+                      f"{_f(default.get('dev_fitted'))}): it moves the threshold.")
     return lines
 
 

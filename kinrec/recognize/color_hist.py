@@ -16,16 +16,18 @@ two objects. Its threshold is calibrated on the database itself, each view once 
 s separates known from unknown queries better than d (AUC 0.890 against 0.881); on mosd/dev it
 raised identity F1 from 0.531 (d, closed-set threshold) to 0.578 (``bench/bench_hough2d.py``).
 
-Two more unknown rules, chosen on mosd/learn and not the default (``bench/bench_hough2d.py``, "unknown
-score variants"): ``unknown = "cohort"``, the best object's distance over the mean distance of every
-other object's best view (test normalisation against the database's objects as a cohort; Auckenthaler
-et al. 2000 normalise a score by its cohort's mean and spread, the ratio keeps the scale-free part):
-the best learn separation (AUC 0.913 against NNDR's 0.897) and dev's (0.851 against 0.816), but its
-learn-calibrated threshold is stricter for dev's cluttered scenes (identity F1 0.507). And
-``calibration = "per-object"``: each object its own threshold, calibrated on the open-set queries
-that named it and shrunk to the global one (``per_object_thresholds``); better on learn in a nested
-leave-one-scene-out (F1 0.80 against 0.70) but worse on dev (0.42): dev's known objects lie farther
-from their views than learn's left-out ones for every object.
+Two more unknown rules, not the default (``bench/bench_hough2d.py``, the second round's table; every
+threshold calibrated on mosd/learn): ``unknown = "cohort"``, the best object's distance over the
+mean distance of every other object's best view (test normalisation with the database's other
+objects as the cohort, Auckenthaler et al. 2000, in its ratio form): a better learn separation than
+NNDR (AUC 0.904 against 0.890) and a better best-case dev F1 (0.694 against 0.636 at a threshold
+fitted on dev), but its learn-calibrated threshold is stricter than dev's cluttered scenes need
+(dev identity F1 0.507). And ``calibration = "per-object"``: each object its own threshold,
+calibrated on the open-set queries that named it and shrunk to the global one
+(``per_object_thresholds``): learn F1 0.798 against 0.696 for NNDR and 0.835 for the cohort score
+(thresholds calibrated on the other scenes, leave one scene out), dev 0.480 and 0.543. dev's known
+objects lie farther from their views than learn's left-out ones, so the stricter thresholds of
+well-seen objects reject them.
 
 Keypoints (``keypoints = "orb"`` or ``"sift"``, off by default): the views are ranked by
 d - w ln(1 + n), n the view's RANSAC homography inliers (``kinrec.recognize.keypoints``): two
@@ -66,8 +68,9 @@ CALIBRATIONS = ("global", "per-object")
 (``per_object_thresholds``)."""
 PER_OBJECT_SHRINK = 5.0
 """m, the pseudo-count of queries at the global threshold that each object's own threshold is shrunk
-with (``per_object_thresholds``): chosen on mosd/learn by a nested leave-one-scene-out over the
-open-set queries (F1 0.798 NNDR / 0.835 cohort at m = 5; 0.800 / 0.831 at 2, 0.769 / 0.839 at 10)."""
+with (``per_object_thresholds``): chosen on mosd/learn, thresholds calibrated on the other scenes'
+open-set queries (leave one scene out), by the sum of the NNDR and cohort scores' F1: 0.798 + 0.835
+at m = 5, 0.800 + 0.831 at 2, 0.769 + 0.839 at 10 (``bench/bench_hough2d.py``)."""
 
 
 @dataclass(frozen=True)
