@@ -602,7 +602,8 @@ def unknown_variant_lines(rows: list[dict], reference_f1: float) -> list[str]:
               f"\"{by_f1['variant'].label}\" ({by_f1['learn_f1']:.3f}; dev F1 {by_f1['dev']['f1']:.3f}) and the best "
               f"learn AUC \"{by_auc['variant'].label}\" ({by_auc['learn_auc']:.3f}; dev F1 {by_auc['dev']['f1']:.3f}): "
               "no rule chosen on learn reaches dev F1 0.60"
-              + (f"; only {', '.join(reached)} does" if reached else "") + ". Every rule that separates learn better "
+              + (f"; only {' and '.join(reached)} {'does' if len(reached) == 1 else 'do'}" if reached else "")
+              + ". Every rule that separates learn better "
               "sets a threshold that is stricter than dev needs: dev's known objects, a new session in clutter, lie "
               "farther from their views than learn's left-out ones on every score (the right names' median NNDR "
               f"{med['nndr']}, cohort {med['cohort']}), while the unknown objects shift less; "

@@ -154,11 +154,13 @@ def object_distances(dist: np.ndarray, objects: np.ndarray, n_objects: int) -> n
     Objects without a view are inf.
     """
     dist = np.atleast_2d(np.asarray(dist, np.float64))
+    objects = np.asarray(objects, np.int64)
     out = np.full((len(dist), int(n_objects)), np.inf)
-    for o in range(int(n_objects)):
-        cols = objects == o
-        if cols.any():
-            out[:, o] = dist[:, cols].min(axis=1)
+    if objects.size == 0:
+        return out
+    order = np.argsort(objects, kind="stable")  # views grouped by object: one O(V) pass per row
+    present, starts = np.unique(objects[order], return_index=True)
+    out[:, present] = np.minimum.reduceat(dist[:, order], starts, axis=1)
     return out
 
 

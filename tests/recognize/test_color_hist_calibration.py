@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from test_color_hist_unknown import COLOURS, _colors, _points, _query
 
 from kinrec.errors import InputError
@@ -16,6 +18,7 @@ from kinrec.recognize.color_hist import (
     calibrate_color_hist,
     cohort_score,
     object_distances,
+    open_set_f1_threshold,
     open_set_queries,
     open_set_threshold,
     per_object_thresholds,
@@ -30,6 +33,32 @@ def test_object_distances_take_each_objects_best_view():
     objects = np.array([0, 0, 1, 1])
     out = object_distances(dist, objects, 3)
     assert out.tolist() == [[0.2, 0.5, np.inf], [0.1, np.inf, np.inf]]  # object 2 has no view
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_views=st.integers(1, 30), n_objects=st.integers(1, 6))
+def test_object_distances_match_the_plain_minimum(seed, n_views, n_objects):
+    rng = np.random.default_rng(seed)
+    objects = rng.integers(0, n_objects, n_views)
+    dist = np.where(rng.random((3, n_views)) < 0.2, np.inf, rng.random((3, n_views)))
+    out = object_distances(dist, objects, n_objects)
+    for o in range(n_objects):
+        expect = dist[:, objects == o].min(axis=1) if (objects == o).any() else np.full(3, np.inf)
+        assert np.array_equal(out[:, o], expect)
+
+
+def test_open_set_f1_threshold_halfway_and_weighted():
+    score = np.array([0.1, 0.2, 0.25, 0.3, 0.4])
+    correct = np.array([True, True, False, True, False])
+    known = np.array([True, True, True, True, False])
+    # accepting up to 0.3: TP 3, FP 1, FN 1 (F1 0.75) beats stopping at 0.2 (TP 2, FN 2: 0.667)
+    t = open_set_f1_threshold(score, correct, int(known.sum()))
+    assert t == pytest.approx(0.35)  # halfway to the next larger score
+    assert open_set_f1_threshold(score, correct, 4, np.ones(5)) == t
+    # the right query at 0.3 weighs little: stop before the wrong one at 0.25
+    light = np.array([1.0, 1.0, 1.0, 0.05, 1.0])
+    assert open_set_f1_threshold(score, correct, float(light[known].sum()), light) == pytest.approx(0.225)
+    assert open_set_f1_threshold(score, np.zeros(5, bool), 4) == np.inf  # nothing rightly accepted
 
 
 def test_cohort_score_is_the_ratio_to_the_other_objects_mean():
