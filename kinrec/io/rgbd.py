@@ -265,11 +265,23 @@ def read_rgbd(path: str | Path, *, depth_scale: float | None = None,
 
 # ----------------------------------------------------------------------------- writing
 
-def _write_atomic(path: Path, data: bytes) -> None:
+def write_file(path: Path, data: bytes) -> None:
+    """Replace ``path`` with ``data`` atomically (``kinrec.io.atomic``; not fsync'ed, as ``write_pcd``:
+    captures and renders write many files). Raises ``InputError`` naming the file (e.g. a full disk)."""
     try:
-        atomic.write_bytes(path, data, durable=False)  # as write_pcd: captures write many files
+        atomic.write_bytes(path, data, durable=False)
     except OSError as exc:
         raise InputError(f"cannot write file ({exc.strerror or exc})", path) from None
+
+
+def write_png(path: Path, image: np.ndarray, params: list[int] | None = None) -> Path:
+    """Write an image as PNG atomically (``write_file``): (H, W, 3) uint8 in OpenCV's BGR order, or
+    (H, W) uint8 / uint16; ``params``: OpenCV encoder flags. Returns ``path``."""
+    ok, encoded = cv2.imencode(".png", image, params or [])
+    if not ok:
+        raise InputError("cannot encode PNG", path)
+    write_file(path, encoded.tobytes())
+    return path
 
 
 def camera_json(intrinsics: Intrinsics, depth_scale: float) -> dict:
@@ -319,15 +331,12 @@ def write_rgbd(stem_path: str | Path, frame: Frame, *, depth_scale: float = DEFA
     depth_img = units.astype(np.uint16).reshape(h, w)
     bgr = cv2.cvtColor(frame.colors.reshape(h, w, 3), cv2.COLOR_RGB2BGR)
     for target, image in ((color_path, bgr), (depth_path, depth_img)):
-        ok, encoded = cv2.imencode(".png", image)
-        if not ok:
-            raise InputError("cannot encode PNG", target)
-        _write_atomic(target, encoded.tobytes())
+        write_png(target, image)
     written_camera = None
     if camera_file:
         intrinsics = frame.intrinsics or Intrinsics().scaled(w, h)
         intrinsics = _sized(intrinsics, w, h)
         written_camera = stem_path.parent / CAMERA_FILE_NAMES[0]
         text = json.dumps(camera_json(intrinsics, depth_scale), indent=2) + "\n"
-        _write_atomic(written_camera, text.encode())
+        write_file(written_camera, text.encode())
     return RgbdFiles(color=color_path, depth=depth_path, camera=written_camera)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import cv2
@@ -11,17 +10,8 @@ import numpy as np
 
 from kinrec.errors import InputError
 from kinrec.frame import Frame, Intrinsics
-from kinrec.io.rgbd import CAMERA_FILE_NAMES, DEFAULT_DEPTH_SCALE, camera_json, depth_to_points
-
-
-def _write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise InputError(f"cannot write file ({exc.strerror or exc})", path) from None
+from kinrec.io.rgbd import CAMERA_FILE_NAMES, DEFAULT_DEPTH_SCALE, camera_json, depth_to_points, write_file
+from kinrec.io.rgbd import write_png as write_bgr_png
 
 
 def _png_params(filter_name: str, strategy_name: str) -> list[int]:
@@ -42,15 +32,11 @@ PNG_MASK = _png_params("IMWRITE_PNG_FILTER_NONE", "IMWRITE_PNG_STRATEGY_RLE")
 
 def write_png(path: Path, image: np.ndarray, params: list[int] | None = None) -> None:
     """Write an image: (H, W, 3) uint8 RGB, (H, W) uint8 or uint16; params: OpenCV encoder flags."""
-    img = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image
-    ok, encoded = cv2.imencode(".png", img, params or [])
-    if not ok:
-        raise InputError("cannot encode PNG", path)
-    _write_bytes(path, encoded.tobytes())
+    write_bgr_png(path, cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image, params)
 
 
 def write_json(path: Path, obj: object) -> None:
-    _write_bytes(path, (json.dumps(obj, indent=1) + "\n").encode())
+    write_file(path, (json.dumps(obj, indent=1) + "\n").encode())
 
 
 def depth_units(depth_m: np.ndarray, depth_scale: float = DEFAULT_DEPTH_SCALE) -> np.ndarray:

@@ -123,25 +123,28 @@ def scene_images(frame: Frame, seg: Segmentation,
 def write_scene_images(frame: Frame, seg: Segmentation, out_dir: Path, stem: str,
                        texts: dict[int, str] | None = None) -> list[Path]:
     """Write ``<stem>_labels.png`` (16-bit) and ``<stem>_overlay.png`` when ``scene_images`` has them, and
-    ``<stem>_labels.pcd`` for an unorganised frame. Returns the paths written."""
+    ``<stem>_labels.pcd`` for an unorganised frame; each file atomically, and none of them when one
+    fails (a full disk leaves no label image without its overlay). Returns the paths written."""
     from kinrec.io.pcd import write_pcd
+    from kinrec.io.rgbd import write_png
 
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create output folder ({exc.strerror})", out_dir) from None
-    written = []
-    if frame.shape is None:
-        written.append(write_pcd(out_dir / f"{stem}_labels.pcd", labelled_cloud(frame, seg)))
-    images = scene_images(frame, seg, texts)
-    if images is not None:
-        labels, overlay = images
-        for name, image in ((f"{stem}_labels.png", labels),
-                            (f"{stem}_overlay.png", cv2.cvtColor(overlay, cv2.COLOR_RGB2BGR))):
-            path = out_dir / name
-            if not cv2.imwrite(str(path), image):
-                raise InputError("cannot write image", path)
-            written.append(path)
+    written: list[Path] = []
+    try:
+        if frame.shape is None:
+            written.append(write_pcd(out_dir / f"{stem}_labels.pcd", labelled_cloud(frame, seg)))
+        images = scene_images(frame, seg, texts)
+        if images is not None:
+            labels, overlay = images
+            written.append(write_png(out_dir / f"{stem}_labels.png", labels))
+            written.append(write_png(out_dir / f"{stem}_overlay.png", cv2.cvtColor(overlay, cv2.COLOR_RGB2BGR)))
+    except InputError:
+        for path in written:
+            path.unlink(missing_ok=True)
+        raise
     return written
 
 

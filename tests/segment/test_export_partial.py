@@ -33,3 +33,32 @@ def test_a_failed_write_removes_the_objects_already_written(tmp_path: Path, samp
     with pytest.raises(InputError, match="No space"):
         write_outputs(frame, seg, tmp_path / "out", "scene")
     assert list((tmp_path / "out").iterdir()) == []
+
+
+def test_a_failed_overlay_leaves_no_label_image(tmp_path: Path, samples_dir: Path, monkeypatch) -> None:  # noqa: ANN001
+    """The disk fills up at the last file (the overlay PNG): nothing of the scene is left, not even the
+    label image written just before it, and no temporary file."""
+    import errno
+    import os
+
+    import kinrec.io.atomic as atomic
+
+    frame = load_frame(samples_dir / SCENE)
+    seg = segment(frame, "auto", SegmentConfig())
+    real = atomic.write_bytes
+
+    def fills_up(path, data, **kwargs):  # noqa: ANN001, ANN003, ANN202
+        if str(path).endswith("_overlay.png"):
+            with atomic.replacing(path, **kwargs) as tmp:
+                tmp.write_bytes(data[: len(data) // 2])
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(path, data, **kwargs)
+
+    monkeypatch.setattr(atomic, "write_bytes", fills_up)
+    with pytest.raises(InputError, match=r"scene_overlay\.png: cannot write file \(No space left on device\)"):
+        write_outputs(frame, seg, tmp_path / "out", "scene")
+    assert list((tmp_path / "out").iterdir()) == []
+    monkeypatch.setattr(atomic, "write_bytes", real)
+    names = {p.name for p in write_outputs(frame, seg, tmp_path / "out", "scene")}
+    assert names == {"scene_labels.png", "scene_overlay.png"} | {f"scene_object{o.index}.pcd" for o in seg.objects}
+    assert names == {p.name for p in (tmp_path / "out").iterdir()}
