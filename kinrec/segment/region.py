@@ -962,14 +962,19 @@ def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float
 
 def _members(flat: np.ndarray, wanted: np.ndarray, count: int) -> list[np.ndarray]:
     """(K,) ascending indices of the pixels of each label in ``wanted``, for (N,) integer labels in
-    [-1, count]: one pass per label for a few labels, else one stable sort (on 16-bit copies when they
-    fit: NumPy sorts those by radix)."""
+    [-1, count]: one pass per label for a few labels, else one stable sort of the wanted labels' pixels
+    only (on 16-bit copies when they fit: NumPy sorts those by radix; the pixels of no piece, most of a
+    crop, are left out by one table look-up)."""
     if len(wanted) <= 6:
         return [np.flatnonzero(flat == lab) for lab in wanted]
-    order = np.argsort(flat.astype(np.int16) if count < np.iinfo(np.int16).max else flat, kind="stable")
-    # Label l's pixels are order[start[l + 1]:start[l + 2]], start = [0, cumulative counts of -1, 0, ...].
-    start = np.concatenate([[0], np.cumsum(np.bincount(flat + 1, minlength=count + 2))])
-    return [order[start[lab + 1]:start[lab + 2]] for lab in wanted]
+    take = np.zeros(count + 2, dtype=bool)
+    take[np.asarray(wanted, dtype=np.int64) + 1] = True
+    idx = np.flatnonzero(take[flat + 1])
+    lab = flat[idx]
+    order = idx[np.argsort(lab.astype(np.int16) if count < np.iinfo(np.int16).max else lab, kind="stable")]
+    # Label k's pixels are order[start[k + 1]:start[k + 2]], start = [0, cumulative counts of -1, 0, ...].
+    start = np.concatenate([[0], np.cumsum(np.bincount(lab + 1, minlength=count + 2))])
+    return [order[start[k + 1]:start[k + 2]] for k in wanted]
 
 
 def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
