@@ -64,6 +64,7 @@ def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int
     needed = float(iterations)
     done = 0
     pf = p.astype(np.float32)
+    ones = np.ones(n, dtype=np.float32)  # inliers counted as ones @ (N, m) 0/1: exact below 2^24 points
     while done < min(needed, iterations):
         m = int(min(_RANSAC_BLOCK, iterations - done))
         sample = rng.integers(0, n, size=(m, 3))
@@ -76,7 +77,12 @@ def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int
         counts = np.zeros(m, dtype=np.int64)
         if ok.any():
             dist = np.abs(pf @ normal[ok].T.astype(np.float32) + offset[ok].astype(np.float32))
-            counts[ok] = np.count_nonzero(dist <= distance, axis=0)
+            # A product with ones counts each column (whole numbers: exact), ~5x faster than count_nonzero
+            # down the columns of an (N, m) array.
+            if n < 1 << 24:
+                counts[ok] = (ones @ (dist <= distance).astype(np.float32)).astype(np.int64)
+            else:
+                counts[ok] = np.count_nonzero(dist <= distance, axis=0)
         k = int(np.argmax(counts))  # the first of equals wins
         if counts[k] > best_count:
             best_count, best_plane = int(counts[k]), np.append(normal[k], offset[k])
