@@ -448,23 +448,20 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
 class _Piece:
     """Statistics of one piece (crop pixels) needed by the re-joining rules (built by ``_pieces``)."""
 
-    def __init__(self, pix: np.ndarray, frame_ix: np.ndarray, heights: np.ndarray, on_boundary: np.ndarray,
-                 sub_pts: np.ndarray, uv: np.ndarray, hist: np.ndarray | None, area: float, crop_w: int,
-                 frame: Frame) -> None:
+    def __init__(self, pix: np.ndarray, frame_ix: np.ndarray, heights: np.ndarray, bpx: np.ndarray,
+                 bpx_box: tuple[np.ndarray, np.ndarray] | None, boundary_ix: np.ndarray, sub_pts: np.ndarray,
+                 uv: np.ndarray, hist: np.ndarray | None, area: float, crop_w: int, frame: Frame) -> None:
         self.pix = pix  # flat crop indices
         self.area = area  # m^2 of visible surface
         self.frame_ix = frame_ix
         self.bottom, self.top = (float(v) for v in percentiles(heights, (2, 98)))
         self.uv = uv  # plane coordinates of the sampled pixels
-        bpix = pix[on_boundary]
-        bv, bu = np.divmod(bpix, crop_w)
-        self.bpx = np.stack([bu, bv], axis=1).astype(np.float64)
-        if len(bpix):  # the box of the boundary pixels (whole numbers: the same as over the float columns)
-            self.bpx_lo = np.array([bu.min(), bv.min()], dtype=np.float64)
-            self.bpx_hi = np.array([bu.max(), bv.max()], dtype=np.float64)
+        self.bpx = bpx  # (B, 2) float64 (u, v) of the boundary pixels
+        if bpx_box is not None:  # the box of the boundary pixels
+            self.bpx_lo, self.bpx_hi = bpx_box
         self.hist = hist
         # What only some pairs need is computed on first use (rejoin tests few of the pairs).
-        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, frame_ix[on_boundary], sub_pts
+        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, boundary_ix, sub_pts
         self._tree3: cKDTree | None = None
         self._tree_px: cKDTree | None = None
 
@@ -503,8 +500,9 @@ class _Piece:
 def _pieces(members: list[np.ndarray], areas: list[float], crop_w: int, to_frame: np.ndarray, frame: Frame,
             table: TablePlane, height: np.ndarray, boundary: np.ndarray) -> list[_Piece]:
     """The ``_Piece`` of each (K,) array of flat crop pixels in ``members``: the per-pixel gathers, the
-    plane coordinates and the colour histograms of every piece at once (the same values as piece by
-    piece; each piece samples every (K // 400)-th of its pixels for the coordinates and colours).
+    plane coordinates, the boundary pixels and their boxes, and the colour histograms of every piece at
+    once (the same values as piece by piece; each piece samples every (K // 400)-th of its pixels for the
+    coordinates and colours).
 
     to_frame: (crop pixels,) frame index of each crop pixel; height: (N,) heights above the table;
     boundary: (h, w) bool crop pixels on a piece's boundary."""
@@ -527,11 +525,26 @@ def _pieces(members: list[np.ndarray], areas: list[float], crop_w: int, to_frame
         piece = np.repeat(np.arange(len(members)), np.diff(sub_ends, prepend=0))
         counts = np.bincount(piece * 16 + bins, minlength=16 * len(members)).reshape(-1, 16).astype(np.float64)
         hists = list(counts / counts.sum(axis=1, keepdims=True))  # whole numbers: each row's sum is exact
+    # The boundary pixels of every piece, in piece order (piece k's are b_cut[k]:b_cut[k + 1]), as (u, v)
+    # in float64 (whole numbers: each box is the same as over the float columns).
+    b_pos = np.flatnonzero(boundary_all)
+    b_cut = np.concatenate([[0], np.searchsorted(b_pos, ends)]).tolist()
+    bv, bu = np.divmod(pix_all[b_pos], crop_w)
+    bpx_all = np.stack([bu, bv], axis=1).astype(np.float64)
+    b_ix = frame_all[b_pos]
+    boxes: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(members)
+    filled = [k for k in range(len(members)) if b_cut[k + 1] > b_cut[k]]
+    if filled:
+        starts = [b_cut[k] for k in filled]  # each reduction runs to the next filled piece's start
+        for k, lo, hi in zip(filled, np.minimum.reduceat(bpx_all, starts, axis=0),
+                             np.maximum.reduceat(bpx_all, starts, axis=0)):
+            boxes[k] = (lo, hi)
     out = []
     for k, (n, e) in enumerate(zip(sizes.tolist(), ends.tolist())):
         s0, s1 = (sub_ends[k - 1] if k else 0), sub_ends[k]
-        out.append(_Piece(members[k], frame_all[e - n:e], heights_all[e - n:e], boundary_all[e - n:e],
-                          pts_all[s0:s1], uv_all[s0:s1], hists[k], float(areas[k]), crop_w, frame))
+        b0, b1 = b_cut[k], b_cut[k + 1]
+        out.append(_Piece(members[k], frame_all[e - n:e], heights_all[e - n:e], bpx_all[b0:b1], boxes[k],
+                          b_ix[b0:b1], pts_all[s0:s1], uv_all[s0:s1], hists[k], float(areas[k]), crop_w, frame))
     return out
 
 
