@@ -402,13 +402,18 @@ def oriented_size(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     if len(p) == 0:
         return np.zeros(3)
     u, v = plane_uv(p, plane)
+    return _footprint_size(u, v, float((_dot3_f64(p, plane[:3]) + plane[3]).max()))
+
+
+def _footprint_size(u: np.ndarray, v: np.ndarray, top: float) -> np.ndarray:
+    """``oriented_size`` of (N >= 1,) contiguous float64 plane coordinates (u, v) and the height ``top``
+    of the highest point."""
     if len(u) >= 64:
         keep = _hull_candidate_index(u, v)
         u, v = u[keep], v[keep]
     uv = np.stack([u, v], axis=1).astype(np.float32)
     (_, _), (a, b), _ = cv2.minAreaRect(uv.reshape(-1, 1, 2))
-    h = float(max(0.0, (_dot3_f64(p, plane[:3]) + plane[3]).max()))
-    return np.array([max(a, b), min(a, b), h], dtype=np.float64)
+    return np.array([max(a, b), min(a, b), max(0.0, top)], dtype=np.float64)
 
 
 def make_objects(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane],
@@ -417,20 +422,50 @@ def make_objects(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane
 
     ``table_of[i]`` is the table index of group i (default: 0 when there is a table). Objects get
     ``index`` = rank, a pixel mask and inclusive bbox when the frame is organised.
+
+    The points and colours of all objects are gathered at once, and the plane coordinates and heights
+    of the objects on each table computed at once (each object's points and colours are its own rows
+    of those arrays; the same values as object by object).
     """
     if table_of is None:
         table_of = [0 if tables else None] * len(groups)
     order = sorted(range(len(groups)), key=lambda i: (-len(groups[i]), int(groups[i].min(initial=0))))
-    objects = []
-    for rank, i in enumerate(order):
+    idxs = []
+    for i in order:
         idx = np.asarray(groups[i], dtype=np.int64)
         if len(idx) > 1 and not (idx[1:] > idx[:-1]).all():  # the segmenters mostly hand them sorted
             idx = np.sort(idx)
-        pts = np.take(frame.points, idx, axis=0)
+        idxs.append(idx)
+    if not idxs:
+        return []
+    ends = np.cumsum([len(idx) for idx in idxs]).tolist()
+    spans = list(zip([0, *ends[:-1]], ends))
+    all_idx = np.concatenate(idxs)
+    pts_all = np.take(frame.points, all_idx, axis=0)
+    colors_all = None if frame.colors is None else np.take(frame.colors, all_idx, axis=0)
+    sizes: list[np.ndarray | None] = [None] * len(order)
+    for t in sorted({table_of[i] for i in order if table_of[i] is not None}):
+        ranks = [r for r, i in enumerate(order) if table_of[i] == t and spans[r][1] > spans[r][0]]
+        if not ranks:
+            continue
+        plane = tables[t].coefficients
+        on = np.concatenate([np.arange(*spans[r]) for r in ranks]) if len(ranks) < len(order) else None
+        p = pts_all if on is None else pts_all[on]
+        if p.dtype != np.float32:
+            p = np.asarray(p, dtype=np.float64)
+        u, v = plane_uv(p, plane)
+        height = _dot3_f64(p, plane[:3]) + plane[3]
+        cut = np.cumsum([0] + [spans[r][1] - spans[r][0] for r in ranks]).tolist()
+        tops = np.maximum.reduceat(height, cut[:-1])
+        for k, r in enumerate(ranks):
+            s0, s1 = cut[k], cut[k + 1]
+            sizes[r] = _footprint_size(u[s0:s1], v[s0:s1], float(tops[k]))
+    objects = []
+    for rank, (i, idx, (s0, s1)) in enumerate(zip(order, idxs, spans)):
+        pts = pts_all[s0:s1]
         t = table_of[i]
-        plane = tables[t].coefficients if t is not None else None
-        if plane is not None:
-            size = oriented_size(pts, plane)
+        if t is not None:
+            size = sizes[rank] if sizes[rank] is not None else np.zeros(3)
         else:
             size = (pts.max(axis=0) - pts.min(axis=0)).astype(np.float64)
         mask = bbox = None
@@ -443,7 +478,7 @@ def make_objects(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane
             bbox = (int(cols.min()), int(idx[0] // w), int(cols.max()), int(idx[-1] // w))
         objects.append(SceneObject(
             index=rank, indices=idx, points=pts,
-            colors=None if frame.colors is None else np.take(frame.colors, idx, axis=0),
+            colors=None if colors_all is None else colors_all[s0:s1],
             centroid=_mean_rows(pts), size=size, table=t, mask=mask, bbox=bbox))
     return objects
 
