@@ -786,7 +786,8 @@ def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, o
     n = int(max(abs(a[0] - b[0]), abs(a[1] - b[1])))
     if n < 2:
         return 0.0
-    t = np.linspace(0, 1, n + 1)
+    t = np.arange(n + 1, dtype=np.float64) * (1.0 / n)  # np.linspace(0, 1, n + 1)'s floats, by its steps
+    t[-1] = 1.0
     us = np.rint(a[0] + t * (b[0] - a[0])).astype(int)
     vs = np.rint(a[1] + t * (b[1] - a[1])).astype(int)
     own, zz, f = owner[vs, us], z[vs, us], fg[vs, us]
@@ -794,9 +795,11 @@ def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, o
         nearer = f & (zz < z_near - config.occluder_margin)
     hidden = ~np.isfinite(zz) | nearer
     counted = (own != pair[0]) & (own != pair[1]) & ~(f & (own < 0) & ~nearer)
-    if counted.sum() < 2:
+    n_counted = np.count_nonzero(counted)
+    if n_counted < 2:
         return 0.0
-    return float(hidden[counted].mean())
+    # The mean of the counted 0/1 values: two whole numbers' quotient, as np.mean gives it.
+    return np.count_nonzero(hidden & counted) / n_counted
 
 
 def _box_gap(a: _Piece, b: _Piece) -> float:
