@@ -976,18 +976,21 @@ def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float
     return out
 
 
-def _members(flat: np.ndarray, wanted: np.ndarray, count: int) -> list[np.ndarray]:
+def _members(flat: np.ndarray, wanted: np.ndarray, count: int,
+             candidates: np.ndarray | None = None) -> list[np.ndarray]:
     """(K,) ascending indices of the pixels of each label in ``wanted``, for (N,) integer labels in
     [-1, count]: one pass per label for a few labels, else one stable sort of the wanted labels' pixels
     only (on 16-bit copies when they fit: NumPy sorts those by radix; the pixels of no piece, most of a
-    crop, are left out by one table look-up)."""
-    if len(wanted) <= 6:
-        return [np.flatnonzero(flat == lab) for lab in wanted]
-    take = np.zeros(count + 2, dtype=bool)
-    take[np.asarray(wanted, dtype=np.int64) + 1] = True
-    idx = np.flatnonzero(take[flat + 1])
-    lab = flat[idx]
-    order = idx[np.argsort(lab.astype(np.int16) if count < np.iinfo(np.int16).max else lab, kind="stable")]
+    crop, are left out by one table look-up, or by ``candidates``: (M,) ascending indices known to hold
+    every pixel of the wanted labels)."""
+    if candidates is None:
+        if len(wanted) <= 6:
+            return [np.flatnonzero(flat == lab) for lab in wanted]
+        take = np.zeros(count + 2, dtype=bool)
+        take[np.asarray(wanted, dtype=np.int64) + 1] = True
+        candidates = np.flatnonzero(take[flat + 1])
+    lab = flat[candidates]
+    order = candidates[np.argsort(lab.astype(np.int16) if count < np.iinfo(np.int16).max else lab, kind="stable")]
     # Label k's pixels are order[start[k + 1]:start[k + 2]], start = [0, cumulative counts of -1, 0, ...].
     start = np.concatenate([[0], np.cumsum(np.bincount(lab + 1, minlength=count + 2))])
     return [order[start[k + 1]:start[k + 2]] for k in wanted]
@@ -1147,9 +1150,14 @@ def region_groups(frame: Frame, config: SegmentConfig,
                                config.depth_jump)
     jf = joined.ravel()
     n_lab = int(jf.max()) + 1
-    obj_area = np.bincount(jf, weights=np.where(base.ravel(), 0.0, pixel_area), minlength=n_lab)
+    # Each object's area over its pixels but the base band: bincount adds a label's weights in pixel
+    # order, so over the labelled pixels alone the sums are those over the whole crop.
+    labelled = np.flatnonzero(jf)
+    weights = pixel_area[labelled]
+    weights[base.ravel()[labelled]] = 0.0
+    obj_area = np.bincount(jf[labelled], weights=weights, minlength=n_lab)
     keep = [lab for lab in range(1, n_lab) if obj_area[lab] >= config.object_min_area]
-    groups = [to_frame[pix] for pix in _members(jf, np.array(keep, dtype=np.int64), n_lab)]
+    groups = [to_frame[pix] for pix in _members(jf, np.array(keep, dtype=np.int64), n_lab, labelled)]
     # Each object stands on the table under most of its pixels.
     table_of = [0 if table_px is None else int(np.bincount(table_px[g]).argmax()) for g in groups]
     clock.lap("fill")
