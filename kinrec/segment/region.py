@@ -438,9 +438,18 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
     h, w = nodes.shape
     big = np.zeros((2 * h - 1, 2 * w - 1), dtype=np.uint8)
     big[::2, ::2] = nodes
+    z = np.ascontiguousarray(z)  # a crop's rows apart: the shifted views below run faster on one block
     with np.errstate(invalid="ignore"):
-        big[::2, 1::2] = nodes[:, :-1] & nodes[:, 1:] & (np.abs(z[:, :-1] - z[:, 1:]) <= jump * z[:, :-1])
-        big[1::2, ::2] = nodes[:-1] & nodes[1:] & (np.abs(z[:-1] - z[1:]) <= jump * z[:-1])
+        # Right neighbours, then those below: |z1 - z2| <= jump z1 between two nodes (in scratch arrays).
+        for first, second, edges in (((slice(None), slice(None, -1)), (slice(None), slice(1, None)), big[::2, 1::2]),
+                                     ((slice(None, -1), slice(None)), (slice(1, None), slice(None)), big[1::2, ::2])):
+            z1 = z[first]
+            step = np.subtract(z1, z[second])
+            np.abs(step, out=step)
+            joined = step <= jump * z1
+            joined &= nodes[first]
+            joined &= nodes[second]
+            edges[...] = joined
     n, lab = cv2.connectedComponents(big, connectivity=4, ltype=cv2.CV_32S)
     return n - 1, lab[::2, ::2] - 1
 
@@ -1114,9 +1123,10 @@ def region_groups(frame: Frame, config: SegmentConfig,
     pixel_area = (z.ravel().astype(np.float64) / fx) ** 2  # m^2 a pixel covers, facing the camera
     lab1 = labels + 1  # label -1 -> 0
     areas = np.bincount(lab1.ravel(), weights=pixel_area, minlength=count + 1)  # bin 0 (no piece) unused
-    lab1f = lab1.astype(np.float32)  # exact: fewer than 2^24 labels
-    boundary = cv2.erode(lab1f, np.ones((3, 3), np.uint8)) != lab1f
-    boundary |= cv2.dilate(lab1f, np.ones((3, 3), np.uint8)) != lab1f
+    # A pixel is on a boundary when its 3 x 3 neighbourhood holds another label: there its minimum and
+    # maximum differ (OpenCV has no 32-bit integer morphology: 16 bits hold the labels almost always).
+    lab1m = lab1.astype(np.uint16 if count + 1 <= np.iinfo(np.uint16).max else np.float32)  # exact
+    boundary = cv2.erode(lab1m, np.ones((3, 3), np.uint8)) != cv2.dilate(lab1m, np.ones((3, 3), np.uint8))
     piece_labels = np.flatnonzero(areas[1:] >= config.piece_min_area)
     pieces = _pieces(_members(labels.ravel(), piece_labels, count), areas[piece_labels + 1], cw, to_frame, frame,
                      table, height, boundary)
