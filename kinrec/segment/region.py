@@ -932,8 +932,9 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
         for key in key_of.values():
             if key not in stats:
                 uv_r = np.concatenate([pieces[i].uv for i in key])
+                u_r, v_r = uv_r[:, 0], uv_r[:, 1]  # the box column by column (the same extremes, faster)
                 stats[key] = (uv_r, max(pieces[i].top for i in key), tuple(uv_r.mean(axis=0).tolist()),
-                              tuple(uv_r.min(axis=0).tolist()), tuple(uv_r.max(axis=0).tolist()))
+                              (float(u_r.min()), float(v_r.min())), (float(u_r.max()), float(v_r.max())))
         for r_in in roots:
             uv_in, top_in, (cu, cv), _, _ = stats[key_of[r_in]]
             for r_out in roots:
