@@ -262,9 +262,11 @@ def unproject_segmentation(frame: Frame, projection: Projection, config: Segment
     on = np.flatnonzero(pixel >= 0)
     hidden = _hidden_points(frame, projection)
     if len(hidden[0]) == 0:  # one point per pixel: each group's points are those of its pixels
-        point_of = np.full(len(grid), -1, dtype=np.int64)
+        # 32-bit point indices (a cloud of fewer than 2^31 points): half the memory to fill and sort.
+        index = np.int32 if len(frame) < np.iinfo(np.int32).max else np.int64
+        point_of = np.full(len(grid), -1, dtype=index)
         if len(on) == len(pixel):
-            point_of[pixel] = np.arange(len(pixel))
+            point_of[pixel] = np.arange(len(pixel), dtype=index)
         else:
             point_of[pixel[on]] = on
         groups, table_of = [], []
