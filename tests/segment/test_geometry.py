@@ -181,3 +181,38 @@ def test_plane_uv_and_dot3_are_the_plain_formulas(seed, n):
     assert np.array_equal(plane_coordinates(pts, TABLE), plain)
     v = TABLE[:3].astype(np.float32)
     assert np.array_equal(dot3(pts, TABLE[:3]), pts[:, 0] * v[0] + pts[:, 1] * v[1] + pts[:, 2] * v[2])
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n_groups=st.integers(1, 8), organised=st.booleans())
+def test_make_objects_is_each_object_on_its_own(seed, n_groups, organised):
+    """The objects' points, colours, sizes and centroids, gathered and measured for all objects at
+    once, are those of each object gathered and measured alone (``oriented_size``, ``_mean_rows``),
+    on two tables and without one."""
+    from kinrec.frame import Frame
+    from kinrec.segment.geometry import _mean_rows, make_objects
+    from kinrec.segment.types import TablePlane
+
+    rng = np.random.default_rng(seed)
+    h, w = 30, 40
+    pts = np.column_stack([rng.uniform(-0.3, 0.3, h * w), rng.uniform(-0.2, 0.2, h * w),
+                           rng.uniform(0.6, 1.0, h * w)]).astype(np.float32)
+    colors = rng.integers(0, 256, size=(h * w, 3), dtype=np.uint8)
+    frame = Frame(points=pts, colors=colors, shape=(h, w) if organised else None)
+    tilt = np.array([0.0, -0.8, -0.6])
+    tables = [TablePlane(coefficients=np.append(tilt, 0.9), hull=np.zeros((0, 3), np.float32), n_inliers=0),
+              TablePlane(coefficients=np.append(tilt / np.linalg.norm(tilt + [0.1, 0, 0]) + [0.1, 0, 0], 0.7),
+                         hull=np.zeros((0, 3), np.float32), n_inliers=0)]
+    groups = [np.sort(rng.choice(h * w, int(rng.integers(1, 300)), replace=False)) for _ in range(n_groups)]
+    table_of = [[0, 1, None][int(rng.integers(0, 3))] for _ in groups]
+    objects = make_objects(frame, groups, tables, table_of)
+    order = sorted(range(len(groups)), key=lambda i: -len(groups[i]))  # largest first, ties in order
+    for obj, i in zip(objects, order):
+        own = np.take(pts, groups[i], axis=0)
+        assert np.array_equal(obj.indices, groups[i]) and np.array_equal(obj.points, own)
+        assert np.array_equal(obj.colors, np.take(colors, groups[i], axis=0))
+        assert np.array_equal(obj.centroid, _mean_rows(own)) and obj.table == table_of[i]
+        want = (oriented_size(own, tables[table_of[i]].coefficients) if table_of[i] is not None
+                else (own.max(axis=0) - own.min(axis=0)).astype(np.float64))
+        assert np.array_equal(obj.size, want)
+        assert (obj.mask is not None) == organised

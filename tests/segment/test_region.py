@@ -354,6 +354,46 @@ def test_members_are_the_ascending_pixels_of_each_label(seed, n, count, wanted):
     labels = rng.choice(np.arange(min(count, 60) + 1), min(wanted, min(count, 60) + 1), replace=False)
     got = _members(flat, labels, count)
     assert all(np.array_equal(g, np.flatnonzero(flat == lab)) for g, lab in zip(got, labels))
+    # Given every pixel of a label that is not -1 as candidates (the fill stage's labelled pixels).
+    got = _members(flat, labels, count, np.flatnonzero(flat >= 0))
+    assert all(np.array_equal(g, np.flatnonzero(flat == lab)) for g, lab in zip(got, labels) if lab >= 0)
+
+
+def _occluded_gap_by_linspace(a, b, z, fg, owner, pair, z_near, margin):
+    """The occluded-gap fraction as first written (np.linspace, np.mean): the reference for the test below."""
+    n = int(max(abs(a[0] - b[0]), abs(a[1] - b[1])))
+    if n < 2:
+        return 0.0
+    t = np.linspace(0, 1, n + 1)
+    us = np.rint(a[0] + t * (b[0] - a[0])).astype(int)
+    vs = np.rint(a[1] + t * (b[1] - a[1])).astype(int)
+    own, zz, f = owner[vs, us], z[vs, us], fg[vs, us]
+    with np.errstate(invalid="ignore"):
+        nearer = f & (zz < z_near - margin)
+    hidden = ~np.isfinite(zz) | nearer
+    counted = (own != pair[0]) & (own != pair[1]) & ~(f & (own < 0) & ~nearer)
+    if counted.sum() < 2:
+        return 0.0
+    return float(hidden[counted].mean())
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), w=st.integers(4, 90), h=st.integers(4, 90))
+def test_occluded_gap_is_the_linspace_and_mean_fraction(seed, w, h):
+    from kinrec.segment.region import _occluded_gap
+
+    rng = np.random.default_rng(seed)
+    z = rng.uniform(0.6, 1.0, size=(h, w)).astype(np.float32)
+    z[rng.random((h, w)) < 0.1] = np.nan
+    fg = rng.random((h, w)) < 0.7
+    owner = rng.integers(-1, 4, size=(h, w))
+    cfg = SegmentConfig()
+    for _ in range(10):
+        a = rng.uniform(0, [w - 1, h - 1])
+        b = rng.integers(0, [w, h]).astype(np.float64)
+        z_near = float(rng.uniform(0.6, 1.0))
+        want = _occluded_gap_by_linspace(a, b, z, fg, owner, (0, 1), z_near, cfg.occluder_margin)
+        assert _occluded_gap(a, b, z, fg, owner, (0, 1), z_near, cfg) == want
 
 
 @settings(max_examples=40, deadline=None)
