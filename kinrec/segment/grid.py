@@ -80,57 +80,36 @@ def fit_pinhole(points: np.ndarray) -> Intrinsics | None:
 
 def _fit_rays(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> Intrinsics | None:
     """``fit_pinhole`` of the (N,) coordinate columns of finite points in front of the camera."""
-    return _fit_rays_pixels(x, y, z)[0]
-
-
-def _fit_rays_pixels(x: np.ndarray, y: np.ndarray,
-                     z: np.ndarray) -> tuple[Intrinsics | None, tuple[np.ndarray, ...] | None]:
-    """``_fit_rays``, and when the Kinect defaults fit, what their test found of each point's pixel
-    (``_kinect_fits``; else None), from which ``_kinect_pixels`` gives ``_rounded_pixels``."""
     if len(x) < 100:
-        return None, None
+        return None
     a, b = np.divide(x, z, dtype=np.float64), np.divide(y, z, dtype=np.float64)
     kinect = Intrinsics()
-    found = _kinect_fits(a, b, kinect)
-    if found is not None:
-        return kinect, found
+    if _kinect_fits(a, b, kinect):
+        return kinect
     fu, fv = _fit_axis(a), _fit_axis(b)
     if fu is None or fv is None:
-        return None, None
+        return None
     (fx, cu), (fy, cv) = fu, fv
     u, v = np.rint(fx * a + cu), np.rint(fy * b + cv)
     cx, cy = cu - u.min(), cv - v.min()
     width, height = int(u.max() - u.min()) + 1, int(v.max() - v.min()) + 1
     if width > MAX_SIDE or height > MAX_SIDE:
-        return None, None
-    return Intrinsics(fx, fy, cx, cy, width, height), None
+        return None
+    return Intrinsics(fx, fy, cx, cy, width, height)
 
 
-def _kinect_fits(a: np.ndarray, b: np.ndarray, kinect: Intrinsics) -> tuple[np.ndarray, ...] | None:
+def _kinect_fits(a: np.ndarray, b: np.ndarray, kinect: Intrinsics) -> bool:
     """Do the Kinect defaults put the points of (N,) float64 ray slopes x / z, y / z inside their image,
-    ``FIT_SHARE`` of them within ``FIT_TOLERANCE_PX`` of whole pixels both ways? If so, the (N,) float64
-    whole pixels rint(u), rint(v) of u = fx (x / z) + cx, v = fy (y / z) + cy and their distances
-    |u - rint(u)|, |v - rint(v)| (for ``_kinect_pixels``), else None."""
+    ``FIT_SHARE`` of them within ``FIT_TOLERANCE_PX`` of whole pixels both ways?"""
     u = kinect.fx * a + kinect.cx
     if not (u.min() > -0.5 and u.max() < kinect.width - 0.5):
-        return None
+        return False
     v = kinect.fy * b + kinect.cy
     if not (v.min() > -0.5 and v.max() < kinect.height - 0.5):
-        return None
-    ru, off_u = _rint_off_grid(u)
-    rv, off_v = _rint_off_grid(v)
-    on = off_u <= FIT_TOLERANCE_PX
-    on &= off_v <= FIT_TOLERANCE_PX
-    if np.count_nonzero(on) / len(on) < FIT_SHARE:  # np.mean's float
-        return None
-    return ru, rv, off_u, off_v
-
-
-def _rint_off_grid(pix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(rint(pix), |pix - rint(pix)|) of (N,) float64 pixel coordinates (``_off_grid`` and its pixels)."""
-    whole = np.rint(pix)
-    off = np.subtract(pix, whole)
-    return whole, np.abs(off, out=off)
+        return False
+    on = _off_grid(u) <= FIT_TOLERANCE_PX
+    on &= _off_grid(v) <= FIT_TOLERANCE_PX
+    return np.count_nonzero(on) / len(on) >= FIT_SHARE  # np.mean's float
 
 
 def project_to_grid(frame: Frame) -> Projection | None:
@@ -151,16 +130,13 @@ def project_to_grid(frame: Frame) -> Projection | None:
             intr = Intrinsics(intr.fx, intr.fy, intr.cx, intr.cy, max(w, intr.width), max(h, intr.height))
             idx = np.flatnonzero(ok)
             return Projection("pixels", intr, _zbuffer(uv[idx, 1] * intr.width + uv[idx, 0], idx, p[:, 2], intr))
-    source, intr, found = "intrinsics", frame.intrinsics, None
+    source, intr = "intrinsics", frame.intrinsics
     if intr is None:
-        source = "pinhole fit"
-        if finite.all():  # the usual case: fit the columns as they are (no second finite test)
-            intr, found = _fit_rays_pixels(p[:, 0], p[:, 1], p[:, 2])
-        else:
-            intr = fit_pinhole(p[finite])
+        every = finite.all()  # the usual case: fit the columns as they are (no second finite test)
+        source, intr = "pinhole fit", (_fit_rays(p[:, 0], p[:, 1], p[:, 2]) if every else fit_pinhole(p[finite]))
         if intr is None:
             return None
-    u, v = _rounded_pixels(p, intr) if found is None else _kinect_pixels(p, intr, found)
+    u, v = _rounded_pixels(p, intr)
     with np.errstate(invalid="ignore"):  # NaN (a non-finite point) fails every test
         ok = finite & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
     idx = np.flatnonzero(ok)
@@ -182,23 +158,6 @@ def _rounded_pixels(points: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, n
             pix /= z
             pix += c
             out.append(np.rint(pix, out=pix))
-    return out[0], out[1]
-
-
-def _kinect_pixels(points: np.ndarray, intr: Intrinsics,
-                   found: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """``_rounded_pixels`` of (N, 3) points from what the Kinect test found (``_kinect_fits``: the
-    whole pixels of fx (x / z) + cx, where ``_rounded_pixels`` rounds fx x / z + cx; the two values
-    differ by a few units in their last place, far below 1e-6 px): the same pixel wherever the test's
-    value lies more than 1e-6 px from a half pixel, recomputed for the points that do not."""
-    ru, rv, off_u, off_v = found
-    out = []
-    for col, whole, off in ((0, ru, off_u), (1, rv, off_v)):
-        near_half = np.flatnonzero(off > 0.5 - 1e-6)
-        if len(near_half):
-            whole = whole.copy()
-            whole[near_half] = _rounded_pixels(points[near_half], intr)[col]
-        out.append(whole)
     return out[0], out[1]
 
 

@@ -64,32 +64,6 @@ def test_kinect_defaults_win_with_a_few_points_off_the_grid():
     np.testing.assert_array_equal(proj.pixel[still], keep[still])
 
 
-def test_kinect_pixels_are_the_rounded_projection_even_near_half_pixels():
-    """The pixels the Kinect test found (rint of fx (x / z) + cx) are those of ``_rounded_pixels``
-    (rint of fx x / z + cx) for every point, including points moved to half pixels (within 1e-6 px of
-    one, where the two roundings could part, the pixel is recomputed; some points land there)."""
-    from kinrec.segment.grid import _rounded_pixels
-
-    frame, _ = render(BOXES, width=640, height=480)
-    cloud, _ = _shuffled_cloud(frame)
-    pts = cloud.points.copy()
-    intr = Intrinsics()
-    rng = np.random.default_rng(5)
-    moved = rng.choice(len(pts), len(pts) // 400, replace=False)  # 0.25 %: the Kinect grid still fits
-    z = pts[moved, 2].astype(np.float64)
-    u = np.rint(intr.fx * pts[moved, 0] / z + intr.cx)
-    u += np.where(u < 320, 0.5, -0.5)  # half a pixel towards the centre: still inside the image
-    pts[moved, 0] = ((u - intr.cx) * z / intr.fx).astype(np.float32)
-    test_value = intr.fx * np.divide(pts[:, 0], pts[:, 2], dtype=np.float64) + intr.cx
-    assert np.count_nonzero(np.abs(test_value - np.rint(test_value)) > 0.5 - 1e-6) > 0  # some recomputed
-    moved_frame = Frame(points=pts, colors=cloud.colors)
-    proj = project_to_grid(moved_frame)
-    assert proj.source == "pinhole fit" and proj.intrinsics == Intrinsics()
-    ru, rv = _rounded_pixels(pts, intr)
-    np.testing.assert_array_equal(proj.pixel[proj.pixel >= 0] % 640, ru[proj.pixel >= 0])
-    np.testing.assert_array_equal(proj.pixel[proj.pixel >= 0] // 640, rv[proj.pixel >= 0])
-
-
 def test_zbuffer_keeps_the_nearest_point():
     intr = Intrinsics().scaled(64, 48)
     near, far = np.array([0.0, 0.0, 0.8]), np.array([0.0, 0.0, 0.9])
