@@ -710,9 +710,12 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
         ra = [float(parea[r].sum()) for r in regions]
         if min(ra) < config.object_min_area or sum(ra) < config.colour_split_cover * area[lab]:
             continue
-        rgb = colours[r0:r1, c0:c1]
-        if colour_similarity(colour_histogram(rgb[regions[0]]), colour_histogram(rgb[regions[1]])) \
-                >= config.colour_similarity:
+        # The two regions' colour histograms from the bins of the piece's pixels, converted once (each
+        # pixel's bin is its own: the same counts as converting each region's pixels).
+        bins = np.zeros(mask.shape, dtype=np.int64)
+        bins[mask] = _colour_bins(rgb_pix)
+        hists = [np.bincount(bins[r], minlength=16).astype(np.float64) for r in regions]
+        if colour_similarity(*(h / h.sum() for h in hists)) >= config.colour_similarity:
             continue
         if min(outline_share(mask, r) for r in regions) < config.colour_split_outline:
             continue  # one colour lies inside the other (a print on a face), not beside it
