@@ -486,11 +486,11 @@ def make_objects(frame: Frame, groups: list[np.ndarray], tables: list[TablePlane
 def _mean_rows(points: np.ndarray) -> np.ndarray:
     """(3,) float64 mean of (N, 3) points: the same floats as ``points.astype(np.float64).mean(axis=0)``,
     which adds the rows one after the other in float64 (NumPy sums pairwise only along the contiguous
-    axis), here as three running sums over the columns, several times faster than that strided
-    reduction."""
+    axis), here as three running sums along the rows of one (3, N) float64 copy, several times faster
+    than that strided reduction."""
     if len(points) == 0:
         return points.astype(np.float64).mean(axis=0)
-    total = np.array([np.cumsum(points[:, k], dtype=np.float64)[-1] for k in range(3)])
+    total = np.cumsum(points.T.astype(np.float64), axis=1)[:, -1]  # accumulate: strictly in order
     return total / len(points)
 
 
