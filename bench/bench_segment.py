@@ -427,20 +427,24 @@ another set of frames (e.g. synthetic clutter) the same way; its digest is print
 
 def speed_section() -> list[str]:
     """CPU and wall time of ``auto`` per frame and per stage for each row of ``SPEED_ROWS`` (one thread:
-    OMP_NUM_THREADS=1 and OpenCV's pool set to 1, median of ``REPEATS`` runs after a warm-up), and a
-    digest of every scene's point labels, so that a speed-up can be shown to leave the objects point
-    for point unchanged."""
+    OMP_NUM_THREADS=1 and OpenCV's pool set to 1, median of ``REPEATS`` runs after a warm-up; beside it,
+    as extra columns, the least CPU time of the runs, the figure least disturbed by other jobs, and the
+    system share of the CPU time with the page faults behind it), and a digest of every scene's point
+    labels, so that a speed-up can be shown to leave the objects point for point unchanged."""
+    import resource
+
     started = time.perf_counter()
     rows = [(name, load()) for name, load in SPEED_ROWS]
     load_before = os.getloadavg()[0]
     clock, threads = timing.CLOCK, cv2.getNumThreads()
     timing.CLOCK = time.process_time  # the stage times in CPU time too
     cv2.setNumThreads(1)
-    cpu, wall, stages, digest = {}, {}, {}, {}
+    cpu, wall, least, stages, digest, system = {}, {}, {}, {}, {}, {}
     try:
         segment(next(iter(rows[0][1].values())))  # warm-up
         for name, frames in rows:
-            cpu[name], wall[name], stages[name], digest[name] = [], [], [], hashlib.sha256()
+            cpu[name], wall[name], least[name], stages[name], digest[name] = [], [], [], [], hashlib.sha256()
+            before = resource.getrusage(resource.RUSAGE_SELF)
             for frame in frames.values():
                 runs_cpu, runs_wall = [], []
                 for _ in range(REPEATS):
@@ -450,8 +454,13 @@ def speed_section() -> list[str]:
                     runs_wall.append((time.perf_counter() - t0) * 1e3)
                 cpu[name].append(float(np.median(runs_cpu)))
                 wall[name].append(float(np.median(runs_wall)))
+                least[name].append(min(runs_cpu))
                 stages[name].append(seg.ms)
                 digest[name].update(seg.point_labels(len(frame)).tobytes())
+            after, n_runs = resource.getrusage(resource.RUSAGE_SELF), REPEATS * len(frames)
+            # Per run: system CPU ms (ru_stime ticks, and so coarse per run but not over many) and faults.
+            system[name] = ((after.ru_stime - before.ru_stime) * 1e3 / n_runs,
+                            (after.ru_minflt - before.ru_minflt) / n_runs)
     finally:
         timing.CLOCK = clock
         cv2.setNumThreads(threads)
@@ -462,13 +471,20 @@ def speed_section() -> list[str]:
              "`cv2.setNumThreads(1)`, as PCL's reference run): CPU time (`time.process_time`) and wall "
              f"time (`time.perf_counter`). Load average {load_before:.1f} before, {load_after:.1f} after, "
              f"on {os.cpu_count()} cores: on a shared machine the wall time includes waiting for a core, "
-             "and neither figure is free of the slower caches of a loaded machine.", "",
+             "and neither figure is free of the slower caches of a loaded machine. Extra columns: the median "
+             f"and p90 over the scenes of each scene's least CPU time of its {REPEATS} runs (the figure least "
+             "disturbed by other jobs; the targets are on the median columns), and the system CPU time and "
+             "minor page faults per run (the kernel handing back freed memory: part of the CPU time, and "
+             "much of its run-to-run spread).", "",
              "| scenes | CPU median ms | CPU p90 ms | CPU max ms | wall median ms | wall p90 ms | wall max ms "
-             "| targets |", "|---|---|---|---|---|---|---|---|"]
+             "| targets | least CPU median ms | least CPU p90 ms | system ms per run | page faults per run |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, _ in rows:
         (cmed, cp90), (wmed, wp90) = median_p90(cpu[name]), median_p90(wall[name])
+        lmed, lp90 = median_p90(least[name])
         lines.append(f"| {name} ({len(cpu[name])}) | {cmed:.1f} | {cp90:.1f} | {max(cpu[name]):.1f} | "
-                     f"{wmed:.1f} | {wp90:.1f} | {max(wall[name]):.1f} | median <= 30, p90 <= 60 |")
+                     f"{wmed:.1f} | {wp90:.1f} | {max(wall[name]):.1f} | median <= 30, p90 <= 60 | "
+                     f"{lmed:.1f} | {lp90:.1f} | {system[name][0]:.1f} | {system[name][1]:.0f} |")
     lines += ["", "Median stage CPU times (ms; `project` and `unproject` only on the unorganised scenes, "
               "their medians over those):", ""]
     for name, _ in rows:
