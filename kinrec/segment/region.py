@@ -438,9 +438,18 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
     h, w = nodes.shape
     big = np.zeros((2 * h - 1, 2 * w - 1), dtype=np.uint8)
     big[::2, ::2] = nodes
+    z = np.ascontiguousarray(z)  # a crop's rows apart: the shifted views below run faster on one block
     with np.errstate(invalid="ignore"):
-        big[::2, 1::2] = nodes[:, :-1] & nodes[:, 1:] & (np.abs(z[:, :-1] - z[:, 1:]) <= jump * z[:, :-1])
-        big[1::2, ::2] = nodes[:-1] & nodes[1:] & (np.abs(z[:-1] - z[1:]) <= jump * z[:-1])
+        # Right neighbours, then those below: |z1 - z2| <= jump z1 between two nodes (in scratch arrays).
+        for first, second, edges in (((slice(None), slice(None, -1)), (slice(None), slice(1, None)), big[::2, 1::2]),
+                                     ((slice(None, -1), slice(None)), (slice(1, None), slice(None)), big[1::2, ::2])):
+            z1 = z[first]
+            step = np.subtract(z1, z[second])
+            np.abs(step, out=step)
+            joined = step <= jump * z1
+            joined &= nodes[first]
+            joined &= nodes[second]
+            edges[...] = joined
     n, lab = cv2.connectedComponents(big, connectivity=4, ltype=cv2.CV_32S)
     return n - 1, lab[::2, ::2] - 1
 
@@ -448,23 +457,20 @@ def grid_components(nodes: np.ndarray, z: np.ndarray, jump: float) -> tuple[int,
 class _Piece:
     """Statistics of one piece (crop pixels) needed by the re-joining rules (built by ``_pieces``)."""
 
-    def __init__(self, pix: np.ndarray, frame_ix: np.ndarray, heights: np.ndarray, on_boundary: np.ndarray,
-                 sub_pts: np.ndarray, uv: np.ndarray, hist: np.ndarray | None, area: float, crop_w: int,
-                 frame: Frame) -> None:
+    def __init__(self, pix: np.ndarray, frame_ix: np.ndarray, heights: np.ndarray, bpx: np.ndarray,
+                 bpx_box: tuple[np.ndarray, np.ndarray] | None, boundary_ix: np.ndarray, sub_pts: np.ndarray,
+                 uv: np.ndarray, hist: np.ndarray | None, area: float, crop_w: int, frame: Frame) -> None:
         self.pix = pix  # flat crop indices
         self.area = area  # m^2 of visible surface
         self.frame_ix = frame_ix
         self.bottom, self.top = (float(v) for v in percentiles(heights, (2, 98)))
         self.uv = uv  # plane coordinates of the sampled pixels
-        bpix = pix[on_boundary]
-        bv, bu = np.divmod(bpix, crop_w)
-        self.bpx = np.stack([bu, bv], axis=1).astype(np.float64)
-        if len(bpix):  # the box of the boundary pixels (whole numbers: the same as over the float columns)
-            self.bpx_lo = np.array([bu.min(), bv.min()], dtype=np.float64)
-            self.bpx_hi = np.array([bu.max(), bv.max()], dtype=np.float64)
+        self.bpx = bpx  # (B, 2) float64 (u, v) of the boundary pixels
+        if bpx_box is not None:  # the box of the boundary pixels
+            self.bpx_lo, self.bpx_hi = bpx_box
         self.hist = hist
         # What only some pairs need is computed on first use (rejoin tests few of the pairs).
-        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, frame_ix[on_boundary], sub_pts
+        self._frame, self._crop_w, self._boundary_ix, self._sub_pts = frame, crop_w, boundary_ix, sub_pts
         self._tree3: cKDTree | None = None
         self._tree_px: cKDTree | None = None
 
@@ -503,8 +509,9 @@ class _Piece:
 def _pieces(members: list[np.ndarray], areas: list[float], crop_w: int, to_frame: np.ndarray, frame: Frame,
             table: TablePlane, height: np.ndarray, boundary: np.ndarray) -> list[_Piece]:
     """The ``_Piece`` of each (K,) array of flat crop pixels in ``members``: the per-pixel gathers, the
-    plane coordinates and the colour histograms of every piece at once (the same values as piece by
-    piece; each piece samples every (K // 400)-th of its pixels for the coordinates and colours).
+    plane coordinates, the boundary pixels and their boxes, and the colour histograms of every piece at
+    once (the same values as piece by piece; each piece samples every (K // 400)-th of its pixels for the
+    coordinates and colours).
 
     to_frame: (crop pixels,) frame index of each crop pixel; height: (N,) heights above the table;
     boundary: (h, w) bool crop pixels on a piece's boundary."""
@@ -527,11 +534,26 @@ def _pieces(members: list[np.ndarray], areas: list[float], crop_w: int, to_frame
         piece = np.repeat(np.arange(len(members)), np.diff(sub_ends, prepend=0))
         counts = np.bincount(piece * 16 + bins, minlength=16 * len(members)).reshape(-1, 16).astype(np.float64)
         hists = list(counts / counts.sum(axis=1, keepdims=True))  # whole numbers: each row's sum is exact
+    # The boundary pixels of every piece, in piece order (piece k's are b_cut[k]:b_cut[k + 1]), as (u, v)
+    # in float64 (whole numbers: each box is the same as over the float columns).
+    b_pos = np.flatnonzero(boundary_all)
+    b_cut = np.concatenate([[0], np.searchsorted(b_pos, ends)]).tolist()
+    bv, bu = np.divmod(pix_all[b_pos], crop_w)
+    bpx_all = np.stack([bu, bv], axis=1).astype(np.float64)
+    b_ix = frame_all[b_pos]
+    boxes: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(members)
+    filled = [k for k in range(len(members)) if b_cut[k + 1] > b_cut[k]]
+    if filled:
+        starts = [b_cut[k] for k in filled]  # each reduction runs to the next filled piece's start
+        for k, lo, hi in zip(filled, np.minimum.reduceat(bpx_all, starts, axis=0),
+                             np.maximum.reduceat(bpx_all, starts, axis=0)):
+            boxes[k] = (lo, hi)
     out = []
     for k, (n, e) in enumerate(zip(sizes.tolist(), ends.tolist())):
         s0, s1 = (sub_ends[k - 1] if k else 0), sub_ends[k]
-        out.append(_Piece(members[k], frame_all[e - n:e], heights_all[e - n:e], boundary_all[e - n:e],
-                          pts_all[s0:s1], uv_all[s0:s1], hists[k], float(areas[k]), crop_w, frame))
+        b0, b1 = b_cut[k], b_cut[k + 1]
+        out.append(_Piece(members[k], frame_all[e - n:e], heights_all[e - n:e], bpx_all[b0:b1], boxes[k],
+                          b_ix[b0:b1], pts_all[s0:s1], uv_all[s0:s1], hists[k], float(areas[k]), crop_w, frame))
     return out
 
 
@@ -688,9 +710,12 @@ def split_by_colour(labels: np.ndarray, count: int, colours: np.ndarray, pixel_a
         ra = [float(parea[r].sum()) for r in regions]
         if min(ra) < config.object_min_area or sum(ra) < config.colour_split_cover * area[lab]:
             continue
-        rgb = colours[r0:r1, c0:c1]
-        if colour_similarity(colour_histogram(rgb[regions[0]]), colour_histogram(rgb[regions[1]])) \
-                >= config.colour_similarity:
+        # The two regions' colour histograms from the bins of the piece's pixels, converted once (each
+        # pixel's bin is its own: the same counts as converting each region's pixels).
+        bins = np.zeros(mask.shape, dtype=np.int64)
+        bins[mask] = _colour_bins(rgb_pix)
+        hists = [np.bincount(bins[r], minlength=16).astype(np.float64) for r in regions]
+        if colour_similarity(*(h / h.sum() for h in hists)) >= config.colour_similarity:
             continue
         if min(outline_share(mask, r) for r in regions) < config.colour_split_outline:
             continue  # one colour lies inside the other (a print on a face), not beside it
@@ -773,7 +798,8 @@ def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, o
     n = int(max(abs(a[0] - b[0]), abs(a[1] - b[1])))
     if n < 2:
         return 0.0
-    t = np.linspace(0, 1, n + 1)
+    t = np.arange(n + 1, dtype=np.float64) * (1.0 / n)  # np.linspace(0, 1, n + 1)'s floats, by its steps
+    t[-1] = 1.0
     us = np.rint(a[0] + t * (b[0] - a[0])).astype(int)
     vs = np.rint(a[1] + t * (b[1] - a[1])).astype(int)
     own, zz, f = owner[vs, us], z[vs, us], fg[vs, us]
@@ -781,9 +807,11 @@ def _occluded_gap(a: np.ndarray, b: np.ndarray, z: np.ndarray, fg: np.ndarray, o
         nearer = f & (zz < z_near - config.occluder_margin)
     hidden = ~np.isfinite(zz) | nearer
     counted = (own != pair[0]) & (own != pair[1]) & ~(f & (own < 0) & ~nearer)
-    if counted.sum() < 2:
+    n_counted = np.count_nonzero(counted)
+    if n_counted < 2:
         return 0.0
-    return float(hidden[counted].mean())
+    # The mean of the counted 0/1 values: two whole numbers' quotient, as np.mean gives it.
+    return np.count_nonzero(hidden & counted) / n_counted
 
 
 def _box_gap(a: _Piece, b: _Piece) -> float:
@@ -907,8 +935,9 @@ def rejoin(pieces: list[_Piece], z: np.ndarray, fg: np.ndarray, owner: np.ndarra
         for key in key_of.values():
             if key not in stats:
                 uv_r = np.concatenate([pieces[i].uv for i in key])
+                u_r, v_r = uv_r[:, 0], uv_r[:, 1]  # the box column by column (the same extremes, faster)
                 stats[key] = (uv_r, max(pieces[i].top for i in key), tuple(uv_r.mean(axis=0).tolist()),
-                              tuple(uv_r.min(axis=0).tolist()), tuple(uv_r.max(axis=0).tolist()))
+                              (float(u_r.min()), float(v_r.min())), (float(u_r.max()), float(v_r.max())))
         for r_in in roots:
             uv_in, top_in, (cu, cv), _, _ = stats[key_of[r_in]]
             for r_out in roots:
@@ -960,16 +989,24 @@ def fill_from_nearest(labels: np.ndarray, where: np.ndarray, max_distance: float
     return out
 
 
-def _members(flat: np.ndarray, wanted: np.ndarray, count: int) -> list[np.ndarray]:
+def _members(flat: np.ndarray, wanted: np.ndarray, count: int,
+             candidates: np.ndarray | None = None) -> list[np.ndarray]:
     """(K,) ascending indices of the pixels of each label in ``wanted``, for (N,) integer labels in
-    [-1, count]: one pass per label for a few labels, else one stable sort (on 16-bit copies when they
-    fit: NumPy sorts those by radix)."""
-    if len(wanted) <= 6:
-        return [np.flatnonzero(flat == lab) for lab in wanted]
-    order = np.argsort(flat.astype(np.int16) if count < np.iinfo(np.int16).max else flat, kind="stable")
-    # Label l's pixels are order[start[l + 1]:start[l + 2]], start = [0, cumulative counts of -1, 0, ...].
-    start = np.concatenate([[0], np.cumsum(np.bincount(flat + 1, minlength=count + 2))])
-    return [order[start[lab + 1]:start[lab + 2]] for lab in wanted]
+    [-1, count]: one pass per label for a few labels, else one stable sort of the wanted labels' pixels
+    only (on 16-bit copies when they fit: NumPy sorts those by radix; the pixels of no piece, most of a
+    crop, are left out by one table look-up, or by ``candidates``: (M,) ascending indices known to hold
+    every pixel of the wanted labels)."""
+    if candidates is None:
+        if len(wanted) <= 6:
+            return [np.flatnonzero(flat == lab) for lab in wanted]
+        take = np.zeros(count + 2, dtype=bool)
+        take[np.asarray(wanted, dtype=np.int64) + 1] = True
+        candidates = np.flatnonzero(take[flat + 1])
+    lab = flat[candidates]
+    order = candidates[np.argsort(lab.astype(np.int16) if count < np.iinfo(np.int16).max else lab, kind="stable")]
+    # Label k's pixels are order[start[k + 1]:start[k + 2]], start = [0, cumulative counts of -1, 0, ...].
+    start = np.concatenate([[0], np.cumsum(np.bincount(lab + 1, minlength=count + 2))])
+    return [order[start[k + 1]:start[k + 2]] for k in wanted]
 
 
 def segment_regions(frame: Frame, config: SegmentConfig) -> Segmentation:
@@ -1090,9 +1127,10 @@ def region_groups(frame: Frame, config: SegmentConfig,
     pixel_area = (z.ravel().astype(np.float64) / fx) ** 2  # m^2 a pixel covers, facing the camera
     lab1 = labels + 1  # label -1 -> 0
     areas = np.bincount(lab1.ravel(), weights=pixel_area, minlength=count + 1)  # bin 0 (no piece) unused
-    lab1f = lab1.astype(np.float32)  # exact: fewer than 2^24 labels
-    boundary = cv2.erode(lab1f, np.ones((3, 3), np.uint8)) != lab1f
-    boundary |= cv2.dilate(lab1f, np.ones((3, 3), np.uint8)) != lab1f
+    # A pixel is on a boundary when its 3 x 3 neighbourhood holds another label: there its minimum and
+    # maximum differ (OpenCV has no 32-bit integer morphology: 16 bits hold the labels almost always).
+    lab1m = lab1.astype(np.uint16 if count + 1 <= np.iinfo(np.uint16).max else np.float32)  # exact
+    boundary = cv2.erode(lab1m, np.ones((3, 3), np.uint8)) != cv2.dilate(lab1m, np.ones((3, 3), np.uint8))
     piece_labels = np.flatnonzero(areas[1:] >= config.piece_min_area)
     pieces = _pieces(_members(labels.ravel(), piece_labels, count), areas[piece_labels + 1], cw, to_frame, frame,
                      table, height, boundary)
@@ -1126,9 +1164,14 @@ def region_groups(frame: Frame, config: SegmentConfig,
                                config.depth_jump)
     jf = joined.ravel()
     n_lab = int(jf.max()) + 1
-    obj_area = np.bincount(jf, weights=np.where(base.ravel(), 0.0, pixel_area), minlength=n_lab)
+    # Each object's area over its pixels but the base band: bincount adds a label's weights in pixel
+    # order, so over the labelled pixels alone the sums are those over the whole crop.
+    labelled = np.flatnonzero(jf)
+    weights = pixel_area[labelled]
+    weights[base.ravel()[labelled]] = 0.0
+    obj_area = np.bincount(jf[labelled], weights=weights, minlength=n_lab)
     keep = [lab for lab in range(1, n_lab) if obj_area[lab] >= config.object_min_area]
-    groups = [to_frame[pix] for pix in _members(jf, np.array(keep, dtype=np.int64), n_lab)]
+    groups = [to_frame[pix] for pix in _members(jf, np.array(keep, dtype=np.int64), n_lab, labelled)]
     # Each object stands on the table under most of its pixels.
     table_of = [0 if table_px is None else int(np.bincount(table_px[g]).argmax()) for g in groups]
     clock.lap("fill")
