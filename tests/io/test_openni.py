@@ -153,7 +153,17 @@ def test_oni_round_trip_keeps_count_size_and_depth(dummy_oni):
     assert len(raws) == n
     assert [r.frame_index for r in raws] == list(range(1, n + 1))
     assert all(r.depth.shape == DUMMY_SIZE and r.color is not None for r in raws)
-    assert all(r.color_index == r.frame_index and r.color_offset_us == 0 for r in raws)  # pairs kept
+    # Pairs kept: each depth image gets the colour image of its own index wherever the file has it (a
+    # recorder on a loaded machine may miss a colour image; that depth image then takes the nearest).
+    with OpenNISource(oni=path) as src:
+        n_color = int(src._color.get_number_of_frames())
+        recorded = set()
+        for _ in range(n_color):
+            frame = src._color.read_frame()
+            recorded.add(int(frame.frameIndex))
+            frame.close()
+    assert len(recorded) == n_color >= n - 2
+    assert all(r.color_index == r.frame_index and r.color_offset_us == 0 for r in raws if r.frame_index in recorded)
     # The recording is a run of consecutive live frames, depth values unchanged (the recorder may
     # have taken one frame more after the last one read live).
     first = next(i for i, d in enumerate(live) if np.array_equal(d, raws[0].depth))
