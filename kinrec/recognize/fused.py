@@ -3,7 +3,8 @@ probability per candidate name (``kinrec.recognize.combiner``) — per segmented
 
     VFH / FPFH+hue chi-square, the four H-S histogram comparisons, Hough- and colour-spectrum
     fitness, the VFH nearest views' vote and the size against each model
-    -> learned logistic combiner -> P(name) for each candidate, P(unknown)
+    -> learned combiner (boosted trees, cross-fitted Platt calibration) -> P(name) for each
+       candidate, P(unknown)
     -> the most probable name if its probability reaches ``min_confidence`` (calibrated)
     -> its pose by CRH roll + ICP on the name's nearest VFH view (Aldoma, Rusu et al.).
 

@@ -1,5 +1,6 @@
-"""The fused recogniser's evidence and logistic combiner (recognize/combiner.py) on synthetic
-descriptor sets: leave-one-scene-out rows, the stored (pickle-free) form, determinism."""
+"""The fused recogniser's evidence and learned combiner (recognize/combiner.py) on synthetic
+descriptor sets: leave-one-scene-out rows, cross-fitted calibration, the stored (pickle-free) form,
+determinism."""
 
 from __future__ import annotations
 
@@ -16,8 +17,11 @@ from kinrec.recognize.combiner import (
     Combiner,
     EvidenceModel,
     _group_weights,
+    _scene_of,
     _weighted_best_accept,
+    cross_fitted_scores,
     fit_combiner,
+    fit_rows,
     training_evidence,
 )
 
@@ -100,10 +104,86 @@ def test_stored_form_is_json_and_round_trips() -> None:
 
 
 def test_fit_is_deterministic() -> None:
-    a, b = fit_combiner(_models(seed=3)), fit_combiner(_models(seed=3))
-    np.testing.assert_array_equal(a.coef, b.coef)
+    a, b = fit_combiner(_models(8, 8, seed=3)), fit_combiner(_models(8, 8, seed=3))
+    assert a.model == "boosted" and len(a.trees) > 1
+    assert fit_combiner(_models(seed=3)).model == "logistic"  # 24 right names: too few for trees
     assert a.intercept == b.intercept and a.platt == b.platt and a.accept == b.accept
     assert a.to_stats() == b.to_stats()
+    x = np.random.default_rng(2).standard_normal((6, len(a.feature_names)))
+    np.testing.assert_array_equal(a.probabilities(x), b.probabilities(x))
+
+
+@pytest.mark.parametrize("model", ["boosted", "logistic"])
+def test_stored_model_scores_as_scikit_learn(model: str) -> None:
+    """The pickle-free form gives scikit-learn's own decision_function on the training rows."""
+    from sklearn.ensemble import GradientBoostingClassifier
+    from sklearn.linear_model import LogisticRegression
+
+    from kinrec.recognize.combiner import BOOSTING, REGULARISATION
+
+    m = _models(8, 8, seed=4)
+    ev = EvidenceModel(m)
+    x, y, groups = training_evidence(m, ev)
+    comb = fit_rows(x, y, groups, ev, model=model)
+    assert comb.model == model
+    xs = (x - comb.mean) / comb.scale
+    w = _group_weights(groups, comb.unknown_share)
+    ref = (GradientBoostingClassifier(**BOOSTING, random_state=0) if model == "boosted"
+           else LogisticRegression(C=REGULARISATION, max_iter=2000, random_state=0)).fit(xs, y, sample_weight=w)
+    np.testing.assert_allclose(comb.logits(x), ref.decision_function(xs), rtol=1e-9, atol=1e-9)
+    back = Combiner.from_stats(json.loads(json.dumps(comb.to_stats())))
+    np.testing.assert_array_equal(back.logits(x), comb.logits(x))
+
+
+def test_cross_fitted_score_never_sees_its_own_scene() -> None:
+    """Flipping the labels of one scene's rows changes no cross-fitted score of those rows (their
+    models never saw them), while the in-sample score of the full model does move."""
+    rng = np.random.default_rng(0)
+    scenes = np.repeat(np.arange(10), 30)
+    x = np.column_stack([np.eye(10)[scenes], rng.standard_normal((len(scenes), 2))])
+    y = (rng.random(len(scenes)) < np.where(scenes % 2 == 0, 0.8, 0.2))
+    w = np.ones(len(y))
+    flipped = y.copy()
+    flipped[scenes == 3] = ~flipped[scenes == 3]
+    for model in ("boosted", "logistic"):
+        a = cross_fitted_scores(model, x, y, w, scenes)
+        b = cross_fitted_scores(model, x, flipped, w, scenes)
+        np.testing.assert_array_equal(a[scenes == 3], b[scenes == 3])
+        assert not np.array_equal(a[scenes != 3], b[scenes != 3])  # other scenes' models did see it
+    from sklearn.ensemble import GradientBoostingClassifier
+
+    from kinrec.recognize.combiner import BOOSTING
+
+    fit = [GradientBoostingClassifier(**BOOSTING, random_state=0).fit(x, t).decision_function(x)
+           for t in (y, flipped)]
+    assert not np.allclose(fit[0][scenes == 3], fit[1][scenes == 3])
+
+
+def test_calibration_is_cross_fitted_and_keeps_the_order() -> None:
+    """The default fit calibrates on cross-fitted scores (its note says over how many scene groups;
+    version 2 calibrated on the model's own rows), and a larger score stays more probable."""
+    m = _models(8, 8, seed=8)
+    ev = EvidenceModel(m)
+    x, y, groups = training_evidence(m, ev)
+    scenes = _scene_of(m)[groups // 2]
+    crossed = fit_rows(x, y, groups, ev, scenes=scenes)
+    in_sample = fit_rows(x, y, groups, ev, scenes=scenes, cross_fit=False)
+    assert "cross-fitted over 5 scene groups" in crossed.trained_on and "own training rows" in in_sample.trained_on
+    assert crossed.platt != in_sample.platt and crossed.platt[0] > 0
+    z = np.sort(crossed.logits(x))
+    assert np.all(np.diff(crossed.calibrated(z)) >= 0)
+
+
+def test_isotonic_calibration_is_stored_and_monotone() -> None:
+    m = _models(seed=9)
+    comb = fit_combiner(m, calibration="isotonic")
+    assert comb.calibration == "isotonic" and len(comb.isotonic[0]) >= 2
+    back = Combiner.from_stats(json.loads(json.dumps(comb.to_stats())))
+    z = np.linspace(-10, 10, 50)
+    np.testing.assert_array_equal(back.calibrated(z), comb.calibrated(z))
+    assert np.all(np.diff(comb.calibrated(z)) >= 0) and comb.calibrated(z).min() >= 0
+    with pytest.raises(ValueError, match="calibration"):
+        fit_combiner(m, calibration="beta")
 
 
 def _probabilities_of_held_out(comb: Combiner, m: ModelViews, known: bool) -> np.ndarray:

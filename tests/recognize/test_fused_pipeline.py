@@ -16,9 +16,11 @@ from kinrec.recognize.voting import MultiFrameVote, detection_probabilities, mea
 
 def test_training_stores_the_combiner(models) -> None:
     stored = models.stats[STATS_KEY]
-    assert stored["features"] and len(stored["coef"]) == len(stored["features"])
+    assert stored["features"] and len(stored["mean"]) == len(stored["features"])
     assert "vfh" in stored["channels"] and "hs_bhattacharyya" in stored["channels"]
-    assert 0.0 < stored["accept"] < 1.0 and stored["platt"][0] > 0  # a larger logit stays more probable
+    # 10 views, 7 right-name rows: too few for the boosted trees (combiner.MIN_BOOSTED_POSITIVES)
+    assert stored["model"] == "logistic" and stored["calibration"] == "platt"
+    assert 0.0 < stored["accept"] < 1.0 and stored["platt"][0] > 0  # a larger score stays more probable
     assert get_method("fused").calibrate is not None
 
 
@@ -46,7 +48,7 @@ def test_database_without_combiner_still_recognises_with_a_note(models, scene) -
     with pytest.warns(UserWarning, match="older"):
         pipe = FusedPipeline(old)
     assert pipe.combiner is not None and "older" in pipe.note
-    np.testing.assert_allclose(pipe.combiner.coef, np.asarray(models.stats[STATS_KEY]["coef"]))
+    assert _same_fit(pipe.combiner.to_stats(), models.stats[STATS_KEY])
 
 
 def test_older_combiner_version_is_refitted_with_a_note(models) -> None:
@@ -55,7 +57,12 @@ def test_older_combiner_version_is_refitted_with_a_note(models) -> None:
     with pytest.warns(UserWarning, match="older"):
         pipe = FusedPipeline(old)
     assert pipe.combiner.version == stored["version"] and "older" in pipe.note
-    np.testing.assert_allclose(pipe.combiner.coef, np.asarray(stored["coef"]))
+    assert _same_fit(pipe.combiner.to_stats(), stored)
+
+
+def _same_fit(a: dict, b: dict) -> bool:
+    """Two stored combiners are the same fit (the note aside, which names library versions)."""
+    return {k: v for k, v in a.items() if k != "trained_on"} == {k: v for k, v in b.items() if k != "trained_on"}
 
 
 def _det(probs: dict[str, float]) -> Detection:
