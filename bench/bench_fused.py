@@ -8,8 +8,9 @@
    single-frame accuracy against the 9-frame mean-log-probability vote.
 
 Nothing here is tuned on dev: the combiner is learned from the training database
-(leave-one-scene-out inside it), so is the accept probability (``Combiner.accept``), and the
-channel set is whatever the database holds.
+(leave-one-scene-out inside it, its calibration cross-fitted over scene groups), so is the accept
+probability (``Combiner.accept``), and the channel set is whatever the database holds. The model and
+calibration are chosen on learn (``combiner_choice``).
 
     .venv/bin/python bench/bench_fused.py [--quick]
 """
@@ -29,17 +30,47 @@ from _common import DATA, need_shared, write_section  # noqa: E402
 DEV_METHODS = ("fused", "vfh", "fpfh-hue", "hough", "color-hist", "orb")
 VOTE_WINDOW = 9
 TRIED = (
-    'Also tried, on those views at unknown share 0.1 (learn F1 0.840, ECE 0.081, dev AUC 0.792 as kept): '
-    "each candidate's rank per channel as extra features (learn F1 0.821); the gap to the second "
-    "candidate's logit as a second Platt input (learn F1 0.836, ECE 0.104, dev AUC 0.768); scikit-learn's"
-    ' `HistGradientBoostingClassifier` (random_state 0) instead of the logistic regression: its top name '
-    "is right more often (98 against 96 of 112 learn views, 40 against 38 of dev's 53 known) but Platt-"
-    'scaled on its own training rows it is over-confident (learn F1 0.742, P 1.0, R 0.59; dev F1 0.29): '
-    'it would need cross-fitted logits for its calibration, not done.'
+    "Also measured in this session with the same leave-one-group-out harness (outer GroupKFold of 8 "
+    "over learn's scenes unless said; dev on the learn database): `HistGradientBoostingClassifier` "
+    "(max_iter 100, max_depth 3, l2_regularization 1, random_state 0) with the same cross-fitted Platt "
+    "stage: learn F1 0.887, ECE 0.091, AUC 0.923 (dev F1 0.624 / ground-truth masks 0.660, not a "
+    "criterion), 1.4-2.3 s CPU a fit against 0.5-0.75 s for `GradientBoostingClassifier` on these 1,469 "
+    "rows, so the exact-split model was kept (ECE chose it); boosted settings (trees, depth, rate): "
+    "(50, 3, 0.1) F1 0.879 ECE 0.060, (200, 3, 0.05) 0.887 / 0.067, (100, 2, 0.1) 0.873 / 0.070, "
+    "(100, 4, 0.1, min_samples_leaf 5) 0.872 / 0.061, kept (100, 3, 0.1) 0.888 / 0.048; 3 cross-fitting "
+    "groups instead of 5: 0.892 / 0.054; the unknown share re-checked for the trees: 0.05 F1 0.879 ECE "
+    "0.054, 0.1 0.888 / 0.048, 0.3 0.849 / 0.107 (0.1 kept). Shift-invariant features (each channel's "
+    "log ratio of the candidate's best distance to the best other name's, the NNDR form): with the "
+    "logistic regression, ratios alone lifted learn leave-one-scene-out F1 0.856 -> 0.891 but lowered "
+    "learn's known-vs-unknown AUC 0.851 -> 0.843 (dev AUC 0.751 -> 0.685); added to the raw features "
+    "0.857; with the trees ratios alone 0.882 (ECE 0.072), raw + ratios 0.883 (ECE 0.081) against raw "
+    "0.888 (0.048): not kept. Each candidate's per-channel rank, or its distance over the query's "
+    "median name distance: no gain (learn F1 0.867 with ratios + that). A longer shortlist (5 names per "
+    "channel instead of 3): the right name is missing from the candidates for 1 of 109 known learn "
+    "views at 3 and none at 5, and for none of dev's known objects (51 segmented, 53 masks) at 3; the "
+    "trees at 5 scored learn F1 0.864 against 0.888: not the limit, 3 kept."
 )
-"""Other variants measured with the same harness (session notes, not re-run here)."""
-SHARES = (0.02, 0.05, 0.1, 0.15, 0.3, 0.5)
-"""The unknown shares (the combiner's prior, ``combiner.UNKNOWN_SHARE``) compared on learn."""
+"""Other variants measured with the session harness (not re-run here: each is a nested fit)."""
+WHY_DEV = (
+    "Why fused trails `vfh` on dev (measured on the ground-truth masks, version 3): of the known objects "
+    "fused does not name rightly but `vfh` or `color-hist` does (17), 11 have the right name on top at a "
+    "probability under the accept 0.67 (0.14-0.65) and 6 a wrong top name: it is mostly rejection. The "
+    "right name's features are shifted on dev against learn's right-name rows on every channel, by "
+    "0.25-0.9 of learn's interquartile range (median fpfh_hue best 3.87 -> 4.32, H-S Bhattacharyya "
+    "0.27 -> 0.36, colour-spectrum -0.94 -> -0.86), *and* so are the margins to the best other name "
+    "(Bhattacharyya margin -0.15 -> -0.06: occlusion makes the right name less distinctive, not only "
+    "farther), and dev objects look shorter than their models (log height ratio -0.24 -> -0.52). "
+    "Relative features (ratios, ranks) do not undo a shrinking margin, which is why they did not "
+    "transfer (above). The learn database's views are clean single-object scenes: the training rows "
+    "cannot show the combiner what occlusion does; the accept probability and the share of unknowns "
+    "(0.1, from learn, where nearly every view is known; dev has 60 unknown of 113) are learn's."
+)
+"""The dev diagnosis of this session (the harness's figures; the tables below are this run's)."""
+VARIANTS = (("logistic", "platt", False), ("logistic", "platt", True), ("logistic", "isotonic", True),
+            ("boosted", "platt", False), ("boosted", "platt", True), ("boosted", "isotonic", True))
+"""(model, calibration, cross-fitted) combiners compared on learn; the first is version 2."""
+OUTER_FOLDS = 8
+"""Outer groups of the learn comparison (GroupKFold over scenes): a nested fit per variant and fold."""
 
 
 def _f(x: float | None, digits: int = 3) -> str:
@@ -78,38 +109,78 @@ def learn_loso(method: str, gt_masks: bool, out: Path) -> dict:
                         out / f"learn_{method}_{'gt' if gt_masks else 'seg'}")
 
 
-def prior_choice(models) -> dict[float, dict[str, float]]:
-    """``UNKNOWN_SHARE`` chosen on learn: leave one scene out over the database's own views (their
-    ground-truth masks), the combiner re-learned from the other scenes for every share (one set of
-    training rows per fold), each held-out view named by the fold's combiner at its own accept
-    probability. Identity F1 and the expected calibration error of the top probability."""
-    from kinrec.evaluate.calibration import reliability
-    from kinrec.recognize.combiner import EvidenceModel, fit_rows, training_evidence
+def combiner_choice(models) -> dict[tuple, dict[str, float]]:
+    """The combiner's model and calibration chosen on learn: GroupKFold (``OUTER_FOLDS``) over the
+    database's scenes; in each fold every variant (``VARIANTS``) is learned from the other scenes'
+    views alone (its leave-one-scene-out rows, its cross-fitting inside them) and names each held-out
+    view (ground-truth masks) at its own accept probability. Identity F1, the expected calibration
+    error of the top probability, and the known-vs-unknown AUC of the top probability, each held-out
+    view queried once more with every view of its object removed (what an unknown object sees)."""
+    from sklearn.metrics import roc_auc_score
+    from sklearn.model_selection import GroupKFold
 
-    src = np.asarray(models.sources, str)
-    got: dict[float, list[tuple[bool, bool, float]]] = {s: [] for s in SHARES}  # (named, right, p)
-    for scene in np.unique(src):
-        fold = models.subset(src != scene)
+    from kinrec.evaluate.calibration import reliability
+    from kinrec.recognize.combiner import EvidenceModel, _scene_of, fit_rows, training_evidence
+
+    names = np.asarray(models.names, str)
+    scene = _scene_of(models)
+    got: dict[tuple, list] = {v: [] for v in VARIANTS}  # (named, right, p, known, p with the object gone)
+    for rest, held in GroupKFold(n_splits=OUTER_FOLDS).split(names, groups=scene):
+        keep = np.zeros(len(names), bool)
+        keep[rest] = True
+        fold = models.subset(keep)
         ev = EvidenceModel(fold)
         x, y, groups = training_evidence(fold, ev)
-        held = np.flatnonzero(src == scene)
-        evidence = [ev.evidence({k: models.descriptors[k][q] for k in ev.matrices}, models.sizes[q]) for q in held]
-        for share in SHARES:
-            comb = fit_rows(x, y, groups, ev, share, len(fold.names))
-            for q, e in zip(held, evidence):
-                p = comb.name_probabilities(e.features)[0] if comb is not None and len(e.names) else np.zeros(0)
-                top = int(np.argmax(p)) if len(p) else -1
-                right = top >= 0 and e.names[top] == models.names[q]
-                conf = float(p[top]) if top >= 0 else 0.0
-                got[share].append((conf >= comb.accept if comb is not None else False, bool(right), conf))
+        row_scene = _scene_of(fold)[groups // 2]
+        fold_names = np.asarray(fold.names, str)
+        queries = [({k: models.descriptors[k][q] for k in ev.matrices}, models.sizes[q], names[q]) for q in held]
+        evidence = [(ev.evidence(d, size), ev.evidence(d, size, fold_names != n), n, bool((fold_names == n).any()))
+                    for d, size, n in queries]
+        for variant in VARIANTS:
+            model, calibration, cross = variant
+            comb = fit_rows(x, y, groups, ev, n_views=len(fold.names), scenes=row_scene, model=model,
+                            calibration=calibration, cross_fit=cross)
+            for e, gone, n, known in evidence:
+                p = comb.name_probabilities(e.features)[0]
+                top = int(np.argmax(p))
+                p_gone = float(comb.name_probabilities(gone.features)[0].max()) if len(gone.names) else 0.0
+                got[variant].append((p[top] >= comb.accept, e.names[top] == n, float(p[top]), known, p_gone))
     out = {}
-    for share, rows in got.items():
-        named, right, conf = (np.array(v) for v in zip(*rows))
+    for variant, rows in got.items():
+        named, right, conf, known, gone = (np.array(v) for v in zip(*rows))
         tp, fp = int((named & right).sum()), int((named & ~right).sum())
-        prec, rec = tp / max(tp + fp, 1), tp / len(rows)
-        out[share] = {"f1": 2 * prec * rec / max(prec + rec, 1e-12), "precision": prec, "recall": rec,
-                      "ece": reliability(conf, right)["ece"], "top_right": float(right.mean())}
+        prec, rec = tp / max(tp + fp, 1), tp / max(int(known.sum()), 1)
+        auc = roc_auc_score(np.r_[np.ones(int(known.sum())), np.zeros(int(known.sum()))],
+                            np.r_[conf[known], gone[known]])
+        out[variant] = {"f1": 2 * prec * rec / max(prec + rec, 1e-12), "precision": prec, "recall": rec,
+                        "ece": reliability(conf, right)["ece"], "top_right": float(right.mean()), "auc": auc}
     return out
+
+
+def _fit_seconds(models) -> dict[str, float]:
+    """CPU seconds of one ``fit_combiner`` on ``models`` per model (what ``kinrec train`` adds)."""
+    from kinrec.recognize.combiner import fit_combiner
+
+    out = {}
+    for model in ("boosted", "logistic"):
+        t = time.process_time()
+        fit_combiner(models, model=model)
+        out[model] = time.process_time() - t
+    return out
+
+
+def _split_counts(note: dict) -> str:
+    """The features the stored trees split on most (count of split nodes), or the coefficients."""
+    if note.get("model") != "boosted":
+        return "coefficients (standardised features): " + ", ".join(
+            f"{k} {v}" for k, v in zip(note.get("features", []), np.round(note.get("coef", []), 2).tolist()))
+    counts = np.zeros(len(note["features"]), np.int64)
+    for tree in note["trees"]:
+        f = np.asarray(tree["feature"])
+        np.add.at(counts, f[np.asarray(tree["left"]) >= 0], 1)
+    order = np.argsort(-counts, kind="stable")
+    return "split nodes per feature over its trees: " + ", ".join(
+        f"{note['features'][i]} {int(counts[i])}" for i in order if counts[i])
 
 
 def _row(method: str, r: dict) -> str:
@@ -178,8 +249,11 @@ def main() -> None:
         models, t_train = learn_models()
         fused_note = models.stats.get("fused_combiner", {})
         print(f"learn database: {len(models)} views, {t_train:.0f} s; combiner: {fused_note.get('trained_on')}")
-        prior = prior_choice(models)
-        print("prior", prior)
+        t_choice = time.process_time()
+        choice = combiner_choice(models)
+        t_choice = time.process_time() - t_choice
+        print("choice", choice)
+        fit_s = _fit_seconds(models)
         methods = ("fused",) if quick else DEV_METHODS
         seg = dev_reports(models, methods, False, out)
         gt = dev_reports(models, methods if not quick else ("fused",), True, out)
@@ -199,26 +273,46 @@ def main() -> None:
             if src.exists():
                 shutil.copy(src, plot_dir / dst)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    coef = dict(zip(fused_note.get("features", []), np.round(fused_note.get("coef", []), 2).tolist()))
+    def label(v: tuple) -> str:
+        model, cal, cross = v
+        return (f"{'boosted trees' if model == 'boosted' else 'logistic regression'}, "
+                f"{'Platt' if cal == 'platt' else 'isotonic'} on {'cross-fitted scores' if cross else 'its own rows'}"
+                + (" (version 2)" if v == ("logistic", "platt", False) else "")
+                + (" (kept, version 3)" if v == ("boosted", "platt", True) else ""))
+
     lines += [
         f"Database: all of `mosd/learn` ({len(models)} views of {len(np.unique(models.names))} objects, "
-        f"described in {t_train:.0f} s). The combiner (logistic regression, `kinrec/recognize/combiner.py`) "
-        f"is learned from that database alone: {fused_note.get('trained_on', '–')}. Channels used: "
-        f"{', '.join(fused_note.get('channels', []))}. Nothing was chosen on dev: the features, the "
-        "regularisation (scikit-learn's default), the prior share of unknown objects the probabilities "
-        f"assume ({fused_note.get('unknown_share', float('nan')):g}, chosen on learn: table below) and the "
-        "accept probability (`min_confidence` unset: the database's own F1-maximising probability over its "
-        f"leave-one-scene-out queries, {fused_note.get('accept', float('nan')):.2f} for all of learn) were "
-        "fixed before dev was run.", "",
-        "### The prior share of unknowns, chosen on mosd/learn (leave one scene out over the database's "
-        "views, ground-truth masks; the combiner re-learned per fold)", "",
-        "| unknown share | identity F1 | P | R | top name right | ECE |", "|---|---|---|---|---|---|",
-        *[f"| {sh:g} | {_f(r['f1'])} | {_f(r['precision'])} | {_f(r['recall'])} | {_f(r['top_right'])} | "
-          f"{_f(r['ece'])} |" for sh, r in prior.items()], "",
-        "Chosen: the highest F1 (0.1; `combiner.UNKNOWN_SHARE`). Version 1 of the combiner weighed the "
-        "known and the unknown pass of every view alike (0.5) and divided each candidate's probability by "
-        "the sum over candidates; version 2 weighs the passes to the chosen share and keeps the top "
-        "candidate's Platt probability (the others share the rest).", "",
+        f"described in {t_train:.0f} s). The combiner (`kinrec/recognize/combiner.py`, version "
+        f"{fused_note.get('version')}) is learned from that database alone: {fused_note.get('trained_on', '–')}. "
+        f"Channels used: {', '.join(fused_note.get('channels', []))}. Fitting it costs "
+        f"{fit_s['boosted']:.1f} s CPU at `kinrec train` on these 112 views (the leave-one-scene-out rows "
+        f"and 6 boosted fits: the final model and 5 cross-fitting ones; the logistic regression "
+        f"{fit_s['logistic']:.1f} s). Nothing was chosen on dev: the model and its settings, the "
+        "calibration, the cross-fitting, the features, the prior share of unknown objects the "
+        f"probabilities assume ({fused_note.get('unknown_share', float('nan')):g}) and the accept "
+        "probability (`min_confidence` unset: the database's own F1-maximising probability over its "
+        "cross-fitted leave-one-scene-out queries, "
+        f"{fused_note.get('accept', float('nan')):.2f} for all of learn) were fixed on learn before dev was run.", "",
+        f"### The combiner, chosen on mosd/learn (GroupKFold of {OUTER_FOLDS} over its scenes; each variant "
+        "and its calibration learned inside each fold from the other scenes' views; held-out views on "
+        "their ground-truth masks)", "",
+        "Cross-fitted calibration: the rows of the training database are split by their query view's "
+        "scene into 5 groups (scikit-learn `GroupKFold`, unshuffled), the model is fitted on 4 and scores "
+        "the fifth, and the calibrator (Platt, or isotonic) is fitted on those out-of-fold scores of each "
+        "query's top candidate; the final model is fitted on all rows. (`CalibratedClassifierCV(cv=GroupKFold"
+        "(...), ensemble=False)` does the same for a calibrator over all rows; this one is fitted on the "
+        "top candidate of each query only, so it is written out.) AUC: each held-out view's top "
+        "probability against the same view's with every view of its object removed.", "",
+        "| combiner | identity F1 | P | R | top name right | ECE | known-vs-unknown AUC |",
+        "|---|---|---|---|---|---|---|",
+        *[f"| {label(v)} | {_f(r['f1'])} | {_f(r['precision'])} | {_f(r['recall'])} | {_f(r['top_right'])} | "
+          f"{_f(r['ece'])} | {_f(r['auc'])} |" for v, r in choice.items()], "",
+        "Chosen: boosted trees with Platt on cross-fitted scores (highest F1 with the lowest ECE; "
+        "`combiner.MODEL`, `CALIBRATION`, `BOOSTING`: scikit-learn `GradientBoostingClassifier`, 100 trees "
+        "of depth 3, rate 0.1, random_state 0). Calibrated on their own rows the trees are over-confident "
+        "(version 2's finding); cross-fitting is what makes them usable. A database with fewer than 50 "
+        "right-name rows (a few objects) gets the logistic regression (`MIN_BOOSTED_POSITIVES`). This "
+        f"table: {t_choice / 60:.1f} min CPU.", "",
         "### mosd/dev, database from all of learn, kinrec's segmentation", "", HEADER,
         *[_row(m, seg[m]) for m in seg], "",
         "### mosd/dev, ground-truth masks", "", HEADER, *[_row(m, gt[m]) for m in gt], "",
@@ -232,14 +326,13 @@ def main() -> None:
         "| method | single-frame accuracy | voted accuracy |", "|---|---|---|",
         f"| `fused` | {_f(vote['fused_single'])} | {_f(vote['fused_voted'])} |",
         f"| `vfh` | {_f(vote['vfh_single'])} | {_f(vote['vfh_voted'])} |", "",
-        "Combiner coefficients (standardised features): "
-        + ", ".join(f"{k} {v}" for k, v in coef.items()) + ".", "",
-        "Tried and not kept (measured in the session that made version 2, on the same learn views "
-        "and dev's ground-truth-mask views, unknown share 0.5): a second, geometric stage that aligns "
-        "the stage-1 top three names (CRH roll + ICP, the `vfh` pipeline's alignment) and weighs the "
-        "symmetric inlier fit, its margin and both inlier fractions with the stage-1 logit. Learn F1 "
-        "0.788 against 0.806 without it, dev F1 0.519 both, dev AUC 0.800 against 0.821, at ten times "
-        "the training time (760 s CPU against 81 s for the leave-one-scene-out run). " + TRIED, "",
+        f"Stored combiner: {_split_counts(fused_note)}.", "",
+        "Tried and not kept in earlier sessions (version 2, logistic): a second, geometric stage that "
+        "aligns the stage-1 top three names (CRH roll + ICP, the `vfh` pipeline's alignment) and weighs the "
+        "symmetric inlier fit, its margin and both inlier fractions with the stage-1 logit (learn F1 0.788 "
+        "against 0.806, dev AUC 0.800 against 0.821, ten times the training time); the gap to the second "
+        "candidate's logit as a second Platt input (learn F1 0.836 against 0.840). " + TRIED, "",
+        WHY_DEV, "",
         f"This section: one run of `bench/bench_fused.py`, {wall / 60:.1f} min wall, {cpu / 60:.1f} min CPU "
         "of the main process (the evaluations run in 2 worker processes).",
     ]

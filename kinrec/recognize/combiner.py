@@ -441,9 +441,11 @@ thousands of rows: the fit is not sensitive to it on mosd/learn)."""
 
 MODEL = "boosted"
 """The combiner's model: ``"boosted"`` (gradient-boosted trees, ``BOOSTING``) or ``"logistic"``.
-Chosen on mosd/learn (GroupKFold over its scenes, the combiner and its calibration re-learned
+Chosen on mosd/learn (GroupKFold of 8 over its scenes, the combiner and its calibration re-learned
 inside each fold; bench/results/fused.md): boosted, cross-fitted Platt: identity F1 0.888, ECE 0.048,
-known-vs-unknown AUC 0.917 against the logistic regression's 0.849, 0.081, 0.851."""
+known-vs-unknown AUC 0.917, against 0.846, 0.053, 0.852 for version 2's logistic regression (Platt on
+its own rows), 0.864, 0.088, 0.852 for it cross-fitted, and 0.813, 0.166, 0.916 for the trees
+Platt-scaled on their own rows."""
 
 BOOSTING = {"n_estimators": 100, "max_depth": 3, "learning_rate": 0.1}
 """``GradientBoostingClassifier`` settings (scikit-learn's defaults), chosen on mosd/learn among
@@ -473,7 +475,8 @@ Every training view is a query twice, once known and once unknown, so the share 
 Chosen on mosd/learn leave one scene out for version 2 (the logistic combiner re-learned inside
 each fold, identity F1 of the held-out views on their ground-truth masks) among 0.02, 0.05, 0.1,
 0.15, 0.3 and 0.5: F1 0.830, 0.834, 0.840, 0.823, 0.818, 0.806 and expected calibration error 0.057,
-0.073, 0.081, 0.075, 0.106, 0.164; re-checked for the boosted trees (bench/results/fused.md).
+0.073, 0.081, 0.075, 0.106, 0.164; re-checked for the boosted trees (GroupKFold of 8 over learn's
+scenes): 0.05, 0.1, 0.3 gave F1 0.879, 0.888, 0.849 and ECE 0.054, 0.048, 0.107.
 Version 1 weighed both passes alike (0.5): under-confident wherever most objects are known."""
 
 
