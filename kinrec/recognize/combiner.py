@@ -450,7 +450,8 @@ Platt-scaled on their own rows."""
 BOOSTING = {"n_estimators": 100, "max_depth": 3, "learning_rate": 0.1}
 """``GradientBoostingClassifier`` settings (scikit-learn's defaults), chosen on mosd/learn among
 (50, 3, 0.1), (100, 3, 0.1), (200, 3, 0.05), (100, 2, 0.1) and (100, 4, 0.1, min_samples_leaf 5):
-F1 0.879, 0.888, 0.887, 0.873, 0.872 and ECE 0.060, 0.048, 0.067, 0.070, 0.061. The exact-split
+F1 0.879, 0.888, 0.887, 0.873, 0.872 and ECE 0.060, 0.048, 0.067, 0.070, 0.061 (also subsample 0.8
+or 0.5, min_samples_leaf 10, 150 trees with min_samples_leaf 5: ECE 0.067-0.090). The exact-split
 ``GradientBoostingClassifier`` rather than ``HistGradientBoostingClassifier``: the same model family,
 measured 2-3 times faster on these ~1,500 rows (its binning and per-iteration overhead dominate)."""
 

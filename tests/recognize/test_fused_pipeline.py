@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from kinrec.recognize import UNKNOWN, Detection, Hypothesis, get_method, make_recognizer
+from kinrec.recognize.combiner import COMBINER_VERSION
 from kinrec.recognize.fused import STATS_KEY, FusedConfig, FusedPipeline
 from kinrec.recognize.voting import MultiFrameVote, detection_probabilities, mean_log_probability
 
@@ -53,7 +54,7 @@ def test_database_without_combiner_still_recognises_with_a_note(models, scene) -
 
 def test_older_combiner_version_is_refitted_with_a_note(models) -> None:
     stored = models.stats[STATS_KEY]
-    old = dataclasses.replace(models, stats={**models.stats, STATS_KEY: {**stored, "version": 1}})
+    old = dataclasses.replace(models, stats={**models.stats, STATS_KEY: {**stored, "version": COMBINER_VERSION - 1}})
     with pytest.warns(UserWarning, match="older"):
         pipe = FusedPipeline(old)
     assert pipe.combiner.version == stored["version"] and "older" in pipe.note
