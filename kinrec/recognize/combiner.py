@@ -468,7 +468,9 @@ ECE 0.048 against isotonic's 0.061 at the same F1 (0.888) for the boosted trees.
 CROSS_FOLDS = 5
 """Scene groups of the cross-fitting (``GroupKFold``): each row's calibration score comes from a
 model fitted on the other groups' rows. Five (scikit-learn's default k); on mosd/learn 3 gave F1
-0.892 ECE 0.054 against 0.888 / 0.048: the fit costs K + 1 model fits."""
+0.892 ECE 0.054 against 0.888 / 0.048: the fit costs K + 1 model fits (4.6 s CPU with the
+leave-one-scene-out rows for mosd/learn's 112 views; about 80 s for the 24,000 rows of a database at
+the ``CALIBRATION_QUERY_VIEWS`` bound, measured on synthetic rows)."""
 
 UNKNOWN_SHARE = 0.1
 """Default prior share of unknown objects among the queries the probabilities are calibrated for.
