@@ -23,8 +23,9 @@ from kinrec.recognize.thresholds import calibration_queries
 
 GOLDEN = Path(__file__).resolve().parents[1] / "data" / "calibration_small_stats.json"
 """``calibrate_all(small_database())`` as computed by kinrec before the query bound (commit 0af12c6,
-every view a query), JSON round-tripped; its ``fused_combiner`` entry re-made by version 2 of the
-combiner (a re-weighted fit of the same leave-one-scene-out rows)."""
+every view a query), JSON round-tripped; its ``fused_combiner`` entry re-made by version 3 of the
+combiner (a new fit of the same leave-one-scene-out rows), and the color-hist cohort and per-object
+thresholds added (issue 9's second round; every earlier key unchanged)."""
 
 
 def _without_versions(stats: dict) -> dict:
