@@ -30,7 +30,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import DATA, load_average, machine, need_shared, now, write_section  # noqa: E402
+from _common import DATA, load_average, need_shared, write_section  # noqa: E402
 
 SEGMENTATION = ("plane", "prism", "project", "unproject")
 CLUSTERING = ("creases", "grow", "rejoin", "fill", "objects")
@@ -103,8 +103,7 @@ def main() -> None:
     for (method, split), r in rows.items():
         lines.append(f"| `{method}` | {split} | " + " | ".join(f"{r[c]:.1f}" for c in COLUMNS) + " |")
     lines += ["", "For comparison (issue 9): the C++ 2D image pipeline of seed 004 reports 41–56 ms per whole "
-              "frame; the Hough paper 0.36 s per iteration.", "",
-              f"_Measured {now()} on {machine()}._", ""]
+              "frame; the Hough paper 0.36 s per iteration."]
     write_section("stages", "\n".join(lines))
 
 
