@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from kinrec.features._color import CompareMethod
+from kinrec.features._distance import BLOCK_ROWS, row_blocks
 
 #: True where a larger score means more alike (OpenCV's correlation and intersection).
 HIGHER_IS_BETTER: dict[str, bool] = {"correlation": True, "chisqr": False, "intersection": True,
@@ -52,11 +53,14 @@ def compare_hist_many(query: np.ndarray, stored: np.ndarray,
     # caller, e.g. at database load) skips the conversion here.
     q = np.asarray(query, dtype=np.float64).ravel()
     h = np.asarray(stored)
-    h = h if h.dtype == np.float64 else h.astype(np.float64)
     single = h.ndim == 1
     h = h.reshape(1, -1) if single else h.reshape(len(h), -1)
     if h.shape[1] != q.size:
         raise ValueError(f"histograms of different sizes: {q.size} and {h.shape[1]}")
+    if method in ("chisqr", "intersection") and len(h) > BLOCK_ROWS + 1:
+        # Row by row without BLAS: in row blocks (``row_blocks``), the same numbers, faster.
+        return np.concatenate([compare_hist_many(q, h[rows], method) for rows in row_blocks(len(h))])
+    h = h if h.dtype == np.float64 else h.astype(np.float64)
     if method == "correlation":
         n = q.size
         s1, s11 = q.sum(), (q * q).sum()

@@ -19,45 +19,11 @@ Above ``CALIBRATION_QUERY_VIEWS`` views the queries are a seeded per-object stra
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from kinrec.db.views import ModelViews
-from kinrec.features import chi_square_many, compare_hist_many
+from kinrec.features import chi_square_many
 from kinrec.recognize.thresholds import calibration_queries, f1_threshold, separating_threshold
-
-BLOCK_ROWS = 256
-"""Database rows per call of a row-wise score (``chi_square_many``, ``compare_hist_many``'s chisqr
-and intersection) in the calibration scans: the temporaries then stay in the CPU cache (chi-square
-of 10^4 VFH views: 6 ms instead of 15 ms a query; OpenCV chi-square of 1,045 H-S histograms: 5 ms
-instead of 10 ms), with the same numbers, since each row's score is computed alone (not for scores
-made by a BLAS matrix-vector product, whose rounding depends on the rows it is given)."""
-
-ROW_WISE_COMPARES = ("chisqr", "intersection")
-"""``compare_hist_many`` measures computed row by row without BLAS: safe to split into blocks."""
-
-
-def in_row_blocks(score: Callable[[np.ndarray, np.ndarray], np.ndarray], query: np.ndarray,
-                  matrix: np.ndarray) -> np.ndarray:
-    """``score(query, matrix)`` as (V,) computed ``BLOCK_ROWS`` rows of the (V, D) ``matrix`` at a
-    time and concatenated; ``score`` must compute each row's value from that row alone."""
-    if len(matrix) <= BLOCK_ROWS:
-        return score(query, matrix)
-    return np.concatenate([score(query, matrix[s:s + BLOCK_ROWS]) for s in range(0, len(matrix), BLOCK_ROWS)])
-
-
-def chi_square_rows(query: np.ndarray, matrix: np.ndarray) -> np.ndarray:
-    """``chi_square_many(query, matrix)``, (V,) float64, in row blocks (``in_row_blocks``)."""
-    return in_row_blocks(chi_square_many, query, matrix)
-
-
-def compare_hist_rows(query: np.ndarray, matrix: np.ndarray, method: str) -> np.ndarray:
-    """``compare_hist_many(query, matrix, method)``, (V,) float64: in row blocks for the row-wise
-    measures (``ROW_WISE_COMPARES``), in one call for the others."""
-    if method in ROW_WISE_COMPARES:
-        return in_row_blocks(lambda q, m: compare_hist_many(q, m, method), query, matrix)
-    return compare_hist_many(query, matrix, method)
 
 
 def loo_distances(matrix: np.ndarray, names: np.ndarray, queries: np.ndarray | None = None
@@ -70,7 +36,7 @@ def loo_distances(matrix: np.ndarray, names: np.ndarray, queries: np.ndarray | N
     same = np.full(len(queries), np.inf)
     other = np.full(len(queries), np.inf)
     for j, i in enumerate(queries):
-        d = chi_square_rows(matrix[i], matrix)
+        d = chi_square_many(matrix[i], matrix)
         d[i] = np.inf
         is_same = names == names[i]
         if is_same.any():

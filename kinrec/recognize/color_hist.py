@@ -47,7 +47,6 @@ import numpy as np
 from kinrec.db.views import ModelViews
 from kinrec.errors import InputError
 from kinrec.features import HIGHER_IS_BETTER, compare_hist_many, hs_histogram
-from kinrec.recognize.calibration import compare_hist_rows
 from kinrec.recognize.config import DescribeConfig
 from kinrec.recognize.description import ObjectDescription
 from kinrec.recognize.detection import UNKNOWN, Detection
@@ -241,7 +240,7 @@ def color_hist_threshold(hists: np.ndarray, names: np.ndarray, compare: str) -> 
     names = np.asarray(names)
     h = np.asarray(hists, np.float64)
     queries = calibration_queries(names)
-    best, nearest = nearest_other(lambda i: _as_distance(compare_hist_rows(h[i], h, compare), compare), queries)
+    best, nearest = nearest_other(lambda i: _as_distance(compare_hist_many(h[i], h, compare), compare), queries)
     t = f1_threshold(nearest, names[best] == names[queries])
     return -t if HIGHER_IS_BETTER[compare] else t
 
@@ -311,7 +310,7 @@ def open_set_queries(hists: np.ndarray, names: np.ndarray, compare: str,
     d1, d2, cohort = (np.empty(2 * n) for _ in range(3))
     named = np.empty(2 * n, np.int64)
     for j, i in enumerate(queries):  # one row of distances at a time: O(V) memory at any size
-        dist = _positive_distance(compare_hist_rows(h[i], h, compare), compare)
+        dist = _positive_distance(compare_hist_many(h[i], h, compare), compare)
         same_scene = places == places[i]
         # known: leave its scene out; unknown: leave its object too
         for k, out in ((j, same_scene), (n + j, same_scene | (objects == objects[i]))):

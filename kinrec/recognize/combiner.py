@@ -54,9 +54,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinrec.db.views import ModelViews
-from kinrec.features._color_hist import compare_hist_many
+from kinrec.features import chi_square_many, compare_hist_many
 from kinrec.features._hough import spectrum_fitness
-from kinrec.recognize.calibration import chi_square_rows, compare_hist_rows
 from kinrec.recognize.thresholds import best_f1_threshold, calibration_queries
 
 __all__ = ["CHANNELS", "COMBINER_VERSION", "UNKNOWN_SHARE", "Combiner", "Evidence", "EvidenceModel", "Tree",
@@ -142,13 +141,13 @@ class EvidenceModel:
             key = CHANNELS[c]
             q, m = np.asarray(query[key]), self.matrices[key]
             if c in ("vfh", "fpfh_hue"):
-                out[c] = _log1p_clip(chi_square_rows(q, m))
+                out[c] = _log1p_clip(chi_square_many(q, m))
             elif c == "hs_chisqr":
-                out[c] = _log1p_clip(compare_hist_rows(q, m, "chisqr"))
+                out[c] = _log1p_clip(compare_hist_many(q, m, "chisqr"))
             elif c == "hs_bhattacharyya":
                 out[c] = compare_hist_many(q, m, "bhattacharyya")
             elif c in ("hs_correlation", "hs_intersection"):
-                out[c] = -compare_hist_rows(q, m, c[3:])
+                out[c] = -compare_hist_many(q, m, c[3:])
             elif c == "hough":
                 out[c] = -spectrum_fitness(np.asarray(q, np.float64), m)[0]
             elif c == "color_spectrum":

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from image_views import milk_view
 
@@ -65,3 +65,22 @@ def test_best_match_and_errors():
         compare_hist_many(stored[0], stored, "emd")
     with pytest.raises(ValueError):
         compare_hist_many(stored[0][:10], stored)
+
+
+@settings(max_examples=15, deadline=None)
+@given(rows=st.integers(1, 900), seed=st.integers(0, 2**16), method=st.sampled_from(["chisqr", "intersection"]))
+@example(rows=513, seed=1, method="chisqr")
+def test_row_wise_comparisons_in_row_blocks_are_one_pass(rows: int, seed: int, method: str) -> None:
+    """chisqr and intersection run in row blocks above ``BLOCK_ROWS`` rows (float32 rows converted per
+    block): the same numbers as one pass over the float64 matrix."""
+    import kinrec.features._color_hist as color_hist
+
+    rng = np.random.default_rng(seed)
+    h = rng.random((rows, 960)) ** 4
+    h[:, rng.random(960) < 0.3] = 0
+    h = (h / np.maximum(h.sum(axis=1, keepdims=True), 1e-12)).astype(np.float32)
+    q = h[rng.integers(rows)]
+    blocked = compare_hist_many(q, h, method)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(color_hist, "BLOCK_ROWS", 10**9)
+        assert np.array_equal(blocked, compare_hist_many(q, h.astype(np.float64), method))

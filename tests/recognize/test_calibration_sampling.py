@@ -10,12 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _calibration_views import small_database
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
-from kinrec.features import chi_square_many, compare_hist_many
 from kinrec.recognize import thresholds
-from kinrec.recognize.calibration import calibrate_vfh, chi_square_rows, compare_hist_rows, loo_distances
+from kinrec.recognize.calibration import calibrate_vfh, loo_distances
 from kinrec.recognize.color_hist import color_hist_threshold
 from kinrec.recognize.combiner import EvidenceModel, training_evidence
 from kinrec.recognize.registry import calibrate_all
@@ -95,25 +92,3 @@ def test_above_the_bound_every_calibration_uses_the_sample(monkeypatch: pytest.M
     assert len(set((groups // 2).tolist())) > len(q) // 2
     h = models.descriptors["hs_hist"]
     assert np.isfinite(color_hist_threshold(h, models.names, "bhattacharyya"))
-
-
-@settings(max_examples=25, deadline=None)
-@given(rows=st.integers(1, 900), seed=st.integers(0, 2**16))
-def test_blocked_chi_square_is_the_same_numbers(rows: int, seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    m = (rng.random((rows, 308)) ** 3 * 10).astype(np.float32)
-    m[:, rng.random(308) < 0.2] = 0  # empty bins, as real histograms have
-    q = m[rng.integers(rows)]
-    assert np.array_equal(chi_square_rows(q, m), chi_square_many(q, m))
-
-
-@settings(max_examples=15, deadline=None)
-@given(rows=st.integers(1, 700), seed=st.integers(0, 2**16),
-       method=st.sampled_from(["chisqr", "intersection", "correlation", "bhattacharyya"]))
-def test_blocked_histogram_comparison_is_the_same_numbers(rows: int, seed: int, method: str) -> None:
-    rng = np.random.default_rng(seed)
-    h = rng.random((rows, 960)) ** 4
-    h[:, rng.random(960) < 0.3] = 0
-    h /= np.maximum(h.sum(axis=1, keepdims=True), 1e-12)
-    q = h[rng.integers(rows)]
-    assert np.array_equal(compare_hist_rows(q, h, method), compare_hist_many(q, h, method))
