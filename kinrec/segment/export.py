@@ -71,24 +71,56 @@ def overlay_image(frame: Frame, seg: Segmentation, texts: dict[int, str] | None 
         out[m] = 0.45 * rgb[m] + 0.55 * palette[obj.index]
     out = out.astype(np.uint8)
     scale = max(1, round(min(h, w) / 480))
-    for obj in seg.objects:
+    font, size, thick = cv2.FONT_HERSHEY_SIMPLEX, 0.6 * scale, max(1, round(1.5 * scale))
+    masks, texts_of = [], []
+    for obj in seg.objects:  # every outline first, so that no outline crosses a label drawn before it
         m = (labels == obj.index + 1).astype(np.uint8)
         contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        cv2.drawContours(out, contours, -1, tuple(int(c) for c in palette[obj.index]), 2 * scale)
+        masks.append(m)
+        texts_of.append(str(obj.index) if texts is None else texts.get(obj.index, str(obj.index)))
+    sizes = [cv2.getTextSize(t, font, size, thick) for t in texts_of]
+    pad = 3 * scale
+    boxes = label_boxes(masks, [(tw + 2 * pad, th + base + 2 * pad) for (tw, th), base in sizes])
+    for obj, text, ((_, th), _), (x0, y0, x1, y1) in zip(seg.objects, texts_of, sizes, boxes):
         colour = tuple(int(c) for c in palette[obj.index])
-        cv2.drawContours(out, contours, -1, colour, 2 * scale)
-        # The label sits at the mask's most interior pixel (farthest from its outline), on a dark box.
-        inner = cv2.distanceTransform(m, cv2.DIST_L2, 3)
-        v, u = np.unravel_index(int(np.argmax(inner)), inner.shape)
-        text = str(obj.index) if texts is None else texts.get(obj.index, str(obj.index))
-        font, size, thick = cv2.FONT_HERSHEY_SIMPLEX, 0.6 * scale, max(1, round(1.5 * scale))
-        (tw, th), base = cv2.getTextSize(text, font, size, thick)
-        x0 = int(np.clip(u - tw / 2, 2, w - tw - 2))
-        y0 = int(np.clip(v + th / 2, th + 2, h - base - 2))
-        pad = 3 * scale
-        cv2.rectangle(out, (x0 - pad, y0 - th - pad), (x0 + tw + pad, y0 + base + pad), (0, 0, 0), -1)
-        cv2.rectangle(out, (x0 - pad, y0 - th - pad), (x0 + tw + pad, y0 + base + pad), colour, scale)
-        cv2.putText(out, text, (x0, y0), font, size, (255, 255, 255), thick, cv2.LINE_AA)
+        cv2.rectangle(out, (x0, y0), (x1, y1), (0, 0, 0), -1)
+        cv2.rectangle(out, (x0, y0), (x1, y1), colour, scale)
+        cv2.putText(out, text, (x0 + pad, y0 + pad + th), font, size, (255, 255, 255), thick, cv2.LINE_AA)
     return out
+
+
+def label_boxes(masks: list[np.ndarray], sizes: list[tuple[int, int]], candidates: int = 64
+                ) -> list[tuple[int, int, int, int]]:
+    """Where each object's label box goes: (x0, y0, x1, y1) pixel corners, inside the image.
+
+    masks: (H, W) uint8 0/1 per object; sizes: (width, height) of each box. Each box is centred on one
+    of the mask's ``candidates`` most interior pixels (farthest from its outline, with every pixel as
+    interior as the last of them; the most interior first, ties in pixel order), the first whose box
+    overlaps no box placed before it; the most interior one when every candidate overlaps. Objects
+    are placed in order, so the first keep their best spot.
+    """
+    placed: list[tuple[int, int, int, int]] = []
+    for m, (bw, bh) in zip(masks, sizes):
+        h, w = m.shape
+        inner = cv2.distanceTransform(m, cv2.DIST_L2, 3).ravel()
+        k = min(candidates, int(np.count_nonzero(inner))) or 1
+        least = np.partition(inner, inner.size - k)[inner.size - k]  # the k-th most interior distance
+        best = np.flatnonzero(inner >= least)  # ties all in: a ridge of equally interior pixels
+        best = best[np.lexsort((best, -inner[best]))]  # most interior first; ties by pixel order
+        choice = None
+        for pix in best:
+            v, u = divmod(int(pix), w)
+            x0 = int(np.clip(u - bw / 2, 0, max(w - bw - 1, 0)))
+            y0 = int(np.clip(v - bh / 2, 0, max(h - bh - 1, 0)))
+            box = (x0, y0, x0 + bw, y0 + bh)
+            if choice is None:
+                choice = box
+            if not any(box[0] <= b[2] and b[0] <= box[2] and box[1] <= b[3] and b[1] <= box[3] for b in placed):
+                choice = box
+                break
+        placed.append(choice)
+    return placed
 
 
 def _palette(n: int) -> np.ndarray:

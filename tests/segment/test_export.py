@@ -14,6 +14,7 @@ from kinrec.io.naming import frame_stem
 from kinrec.io.pcd import read_pcd
 from kinrec.segment import segment
 from kinrec.segment.export import (
+    label_boxes,
     overlay_image,
     segmentation_record,
     write_outputs,
@@ -84,3 +85,37 @@ def test_unorganised_frame_images_by_projection(tmp_path):
                                             ("cloud_rgb.pcd", "cloud_rgb")])
 def test_outputs_are_named_by_the_one_frame_stem_rule(name, stem):
     assert frame_stem(name) == stem  # segment's outputs use io's rule (kinrec.io.naming), not one of their own
+
+
+def _overlap(a, b) -> bool:  # noqa: ANN001
+    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
+
+
+def test_label_boxes_sit_inside_their_objects_and_do_not_cover_each_other():
+    """Two objects side by side whose most interior pixels lie 70 px apart, with labels 100 px wide:
+    the second label moves to another interior spot of its own object instead of covering the first
+    (at its best spot it would); a lone object's label is centred on its most interior pixels; boxes
+    stay inside the image."""
+    h, w = 120, 160
+    left, right = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
+    left[10:110, 10:80] = 1
+    right[10:110, 80:150] = 1
+    boxes = label_boxes([left, right], [(100, 12), (100, 12)])
+    # Centred on its own most interior pixel (the first, in pixel order), the right label would cover
+    # the left one.
+    inner = cv2.distanceTransform(right, cv2.DIST_L2, 3)
+    v, u = np.argwhere(inner == inner.max())[0]
+    naive = (min(u - 50, w - 101), v - 6, min(u - 50, w - 101) + 100, v + 6)
+    assert _overlap(naive, boxes[0])
+    assert not _overlap(*boxes)
+    for (x0, y0, x1, y1), m in zip(boxes, (left, right)):
+        assert 0 <= x0 < x1 < w and 0 <= y0 < y1 < h
+        assert m[(y0 + y1) // 2, (x0 + x1) // 2] == 1  # centred on its own object
+    x0, y0, x1, y1 = label_boxes([left], [(20, 10)])[0]
+    assert (x1 - x0, y1 - y0) == (20, 10)
+    assert abs((x0 + x1) / 2 - 44.5) <= 1 and 44 <= (y0 + y1) / 2 <= 76  # on the ridge of most interior pixels
+    corner = np.zeros((h, w), np.uint8)
+    corner[0:8, 0:8] = 1
+    x0, y0, x1, y1 = label_boxes([corner], [(60, 20)])[0]
+    assert (x0, y0) == (0, 0)  # pushed inside the image
+
