@@ -105,7 +105,8 @@ def _list(device: str | None, oni: Path | None, as_json: bool) -> None:
 
 def _summary(result: CaptureResult, as_json: bool) -> None:
     record = {"delivered": result.delivered, "saved": result.saved, "files": result.files,
-              "dropped": result.dropped, "fps": round(result.fps, 2), "seconds": round(result.seconds, 3),
+              "dropped": result.dropped, "corrupt": result.corrupt, "fps": round(result.fps, 2),
+              "seconds": round(result.seconds, 3),
               "out": str(result.out) if result.out else None,
               "recording": str(result.recording) if result.recording else None,
               "stopped_by": result.stopped_by, "first_index": result.first_index,
@@ -120,6 +121,8 @@ def _summary(result: CaptureResult, as_json: bool) -> None:
         console.print(f"recorded {result.recording}")
     if result.dropped:
         warn(f"{result.dropped} frames were dropped (gaps in the device's frame indices)")
+    if result.corrupt:
+        warn(f"{result.corrupt} frames were skipped: their buffer could not hold their pixels (a driver glitch)")
 
 
 def command(

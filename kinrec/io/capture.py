@@ -39,6 +39,9 @@ class CaptureResult:
     delivered: int = 0
     saved: int = 0
     dropped: int = 0
+    corrupt: int = 0
+    """Frames the driver delivered with a buffer too small for their pixels, skipped (a depth one is
+    also a drop)."""
     seconds: float = 0.0
     fps: float = 0.0
     files: int = 0
@@ -166,6 +169,7 @@ def capture(source: OpenNISource, out: Path | None, *, frames: int | None = None
             if writer is not None and k % every == 0:
                 writer.put(k, raw)
             result.dropped = source.stats.dropped
+            result.corrupt = source.stats.corrupt
             result.fps = source.stats.fps
             result.first_index = source.stats.first_index
             result.last_index = source.stats.last_index

@@ -39,6 +39,7 @@ def test_capture_dummy_to_pcd_and_png(tmp_path, capsys):
     assert rc == 0
     summary = _summary(capsys)
     assert summary["delivered"] == 6 and summary["saved"] == 6 and summary["dropped"] == 0
+    assert summary["corrupt"] == 0
     pcds = sorted(out.glob("*.pcd"))
     assert [p.stem for p in pcds] == [frame_stem(k) for k in range(6)]
     camera = json.loads((out / "camera.json").read_text())
