@@ -467,9 +467,10 @@ ECE 0.048 against isotonic's 0.061 at the same F1 (0.888) for the boosted trees.
 CROSS_FOLDS = 5
 """Scene groups of the cross-fitting (``GroupKFold``): each row's calibration score comes from a
 model fitted on the other groups' rows. Five (scikit-learn's default k); on mosd/learn 3 gave F1
-0.892 ECE 0.054 against 0.888 / 0.048: the fit costs K + 1 model fits (4.6 s CPU with the
-leave-one-scene-out rows for mosd/learn's 112 views; about 80 s for the 24,000 rows of a database at
-the ``CALIBRATION_QUERY_VIEWS`` bound, measured on synthetic rows)."""
+0.892 ECE 0.054 against 0.888 / 0.048: the fit costs K + 1 model fits (5.2 s CPU with the
+leave-one-scene-out rows for mosd/learn's 112 views, against 6.6-7.0 s when the model of all rows
+was fitted twice; about 80 s for the 24,000 rows of a database at the ``CALIBRATION_QUERY_VIEWS``
+bound, measured on synthetic rows with that extra fit)."""
 
 UNKNOWN_SHARE = 0.1
 """Default prior share of unknown objects among the queries the probabilities are calibrated for.
@@ -538,19 +539,21 @@ def _score_model(model: str, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> obj
 
 
 def cross_fitted_scores(model: str, x: np.ndarray, y: np.ndarray, w: np.ndarray, scenes: np.ndarray,
-                        folds: int = CROSS_FOLDS) -> np.ndarray:
+                        folds: int = CROSS_FOLDS, full: object | None = None) -> np.ndarray:
     """(R,) each row's score by a model fitted without the rows of its query's scene group.
 
     x (R, F) standardised rows, y (R,) bool, w (R,) weights, scenes (R,) int the query view's
     scene of each row. The scenes are split into ``min(folds, scenes)`` groups (``GroupKFold``,
     unshuffled: deterministic); a group whose complement lacks a positive or a negative row is
     scored by the model of all rows (in-sample, as version 2 did for every row). Fewer than two
-    scenes: every row in-sample.
+    scenes: every row in-sample. ``full``: that model of all rows when the caller has fitted it
+    (``_score_model(model, x, y, w)``, the same fit), else fitted here.
     """
     from sklearn.model_selection import GroupKFold
 
-    full = _score_model(model, x, y, w)
-    z = full.decision_function(x)
+    if full is None:
+        full = _score_model(model, x, y, w)
+    z = full.decision_function(x)  # type: ignore[attr-defined]
     n_groups = len(np.unique(scenes))
     if n_groups < 2:
         return z
@@ -606,7 +609,7 @@ def fit_rows(x: np.ndarray, y: np.ndarray, groups: np.ndarray, evidence: Evidenc
     final = _score_model(model, xs, y, w)
     stage1 = _as_combiner(final, model, evidence, mean, scale, xs)
     scenes = groups // 2 if scenes is None else np.asarray(scenes)
-    z = cross_fitted_scores(model, xs, y, w, scenes) if cross_fit else stage1.logits(x)
+    z = cross_fitted_scores(model, xs, y, w, scenes, full=final) if cross_fit else stage1.logits(x)
     # calibration: each query's top candidate (by its cross-fitted score) against whether it is right
     order = np.lexsort((-z, groups))
     first = order[np.r_[True, groups[order][1:] != groups[order][:-1]]]
