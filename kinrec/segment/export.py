@@ -4,6 +4,8 @@ labelled cloud of an unorganised scene; outputs are named by the scene's frame s
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -104,10 +106,13 @@ def label_boxes(masks: list[np.ndarray], sizes: list[tuple[int, int]], candidate
     for m, (bw, bh) in zip(masks, sizes):
         h, w = m.shape
         inner = cv2.distanceTransform(m, cv2.DIST_L2, 3).ravel()
-        k = min(candidates, int(np.count_nonzero(inner))) or 1
-        least = np.partition(inner, inner.size - k)[inner.size - k]  # the k-th most interior distance
-        best = np.flatnonzero(inner >= least)  # ties all in: a ridge of equally interior pixels
-        best = best[np.lexsort((best, -inner[best]))]  # most interior first; ties by pixel order
+        k = min(candidates, int(np.count_nonzero(inner)))
+        if k == 0:  # no pixel (an object off the grid): the image's corner, not a search of every pixel
+            best = np.zeros(1, dtype=np.int64)
+        else:
+            least = np.partition(inner, inner.size - k)[inner.size - k]  # the k-th most interior distance
+            best = np.flatnonzero(inner >= least)  # ties all in: a ridge of equally interior pixels
+            best = best[np.lexsort((best, -inner[best]))]  # most interior first; ties by pixel order
         choice = None
         for pix in best:
             v, u = divmod(int(pix), w)
@@ -160,12 +165,8 @@ def write_scene_images(frame: Frame, seg: Segmentation, out_dir: Path, stem: str
     from kinrec.io.pcd import write_pcd
     from kinrec.io.rgbd import write_png
 
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output folder ({exc.strerror})", out_dir) from None
-    written: list[Path] = []
-    try:
+    _make_folder(out_dir)
+    with _all_or_none() as written:
         if frame.shape is None:
             written.append(write_pcd(out_dir / f"{stem}_labels.pcd", labelled_cloud(frame, seg)))
         images = scene_images(frame, seg, texts)
@@ -173,10 +174,6 @@ def write_scene_images(frame: Frame, seg: Segmentation, out_dir: Path, stem: str
             labels, overlay = images
             written.append(write_png(out_dir / f"{stem}_labels.png", labels))
             written.append(write_png(out_dir / f"{stem}_overlay.png", cv2.cvtColor(overlay, cv2.COLOR_RGB2BGR)))
-    except InputError:
-        for path in written:
-            path.unlink(missing_ok=True)
-        raise
     return written
 
 
@@ -187,21 +184,32 @@ def write_outputs(frame: Frame, seg: Segmentation, out_dir: Path, stem: str | No
     from kinrec.io.naming import remove_stale_outputs
     from kinrec.io.pcd import write_pcd
 
+    _make_folder(out_dir)
+    if stem is None:
+        stem = frame_stem(frame.source) if frame.source else "scene"
+    remove_stale_outputs(out_dir, stem)
+    with _all_or_none() as written:  # e.g. a full disk: leave no partial set of this scene's objects
+        for obj in seg.objects:
+            written.append(write_pcd(out_dir / f"{stem}_object{obj.index}.pcd", frame.select(obj.indices)))
+        written += write_scene_images(frame, seg, out_dir, stem)
+    return written
+
+
+def _make_folder(out_dir: Path) -> None:
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create output folder ({exc.strerror})", out_dir) from None
-    if stem is None:
-        stem = frame_stem(frame.source) if frame.source else "scene"
-    remove_stale_outputs(out_dir, stem)
+
+
+@contextlib.contextmanager
+def _all_or_none() -> Iterator[list[Path]]:
+    """The list of paths a block writes; when the block raises ``InputError`` (a full disk), they
+    are removed again, so a scene's outputs are all there or none is."""
     written: list[Path] = []
     try:
-        for obj in seg.objects:
-            path = out_dir / f"{stem}_object{obj.index}.pcd"
-            write_pcd(path, frame.select(obj.indices))
-            written.append(path)
-        return written + write_scene_images(frame, seg, out_dir, stem)
-    except InputError:  # e.g. a full disk: leave no partial set of this scene's objects
+        yield written
+    except InputError:
         for path in written:
             path.unlink(missing_ok=True)
         raise
