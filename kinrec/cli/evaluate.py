@@ -61,6 +61,7 @@ def command(
     strict: bool = strict_option(),
 ) -> None:
     apply_read_options(depth_scale, intrinsics, camera, strict)
+    from kinrec.config import read_config
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions
     from kinrec.evaluate.splits import parse_split
@@ -70,6 +71,9 @@ def command(
     if not dataset.exists():
         raise InputError("dataset not found", dataset)
     parsed_split = parse_split(split) if split else None
+    spec = get_method(method)
+    file = read_config(config) if config is not None else None  # once: it may be a pipe
+    overrides = method_overrides(spec.config, {"min_confidence": min_confidence})
     models = None
     stats: dict = {}
     if parsed_split is None:
@@ -77,18 +81,16 @@ def command(
             raise InputError("give --db DB to score a database, or --split to train per fold")
         from kinrec.db import ModelDB
         from kinrec.db.index import load_indexes
-        from kinrec.recognize import get_method
 
-        spec = get_method(method)
-        needs = spec.descriptors
-        # only what the method reads (every key for a method combining whatever the database holds)
+        # only what the method reads under its config (every key for a method combining whatever
+        # the database holds)
+        needs = spec.needs(spec.load_config(file, overrides))
         models = ModelDB(db).load(descriptors=None if spec.uses_every_descriptor else needs)
-        load_indexes(models, db, needs)  # approximate kNN for large databases
+        load_indexes(models, db, spec.descriptors)  # approximate kNN for large databases
         stats = models.stats
     elif db is not None:
         note("--split builds the models per fold; --db is not used")
-    cfgs = load_method_configs(method, config, stats,
-                               method_overrides(get_method(method).config, {"min_confidence": min_confidence}))
+    cfgs = load_method_configs(method, file, stats, overrides)
     names = frozenset(n.strip() for n in (unknown or "").split(",") if n.strip())
     options = EvalOptions(method=method, split=parsed_split, unknown=names, gt_masks=gt_masks,
                           vote=vote if vote > 1 else None, groundtruth=groundtruth, config=cfgs.pipeline,

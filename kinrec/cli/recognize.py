@@ -54,18 +54,22 @@ def command(
     strict: bool = strict_option(),
 ) -> None:
     apply_read_options(depth_scale, intrinsics, camera, strict)
+    from kinrec.config import read_config
     from kinrec.db import ModelDB
     from kinrec.db.index import load_indexes
     from kinrec.recognize import get_method, load_method_configs, make_recognizer
 
     method = resolve_method(method)  # an unknown name fails before the database is read
     spec = get_method(method)
-    # only what the method reads (every key for a method combining whatever the database holds)
-    models = ModelDB(db).load(descriptors=None if spec.uses_every_descriptor else spec.descriptors)
+    file = read_config(config) if config is not None else None  # once: it may be a pipe
+    overrides = method_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance,
+                                               "min_confidence": min_confidence})
+    # only what the method reads under its config (every key for a method combining whatever the
+    # database holds)
+    needs = spec.needs(spec.load_config(file, overrides))
+    models = ModelDB(db).load(descriptors=None if spec.uses_every_descriptor else needs)
     load_indexes(models, db, spec.descriptors)  # approximate kNN for large databases (docs/scale.md)
-    cfgs = load_method_configs(method, config, models.stats,
-                               method_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance,
-                                                                "min_confidence": min_confidence}))
+    cfgs = load_method_configs(method, file, models.stats, overrides)
     spec.check_models(models, db)
     recognizer = make_recognizer(method, models, cfgs.pipeline, describe=cfgs.describe,
                                  segment_method=segment_method, segment_config=cfgs.segment)

@@ -62,9 +62,9 @@ def command(
     strict: bool = strict_option(),
 ) -> None:
     apply_read_options(depth_scale, intrinsics, camera, strict)
-    from kinrec.config import load_config
+    from kinrec.config import load_config, read_config
     from kinrec.recognize.config import DescribeConfig
-    from kinrec.recognize.registry import parse_methods
+    from kinrec.recognize.registry import get_method, parse_methods
     from kinrec.recognize.training import train_database
 
     chosen = parse_methods(methods)  # an unknown name fails before anything is read or rendered
@@ -74,8 +74,12 @@ def command(
         raise InputError(f"--normals must be estimate or file, not {normals!r}")
     if not (math.isfinite(radius) and radius > 0):  # scipy takes |r|: -1 would train at 1 m
         raise typer.BadParameter(f"must be a finite number > 0, got {radius}", param_hint="--radius")
-    cfg = load_config(DescribeConfig, config, "describe", {"binning": binning, "normal_radius": radius},
+    file = read_config(config) if config is not None else None  # once: it may be a pipe
+    cfg = load_config(DescribeConfig, file, "describe", {"binning": binning, "normal_radius": radius},
                       positive=("normal_radius",))
+    # a method's table may ask for more descriptors (color-hist's keypoints = "orb" stores ORB too)
+    method_configs = ({n: get_method(n).load_config(file) for n in chosen}
+                      if chosen is not None and file is not None else None)
     if mesh:
         from kinrec.render import model_or_mesh, render_views
 
@@ -89,7 +93,7 @@ def command(
                               use_file_normals=normals == "file",
                               on_jobs=lambda n: bar.update(task, total=n),
                               progress=lambda k: bar.advance(task, k), scheduler=scheduler,
-                              overwrite=overwrite, methods=chosen)
+                              overwrite=overwrite, methods=chosen, method_configs=method_configs)
     skipped = done.skipped
     summary = {"db": str(db), "views_added": done.views_added, "views_total": done.views_total,
                "objects": done.objects, "skipped": len(skipped),

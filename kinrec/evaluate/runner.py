@@ -109,10 +109,11 @@ class ViewDescriber(Protocol):
 def describe_training_view(frame: Frame, *, name: str, category: str, color: str, source: str,
                            table: np.ndarray | None, options: EvalOptions) -> ViewRecord:
     """``describe_view`` with the evaluation's describe config and normal source, computing only the
-    descriptors the evaluated method reads (a fold's database serves that one method; ``fused``
+    descriptors the evaluated method reads under its config (a fold's database serves that one method; ``fused``
     reads every one), as ``kinrec train --methods`` would store them."""
     method = get_method(options.method)
-    keys = None if method.uses_every_descriptor else method_descriptors((options.method,))
+    keys = (None if method.uses_every_descriptor
+            else method_descriptors((options.method,), {options.method: options.config}))
     return describe_view(frame, name=name, category=category, color=color, source=source,
                          config=options.describe, use_file_normals=options.use_file_normals, table=table,
                          keys=keys)

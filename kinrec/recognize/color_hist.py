@@ -457,7 +457,12 @@ class ColorHistPipeline:
         return dets
 
 
+def _keypoint_descriptors(config: ColorHistConfig) -> tuple[str, ...]:
+    """``Method.config_descriptors``: the re-ranking's keypoints (``keypoints = "orb"`` reads ``orb``)."""
+    return () if config.keypoints == "none" else (config.keypoints,)
+
+
 register(Method(
     name="color-hist", pipeline=ColorHistPipeline, config=ColorHistConfig, table="color_hist",
-    descriptors=("hs_hist",), calibrate=calibrate_color_hist,
+    descriptors=("hs_hist",), calibrate=calibrate_color_hist, config_descriptors=_keypoint_descriptors,
     summary="H-S colour histogram of the object's image region, OpenCV compareHist (Neves et al.)"))

@@ -12,7 +12,7 @@ here, so nothing else lists method names::
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -76,6 +76,15 @@ class Method:
     uses_every_descriptor: bool = False
     """A query object gets every descriptor the database holds, not only ``descriptors`` (a method
     that combines whatever evidence there is, such as ``fused``)."""
+    config_descriptors: Callable[[Any], tuple[str, ...]] | None = None
+    """Database keys that options of a config (an instance of ``config``) add to ``descriptors``:
+    color-hist's ``keypoints = "orb"`` also reads the views' ORB keypoints."""
+
+    def needs(self, config: Any | None = None) -> tuple[str, ...]:
+        """The database keys this method reads under ``config`` (None: the defaults'
+        ``descriptors``), so that ``train``, ``recognize`` and ``evaluate`` store and load them."""
+        extra = self.config_descriptors(config) if config is not None and self.config_descriptors else ()
+        return tuple(dict.fromkeys((*self.descriptors, *extra)))
 
     def query_descriptors(self, models: ModelViews) -> tuple[str, ...]:
         """The descriptor keys to compute for a query object against ``models``."""
@@ -167,12 +176,15 @@ def parse_methods(text: str | Iterable[str] | None) -> tuple[str, ...] | None:
     return tuple(n for n in method_names() if n in names)
 
 
-def method_descriptors(names: Iterable[str] | None = None) -> tuple[str, ...] | None:
-    """The database descriptor keys methods ``names`` need (``Method.descriptors``, in first-use
-    order); None for every method (``names`` None: every registered descriptor)."""
+def method_descriptors(names: Iterable[str] | None = None,
+                       configs: Mapping[str, Any] | None = None) -> tuple[str, ...] | None:
+    """The database descriptor keys methods ``names`` need (``Method.needs`` under ``configs[name]``
+    when given, else ``Method.descriptors``; in first-use order); None for every method (``names``
+    None: every registered descriptor)."""
     if names is None:
         return None
-    return tuple(dict.fromkeys(k for n in names for k in get_method(n).descriptors))
+    configs = configs or {}
+    return tuple(dict.fromkeys(k for n in names for k in get_method(n).needs(configs.get(n))))
 
 
 def calibrate_all(models: ModelViews, names: Iterable[str] | None = None) -> Calibration:
@@ -201,7 +213,7 @@ class MethodConfigs:
     """None: the segmenter's defaults (no ``--config`` file)."""
 
 
-def load_method_configs(name: str, path: Path | None = None, stats: dict[str, Any] | None = None,
+def load_method_configs(name: str, path: Path | ConfigFile | None = None, stats: dict[str, Any] | None = None,
                         overrides: dict[str, Any] | None = None) -> MethodConfigs:
     """The configs of method ``name``: its TOML table (``Method.table``) then ``overrides``, the
     ``[describe]`` table with the database's own VFH binning (``stats["describe_binning"]``, so
@@ -210,7 +222,8 @@ def load_method_configs(name: str, path: Path | None = None, stats: dict[str, An
     from kinrec.config import load_config, read_config
 
     method = get_method(name)
-    file = read_config(path) if path is not None else None  # once: a pipe cannot be read twice
+    # once: a pipe cannot be read twice (a caller that read it already passes the ConfigFile)
+    file = path if path is None or isinstance(path, ConfigFile) else read_config(path)
     binning = (stats or {}).get("describe_binning")
     describe = load_config(DescribeConfig, file, "describe", {"binning": binning} if binning else None)
     segment = load_config(SegmentConfig, file, "segment") if file is not None else None

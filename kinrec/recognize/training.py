@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -349,7 +350,7 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
                    progress: Callable[[int], None] | None = None,
                    on_jobs: Callable[[int], None] | None = None, scheduler: str | None = None,
                    overwrite: bool = False, methods: Iterable[str] | None = None,
-                   stream: bool = True) -> TrainSummary:
+                   method_configs: Mapping[str, Any] | None = None, stream: bool = True) -> TrainSummary:
     """Describe every view of ``dataset`` (``find_view_jobs``), calibrate every registered method on
     the whole model set (old + new views with ``append``) and write views and thresholds to ``db``
     in one atomic step.
@@ -359,7 +360,8 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
     combiner is fitted only when ``fused`` is among them) and record them under the ``/stats`` key
     ``trained_methods``, so that recognising with another method says what to re-train with. None:
     every registered method. With ``append``, the methods the database was trained for are kept
-    (its new views get the same keys as the old ones).
+    (its new views get the same keys as the old ones). ``method_configs``: name -> config instance
+    of methods whose options read more keys (``Method.needs``: color-hist's ``keypoints = "orb"``).
 
     n_jobs: worker processes (0: one per core, at most 4); progress(k): k more views described;
     on_jobs(n): called once with the number of views found, before describing; scheduler: describe
@@ -383,6 +385,7 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
     if mode == "new" and db.exists() and not db.is_dir() and db.stat().st_size > 0:
         raise DatabaseError("already exists (use --append to add to it, or --overwrite to replace it)", db)
     names = _methods_to_train(db, methods, append)
+    keys = _keys_to_describe(db, names, method_configs, mode)
     t0 = time.perf_counter()
     view_jobs, skipped = find_view_jobs(dataset, groundtruth)
     if on_jobs is not None:
@@ -396,7 +399,8 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
 
     def describe_all(sink: Callable[[ViewRecord], None] | None) -> TrainResult:
         return describe_jobs(view_jobs, cfg, n_jobs=n_jobs or default_jobs(), use_file_normals=use_file_normals,
-                             progress=progress, scheduler=scheduler, keys=method_descriptors(names), sink=sink)
+                             progress=progress, scheduler=scheduler,
+                             keys=keys, sink=sink)
 
     def nothing_described(result: TrainResult) -> InputError:
         problems = skipped + result.skipped
@@ -443,6 +447,22 @@ def _methods_to_train(db: Path, methods: Iterable[str] | None, append: bool) -> 
             return None
         names += [str(n) for n in before]
     return tuple(n for n in method_names() if n in names)  # a method no longer registered drops out
+
+
+def _keys_to_describe(db: Path, names: tuple[str, ...] | None, method_configs: Mapping[str, Any] | None,
+                      mode: str) -> tuple[str, ...] | None:
+    """The descriptor keys a training run stores (None: every one): those of the methods ``names``
+    under their configs, and on ``append`` also every key the stored views have, so that the new
+    views have the keys of the old ones (a config option, such as color-hist's keypoints, may have
+    added some)."""
+    from kinrec.db import ModelDB
+    from kinrec.recognize.description import descriptor_keys
+
+    keys = method_descriptors(names, method_configs)
+    if keys is None or mode != "append" or not db.is_file() or db.stat().st_size == 0:
+        return keys
+    stored = ModelDB(db).info()["descriptors"]
+    return tuple(dict.fromkeys((*keys, *(k for k in descriptor_keys() if k in stored))))
 
 
 def _calibration_views(stored: ModelViews) -> ModelViews:

@@ -53,3 +53,39 @@ def test_methods_with_worker_processes_train_the_same_database(tmp_path: Path, s
         np.testing.assert_array_equal(one.descriptors[key], two.descriptors[key], err_msg=key)
     np.testing.assert_array_equal(one.names, two.names)
     assert one.stats == two.stats
+
+
+def test_a_method_table_that_reads_keypoints_trains_recognises_and_appends_with_them(
+        tmp_path: Path, samples_dir: Path, capsys) -> None:
+    """``[color_hist] keypoints = "orb"``: train --methods color-hist stores the ORB keypoints, recognize
+    loads them (it said "the database has no orb keypoints", exit 2, because it loaded only the
+    method's default descriptors), and an append gives the new views the keys the old ones have."""
+    from kinrec.recognize import make_recognizer
+    from kinrec.recognize.color_hist import ColorHistConfig
+
+    config = tmp_path / "kp.toml"
+    config.write_text('[color_hist]\nkeypoints = "orb"\n')
+    db = tmp_path / "ch.h5"
+    assert _train(samples_dir, db, "--methods", "color-hist", "--config", str(config)) == 0
+    models = ModelDB(db).load()
+    assert set(models.descriptors) == {"hs_hist", "orb"}
+    capsys.readouterr()
+
+    rc = main(["recognize", str(samples_dir / SCENE), "--db", str(db), "--method", "color-hist",
+               "--config", str(config), "--json"])
+    out = capsys.readouterr()
+    assert rc == 0 and "error" not in out.err, out.err
+    got = [json.loads(line) for line in out.out.splitlines()]
+    from kinrec.io import load_frame
+
+    want = make_recognizer("color-hist", models, ColorHistConfig(keypoints="orb")).recognize(
+        load_frame(samples_dir / SCENE))
+    assert [d["name"] for d in got] == [d.name for d in want.detections]
+    np.testing.assert_allclose([d["distance"] for d in got], [d.distance for d in want.detections])
+
+    # appended without the config: the new views still get their ORB keypoints
+    assert main(["train", str(samples_dir / "train" / "milk"), "--db", str(db), "--append", "--methods",
+                 "color-hist", "--json"]) == 0
+    grown = ModelDB(db).load()
+    assert len(grown.names) == len(models.names) + 1
+    assert set(grown.descriptors) == {"hs_hist", "orb"} and np.abs(grown.descriptors["orb"][-1]).sum() > 0

@@ -91,3 +91,25 @@ def test_register_a_method_and_check_its_needs(samples_dir: Path) -> None:
     finally:
         unregister("echo")
     assert "echo" not in method_names()
+
+
+def test_a_config_option_adds_the_descriptors_it_reads(samples_dir: Path) -> None:
+    """color-hist's ``keypoints`` option reads the views' keypoints: train, recognize and evaluate's
+    folds ask ``Method.needs`` for them, so they are stored and loaded (they were not)."""
+    from kinrec.evaluate.runner import EvalOptions, describe_training_view
+    from kinrec.io import load_frame
+    from kinrec.recognize.color_hist import ColorHistConfig
+    from kinrec.recognize.registry import method_descriptors
+
+    method = get_method("color-hist")
+    assert method.needs() == method.needs(ColorHistConfig()) == ("hs_hist",)
+    assert method.needs(ColorHistConfig(keypoints="orb")) == ("hs_hist", "orb")
+    assert method_descriptors(("color-hist",), {"color-hist": ColorHistConfig(keypoints="sift")}) == ("hs_hist", "sift")
+    assert method_descriptors(("color-hist",)) == ("hs_hist",)
+    assert get_method("vfh").needs(VfhConfig()) == get_method("vfh").descriptors  # no option adds any
+
+    frame = load_frame(samples_dir / "train" / "milk" / "milk_color.pcd")
+    for config, keys in ((None, {"hs_hist"}), (ColorHistConfig(keypoints="orb"), {"hs_hist", "orb"})):
+        rec = describe_training_view(frame, name="milk", category="milk", color="", source="milk", table=None,
+                                     options=EvalOptions(method="color-hist", config=config))
+        assert set(rec.descriptors) == keys
