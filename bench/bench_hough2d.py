@@ -38,6 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, RESULTS, machine, median_p90, need_shared, now, write_section  # noqa: E402
+from _segment_score import LEARN_GROUPS  # noqa: E402
 
 from kinrec.features import (  # noqa: E402
     HIGHER_IS_BETTER,
@@ -238,7 +239,8 @@ def speed(samples: list[Sample]) -> dict[str, dict[str, tuple[float, float]]]:
 
 def evaluate_protocol1(methods: tuple[str, ...]) -> dict[str, dict]:
     """``kinrec evaluate mosd/learn --split leave-one-scene-out --gt-masks --method M`` reports, by
-    label (``color-hist`` also with ``[color_hist] unknown = "distance"``, its rule before the NNDR score)."""
+    label (``color-hist`` also with ``[color_hist] unknown = "distance"``, its rule before the NNDR score,
+    and with ``keypoints = "orb"``, whose folds describe the views' ORB keypoints)."""
     from kinrec.evaluate.report import write_report
     from kinrec.evaluate.runner import EvalOptions, evaluate_dataset
     from kinrec.evaluate.splits import parse_split
@@ -246,6 +248,9 @@ def evaluate_protocol1(methods: tuple[str, ...]) -> dict[str, dict]:
     runs = [(m, m, None) for m in methods]
     if "color-hist" in methods:
         runs.append(("color-hist, unknown = distance", "color-hist", ColorHistConfig(unknown="distance")))
+        runs.append(("color-hist, keypoints = orb", "color-hist", ColorHistConfig(keypoints="orb")))
+        runs.append(("color-hist, keypoints = orb, unknown = distance", "color-hist",
+                     ColorHistConfig(keypoints="orb", unknown="distance")))
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, method, config in runs:
@@ -482,6 +487,53 @@ def _thresholds(score, correct, known, named, n_obj, calibration, weights=None, 
     return np.full(n_obj, open_set_f1_threshold(score, correct, n_relevant, weights))
 
 
+def learn_group_out(samples: list[Sample], views: np.ndarray, v: UnknownVariant) -> tuple[float, float]:
+    """(F1, known-vs-unknown AUC) of rule ``v`` on mosd/learn, leave one *group* out (boxes, stacked,
+    occluded, cylindric: ``LEARN_GROUPS``): the threshold is calibrated on the other groups' open-set
+    queries alone, and each held-out view is named against the other groups' views, an unknown
+    object when its object is in no other group (as a new setting brings objects never trained).
+    views: (N, D) the variant's histograms of ``samples``."""
+    from kinrec.evaluate.metrics import roc_auc
+
+    objects = np.unique([s.name for s in samples], return_inverse=True)[1]
+    n_obj = int(objects.max()) + 1
+    scenes = np.unique([s.scene for s in samples], return_inverse=True)[1]
+    number = np.array([int(s.scene.lstrip("learn")) for s in samples])
+    group = np.full(len(samples), -1)
+    for g, members in enumerate(LEARN_GROUPS.values()):
+        group[np.isin(number, list(members))] = g
+    other_scene = scenes[:, None] != scenes[None, :]
+    tp = fp = n_known = 0
+    scores, known = [], []
+    for g in np.unique(group):
+        fold = group != g
+        q_score, q_named, q_known, q_correct = [], [], [], []
+        for kind in ("known", "unknown"):  # calibration: the fold's own open-set queries
+            allowed = (other_scene & fold[None, :])[fold]
+            if kind == "unknown":
+                allowed &= (objects[:, None] != objects[None, :])[fold]
+            best, sc = _scores(_object_distances(views[fold], views, objects, allowed, v.views), v.score)
+            ok = np.isfinite(sc)
+            q_score.append(sc[ok])
+            q_named.append(best[ok])
+            q_known.append(np.full(int(ok.sum()), kind == "known"))
+            q_correct.append((best == objects[fold])[ok] if kind == "known" else np.zeros(int(ok.sum()), bool))
+        sc, named, is_known, correct = (np.concatenate(x) for x in (q_score, q_named, q_known, q_correct))
+        t = _thresholds(sc, correct, is_known, named, n_obj, v.calibration, None, v.shrink)
+        held = ~fold
+        allowed = np.broadcast_to(fold[None, :], (int(held.sum()), len(fold)))
+        best, sc = _scores(_object_distances(views[held], views, objects, allowed, v.views), v.score)
+        accept = sc <= t[best]
+        right = best == objects[held]
+        tp += int((accept & right).sum())
+        fp += int((accept & ~right).sum())
+        in_fold = np.isin(objects[held], objects[fold])
+        n_known += int(in_fold.sum())
+        scores.append(sc)
+        known.append(in_fold)
+    return 2 * tp / (2 * tp + fp + (n_known - tp)), roc_auc(-np.concatenate(scores), np.concatenate(known))
+
+
 def unknown_variants(samples: list[Sample], dev_gt: list[TruthColours], dev: list[DevObject], n_known_dev: int,
                      variants=UNKNOWN_VARIANTS) -> list[dict]:
     """Each variant's learn figures (open-set queries: each learn object once known, leave its scene
@@ -548,7 +600,9 @@ def unknown_variants(samples: list[Sample], dev_gt: list[TruthColours], dev: lis
         n_known = int((plain & known).sum())
         learn_f1 = 2 * tp / (2 * tp + fp + (n_known - tp)) if tp else 0.0
         auc = roc_auc(-score[plain], known[plain])
+        logo_f1, logo_auc = learn_group_out(samples, views, v) if not v.occlusion else (None, None)
         row = {"variant": v, "learn_auc": auc, "learn_f1": learn_f1, "naming": naming, "thresholds": t,
+               "logo_f1": logo_f1, "logo_auc": logo_auc,
                "median_right": {"learn": float(np.median(score[plain & correct]))}}
         for key, objs, truth, truth_known, n_known_gt in (
                 ("dev", [(o.colors, o.frame_mean) for o in dev], [o.truth for o in dev],
@@ -577,13 +631,17 @@ def unknown_variant_lines(rows: list[dict], reference_f1: float) -> list[str]:
              "learn F1: of thresholds calibrated on the other scenes' queries, leave one scene out; naming: "
              "protocol 1, leave one scene out, ground-truth masks, all visibilities; dev: protocol 2 end to end; "
              "dev GT masks: the same rule on dev's ground-truth masks; dev-fitted: the best dev F1 of any "
-             "threshold on that score, the score's ceiling, not a result):", "",
-             "| unknown rule | learn AUC | learn F1 | naming | dev F1 | dev P | dev R | dev GT-mask F1 | "
-             "dev-fitted F1 |", "|---|---|---|---|---|---|---|---|---|"]
+             "threshold on that score, the score's ceiling, not a result; learn group out: F1 and AUC leaving "
+             "one of learn's four scene groups out, threshold calibrated on the other three, objects of no "
+             "other group unknown (`learn_group_out`; added at stop 12, after dev was seen, as a learn "
+             "figure for a new setting; not used to choose):", "",
+             "| unknown rule | learn AUC | learn F1 | learn group-out F1 | learn group-out AUC | naming | dev F1 | "
+             "dev P | dev R | dev GT-mask F1 | dev-fitted F1 |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         v, dev = r["variant"], r["dev"]
         label = v.label + (" (dev-driven: tried after dev was seen)" if v.dev_driven else "")
-        lines.append(f"| {label} | {r['learn_auc']:.3f} | {r['learn_f1']:.3f} | {r['naming']:.3f} | "
+        lines.append(f"| {label} | {r['learn_auc']:.3f} | {r['learn_f1']:.3f} | {_f(r['logo_f1'])} | "
+                     f"{_f(r['logo_auc'])} | {r['naming']:.3f} | "
                      f"{_f(dev['f1'])} | {_f(dev['precision'])} | {_f(dev['recall'])} | {_f(r['dev_gt']['f1'])} | "
                      f"{_f(r.get('dev_fitted'))} |")
     default = next(r for r in rows if r["variant"].label.startswith("NNDR s = d r"))
