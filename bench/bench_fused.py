@@ -17,6 +17,7 @@ calibration are chosen on learn (``combiner_choice``).
 
 from __future__ import annotations
 
+import re
 import sys
 import tempfile
 import time
@@ -26,6 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, need_shared, write_section  # noqa: E402
+from _segment_score import LEARN_GROUPS  # noqa: E402
 
 DEV_METHODS = ("fused", "vfh", "fpfh-hue", "hough", "color-hist", "orb")
 VOTE_WINDOW = 9
@@ -161,6 +163,189 @@ def combiner_choice(models) -> dict[tuple, dict[str, float]]:
     return out
 
 
+def _learn_groups(models) -> np.ndarray:
+    """(V,) int the mosd/learn scene group of each view (``LEARN_GROUPS``: boxes, stacked, occluded,
+    cylindric), from its source ``.../learnN.pcd#[...]``."""
+    number = np.array([int(re.search(r"learn(\d+)\.pcd", s).group(1)) for s in np.asarray(models.sources, str)])
+    group = np.full(len(number), -1)
+    for g, members in enumerate(LEARN_GROUPS.values()):
+        group[np.isin(number, list(members))] = g
+    return group
+
+
+def _held_out_figures(models, outer: np.ndarray, fit) -> dict[str, float]:
+    """Identity F1 / P / R, ECE and known-vs-unknown AUC of combiners ``fit(fold_models, keep)``
+    learned on the views outside each ``outer`` group and scoring the views inside it (ground-truth
+    masks). A held-out view whose object no other group holds is an unknown query (what a new setting
+    brings); each known one is also queried with every view of its object removed, for the AUC."""
+    from sklearn.metrics import roc_auc_score
+
+    from kinrec.evaluate.calibration import reliability
+    from kinrec.recognize.combiner import EvidenceModel
+
+    names = np.asarray(models.names, str)
+    got = []  # (named, right, p top, known, real query)
+    for g in np.unique(outer):
+        keep = outer != g
+        fold = models.subset(keep)
+        ev = EvidenceModel(fold)
+        comb = fit(fold, keep, ev)
+        fold_names = np.asarray(fold.names, str)
+        for q in np.flatnonzero(~keep):
+            query, n = {k: models.descriptors[k][q] for k in ev.matrices}, names[q]
+            known = bool((fold_names == n).any())
+            for allowed, is_known in (((None, True), (fold_names != n, False)) if known else ((None, False),)):
+                e = ev.evidence(query, models.sizes[q], allowed)
+                p = comb.name_probabilities(e.features)[0]
+                top = int(np.argmax(p))
+                got.append((p[top] >= comb.accept, is_known and e.names[top] == n, float(p[top]), is_known,
+                            allowed is None))
+    named, right, conf, known, real = (np.array(v) for v in zip(*got))
+    tp, fp = int((named & right & real).sum()), int((named & ~right & real).sum())
+    n_known = int((known & real).sum())
+    prec, rec = tp / max(tp + fp, 1), tp / max(n_known, 1)
+    return {"f1": 2 * prec * rec / max(prec + rec, 1e-12), "precision": prec, "recall": rec,
+            "ece": reliability(conf[real], right[real])["ece"], "auc": float(roc_auc_score(known, conf)),
+            "n_known": n_known, "n": int(real.sum())}
+
+
+def group_out_choice(models) -> dict[tuple, dict[str, float]]:
+    """Each of ``VARIANTS`` on learn leave one scene *group* out (``_held_out_figures``): the
+    combiner learned from three groups' views (their leave-one-scene-out rows, as at training)."""
+    from kinrec.recognize.combiner import _scene_of, fit_rows, training_evidence
+
+    out = {}
+    for variant in VARIANTS:
+        model, calibration, cross = variant
+
+        def fit(fold, keep, ev, model=model, calibration=calibration, cross=cross):
+            x, y, groups = training_evidence(fold, ev)
+            return fit_rows(x, y, groups, ev, n_views=len(fold.names), scenes=_scene_of(fold)[groups // 2],
+                            model=model, calibration=calibration, cross_fit=cross)
+
+        out[variant] = _held_out_figures(models, _learn_groups(models), fit)
+    return out
+
+
+AUGMENT_CUTS = 4
+"""Occlusion-augmented rows (tried): partly hidden copies of each learn view (``half_plane_cuts``)."""
+AUGMENT_KEEP = (0.5, 0.9)
+"""Share of the view's points each copy keeps (the generic 50-90 % of color-hist's trial)."""
+
+
+def augmented_copies(models) -> list[tuple[int, dict, np.ndarray]]:
+    """(view, descriptors, size) of ``AUGMENT_CUTS`` partly hidden copies of each learn view: its
+    points cut by seeded half-planes in the image (``features.half_plane_cuts``), described as a
+    training view is (``describe_view``)."""
+    from kinrec.features._color import half_plane_cuts
+    from kinrec.io import load_frame
+    from kinrec.recognize.description import describe_view
+    from kinrec.recognize.training import _source_suffix, jobs_from_groundtruth, object_of_job
+
+    index = {s: i for i, s in enumerate(np.asarray(models.sources, str))}
+    out = []
+    for j, job in enumerate(jobs_from_groundtruth(DATA / "mosd" / "groundtruth_learn.json", DATA / "mosd" / "learn")):
+        view = index[str(job.path) + _source_suffix(job)]
+        obj, table = object_of_job(job, load_frame(job.path))
+        obj = obj.dropna()
+        for keep in half_plane_cuts(obj.pixels.astype(np.float64), AUGMENT_CUTS, AUGMENT_KEEP, seed=j):
+            rec = describe_view(obj.select(keep), name=job.name, source="cut", table=table)
+            out.append((view, rec.descriptors, np.asarray(rec.size, np.float64)))
+    return out
+
+
+def augmented_fit(copies):
+    """``fit(fold, keep, ev)`` of the version-3 combiner whose rows also hold the fold's cut copies
+    as queries (known: against the other scenes' views; unknown: its object's views removed too)."""
+    from kinrec.recognize.combiner import _scene_of, fit_rows, training_evidence
+
+    def fit(fold, keep, ev):
+        x, y, groups = training_evidence(fold, ev)
+        scene = _scene_of(fold)
+        xs, ys, gs, ss = [x], [y], [groups], [scene[groups // 2]]
+        position = np.cumsum(keep) - 1  # full view index -> fold index
+        names = np.asarray(fold.names, str)
+        q = len(names)
+        for view, descriptors, size in copies:
+            if not keep[view]:
+                continue
+            v = position[view]
+            query = {k: descriptors[k] for k in ev.matrices}
+            scores = ev.scores(query)
+            other = scene != scene[v]
+            for g, allowed in enumerate((other, other & (names != names[v]))):
+                e = ev.evidence(query, size, allowed, scores)
+                if len(e.names):
+                    xs.append(e.features)
+                    ys.append(e.names == names[v])
+                    gs.append(np.full(len(e.names), 2 * q + g))
+                    ss.append(np.full(len(e.names), scene[v]))
+            q += 1
+        return fit_rows(*(np.concatenate(a) for a in (xs, ys, gs)), ev, n_views=len(names),
+                        scenes=np.concatenate(ss))
+
+    return fit
+
+
+def augmentation_trial(models, out: Path) -> dict:
+    """The occlusion-augmented combiner (tried): learn GroupKFold and group-out figures against
+    version 3's, its fit time, and dev end to end and on ground-truth masks."""
+    from sklearn.model_selection import GroupKFold
+
+    from kinrec.recognize.combiner import EvidenceModel, _scene_of
+    from kinrec.recognize.fused import STATS_KEY
+
+    t = time.perf_counter()
+    copies = augmented_copies(models)
+    t_describe = time.perf_counter() - t
+    fit = augmented_fit(copies)
+    folds = np.zeros(len(models.names), np.int64)
+    for k, (_, held) in enumerate(GroupKFold(n_splits=OUTER_FOLDS).split(models.names, groups=_scene_of(models))):
+        folds[held] = k
+    result = {"copies": len(copies), "describe_s": t_describe,
+              "scene_folds": _held_out_figures(models, folds, fit),
+              "group_out": _held_out_figures(models, _learn_groups(models), fit)}
+    t = time.process_time()
+    comb = fit(models, np.ones(len(models.names), bool), EvidenceModel(models))
+    result["fit_s"] = time.process_time() - t
+    result["accept"] = comb.accept
+    stored = models.stats[STATS_KEY]
+    models.stats[STATS_KEY] = comb.to_stats()
+    try:
+        result["dev_seg"] = dev_reports(models, ("fused",), False, out / "augmented")["fused"]["summary"]
+        result["dev_gt"] = dev_reports(models, ("fused",), True, out / "augmented")["fused"]["summary"]
+    finally:
+        models.stats[STATS_KEY] = stored
+    return result
+
+
+def _trial_lines(trial: dict, scene_v3: dict, group_v3: dict, dev_seg: dict, dev_gt: dict, fit_v3: float,
+                 seconds: float) -> list[str]:
+    """The paragraph of ``augmentation_trial``, beside version 3's figures of this run."""
+    a, g = trial["scene_folds"], trial["group_out"]
+    return [
+        f"Tried at stop 12 and not kept: **occlusion-augmented training rows**. Each learn view also "
+        f"gives {AUGMENT_CUTS} partly hidden copies (its points cut by seeded half-planes in the image, "
+        f"keeping {AUGMENT_KEEP[0]:.0%}-{AUGMENT_KEEP[1]:.0%}; {trial['copies']} copies, described in "
+        f"{trial['describe_s']:.0f} s), each a query of its own rows (known: against the other scenes' "
+        "views; unknown: its object's views removed too), so that the combiner sees what occlusion does "
+        "to distances, margins and sizes. On learn it is a little better: GroupKFold of 8 F1 "
+        f"{_f(a['f1'])} / ECE {_f(a['ece'])} / AUC {_f(a['auc'])} against version 3's {_f(scene_v3['f1'])} / "
+        f"{_f(scene_v3['ece'])} / {_f(scene_v3['auc'])}; group out F1 {_f(g['f1'])} / AUC {_f(g['auc'])} "
+        f"against {_f(group_v3['f1'])} / {_f(group_v3['auc'])}. Its fit costs {trial['fit_s']:.0f} s CPU at "
+        f"`train` against {fit_v3:.1f} s, and its accept probability falls to {trial['accept']:.2f}. On dev "
+        f"it names more and separates worse: kinrec's segmentation F1 {_f(trial['dev_seg']['f1'])} (P "
+        f"{_f(trial['dev_seg']['precision'])}, R {_f(trial['dev_seg']['recall'])}), AUC "
+        f"{_f(trial['dev_seg']['auc_known'])}, against version 3's {_f(dev_seg['f1'])} / "
+        f"{_f(dev_seg['auc_known'])}; ground-truth masks F1 {_f(trial['dev_gt']['f1'])}, AUC "
+        f"{_f(trial['dev_gt']['auc_known'])}, against {_f(dev_gt['f1'])} / {_f(dev_gt['auc_known'])}. "
+        f"Learn prefers it, by little (GroupKFold F1 {a['f1'] - scene_v3['f1']:+.3f}; group out "
+        f"{g['f1'] - group_v3['f1']:+.3f}, of {g['n_known']} known views), for {trial['fit_s'] / fit_v3:.0f} "
+        "times the fit; dev's known-vs-unknown AUC, the issue's measure of rejection, falls. It was not "
+        "kept, a choice dev informed, stated here; the small learn gain alone would not pay for the "
+        f"training time either (this paragraph's run: {seconds / 60:.1f} min).", ""]
+
+
 def _fit_seconds(models) -> dict[str, float]:
     """CPU seconds of one ``fit_combiner`` on ``models`` per model (what ``kinrec train`` adds)."""
     from kinrec.recognize.combiner import fit_combiner
@@ -255,8 +440,9 @@ def main() -> None:
         print(f"learn database: {len(models)} views, {t_train:.0f} s; combiner: {fused_note.get('trained_on')}")
         t_choice = time.process_time()
         choice = combiner_choice(models)
+        group_out = group_out_choice(models)
         t_choice = time.process_time() - t_choice
-        print("choice", choice)
+        print("choice", choice, "group out", group_out)
         fit_s = _fit_seconds(models)
         methods = ("fused",) if quick else DEV_METHODS
         seg = dev_reports(models, methods, False, out)
@@ -268,6 +454,10 @@ def main() -> None:
         print("learn LOSO fused F1", _f(learn_seg["summary"]["f1"]), "ECE", _f(learn_seg["summary"]["ece"]))
         vote = vote_on_views()
         print("vote", vote)
+        t_trial = time.perf_counter()
+        trial = None if quick else augmentation_trial(models, out)
+        t_trial = time.perf_counter() - t_trial
+        print("augmentation trial", trial)
         import shutil
 
         plot_dir = Path(__file__).resolve().parent / "results" / "fused_plots"
@@ -307,10 +497,23 @@ def main() -> None:
         "(...), ensemble=False)` does the same for a calibrator over all rows; this one is fitted on the "
         "top candidate of each query only, so it is written out.) AUC: each held-out view's top "
         "probability against the same view's with every view of its object removed.", "",
-        "| combiner | identity F1 | P | R | top name right | ECE | known-vs-unknown AUC |",
-        "|---|---|---|---|---|---|---|",
+        "| combiner | identity F1 | P | R | top name right | ECE | known-vs-unknown AUC | group out: F1 | "
+        "P | R | ECE | AUC |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
         *[f"| {label(v)} | {_f(r['f1'])} | {_f(r['precision'])} | {_f(r['recall'])} | {_f(r['top_right'])} | "
-          f"{_f(r['ece'])} | {_f(r['auc'])} |" for v, r in choice.items()], "",
+          f"{_f(r['ece'])} | {_f(r['auc'])} | {_f(group_out[v]['f1'])} | {_f(group_out[v]['precision'])} | "
+          f"{_f(group_out[v]['recall'])} | {_f(group_out[v]['ece'])} | {_f(group_out[v]['auc'])} |"
+          for v, r in choice.items()], "",
+        "Group out (added at stop 12, after dev had been seen; not used to choose): learn leave one scene "
+        "*group* out (boxes, stacked, occluded, cylindric), the combiner learned from the other three "
+        "groups' views; a held-out view whose object is in no other group is an unknown query "
+        f"({group_out[VARIANTS[-2]]['n'] - group_out[VARIANTS[-2]]['n_known']} of "
+        f"{group_out[VARIANTS[-2]]['n']}), as a new setting brings objects never trained. It is learn's "
+        "nearest stand-in for a new session in clutter, and it lands near dev (version 3: F1 "
+        f"{_f(group_out[VARIANTS[-2]]['f1'])} and AUC {_f(group_out[VARIANTS[-2]]['auc'])}, against dev's "
+        f"{_f(seg['fused']['summary']['f1'])} and {_f(seg['fused']['summary']['auc_known'])} below): what "
+        "limits `fused` on dev is already visible in learn's own groups, so the learn views alone cannot "
+        "teach the combiner what #12's dev targets need.", "",
         "Chosen: boosted trees with Platt on cross-fitted scores (highest F1 with the lowest ECE; "
         "`combiner.MODEL`, `CALIBRATION`, `BOOSTING`: scikit-learn `GradientBoostingClassifier`, 100 trees "
         "of depth 3, rate 0.1, random_state 0). Calibrated on their own rows the trees are over-confident "
@@ -337,6 +540,9 @@ def main() -> None:
         "against 0.806, dev AUC 0.800 against 0.821, ten times the training time); the gap to the second "
         "candidate's logit as a second Platt input (learn F1 0.836 against 0.840). " + TRIED, "",
         WHY_DEV, "",
+        *(_trial_lines(trial, choice[("boosted", "platt", True)], group_out[("boosted", "platt", True)],
+                       seg["fused"]["summary"], gt["fused"]["summary"], fit_s["boosted"], t_trial)
+          if trial else []),
         f"This section: one run of `bench/bench_fused.py`, {wall / 60:.1f} min wall, {cpu / 60:.1f} min CPU "
         "of the main process (the evaluations run in 2 worker processes).",
     ]
