@@ -146,3 +146,35 @@ def test_the_database_index_finds_the_neighbours_and_distances_of_opencvs_matche
                           timeout=120).stdout for how in ("matcher", "index")]
     assert out[0] == out[1]
     assert out[0].count("(") > 200 * 4  # neighbours were found (not two empty lists)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_database_index_does_not_depend_on_what_used_opencvs_rng_before(kind):
+    """FLANN's LSH (ORB) draws its key bits from OpenCV's thread RNG: an index built after other
+    draws (segmentation's k-means, an earlier index) gave other matches until the build was seeded."""
+    import cv2
+
+    from kinrec.features._keypoints import index_matches, keypoint_index
+
+    rng = np.random.default_rng(3)
+    size, dtype = descriptor_shape(kind)
+
+    def descriptors(n):
+        return (rng.integers(0, 256, (n, size)) if kind == "orb" else rng.random((n, size))).astype(dtype)
+
+    views = [(rng.random((150, 2)).astype(np.float32) * 100, descriptors(150)) for _ in range(12)]
+    # near copies of some views' descriptors (and unrelated ones), so that the ratio test keeps some
+    near = np.concatenate([v[1][:20] for v in views[:6]])
+    if kind == "orb":
+        near = near ^ (rng.random(near.shape) < 0.02).astype(np.uint8)
+    else:
+        near = near + rng.normal(0, 0.01, near.shape).astype(np.float32)
+    query = np.concatenate([near, descriptors(80)]).astype(dtype)
+    runs = []
+    for draws in (0, 1, 5):
+        for _ in range(draws):
+            cv2.randu(np.zeros(8), 0, 1)  # what any other user of cv::theRNG() does
+        runs.append(index_matches(keypoint_index(views, np.arange(12), kind), query))
+    assert len(runs[0]) > 0
+    for other in runs[1:]:
+        np.testing.assert_array_equal(other, runs[0])
