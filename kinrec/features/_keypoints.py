@@ -104,6 +104,10 @@ def ratio_matches(query: np.ndarray, train: np.ndarray, kind: KeypointKind = "or
     """
     if len(query) < 2 or len(train) < 2:
         return np.zeros((0, 2), np.int32)
+    if kind == "sift":
+        import cv2
+
+        cv2.setRNGSeed(INDEX_SEED)  # the matcher builds randomised kd-trees (see INDEX_SEED)
     pairs = _matcher(kind).knnMatch(query, train, k=2)
     good = [(m.queryIdx, m.trainIdx) for m, n in (p for p in pairs if len(p) == 2)
             if m.distance < ratio * n.distance]
@@ -194,11 +198,12 @@ faster (11 ms instead of 45 ms CPU for 400 descriptors) for fewer exact nearest 
 (measured on mosd/learn objects; brute-force Hamming takes 86 ms)."""
 
 
-LSH_SEED = 0
-"""Seed of OpenCV's RNG when an LSH index is built: FLANN's LSH draws each table's key bits from
-the thread's ``cv::theRNG()``, so without it the index, and ORB's matches, depended on whatever had
-used that RNG before in the thread (segmentation's k-means, an earlier index): the same query gave
-other inliers in a long-lived process, an evaluation fold or a bench run after another."""
+INDEX_SEED = 0
+"""Seed of OpenCV's RNG when a FLANN index is built: FLANN draws the LSH tables' key bits (ORB) and
+the kd-trees' shuffles and split choices (SIFT) from the thread's ``cv::theRNG()``, so without it an
+index, and so the matches, depended on whatever had used that RNG before in the thread
+(segmentation's k-means, an earlier index): the same query gave other inliers in a long-lived
+process, an evaluation fold, or a bench run after another."""
 
 _SEARCH = {"checks": 50}
 """FLANN search parameters of a database index (OpenCV's matching tutorial)."""
@@ -246,8 +251,7 @@ def keypoint_index(views: list[tuple[np.ndarray, np.ndarray]], groups: np.ndarra
     local = (np.arange(len(train)) - np.repeat(np.cumsum(counts) - counts, counts)).astype(np.int32)
     params = {"algorithm": 1, "trees": 5} if kind == "sift" else dict(LSH)  # 1: FLANN_INDEX_KDTREE
     # LSH: Hamming distance (OpenCV's flann picks it for the LSH algorithm, as the matcher does)
-    if kind == "orb":
-        cv2.setRNGSeed(LSH_SEED)  # the LSH tables' random bits: the same index whatever ran before
+    cv2.setRNGSeed(INDEX_SEED)  # FLANN's random choices: the same index whatever ran before
     matcher = cv2.flann_Index(train, params) if len(train) else None
     return KeypointIndex(kind=kind, matcher=matcher, train=train, view_of=view_of, local=local,
                          group_of_view=np.asarray(groups, np.int32).ravel(),

@@ -150,11 +150,12 @@ def test_the_database_index_finds_the_neighbours_and_distances_of_opencvs_matche
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_a_database_index_does_not_depend_on_what_used_opencvs_rng_before(kind):
-    """FLANN's LSH (ORB) draws its key bits from OpenCV's thread RNG: an index built after other
-    draws (segmentation's k-means, an earlier index) gave other matches until the build was seeded."""
+    """FLANN draws the LSH tables' bits (ORB) and the kd-trees' shuffles (SIFT) from OpenCV's thread
+    RNG: an index built after other draws (segmentation's k-means, an earlier index) found other
+    neighbours, and so other matches, until the build was seeded."""
     import cv2
 
-    from kinrec.features._keypoints import index_matches, keypoint_index
+    from kinrec.features._keypoints import _SEARCH, index_matches, keypoint_index
 
     rng = np.random.default_rng(3)
     size, dtype = descriptor_shape(kind)
@@ -162,19 +163,21 @@ def test_a_database_index_does_not_depend_on_what_used_opencvs_rng_before(kind):
     def descriptors(n):
         return (rng.integers(0, 256, (n, size)) if kind == "orb" else rng.random((n, size))).astype(dtype)
 
-    views = [(rng.random((150, 2)).astype(np.float32) * 100, descriptors(150)) for _ in range(12)]
+    views = [(rng.random((250, 2)).astype(np.float32) * 100, descriptors(250)) for _ in range(12)]
     # near copies of some views' descriptors (and unrelated ones), so that the ratio test keeps some
     near = np.concatenate([v[1][:20] for v in views[:6]])
     if kind == "orb":
         near = near ^ (rng.random(near.shape) < 0.02).astype(np.uint8)
     else:
         near = near + rng.normal(0, 0.01, near.shape).astype(np.float32)
-    query = np.concatenate([near, descriptors(80)]).astype(dtype)
+    query = np.concatenate([near, descriptors(200)]).astype(dtype)
     runs = []
     for draws in (0, 1, 5):
         for _ in range(draws):
             cv2.randu(np.zeros(8), 0, 1)  # what any other user of cv::theRNG() does
-        runs.append(index_matches(keypoint_index(views, np.arange(12), kind), query))
-    assert len(runs[0]) > 0
-    for other in runs[1:]:
-        np.testing.assert_array_equal(other, runs[0])
+        index = keypoint_index(views, np.arange(12), kind)
+        runs.append((index_matches(index, query), index.matcher.knnSearch(query, 8, params=_SEARCH)[0]))
+    assert len(runs[0][0]) > 0
+    for matches, neighbours in runs[1:]:
+        np.testing.assert_array_equal(matches, runs[0][0])
+        np.testing.assert_array_equal(neighbours, runs[0][1])  # every neighbour, not only the kept matches
