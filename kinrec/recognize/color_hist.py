@@ -32,8 +32,11 @@ well-seen objects reject them.
 Keypoints (``keypoints = "orb"`` or ``"sift"``, off by default): the views are ranked by
 d - w ln(1 + n), n the view's RANSAC homography inliers (``kinrec.recognize.keypoints``): two
 objects of one colour (white mugs and bowls) are told apart by their texture. On mosd/learn (leave
-one scene out, ground-truth masks) ORB at w = 0.1 names 0.928 of the fully visible objects against
-0.884 by the histogram alone (every w from 0.05 to 1 >= 0.913), at ORB's cost per object.
+one scene out, ground-truth masks) ORB at w = 0.1 names 0.913 of the fully visible objects (0.917 of
+all) against 0.884 (0.908) by the histogram alone, at ORB's cost per object. Every w from 0.05 to 1
+names 0.913 of the fully visible ones; 0.05 names one more of all (0.927) and 0.02 falls back to
+the histogram's 0.908, so 0.1, inside the plateau, is kept. (Stop 11's 0.928 came from a keypoint
+index that was not yet seeded, whose matches depended on what had run before it.)
 """
 
 from __future__ import annotations
@@ -99,10 +102,12 @@ class ColorHistConfig:
     keypoints: str = "none"
     """Keypoints that re-rank the views (``keypoint_ranking``): "none", "orb" or "sift" (the
     database must hold them: ``kinrec train`` stores both). ORB with ``keypoint_weight`` 0.1 named
-    the most on mosd/learn; off by default for the 2 ms budget of the histogram alone."""
+    0.913 of mosd/learn's fully visible objects against the histogram's 0.884; off by default for the
+    2 ms budget of the histogram alone."""
     keypoint_weight: float = 0.1
-    """w of d - w ln(1 + inliers): chosen on mosd/learn (0.05-0.1 best for ORB, any of 0.05-1 for
-    SIFT; ``bench/bench_hough2d.py``)."""
+    """w of d - w ln(1 + inliers): chosen on mosd/learn (0.05-1 name the same fully visible objects
+    with ORB or SIFT, 0.05 one more of all with ORB; 0.1 sits inside that plateau;
+    ``bench/bench_hough2d.py``)."""
 
 
 def _as_distance(scores: np.ndarray, compare: str) -> np.ndarray:
