@@ -384,8 +384,7 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
     mode = "append" if append else "overwrite" if overwrite else "new"
     if mode == "new" and db.exists() and not db.is_dir() and db.stat().st_size > 0:
         raise DatabaseError("already exists (use --append to add to it, or --overwrite to replace it)", db)
-    names = _methods_to_train(db, methods, append)
-    keys = _keys_to_describe(db, names, method_configs, mode)
+    names, keys = _methods_to_train(db, methods, append, method_configs)
     t0 = time.perf_counter()
     view_jobs, skipped = find_view_jobs(dataset, groundtruth)
     if on_jobs is not None:
@@ -399,8 +398,7 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
 
     def describe_all(sink: Callable[[ViewRecord], None] | None) -> TrainResult:
         return describe_jobs(view_jobs, cfg, n_jobs=n_jobs or default_jobs(), use_file_normals=use_file_normals,
-                             progress=progress, scheduler=scheduler,
-                             keys=keys, sink=sink)
+                             progress=progress, scheduler=scheduler, keys=keys, sink=sink)
 
     def nothing_described(result: TrainResult) -> InputError:
         problems = skipped + result.skipped
@@ -429,40 +427,35 @@ def train_database(dataset: Path, db: Path, *, describe: DescribeConfig | None =
                         replaced=written.replaced, methods=names)
 
 
-def _methods_to_train(db: Path, methods: Iterable[str] | None, append: bool) -> tuple[str, ...] | None:
-    """The methods a training run describes and calibrates for: ``methods`` (None: every one),
-    with ``append`` joined by those the existing database was trained for (every one when it
-    records none: it was trained before ``--methods``)."""
+def _methods_to_train(db: Path, methods: Iterable[str] | None, append: bool,
+                      method_configs: Mapping[str, Any] | None = None
+                      ) -> tuple[tuple[str, ...] | None, tuple[str, ...] | None]:
+    """The methods a training run describes and calibrates for, and the descriptor keys it stores
+    (None, None: every one): ``methods`` and the keys they read under ``method_configs``
+    (``Method.needs``). With ``append`` they are joined by the methods the existing database was
+    trained for (every one when it records none: it was trained before ``--methods``) and by every
+    key its views have, so that the new views have the keys of the old ones (a config option, such
+    as color-hist's keypoints, may have added some). The database is read once."""
     from kinrec.db import ModelDB
+    from kinrec.recognize.description import descriptor_keys
     from kinrec.recognize.registry import get_method, method_names
 
     if methods is None:
-        return None
+        return None, None
     names = list(dict.fromkeys(methods))
     for n in names:
         get_method(n)  # InputError for an unknown name
+    stored_keys: dict[str, int] = {}
     if append and db.exists() and not db.is_dir() and db.stat().st_size > 0:
-        before = ModelDB(db).stats.get(TRAINED_METHODS)
+        stored = ModelDB(db)
+        before = stored.stats.get(TRAINED_METHODS)
         if not isinstance(before, list):
-            return None
+            return None, None
         names += [str(n) for n in before]
-    return tuple(n for n in method_names() if n in names)  # a method no longer registered drops out
-
-
-def _keys_to_describe(db: Path, names: tuple[str, ...] | None, method_configs: Mapping[str, Any] | None,
-                      mode: str) -> tuple[str, ...] | None:
-    """The descriptor keys a training run stores (None: every one): those of the methods ``names``
-    under their configs, and on ``append`` also every key the stored views have, so that the new
-    views have the keys of the old ones (a config option, such as color-hist's keypoints, may have
-    added some)."""
-    from kinrec.db import ModelDB
-    from kinrec.recognize.description import descriptor_keys
-
-    keys = method_descriptors(names, method_configs)
-    if keys is None or mode != "append" or not db.is_file() or db.stat().st_size == 0:
-        return keys
-    stored = ModelDB(db).info()["descriptors"]
-    return tuple(dict.fromkeys((*keys, *(k for k in descriptor_keys() if k in stored))))
+        stored_keys = stored.info()["descriptors"]
+    chosen = tuple(n for n in method_names() if n in names)  # a method no longer registered drops out
+    keys = method_descriptors(chosen, method_configs) or ()
+    return chosen, tuple(dict.fromkeys((*keys, *(k for k in descriptor_keys() if k in stored_keys))))
 
 
 def _calibration_views(stored: ModelViews) -> ModelViews:
