@@ -106,11 +106,14 @@ class ConfigFile:
     tables: dict[str, Any]
 
 
-def read_config(path: Path) -> ConfigFile:
-    """The TOML file at ``path`` (at most ``CONFIG_LIMIT`` bytes; a pipe or device works too).
+def read_config(path: Path | ConfigFile) -> ConfigFile:
+    """The TOML file at ``path`` (at most ``CONFIG_LIMIT`` bytes; a pipe or device works too); a
+    file already read (a ``ConfigFile``) is returned as it is, so a caller reads a file only once.
 
     Raises ``InputError`` naming the file: missing, a folder, too large, not UTF-8, not valid TOML.
     """
+    if isinstance(path, ConfigFile):
+        return path
     try:
         tables = tomllib.loads(read_bytes(path, "TOML config file", CONFIG_LIMIT).decode("utf-8"))
     except UnicodeDecodeError:
@@ -129,7 +132,7 @@ def load_config(cls: type[C], path: Path | ConfigFile | None = None, section: st
     """
     cfg = cls()
     if path is not None:
-        file = path if isinstance(path, ConfigFile) else read_config(path)
+        file = read_config(path)
         path, data = file.path, file.tables
         if section is not None:
             data = data.get(section, {})

@@ -222,8 +222,7 @@ def load_method_configs(name: str, path: Path | ConfigFile | None = None, stats:
     from kinrec.config import load_config, read_config
 
     method = get_method(name)
-    # once: a pipe cannot be read twice (a caller that read it already passes the ConfigFile)
-    file = path if path is None or isinstance(path, ConfigFile) else read_config(path)
+    file = read_config(path) if path is not None else None  # once: a pipe cannot be read twice
     binning = (stats or {}).get("describe_binning")
     describe = load_config(DescribeConfig, file, "describe", {"binning": binning} if binning else None)
     segment = load_config(SegmentConfig, file, "segment") if file is not None else None
