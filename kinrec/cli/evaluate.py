@@ -23,7 +23,13 @@ from kinrec.cli.input_options import (
     intrinsics_option,
     strict_option,
 )
-from kinrec.cli.options import method_option, method_overrides, min_confidence_option, resolve_method
+from kinrec.cli.options import (
+    method_models,
+    method_option,
+    method_overrides,
+    min_confidence_option,
+    resolve_method,
+)
 from kinrec.errors import InputError
 
 
@@ -79,14 +85,7 @@ def command(
     if parsed_split is None:
         if db is None:
             raise InputError("give --db DB to score a database, or --split to train per fold")
-        from kinrec.db import ModelDB
-        from kinrec.db.index import load_indexes
-
-        # only what the method reads under its config (every key for a method combining whatever
-        # the database holds)
-        needs = spec.needs(spec.load_config(file, overrides))
-        models = ModelDB(db).load(descriptors=None if spec.uses_every_descriptor else needs)
-        load_indexes(models, db, spec.descriptors)  # approximate kNN for large databases
+        models = method_models(spec, db, spec.load_config(file, overrides))
         stats = models.stats
     elif db is not None:
         note("--split builds the models per fold; --db is not used")

@@ -6,8 +6,15 @@ among them) would slow down every ``kinrec`` call, ``kinrec capture`` included.
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
 import typer
 from typer.models import OptionInfo
+
+if TYPE_CHECKING:
+    from kinrec.db.views import ModelViews
+    from kinrec.recognize.registry import Method
 
 _METHOD_OPTIONS: list[OptionInfo] = []
 
@@ -49,6 +56,18 @@ def method_overrides(config_class: type, options: dict[str, object]) -> dict[str
 
     fields = {f.name for f in dataclasses.fields(config_class)}
     return {k: v for k, v in options.items() if v is not None and k in fields}
+
+
+def method_models(method: Method, db: Path, config: Any) -> ModelViews:
+    """The database's views as ``method`` reads them under its pipeline ``config``: only the
+    descriptors it needs (``Method.needs``; every one for a method that combines whatever the
+    database holds), with the approximate-kNN indexes of its own descriptors (docs/scale.md)."""
+    from kinrec.db import ModelDB
+    from kinrec.db.index import load_indexes
+
+    models = ModelDB(db).load(descriptors=None if method.uses_every_descriptor else method.needs(config))
+    load_indexes(models, db, method.descriptors)
+    return models
 
 
 def min_confidence_option() -> OptionInfo:

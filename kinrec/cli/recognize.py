@@ -20,7 +20,13 @@ from kinrec.cli.input_options import (
     intrinsics_option,
     strict_option,
 )
-from kinrec.cli.options import method_option, method_overrides, min_confidence_option, resolve_method
+from kinrec.cli.options import (
+    method_models,
+    method_option,
+    method_overrides,
+    min_confidence_option,
+    resolve_method,
+)
 from kinrec.errors import InputError
 
 if TYPE_CHECKING:
@@ -55,8 +61,6 @@ def command(
 ) -> None:
     apply_read_options(depth_scale, intrinsics, camera, strict)
     from kinrec.config import read_config
-    from kinrec.db import ModelDB
-    from kinrec.db.index import load_indexes
     from kinrec.recognize import get_method, load_method_configs, make_recognizer
 
     method = resolve_method(method)  # an unknown name fails before the database is read
@@ -64,11 +68,7 @@ def command(
     file = read_config(config) if config is not None else None  # once: it may be a pipe
     overrides = method_overrides(spec.config, {"k": k, "unknown_distance": unknown_distance,
                                                "min_confidence": min_confidence})
-    # only what the method reads under its config (every key for a method combining whatever the
-    # database holds)
-    needs = spec.needs(spec.load_config(file, overrides))
-    models = ModelDB(db).load(descriptors=None if spec.uses_every_descriptor else needs)
-    load_indexes(models, db, spec.descriptors)  # approximate kNN for large databases (docs/scale.md)
+    models = method_models(spec, db, spec.load_config(file, overrides))
     cfgs = load_method_configs(method, file, models.stats, overrides)
     spec.check_models(models, db)
     recognizer = make_recognizer(method, models, cfgs.pipeline, describe=cfgs.describe,
