@@ -17,7 +17,6 @@ calibration are chosen on learn (``combiner_choice``).
 
 from __future__ import annotations
 
-import re
 import sys
 import tempfile
 import time
@@ -27,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, need_shared, write_section  # noqa: E402
-from _segment_score import LEARN_GROUPS  # noqa: E402
+from _segment_score import group_of  # noqa: E402
 
 DEV_METHODS = ("fused", "vfh", "fpfh-hue", "hough", "color-hist", "orb")
 VOTE_WINDOW = 9
@@ -164,13 +163,10 @@ def combiner_choice(models) -> dict[tuple, dict[str, float]]:
 
 
 def _learn_groups(models) -> np.ndarray:
-    """(V,) int the mosd/learn scene group of each view (``LEARN_GROUPS``: boxes, stacked, occluded,
-    cylindric), from its source ``.../learnN.pcd#[...]``."""
-    number = np.array([int(re.search(r"learn(\d+)\.pcd", s).group(1)) for s in np.asarray(models.sources, str)])
-    group = np.full(len(number), -1)
-    for g, members in enumerate(LEARN_GROUPS.values()):
-        group[np.isin(number, list(members))] = g
-    return group
+    """(V,) int the mosd/learn scene group of each view (``_segment_score.group_of``: boxes,
+    stacked, occluded, cylindric), from its source ``.../learnN.pcd#[...]``."""
+    groups = [group_of(Path(s.split("#")[0]).stem) for s in np.asarray(models.sources, str)]
+    return np.unique(groups, return_inverse=True)[1]
 
 
 def _held_out_figures(models, outer: np.ndarray, fit) -> dict[str, float]:

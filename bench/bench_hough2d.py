@@ -38,7 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import DATA, RESULTS, machine, median_p90, need_shared, now, write_section  # noqa: E402
-from _segment_score import LEARN_GROUPS  # noqa: E402
+from _segment_score import group_of  # noqa: E402
 
 from kinrec.features import (  # noqa: E402
     HIGHER_IS_BETTER,
@@ -489,7 +489,7 @@ def _thresholds(score, correct, known, named, n_obj, calibration, weights=None, 
 
 def learn_group_out(samples: list[Sample], views: np.ndarray, v: UnknownVariant) -> tuple[float, float]:
     """(F1, known-vs-unknown AUC) of rule ``v`` on mosd/learn, leave one *group* out (boxes, stacked,
-    occluded, cylindric: ``LEARN_GROUPS``): the threshold is calibrated on the other groups' open-set
+    occluded, cylindric: ``_segment_score.group_of``): the threshold is calibrated on the other groups' open-set
     queries alone, and each held-out view is named against the other groups' views, an unknown
     object when its object is in no other group (as a new setting brings objects never trained).
     views: (N, D) the variant's histograms of ``samples``."""
@@ -498,10 +498,7 @@ def learn_group_out(samples: list[Sample], views: np.ndarray, v: UnknownVariant)
     objects = np.unique([s.name for s in samples], return_inverse=True)[1]
     n_obj = int(objects.max()) + 1
     scenes = np.unique([s.scene for s in samples], return_inverse=True)[1]
-    number = np.array([int(s.scene.lstrip("learn")) for s in samples])
-    group = np.full(len(samples), -1)
-    for g, members in enumerate(LEARN_GROUPS.values()):
-        group[np.isin(number, list(members))] = g
+    group = np.unique([group_of(s.scene) for s in samples], return_inverse=True)[1]
     other_scene = scenes[:, None] != scenes[None, :]
     tp = fp = n_known = 0
     scores, known = [], []
